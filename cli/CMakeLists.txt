@@ -1,0 +1,11 @@
+# The `screenlit` executable: one file per command, each the same shape (command.h).
+add_executable(screenlit
+  main.cpp
+  progress.cpp
+  cmd_plan.cpp
+  cmd_simulate.cpp
+)
+target_compile_definitions(screenlit PRIVATE SCREENLIT_VERSION="${PROJECT_VERSION}")
+target_link_libraries(screenlit PRIVATE screenlit::core CLI11::CLI11 nlohmann_json::nlohmann_json
+                      screenlit_warnings)
+install(TARGETS screenlit RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,133 @@
+// SPDX-License-Identifier: MIT
+// screenlit simulate --config CFG --scene S --material M --out DIR
+// screenlit simulate --config CFG --scene S --material M --light x,y,z -o F.exr
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+
+#include "command.h"
+#include "progress.h"
+#include "screenlit/error.h"
+#include "screenlit/simulator.h"
+#include "screenlit/staged_output.h"
+
+namespace screenlit::cli {
+
+namespace {
+
+struct SimulateArgs {
+    std::string config, scene = "relief", material = "glossy", out, output, light;
+    double noise = 0.0, ambient = 0.0, specular = 0.35, shininess = 60.0;
+    bool quantize = false, force = false;
+    uint64_t seed = 1;
+};
+
+void WriteText(const std::string& path, const std::string& text) {
+    std::ofstream f(path, std::ios::binary);
+    f << text;
+    f.close();
+    if (!f)
+        throw Error(path + ": cannot write file");
+}
+
+int RunSimulate(const SimulateArgs& a) {
+    if (a.out.empty() == a.output.empty())
+        throw Error("simulate: give either --out DIR (a whole capture) or --light x,y,z -o FILE");
+    if (!a.output.empty() && a.light.empty())
+        throw Error("simulate: -o FILE renders a distant-light truth image and needs --light x,y,z");
+    CaptureConfig cfg = LoadCaptureConfig(a.config);
+    const SceneKind scene = ParseSceneKind(a.scene);
+    Material mat;
+    mat.kind = ParseMaterialKind(a.material);
+    mat.specular = a.specular;
+    mat.shininess = a.shininess;
+    SimulateOptions opt;
+    opt.noise_sigma = a.noise;
+    opt.quantize8 = a.quantize;
+    opt.ambient = a.ambient;
+    opt.seed = a.seed;
+    CapturePlan plan = MakePlan(cfg, "exr");
+    if (!a.output.empty()) {
+        Vec3 l = ParseVec3(a.light, "--light");
+        if (Length(l) < 1e-9)
+            throw Error("--light: zero vector");
+        RefuseToOverwriteInput(a.output, {a.config});
+        Simulator sim(plan, scene, mat, opt);
+        StagedFile f(a.output, a.force);
+        WriteImage(f.Path(), sim.RenderDistant(l), PixelType::Float);
+        f.Commit();
+        std::printf("wrote %s (%s %s under light %.4f,%.4f,%.4f)\n", a.output.c_str(), a.material.c_str(),
+                    a.scene.c_str(), Normalize(l).x, Normalize(l).y, Normalize(l).z);
+        return 0;
+    }
+    RefuseToOverwriteInput(a.out, {a.config});
+    StagedDir dir(a.out, a.force);
+    namespace fs = std::filesystem;
+    fs::create_directories(fs::path(dir.Path()) / "images");
+    fs::create_directories(fs::path(dir.Path()) / "truth");
+    Simulator sim(plan, scene, mat, opt);
+    {
+        ProgressBar bar("simulate");
+        const size_t total = plan.shots.size() + (plan.black_file.empty() ? 0 : 1);
+        for (size_t i = 0; i < plan.shots.size(); ++i) {
+            WriteImage(dir.Path() + "/" + plan.shots[i].file, sim.RenderShot(i), PixelType::Float);
+            bar.Update(i + 1, total);
+        }
+        if (!plan.black_file.empty()) {
+            WriteImage(dir.Path() + "/" + plan.black_file, sim.RenderBlack(), PixelType::Float);
+            bar.Update(total, total);
+        }
+    }
+    WritePlanFiles(plan, dir.Path(), false);
+    WriteImage(dir.Path() + "/truth/normal.exr", sim.NormalMap(), PixelType::Float);
+    WriteImage(dir.Path() + "/truth/albedo.exr", sim.AlbedoMap(), PixelType::Float);
+    nlohmann::json truth = {{"config_file", a.config},
+                            {"scene", a.scene},
+                            {"material", a.material},
+                            {"specular", a.specular},
+                            {"shininess", a.shininess},
+                            {"noise", a.noise},
+                            {"quantize8", a.quantize},
+                            {"ambient", a.ambient},
+                            {"seed", a.seed},
+                            {"irradiance_unit", plan.irradiance_unit},
+                            {"relight_command",
+                             "screenlit simulate --config " + a.config + " --scene " + a.scene + " --material " +
+                                 a.material + " --specular " + std::to_string(a.specular) + " --shininess " +
+                                 std::to_string(a.shininess) + " --light X,Y,Z -o truth.exr"}};
+    WriteText(dir.Path() + "/truth/scene.json", truth.dump(2) + "\n");
+    dir.Commit();
+    std::printf("simulated %zu shots of a %s %s (%dx%d px)\n", plan.shots.size(), a.material.c_str(),
+                a.scene.c_str(), cfg.camera.width_px, cfg.camera.height_px);
+    std::printf("wrote %s/{images/, capture.json, lights.lp, truth/}\n", a.out.c_str());
+    return 0;
+}
+
+}  // namespace
+
+RunFn SetupSimulate(CLI::App& cmd) {
+    auto a = std::make_shared<SimulateArgs>();
+    cmd.add_option("--config", a->config, "capture configuration (JSON)")->required();
+    cmd.add_option("--scene", a->scene, "scene: sphere | relief")->capture_default_str();
+    cmd.add_option("--material", a->material, "material: matte | glossy")->capture_default_str();
+    cmd.add_option("--out", a->out, "write a whole capture into this folder");
+    cmd.add_option("--light", a->light, "with -o: render the truth under a distant light x,y,z");
+    cmd.add_option("-o,--output", a->output, "with --light: the truth image to write (EXR)");
+    cmd.add_option("--noise", a->noise, "Gaussian noise sigma, linear units (1 = white)")
+        ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+    cmd.add_flag("--quantize", a->quantize, "quantise the linear values to 8 bits");
+    cmd.add_option("--ambient", a->ambient, "ambient light, in units of the capture's intensity")
+        ->check(CLI::Range(0.0, 10.0))->capture_default_str();
+    cmd.add_option("--specular", a->specular, "glossy: specular weight ks")->check(CLI::Range(0.0, 1.0))
+        ->capture_default_str();
+    cmd.add_option("--shininess", a->shininess, "glossy: Blinn-Phong exponent")
+        ->check(CLI::Range(1.0, 10000.0))->capture_default_str();
+    cmd.add_option("--seed", a->seed, "noise seed")->capture_default_str();
+    cmd.add_flag("--force", a->force, "replace an existing output");
+    return [a] { return RunSimulate(*a); };
+}
+
+}  // namespace screenlit::cli

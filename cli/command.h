@@ -1,0 +1,24 @@
+// SPDX-License-Identifier: MIT
+// screenlit CLI — every subcommand has the same shape: a Setup function that adds its
+// options to its CLI11 subcommand and returns the function that runs it. Errors are
+// thrown as screenlit::Error and reported once, by main().
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include <functional>
+#include <string>
+
+#include "screenlit/vec3.h"
+
+namespace screenlit::cli {
+
+using RunFn = std::function<int()>;
+
+RunFn SetupPlan(CLI::App& cmd);
+RunFn SetupSimulate(CLI::App& cmd);
+
+/// Parses "x,y,z" (also spaces) into a vector; Error naming `what` otherwise.
+Vec3 ParseVec3(const std::string& text, const std::string& what);
+
+}  // namespace screenlit::cli

@@ -1,0 +1,88 @@
+// SPDX-License-Identifier: MIT
+// screenlit — the command-line tool: `screenlit <command> [options]`.
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <sstream>
+
+#include "command.h"
+#include "screenlit/error.h"
+
+#ifndef SCREENLIT_VERSION
+#define SCREENLIT_VERSION "0.0.0"
+#endif
+
+namespace screenlit::cli {
+
+Vec3 ParseVec3(const std::string& text, const std::string& what) {
+    std::string s = text;
+    for (char& c : s)
+        if (c == ',')
+            c = ' ';
+    std::istringstream ss(s);
+    double v[3];
+    std::string rest;
+    if (!(ss >> v[0] >> v[1] >> v[2]) || (ss >> rest))
+        throw Error(what + ": expected three numbers x,y,z, got '" + text + "'");
+    Vec3 r(v[0], v[1], v[2]);
+    if (!IsFinite(r))
+        throw Error(what + ": not a finite vector: '" + text + "'");
+    return r;
+}
+
+}  // namespace screenlit::cli
+
+namespace {
+
+struct CommandEntry {
+    const char* name;
+    const char* summary;
+    screenlit::cli::RunFn (*setup)(CLI::App&);
+};
+
+const CommandEntry kCommands[] = {
+    {"plan", "plan a monitor capture: patterns, capture.json, lights.lp", screenlit::cli::SetupPlan},
+    {"simulate", "render a monitor capture (or a distant-light truth image) of a synthetic scene",
+     screenlit::cli::SetupSimulate},
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"screenlit — relightable images captured with computer monitors"};
+    app.name("screenlit");
+    app.set_version_flag("--version", std::string("screenlit ") + SCREENLIT_VERSION);
+    app.require_subcommand(1);
+    std::map<CLI::App*, screenlit::cli::RunFn> runs;
+    for (const CommandEntry& c : kCommands) {
+        CLI::App* sub = app.add_subcommand(c.name, c.summary);
+        runs[sub] = c.setup(*sub);
+    }
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForAllHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForVersion& e) {
+        return app.exit(e);
+    } catch (const CLI::ParseError& e) {
+        std::string what = e.what();
+        std::cerr << "screenlit: error: " << what << " (see screenlit --help)" << std::endl;
+        return 2;
+    }
+    for (auto& [sub, run] : runs) {
+        if (!sub->parsed())
+            continue;
+        try {
+            return run();
+        } catch (const screenlit::Error& e) {
+            std::cerr << "screenlit: error: " << e.what() << std::endl;
+            return 1;
+        } catch (const std::exception& e) {
+            std::cerr << "screenlit: error: " << sub->get_name() << ": " << e.what() << std::endl;
+            return 1;
+        }
+    }
+    return 1;
+}

@@ -1,0 +1,18 @@
+# screenlit core: the library every part links (math, geometry, file formats, simulator).
+add_library(screenlit_core STATIC
+  src/capture_config.cpp
+  src/image_io.cpp
+  src/json_reader.cpp
+  src/light_set.cpp
+  src/monitor.cpp
+  src/patch_light.cpp
+  src/plan.cpp
+  src/simulator.cpp
+  src/staged_output.cpp
+)
+add_library(screenlit::core ALIAS screenlit_core)
+target_include_directories(screenlit_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+set_target_properties(screenlit_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_link_libraries(screenlit_core
+  PUBLIC  Threads::Threads
+  PRIVATE OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json Eigen3::Eigen screenlit_warnings)

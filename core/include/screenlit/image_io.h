@@ -1,0 +1,33 @@
+// SPDX-License-Identifier: MIT
+// screenlit — interleaved float images and their file I/O (through OpenImageIO).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace screenlit {
+
+struct Image {
+    int width = 0, height = 0, channels = 0;
+    std::vector<float> pixels;  ///< row-major, top row first, channels interleaved
+
+    Image() = default;
+    Image(int w, int h, int c) : width(w), height(h), channels(c), pixels(size_t(w) * h * c, 0.0f) {}
+    float& at(int x, int y, int c) { return pixels[(size_t(y) * width + x) * channels + c]; }
+    float at(int x, int y, int c) const { return pixels[(size_t(y) * width + x) * channels + c]; }
+};
+
+enum class PixelType { UInt8, UInt16, Half, Float };
+
+/// Writes an image atomically: to a temporary name beside `path`, renamed at the end.
+/// The format follows the extension. Float data is written as-is (no colour
+/// transform): callers encode for display first where the file is 8-bit.
+void WriteImage(const std::string& path, const Image& img, PixelType type);
+void WriteImageU8(const std::string& path, int width, int height, int channels,
+                  const std::vector<uint8_t>& pixels);
+
+/// Reads a whole image as float (no colour conversion). Throws Error naming the file.
+Image ReadImage(const std::string& path);
+
+}  // namespace screenlit

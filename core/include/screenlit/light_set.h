@@ -1,0 +1,45 @@
+// SPDX-License-Identifier: MIT
+// screenlit — a set of photos with the light each was taken under: read from an
+// .lp file (RTIBuilder/relight convention) or a capture.json, written as .lp.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "screenlit/vec3.h"
+
+namespace screenlit {
+
+struct LightSample {
+    std::string file;        ///< as written in the manifest (relative or absolute)
+    Vec3 direction;          ///< unit vector, x right, y up, z towards the camera
+    double intensity = 1.0;  ///< relative brightness; the photo is divided by it
+};
+
+struct LightSet {
+    std::string source;      ///< the manifest file
+    std::string base_dir;    ///< relative photo paths resolve against this
+    std::vector<LightSample> lights;
+    std::string black_frame; ///< optional photo to subtract from every shot
+
+    /// The path of a photo: absolute as given, else relative to base_dir.
+    std::string Resolve(const std::string& file) const;
+};
+
+/// Hard limit on the number of lights in a manifest (checked before allocating).
+constexpr size_t kMaxLights = 100000;
+
+/// Reads an .lp file: first line the count N, then N lines "path x y z" (the path may
+/// contain spaces; the three numbers are the last tokens). Vectors are normalised;
+/// a count that differs from the lines, a zero or NaN vector or a light below the
+/// horizon (z <= 0) is an Error naming the file and line.
+LightSet ReadLp(const std::string& path);
+/// Reads the shots of a capture.json (file, light.direction, light.intensity).
+LightSet ReadCaptureJson(const std::string& path);
+/// By extension: ".json" → ReadCaptureJson, anything else → ReadLp.
+LightSet ReadLightSet(const std::string& path);
+
+/// The text of an .lp file for these lights (paths as stored).
+std::string LpText(const LightSet& set);
+
+}  // namespace screenlit

@@ -1,0 +1,112 @@
+// SPDX-License-Identifier: MIT
+// screenlit — a renderer of monitor-lit captures with known ground truth.
+//
+// Model (docs/simulator.md has the full description):
+//  * orthographic camera looking down −z at the field of view of the config's camera;
+//    one sample at each pixel centre;
+//  * the scene is a height field z = h(x, y) (mm) with analytic normals: `sphere`
+//    (a hemisphere on a plane) or `relief` (a coin-like bas-relief); cast shadows come
+//    from a horizon map of the height field;
+//  * materials: `matte` (Lambertian, BRDF ρ/π) or `glossy` (Lambertian plus a
+//    normalised Blinn–Phong lobe ks·(e+8)/(8π)·(n·h)^e, white);
+//  * each shot is the patch integrated as an area light (8×8 Gauss–Legendre samples per
+//    patch, each with its own cast-shadow test, the exact polygon formula where a matte
+//    point sees the whole patch), plus the monitors' black level over the whole screen
+//    and an optional ambient term; the black frame is those last two alone;
+//  * the camera gain is fixed by the capture's irradiance unit, so an unshadowed
+//    matte pixel records ρ·(n·s) for the declared light s = intensity·direction;
+//  * optional Gaussian noise and 8-bit quantisation of the linear values.
+// Ground truth "relit under direction l" is the image under a distant light of unit
+// intensity: ρ·max(0, n·l)·V(l) for matte, plus π·f_spec·(n·l) for glossy.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "screenlit/image_io.h"
+#include "screenlit/plan.h"
+
+namespace screenlit {
+
+enum class SceneKind { Sphere, Relief };
+enum class MaterialKind { Matte, Glossy };
+
+SceneKind ParseSceneKind(const std::string& name);        ///< Error on unknown names
+MaterialKind ParseMaterialKind(const std::string& name);
+const char* SceneKindName(SceneKind k);
+const char* MaterialKindName(MaterialKind k);
+
+struct Material {
+    MaterialKind kind = MaterialKind::Matte;
+    double specular = 0.35;   ///< ks of the Blinn–Phong lobe (glossy only)
+    double shininess = 60.0;  ///< exponent e
+};
+
+struct SimulateOptions {
+    double noise_sigma = 0.0;  ///< Gaussian noise, linear units (1 = white)
+    bool quantize8 = false;    ///< round linear values to multiples of 1/255, clamp to [0,1]
+    double ambient = 0.0;      ///< ambient irradiance, in units of the capture's intensity
+    uint64_t seed = 1;
+};
+
+/// The height field of a scene on the camera's pixel grid, with its horizon map.
+class Scene {
+public:
+    Scene(SceneKind kind, const CameraSpec& cam);
+    int Width() const { return m_w; }
+    int Height() const { return m_h; }
+    SceneKind Kind() const { return m_kind; }
+    Vec3 Position(int x, int y) const;
+    Vec3 Normal(int x, int y) const { return m_normal[size_t(y) * m_w + x]; }
+    const float* Albedo(int x, int y) const { return &m_albedo[(size_t(y) * m_w + x) * 3]; }
+    /// False if the height field blocks direction `dir` from pixel (x, y).
+    bool Visible(int x, int y, Vec3 dir) const;
+    /// The highest horizon (tan of elevation) around pixel (x, y), over all azimuths:
+    /// every direction steeper than this is visible.
+    float MaxHorizon(int x, int y) const { return m_horizon_max[size_t(y) * m_w + x]; }
+
+private:
+    SceneKind m_kind;
+    CameraSpec m_cam;
+    int m_w, m_h;
+    double m_pixel_mm;
+    std::vector<float> m_height, m_albedo, m_horizon, m_horizon_max;  // horizon: tan of the elevation, per azimuth bin
+    std::vector<Vec3> m_normal;
+    static constexpr int kAzimuths = 48;
+    void BuildHorizon();
+};
+
+class Simulator {
+public:
+    Simulator(const CapturePlan& plan, SceneKind scene, Material material, SimulateOptions opt);
+    ~Simulator();
+
+    const Scene& GetScene() const { return *m_scene; }
+    /// The photo of shot `i` of the plan (linear RGB).
+    Image RenderShot(size_t i) const;
+    /// The black frame: monitors at black level plus ambient.
+    Image RenderBlack() const;
+    /// Ground truth under a distant light of direction `l` and unit intensity.
+    Image RenderDistant(Vec3 l) const;
+    Image NormalMap() const;   ///< RGB = unit normal XYZ
+    Image AlbedoMap() const;   ///< Lambertian albedo ρ (RGB)
+
+private:
+    struct Emitter {
+        Quad quad;
+        double radiance;
+        double profile_exponent;
+    };
+    void Shade(const std::vector<Emitter>& emitters, Image& img) const;
+    void AddNoise(Image& img, uint64_t stream) const;
+
+    const CapturePlan& m_plan;
+    std::unique_ptr<Scene> m_scene;
+    Material m_material;
+    SimulateOptions m_opt;
+    std::vector<Emitter> m_black_emitters;
+};
+
+}  // namespace screenlit

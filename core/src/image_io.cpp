@@ -1,0 +1,67 @@
+// SPDX-License-Identifier: MIT
+#include "screenlit/image_io.h"
+
+#include <OpenImageIO/imageio.h>
+
+#include "screenlit/error.h"
+#include "screenlit/staged_output.h"
+
+namespace screenlit {
+
+namespace {
+
+OIIO::TypeDesc ToTypeDesc(PixelType t) {
+    switch (t) {
+    case PixelType::UInt8: return OIIO::TypeDesc::UINT8;
+    case PixelType::UInt16: return OIIO::TypeDesc::UINT16;
+    case PixelType::Half: return OIIO::TypeDesc::HALF;
+    case PixelType::Float: break;
+    }
+    return OIIO::TypeDesc::FLOAT;
+}
+
+void Write(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc buftype,
+           const void* data) {
+    StagedFile staged(path, true);
+    auto out = OIIO::ImageOutput::create(path);
+    if (!out)
+        throw Error(path + ": no image writer for this file type (" + OIIO::geterror() + ")");
+    if (!out->open(staged.Path(), spec))
+        throw Error(path + ": cannot write image: " + out->geterror());
+    bool ok = out->write_image(buftype, data);
+    ok = out->close() && ok;
+    if (!ok)
+        throw Error(path + ": cannot write image: " + out->geterror());
+    staged.Commit();
+}
+
+}  // namespace
+
+void WriteImage(const std::string& path, const Image& img, PixelType type) {
+    OIIO::ImageSpec spec(img.width, img.height, img.channels, ToTypeDesc(type));
+    if (type == PixelType::Float || type == PixelType::Half)
+        spec.attribute("compression", "zip");
+    Write(path, spec, OIIO::TypeDesc::FLOAT, img.pixels.data());
+}
+
+void WriteImageU8(const std::string& path, int width, int height, int channels,
+                  const std::vector<uint8_t>& pixels) {
+    OIIO::ImageSpec spec(width, height, channels, OIIO::TypeDesc::UINT8);
+    Write(path, spec, OIIO::TypeDesc::UINT8, pixels.data());
+}
+
+Image ReadImage(const std::string& path) {
+    auto in = OIIO::ImageInput::open(path);
+    if (!in)
+        throw Error(path + ": cannot read image: " + OIIO::geterror());
+    const OIIO::ImageSpec& spec = in->spec();
+    if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0 || spec.width > 65536 ||
+        spec.height > 65536 || spec.nchannels > 64)
+        throw Error(path + ": implausible image size");
+    Image img(spec.width, spec.height, spec.nchannels);
+    if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, img.pixels.data()))
+        throw Error(path + ": cannot read image: " + in->geterror());
+    return img;
+}
+
+}  // namespace screenlit

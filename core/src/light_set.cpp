@@ -1,0 +1,154 @@
+// SPDX-License-Identifier: MIT
+#include "screenlit/light_set.h"
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "json_reader.h"
+#include "screenlit/error.h"
+
+namespace fs = std::filesystem;
+
+namespace screenlit {
+
+std::string LightSet::Resolve(const std::string& file) const {
+    fs::path p(file);
+    if (p.is_absolute() && fs::exists(p))
+        return file;
+    fs::path rel = fs::path(base_dir) / p;
+    if (fs::exists(rel) || file.find('\\') == std::string::npos)
+        return p.is_absolute() ? file : rel.string();
+    // RTIBuilder writes Windows paths (C:\...\jpeg-exports\img_0001.jpg): fall back to
+    // the file name beside the manifest, as relight does.
+    std::string name = file.substr(file.find_last_of('\\') + 1);
+    return (fs::path(base_dir) / name).string();
+}
+
+namespace {
+
+std::string BaseDir(const std::string& path) {
+    fs::path parent = fs::path(path).parent_path();
+    return parent.empty() ? std::string(".") : parent.string();
+}
+
+Vec3 CheckDirection(Vec3 v, const std::string& where) {
+    const double len = Length(v);
+    if (!IsFinite(v) || !(len > 1e-6))
+        throw Error(where + ": zero or invalid light vector");
+    v = v / len;
+    if (v.z <= 0.0) {
+        char buf[64];
+        std::snprintf(buf, sizeof buf, "%.4f", v.z);
+        throw Error(where + ": light at or below the horizon (z = " + buf + ")");
+    }
+    return v;
+}
+
+}  // namespace
+
+LightSet ReadLp(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in)
+        throw Error(path + ": cannot open light file");
+    LightSet set;
+    set.source = path;
+    set.base_dir = BaseDir(path);
+    std::string line;
+    size_t lineno = 0;
+    long long count = -1;
+    while (std::getline(in, line)) {
+        ++lineno;
+        if (!line.empty() && line.back() == '\r')
+            line.pop_back();
+        if (line.find_first_not_of(" \t") == std::string::npos)
+            continue;
+        const std::string where = path + ": line " + std::to_string(lineno);
+        if (count < 0) {
+            std::istringstream ss(line);
+            std::string rest;
+            if (!(ss >> count) || (ss >> rest))
+                throw Error(where + ": expected the number of lights on the first line");
+            if (count < 1 || size_t(count) > kMaxLights)
+                throw Error(where + ": light count " + std::to_string(count) + " out of range [1, " +
+                            std::to_string(kMaxLights) + "]");
+            set.lights.reserve(size_t(count));
+            continue;
+        }
+        if (set.lights.size() >= size_t(count))
+            throw Error(path + ": the first line says " + std::to_string(count) +
+                        " lights but the file has more lines");
+        // The last three tokens are the vector; everything before is the path.
+        std::vector<std::string> tok;
+        std::istringstream ss(line);
+        for (std::string t; ss >> t;)
+            tok.push_back(t);
+        if (tok.size() < 4)
+            throw Error(where + ": expected 'path x y z'");
+        double v[3];
+        for (int k = 0; k < 3; ++k) {
+            const std::string& t = tok[tok.size() - 3 + k];
+            char* end = nullptr;
+            v[k] = std::strtod(t.c_str(), &end);
+            if (end != t.c_str() + t.size())
+                throw Error(where + ": '" + t + "' is not a number");
+        }
+        std::string file = tok[0];
+        for (size_t k = 1; k + 3 < tok.size(); ++k)
+            file += " " + tok[k];
+        set.lights.push_back({file, CheckDirection({v[0], v[1], v[2]}, where), 1.0});
+    }
+    if (count < 0)
+        throw Error(path + ": empty light file");
+    if (set.lights.size() != size_t(count))
+        throw Error(path + ": the first line says " + std::to_string(count) + " lights but the file has " +
+                    std::to_string(set.lights.size()));
+    return set;
+}
+
+LightSet ReadCaptureJson(const std::string& path) {
+    nlohmann::json j = JsonReader::ParseFile(path);
+    JsonReader r(j, path);
+    LightSet set;
+    set.source = path;
+    set.base_dir = BaseDir(path);
+    JsonReader shots = r.At("shots");
+    if (shots.Size() < 1 || shots.Size() > kMaxLights)
+        shots.Fail("expected 1 to " + std::to_string(kMaxLights) + " shots");
+    for (size_t i = 0; i < shots.Size(); ++i) {
+        JsonReader s = shots.At(i);
+        JsonReader light = s.At("light");
+        LightSample ls;
+        ls.file = s.At("file").String();
+        if (ls.file.empty())
+            s.At("file").Fail("empty file name");
+        ls.direction = CheckDirection(light.At("direction").Vector3(), path + ": " + light.Path() + ".direction");
+        ls.intensity = light.Number("intensity", 1.0, 1e-9, 1e9);
+        set.lights.push_back(ls);
+    }
+    if (r.Has("black_frame") && !r.Raw()["black_frame"].is_null())
+        set.black_frame = r.At("black_frame").At("file").String();
+    return set;
+}
+
+LightSet ReadLightSet(const std::string& path) {
+    const std::string ext = fs::path(path).extension().string();
+    if (ext == ".json" || ext == ".JSON")
+        return ReadCaptureJson(path);
+    return ReadLp(path);
+}
+
+std::string LpText(const LightSet& set) {
+    std::ostringstream os;
+    os << set.lights.size() << "\n";
+    char buf[128];
+    for (const LightSample& l : set.lights) {
+        std::snprintf(buf, sizeof buf, " %.9f %.9f %.9f\n", l.direction.x, l.direction.y, l.direction.z);
+        os << l.file << buf;
+    }
+    return os.str();
+}
+
+}  // namespace screenlit

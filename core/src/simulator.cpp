@@ -1,0 +1,371 @@
+// SPDX-License-Identifier: MIT
+#include "screenlit/simulator.h"
+
+#include "parallel.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "screenlit/error.h"
+
+namespace screenlit {
+
+SceneKind ParseSceneKind(const std::string& name) {
+    if (name == "sphere") return SceneKind::Sphere;
+    if (name == "relief") return SceneKind::Relief;
+    throw Error("unknown scene '" + name + "' (known: sphere, relief)");
+}
+
+MaterialKind ParseMaterialKind(const std::string& name) {
+    if (name == "matte") return MaterialKind::Matte;
+    if (name == "glossy") return MaterialKind::Glossy;
+    throw Error("unknown material '" + name + "' (known: matte, glossy)");
+}
+
+const char* SceneKindName(SceneKind k) { return k == SceneKind::Sphere ? "sphere" : "relief"; }
+const char* MaterialKindName(MaterialKind k) { return k == MaterialKind::Matte ? "matte" : "glossy"; }
+
+// ---------------------------------------------------------------------------------
+// Scenes: analytic height fields h(x, y) in mm with their gradients.
+
+namespace {
+
+struct HeightSample {
+    double h, hx, hy;  // height and ∂h/∂x, ∂h/∂y
+    float albedo[3];
+};
+
+HeightSample SphereAt(double x, double y, double R) {
+    HeightSample s{};
+    const double r2 = x * x + y * y;
+    if (r2 < R * R) {
+        s.h = std::sqrt(R * R - r2);
+        // Guard the rim, where the gradient diverges: cap the slope (the pixel is then
+        // a near-vertical wall, which is what a camera sees there).
+        const double hh = std::max(s.h, 1e-3 * R);
+        s.hx = -x / hh;
+        s.hy = -y / hh;
+        const double phi = std::atan2(y, x);
+        s.albedo[0] = 0.72f;
+        s.albedo[1] = float(0.50 + 0.10 * std::sin(3.0 * phi));
+        s.albedo[2] = float(0.30 + 0.12 * s.h / R);
+    } else {
+        s.albedo[0] = s.albedo[1] = s.albedo[2] = 0.25f;
+    }
+    return s;
+}
+
+HeightSample ReliefAt(double x, double y, double Rc) {
+    HeightSample s{};
+    const double r = std::sqrt(x * x + y * y);
+    const double rs = std::max(r, 1e-9);
+    double dh_dr = 0.0;
+    // Coin body: a 1.5 mm disc with a smooth (logistic) edge.
+    {
+        const double A = 1.5, w = 0.04 * Rc;
+        const double t = (Rc - r) / w, sg = 1.0 / (1.0 + std::exp(-t));
+        s.h += A * sg;
+        dh_dr += -A * sg * (1.0 - sg) / w;
+    }
+    // Raised rim.
+    {
+        const double A = 1.0, r0 = 0.9 * Rc, w = 0.035 * Rc;
+        const double g = A * std::exp(-std::pow((r - r0) / w, 2));
+        s.h += g;
+        dh_dr += g * (-2.0 * (r - r0) / (w * w));
+    }
+    s.hx += dh_dr * x / rs;
+    s.hy += dh_dr * y / rs;
+    // A ring of beads: A·g(r)·c(θ) with c = ½(1 + cos 16θ).
+    {
+        const double A = 0.6, r0 = 0.74 * Rc, w = 0.03 * Rc;
+        const double g = std::exp(-std::pow((r - r0) / w, 2)), gp = g * (-2.0 * (r - r0) / (w * w));
+        const double th = std::atan2(y, x), c = 0.5 * (1.0 + std::cos(16 * th)), cp = -8.0 * std::sin(16 * th);
+        s.h += A * g * c;
+        s.hx += A * (gp * c * x / rs + g * cp * (-y / (rs * rs)));
+        s.hy += A * (gp * c * y / rs + g * cp * (x / (rs * rs)));
+    }
+    // A "portrait" of Gaussian bumps (centre and size relative to Rc, height in mm).
+    static const double bumps[][4] = {{0.0, 0.12, 2.6, 0.22},  {-0.22, -0.26, 1.6, 0.10},
+                                      {0.22, -0.26, 1.6, 0.10}, {0.0, -0.48, 1.2, 0.07},
+                                      {-0.3, 0.35, 0.9, 0.06},  {0.3, 0.35, 0.9, 0.06}};
+    for (const auto& b : bumps) {
+        const double cx = b[0] * Rc, cy = b[1] * Rc, sg = b[3] * Rc;
+        const double dx = x - cx, dy = y - cy;
+        const double g = b[2] * std::exp(-(dx * dx + dy * dy) / (2 * sg * sg));
+        s.h += g;
+        s.hx += -g * dx / (sg * sg);
+        s.hy += -g * dy / (sg * sg);
+    }
+    if (r < Rc) {
+        const double k = 0.78 + 0.22 * std::min(1.0, std::max(0.0, (s.h - 1.4) / 2.0));
+        s.albedo[0] = float(0.52 * k);
+        s.albedo[1] = float(0.37 * k);
+        s.albedo[2] = float(0.23 * k);
+    } else {
+        s.albedo[0] = 0.16f;
+        s.albedo[1] = 0.19f;
+        s.albedo[2] = 0.24f;
+    }
+    return s;
+}
+
+}  // namespace
+
+Scene::Scene(SceneKind kind, const CameraSpec& cam)
+    : m_kind(kind), m_cam(cam), m_w(cam.width_px), m_h(cam.height_px),
+      m_pixel_mm(cam.field_width_mm / cam.width_px) {
+    const size_t n = size_t(m_w) * m_h;
+    m_height.resize(n);
+    m_normal.resize(n);
+    m_albedo.resize(n * 3);
+    const double size = std::min(cam.field_width_mm, cam.FieldHeightMm());
+    for (int y = 0; y < m_h; ++y)
+        for (int x = 0; x < m_w; ++x) {
+            const Vec3 p = Position(x, y);
+            HeightSample s = kind == SceneKind::Sphere ? SphereAt(p.x, p.y, 0.4 * size)
+                                                       : ReliefAt(p.x, p.y, 0.42 * size);
+            const size_t i = size_t(y) * m_w + x;
+            m_height[i] = float(s.h);
+            m_normal[i] = Normalize(Vec3(-s.hx, -s.hy, 1.0));
+            std::copy(s.albedo, s.albedo + 3, &m_albedo[i * 3]);
+        }
+    BuildHorizon();
+}
+
+Vec3 Scene::Position(int x, int y) const {
+    const double px = (x + 0.5) * m_pixel_mm - 0.5 * m_cam.field_width_mm;
+    const double py = 0.5 * m_cam.FieldHeightMm() - (y + 0.5) * m_pixel_mm;
+    const double h = m_height.empty() ? 0.0 : m_height[size_t(y) * m_w + x];
+    return {px, py, h};
+}
+
+void Scene::BuildHorizon() {
+    m_horizon.assign(size_t(m_w) * m_h * kAzimuths, -1e9f);
+    m_horizon_max.assign(size_t(m_w) * m_h, -1e9f);
+    const float hmax = *std::max_element(m_height.begin(), m_height.end());
+    auto height_at = [&](double fx, double fy) {
+        // Bilinear on pixel centres; outside the image the plane z = 0 continues.
+        int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
+        double ax = fx - x0, ay = fy - y0;
+        auto H = [&](int x, int y) {
+            return (x < 0 || y < 0 || x >= m_w || y >= m_h) ? 0.0f : m_height[size_t(y) * m_w + x];
+        };
+        return (1 - ay) * ((1 - ax) * H(x0, y0) + ax * H(x0 + 1, y0)) +
+               ay * ((1 - ax) * H(x0, y0 + 1) + ax * H(x0 + 1, y0 + 1));
+    };
+    const double maxt = 2.0 * std::max(m_w, m_h);
+    ParallelFor(int64_t(0), int64_t(m_h), [&](int64_t y) {
+        for (int x = 0; x < m_w; ++x) {
+            const size_t i = size_t(y) * m_w + x;
+            const double h0 = m_height[i];
+            for (int a = 0; a < kAzimuths; ++a) {
+                const double phi = 2.0 * kPi * a / kAzimuths;
+                const double dc = std::cos(phi), dr = -std::sin(phi);  // image rows grow downwards
+                double best = -1e9;
+                for (double t = 0.75; t < maxt; t = t * 1.04 + 0.5) {
+                    const double dist = t * m_pixel_mm;
+                    if ((hmax - h0) / dist < best)
+                        break;  // nothing further can rise above the current horizon
+                    const double fx = x + dc * t, fy = y + dr * t;
+                    if (fx < -1 || fy < -1 || fx > m_w || fy > m_h)
+                        break;
+                    best = std::max(best, (height_at(fx, fy) - h0) / dist);
+                }
+                m_horizon[i * kAzimuths + a] = float(best);
+                m_horizon_max[i] = std::max(m_horizon_max[i], float(best));
+            }
+        }
+    });
+}
+
+bool Scene::Visible(int x, int y, Vec3 dir) const {
+    const double hor = std::sqrt(dir.x * dir.x + dir.y * dir.y);
+    if (hor < 1e-12)
+        return dir.z > 0;
+    double phi = std::atan2(dir.y, dir.x);
+    if (phi < 0)
+        phi += 2.0 * kPi;
+    const double f = phi / (2.0 * kPi) * kAzimuths;
+    const int a0 = int(f) % kAzimuths, a1 = (a0 + 1) % kAzimuths;
+    const double t = f - std::floor(f);
+    const float* hz = &m_horizon[(size_t(y) * m_w + x) * kAzimuths];
+    const double horizon = (1 - t) * hz[a0] + t * hz[a1];
+    return dir.z / hor >= horizon;
+}
+
+// ---------------------------------------------------------------------------------
+
+Simulator::Simulator(const CapturePlan& plan, SceneKind scene, Material material, SimulateOptions opt)
+    : m_plan(plan), m_scene(std::make_unique<Scene>(scene, plan.config.camera)), m_material(material),
+      m_opt(opt) {
+    for (const Monitor& mon : plan.config.monitors)
+        if (mon.black_level > 0.0)
+            m_black_emitters.push_back({mon.ScreenCorners(), mon.black_level, mon.profile_exponent});
+}
+
+Simulator::~Simulator() = default;
+
+void Simulator::Shade(const std::vector<Emitter>& emitters, Image& img) const {
+    static constexpr int kN = 8;
+    std::vector<double> t, w;
+    GaussLegendre01(kN, t, w);
+    const Scene& sc = *m_scene;
+    const bool glossy = m_material.kind == MaterialKind::Glossy;
+    const double ks = m_material.specular, e = m_material.shininess;
+    const double spec_norm = ks * (e + 8.0) / (8.0 * kPi);
+    const double gain = 1.0 / m_plan.irradiance_unit;
+    const Vec3 view(0, 0, 1);
+    // Below this n·h the lobe (n·h)^e is under 1e-7 of its peak: skip the pow().
+    const double nh_min = std::pow(1e-7, 1.0 / e);
+    ParallelFor(int64_t(0), int64_t(sc.Height()), [&](int64_t y) {
+        for (int x = 0; x < sc.Width(); ++x) {
+            const Vec3 P = sc.Position(x, int(y));
+            const Vec3 n = sc.Normal(x, int(y));
+            const float* rho = sc.Albedo(x, int(y));
+            double diffuse = 0.0, specular = 0.0;  // ∫ L cos dω / π  and  ∫ L cos f_s dω
+            for (const Emitter& em : emitters) {
+                const Quad& q = em.quad;
+                const Vec3 e1 = q[1] - q[0], e2 = q[3] - q[0];
+                const double area = Length(Cross(e1, e2));
+                const Vec3 nm = QuadNormalTowards(q, P);
+                bool all_visible = true, above = true;
+                // The lowest elevation over a planar patch is at a corner (z/ρ is
+                // quasi-concave along each edge), so corners above the horizon mean
+                // the whole patch is unshadowed.
+                double min_tan = 1e30;
+                for (const Vec3& c : q) {
+                    const Vec3 r = c - P;
+                    above = above && Dot(n, r) > 0.0;
+                    const double hor = std::sqrt(r.x * r.x + r.y * r.y);
+                    min_tan = std::min(min_tan, hor > 0.0 ? r.z / hor : 1e30);
+                }
+                const bool unshadowed = min_tan > sc.MaxHorizon(x, int(y)) + 1e-6;
+                if (unshadowed && above && !glossy && em.profile_exponent == 0.0) {
+                    diffuse += Dot(n, QuadVectorIrradiance(q, P, em.radiance)) / kPi;  // exact
+                    continue;
+                }
+                double dsum = 0.0, ssum = 0.0;
+                for (int i = 0; i < kN; ++i)
+                    for (int j = 0; j < kN; ++j) {
+                        const Vec3 Q = q[0] + e1 * t[i] + e2 * t[j];
+                        const Vec3 r = Q - P;
+                        const double d2 = Dot(r, r);
+                        const Vec3 om = r / std::sqrt(d2);
+                        const double cos_e = -Dot(nm, om);
+                        const double cos_r = Dot(n, om);
+                        if (cos_e <= 0.0 || cos_r <= 0.0)
+                            continue;
+                        if (!unshadowed && !sc.Visible(x, int(y), om)) {
+                            all_visible = false;
+                            continue;
+                        }
+                        double L = em.radiance;
+                        if (em.profile_exponent != 0.0)
+                            L *= std::pow(cos_e, em.profile_exponent);
+                        const double wgt = w[i] * w[j] * area * L * cos_e / d2 * cos_r;  // dE
+                        dsum += wgt;
+                        if (glossy) {
+                            const double nh = Dot(n, Normalize(om + view));
+                            if (nh > nh_min)
+                                ssum += wgt * spec_norm * std::pow(nh, e);
+                        }
+                    }
+                if (all_visible && above && em.profile_exponent == 0.0)
+                    dsum = Dot(n, QuadVectorIrradiance(q, P, em.radiance));  // exact
+                diffuse += dsum / kPi;
+                specular += ssum;
+            }
+            for (int c = 0; c < 3; ++c) {
+                const double v = gain * (rho[c] * diffuse + specular) + m_opt.ambient * rho[c];
+                img.at(x, int(y), c) = float(v);
+            }
+        }
+    });
+}
+
+void Simulator::AddNoise(Image& img, uint64_t stream) const {
+    if (m_opt.noise_sigma > 0.0) {
+        ParallelFor(int64_t(0), int64_t(img.height), [&](int64_t y) {
+            // One generator per (seed, image, row): identical results for any thread count.
+            std::seed_seq seq{uint32_t(m_opt.seed), uint32_t(m_opt.seed >> 32), uint32_t(stream), uint32_t(y)};
+            std::mt19937_64 rng(seq);
+            std::normal_distribution<float> nd(0.0f, float(m_opt.noise_sigma));
+            float* row = &img.pixels[size_t(y) * img.width * img.channels];
+            for (int k = 0; k < img.width * img.channels; ++k)
+                row[k] += nd(rng);
+        });
+    }
+    if (m_opt.quantize8)
+        for (float& v : img.pixels)
+            v = std::round(std::clamp(v, 0.0f, 1.0f) * 255.0f) / 255.0f;
+}
+
+Image Simulator::RenderShot(size_t i) const {
+    const Shot& shot = m_plan.shots.at(i);
+    const Monitor& mon = m_plan.config.monitors[shot.patch.monitor];
+    std::vector<Emitter> em = m_black_emitters;
+    em.push_back({shot.corners_mm, mon.PatchRadiance() - mon.black_level, mon.profile_exponent});
+    Image img(m_scene->Width(), m_scene->Height(), 3);
+    Shade(em, img);
+    AddNoise(img, i + 1);
+    return img;
+}
+
+Image Simulator::RenderBlack() const {
+    Image img(m_scene->Width(), m_scene->Height(), 3);
+    Shade(m_black_emitters, img);
+    AddNoise(img, 0);
+    return img;
+}
+
+Image Simulator::RenderDistant(Vec3 l) const {
+    if (!IsFinite(l) || Length(l) < 1e-9)
+        throw Error("light direction must be a non-zero vector");
+    l = Normalize(l);
+    const Scene& sc = *m_scene;
+    Image img(sc.Width(), sc.Height(), 3);
+    const double ks = m_material.specular, e = m_material.shininess;
+    const double spec_norm = ks * (e + 8.0) / (8.0 * kPi);
+    const Vec3 hv = Normalize(l + Vec3(0, 0, 1));
+    ParallelFor(int64_t(0), int64_t(sc.Height()), [&](int64_t y) {
+        for (int x = 0; x < sc.Width(); ++x) {
+            const Vec3 n = sc.Normal(x, int(y));
+            const double cos_r = Dot(n, l);
+            double spec = 0.0, shade = 0.0;
+            if (cos_r > 0.0 && sc.Visible(x, int(y), l)) {
+                shade = cos_r;
+                if (m_material.kind == MaterialKind::Glossy)
+                    spec = kPi * spec_norm * std::pow(std::max(0.0, Dot(n, hv)), e) * cos_r;
+            }
+            const float* rho = sc.Albedo(x, int(y));
+            for (int c = 0; c < 3; ++c)
+                img.at(x, int(y), c) = float(rho[c] * shade + spec);
+        }
+    });
+    return img;
+}
+
+Image Simulator::NormalMap() const {
+    Image img(m_scene->Width(), m_scene->Height(), 3);
+    for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x) {
+            Vec3 n = m_scene->Normal(x, y);
+            img.at(x, y, 0) = float(n.x);
+            img.at(x, y, 1) = float(n.y);
+            img.at(x, y, 2) = float(n.z);
+        }
+    return img;
+}
+
+Image Simulator::AlbedoMap() const {
+    Image img(m_scene->Width(), m_scene->Height(), 3);
+    for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x)
+            for (int c = 0; c < 3; ++c)
+                img.at(x, y, c) = m_scene->Albedo(x, y)[c];
+    return img;
+}
+
+}  // namespace screenlit
