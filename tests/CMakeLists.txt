@@ -1,1 +1,27 @@
+# Unit tests (Catch2 v2, one binary for the core) and end-to-end CLI tests.
+include(Catch)
 
+add_executable(test_core
+  test_patch_light.cpp
+  test_capture_config.cpp
+  test_plan.cpp
+  test_light_set.cpp
+  test_simulator.cpp
+  test_staged_output.cpp
+)
+target_link_libraries(test_core PRIVATE screenlit::core Catch2::Catch2WithMain screenlit_warnings)
+target_compile_definitions(test_core PRIVATE
+  SCREENLIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  SCREENLIT_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+catch_discover_tests(test_core TEST_PREFIX "core: ")
+
+if(SCREENLIT_BUILD_TOOLS)
+  add_executable(test_cli test_cli.cpp)
+  target_link_libraries(test_cli PRIVATE screenlit::core Catch2::Catch2WithMain screenlit_warnings)
+  target_compile_definitions(test_cli PRIVATE
+    SCREENLIT_CLI="$<TARGET_FILE:screenlit>"
+    SCREENLIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    SCREENLIT_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+  add_dependencies(test_cli screenlit)
+  catch_discover_tests(test_cli TEST_PREFIX "cli: ")
+endif()

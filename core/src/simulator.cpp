@@ -34,22 +34,28 @@ namespace {
 struct HeightSample {
     double h, hx, hy;  // height and ∂h/∂x, ∂h/∂y
     float albedo[3];
+    bool object;       // false on the table
 };
 
+// A hemisphere of radius R standing on a table; its apex is the object point (the
+// origin), so the table is the plane z = −R.
 HeightSample SphereAt(double x, double y, double R) {
     HeightSample s{};
     const double r2 = x * x + y * y;
+    s.h = -R;
     if (r2 < R * R) {
-        s.h = std::sqrt(R * R - r2);
+        const double z = std::sqrt(R * R - r2);
+        s.h = z - R;
+        s.object = true;
         // Guard the rim, where the gradient diverges: cap the slope (the pixel is then
         // a near-vertical wall, which is what a camera sees there).
-        const double hh = std::max(s.h, 1e-3 * R);
+        const double hh = std::max(z, 1e-3 * R);
         s.hx = -x / hh;
         s.hy = -y / hh;
         const double phi = std::atan2(y, x);
         s.albedo[0] = 0.72f;
         s.albedo[1] = float(0.50 + 0.10 * std::sin(3.0 * phi));
-        s.albedo[2] = float(0.30 + 0.12 * s.h / R);
+        s.albedo[2] = float(0.30 + 0.12 * z / R);
     } else {
         s.albedo[0] = s.albedo[1] = s.albedo[2] = 0.25f;
     }
@@ -99,6 +105,7 @@ HeightSample ReliefAt(double x, double y, double Rc) {
         s.hy += -g * dy / (sg * sg);
     }
     if (r < Rc) {
+        s.object = true;
         const double k = 0.78 + 0.22 * std::min(1.0, std::max(0.0, (s.h - 1.4) / 2.0));
         s.albedo[0] = float(0.52 * k);
         s.albedo[1] = float(0.37 * k);
@@ -120,6 +127,7 @@ Scene::Scene(SceneKind kind, const CameraSpec& cam)
     m_height.resize(n);
     m_normal.resize(n);
     m_albedo.resize(n * 3);
+    m_object.resize(n);
     const double size = std::min(cam.field_width_mm, cam.FieldHeightMm());
     for (int y = 0; y < m_h; ++y)
         for (int x = 0; x < m_w; ++x) {
@@ -130,6 +138,7 @@ Scene::Scene(SceneKind kind, const CameraSpec& cam)
             m_height[i] = float(s.h);
             m_normal[i] = Normalize(Vec3(-s.hx, -s.hy, 1.0));
             std::copy(s.albedo, s.albedo + 3, &m_albedo[i * 3]);
+            m_object[i] = s.object ? 1 : 0;
         }
     BuildHorizon();
 }
@@ -146,11 +155,11 @@ void Scene::BuildHorizon() {
     m_horizon_max.assign(size_t(m_w) * m_h, -1e9f);
     const float hmax = *std::max_element(m_height.begin(), m_height.end());
     auto height_at = [&](double fx, double fy) {
-        // Bilinear on pixel centres; outside the image the plane z = 0 continues.
+        // Bilinear on pixel centres; outside the image the border continues.
         int x0 = int(std::floor(fx)), y0 = int(std::floor(fy));
         double ax = fx - x0, ay = fy - y0;
         auto H = [&](int x, int y) {
-            return (x < 0 || y < 0 || x >= m_w || y >= m_h) ? 0.0f : m_height[size_t(y) * m_w + x];
+            return m_height[size_t(std::clamp(y, 0, m_h - 1)) * m_w + std::clamp(x, 0, m_w - 1)];
         };
         return (1 - ay) * ((1 - ax) * H(x0, y0) + ax * H(x0 + 1, y0)) +
                ay * ((1 - ax) * H(x0, y0 + 1) + ax * H(x0 + 1, y0 + 1));
@@ -212,7 +221,7 @@ void Simulator::Shade(const std::vector<Emitter>& emitters, Image& img) const {
     std::vector<double> t, w;
     GaussLegendre01(kN, t, w);
     const Scene& sc = *m_scene;
-    const bool glossy = m_material.kind == MaterialKind::Glossy;
+    const bool glossy_material = m_material.kind == MaterialKind::Glossy;
     const double ks = m_material.specular, e = m_material.shininess;
     const double spec_norm = ks * (e + 8.0) / (8.0 * kPi);
     const double gain = 1.0 / m_plan.irradiance_unit;
@@ -224,6 +233,7 @@ void Simulator::Shade(const std::vector<Emitter>& emitters, Image& img) const {
             const Vec3 P = sc.Position(x, int(y));
             const Vec3 n = sc.Normal(x, int(y));
             const float* rho = sc.Albedo(x, int(y));
+            const bool glossy = glossy_material && sc.OnObject(x, int(y));
             double diffuse = 0.0, specular = 0.0;  // ∫ L cos dω / π  and  ∫ L cos f_s dω
             for (const Emitter& em : emitters) {
                 const Quad& q = em.quad;
@@ -336,7 +346,7 @@ Image Simulator::RenderDistant(Vec3 l) const {
             double spec = 0.0, shade = 0.0;
             if (cos_r > 0.0 && sc.Visible(x, int(y), l)) {
                 shade = cos_r;
-                if (m_material.kind == MaterialKind::Glossy)
+                if (m_material.kind == MaterialKind::Glossy && sc.OnObject(x, int(y)))
                     spec = kPi * spec_norm * std::pow(std::max(0.0, Dot(n, hv)), e) * cos_r;
             }
             const float* rho = sc.Albedo(x, int(y));

@@ -8,7 +8,8 @@
 //    (a hemisphere on a plane) or `relief` (a coin-like bas-relief); cast shadows come
 //    from a horizon map of the height field;
 //  * materials: `matte` (Lambertian, BRDF ρ/π) or `glossy` (Lambertian plus a
-//    normalised Blinn–Phong lobe ks·(e+8)/(8π)·(n·h)^e, white);
+//    normalised Blinn–Phong lobe ks·(e+8)/(8π)·(n·h)^e, white) on the object; the
+//    table around it is always matte;
 //  * each shot is the patch integrated as an area light (8×8 Gauss–Legendre samples per
 //    patch, each with its own cast-shadow test, the exact polygon formula where a matte
 //    point sees the whole patch), plus the monitors' black level over the whole screen
@@ -61,6 +62,8 @@ public:
     Vec3 Position(int x, int y) const;
     Vec3 Normal(int x, int y) const { return m_normal[size_t(y) * m_w + x]; }
     const float* Albedo(int x, int y) const { return &m_albedo[(size_t(y) * m_w + x) * 3]; }
+    /// True on the object, false on the (always matte) table around it.
+    bool OnObject(int x, int y) const { return m_object[size_t(y) * m_w + x] != 0; }
     /// False if the height field blocks direction `dir` from pixel (x, y).
     bool Visible(int x, int y, Vec3 dir) const;
     /// The highest horizon (tan of elevation) around pixel (x, y), over all azimuths:
@@ -74,6 +77,7 @@ private:
     double m_pixel_mm;
     std::vector<float> m_height, m_albedo, m_horizon, m_horizon_max;  // horizon: tan of the elevation, per azimuth bin
     std::vector<Vec3> m_normal;
+    std::vector<uint8_t> m_object;
     static constexpr int kAzimuths = 48;
     void BuildHorizon();
 };

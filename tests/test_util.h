@@ -1,0 +1,35 @@
+// SPDX-License-Identifier: MIT
+// Helpers shared by the tests: scratch folders and sample configurations.
+#pragma once
+
+#include <filesystem>
+#include <random>
+#include <string>
+
+namespace screenlit::test {
+
+/// A fresh empty folder under the system temp dir, removed when the object dies.
+class ScratchDir {
+public:
+    ScratchDir() {
+        std::random_device rd;
+        m_path = std::filesystem::temp_directory_path() /
+                 ("screenlit-test-" + std::to_string(rd()) + std::to_string(rd()));
+        std::filesystem::create_directories(m_path);
+    }
+    ~ScratchDir() {
+        std::error_code ec;
+        std::filesystem::remove_all(m_path, ec);
+    }
+    std::string operator/(const std::string& name) const { return (m_path / name).string(); }
+    std::string Path() const { return m_path.string(); }
+
+private:
+    std::filesystem::path m_path;
+};
+
+inline std::string SampleConfig(const std::string& name) {
+    return std::string(SCREENLIT_SOURCE_DIR) + "/sample_configs/" + name;
+}
+
+}  // namespace screenlit::test
