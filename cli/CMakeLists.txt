@@ -4,6 +4,10 @@ add_executable(screenlit
   progress.cpp
   cmd_plan.cpp
   cmd_simulate.cpp
+  cmd_fit.cpp
+  cmd_relight.cpp
+  cmd_eval.cpp
+  cmd_info.cpp
 )
 target_compile_definitions(screenlit PRIVATE SCREENLIT_VERSION="${PROJECT_VERSION}")
 target_link_libraries(screenlit PRIVATE screenlit::core CLI11::CLI11 nlohmann_json::nlohmann_json

@@ -44,6 +44,10 @@ const CommandEntry kCommands[] = {
     {"plan", "plan a monitor capture: patterns, capture.json, lights.lp", screenlit::cli::SetupPlan},
     {"simulate", "render a monitor capture (or a distant-light truth image) of a synthetic scene",
      screenlit::cli::SetupSimulate},
+    {"fit", "fit HSH + photometric stereo to a capture and write a relightable EXR (.rexr)", screenlit::cli::SetupFit},
+    {"relight", "render a .rexr under a light direction", screenlit::cli::SetupRelight},
+    {"eval", "RMSE of a .rexr's relit images against held-out photos", screenlit::cli::SetupEval},
+    {"info", "describe a .rexr", screenlit::cli::SetupInfo},
 };
 
 }  // namespace

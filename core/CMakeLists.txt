@@ -1,6 +1,11 @@
 # screenlit core: the library every part links (math, geometry, file formats, simulator).
 add_library(screenlit_core STATIC
   src/capture_config.cpp
+  src/fit.cpp
+  src/hsh.cpp
+  src/photo_stack.cpp
+  src/relight.cpp
+  src/rexr.cpp
   src/image_io.cpp
   src/json_reader.cpp
   src/light_set.cpp
@@ -15,4 +20,4 @@ target_include_directories(screenlit_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/inc
 set_target_properties(screenlit_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_link_libraries(screenlit_core
   PUBLIC  Threads::Threads
-  PRIVATE OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json Eigen3::Eigen screenlit_warnings)
+  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR nlohmann_json::nlohmann_json Eigen3::Eigen screenlit_warnings)

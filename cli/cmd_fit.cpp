@@ -1,0 +1,83 @@
+// SPDX-License-Identifier: MIT
+// screenlit fit INPUT -o OUT.rexr [--order N|auto] [--input-colorspace NAME] …
+#include <chrono>
+#include <cstdio>
+#include <memory>
+
+#include <OpenImageIO/imageio.h>
+
+#include "command.h"
+#include "progress.h"
+#include "screenlit/error.h"
+#include "screenlit/fit.h"
+
+namespace screenlit::cli {
+
+namespace {
+
+struct FitArgs {
+    std::string input, output, order = "auto", colorspace;
+    int threads = 0;
+    double blend_width = 15.0, lambda = -1.0;
+    bool float_coeffs = false, force = false;
+};
+
+int RunFit(const FitArgs& a) {
+    FitOptions opt;
+    if (a.order != "auto") {
+        try {
+            size_t used = 0;
+            opt.order = std::stoi(a.order, &used);
+            if (used != a.order.size())
+                throw std::invalid_argument("");
+        } catch (const std::exception&) {
+            throw Error("--order: expected a number 1-5 or 'auto', got '" + a.order + "'");
+        }
+        if (opt.order < 1)
+            throw Error("--order: expected a number 1-5 or 'auto', got '" + a.order + "'");
+    }
+    if (a.output.size() < 5 || a.output.substr(a.output.size() - 5) != ".rexr")
+        throw Error(a.output + ": the output must be a .rexr file");
+    opt.lambda = a.lambda;
+    opt.encoding = ParseInputEncoding(a.colorspace);
+    opt.float_coefficients = a.float_coeffs;
+    opt.blend_width_deg = a.blend_width;
+    opt.force = a.force;
+    if (a.threads > 0)
+        OIIO::attribute("threads", a.threads);
+    const LightSet set = ReadLightSet(a.input);
+    const auto t0 = std::chrono::steady_clock::now();
+    FitReport rep;
+    {
+        ProgressBar bar("fit");
+        rep = FitCapture(set, opt, a.output, bar.Fn());
+    }
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("fitted %zu photos (%dx%d, %s) with HSH order %d (%d terms), lambda %.4g\n", rep.photos, rep.width,
+                rep.height, rep.encoding.c_str(), rep.order, (rep.order + 1) * (rep.order + 1), rep.lambda);
+    std::printf("fit RMSE %.3f, leave-one-out RMSE %.3f (0-255 of linear values), %.2f s\n", rep.rmse,
+                rep.loocv_rmse, secs);
+    std::printf("wrote %s\n", a.output.c_str());
+    return 0;
+}
+
+}  // namespace
+
+RunFn SetupFit(CLI::App& cmd) {
+    auto a = std::make_shared<FitArgs>();
+    cmd.add_option("input", a->input, "capture.json or .lp file (image paths relative to it)")->required();
+    cmd.add_option("-o,--output", a->output, "the relightable EXR to write (.rexr)")->required();
+    cmd.add_option("--order", a->order, "HSH order 1-5, or auto (leave-one-out cross-validation)")
+        ->capture_default_str();
+    cmd.add_option("--lambda", a->lambda, "ridge regularisation weight (default: auto)");
+    cmd.add_option("--input-colorspace", a->colorspace,
+                   "decode the photos as sRGB or linear (default: 8/16-bit sRGB, float linear)");
+    cmd.add_option("--threads", a->threads, "worker threads (default: all cores)")->check(CLI::Range(0, 256));
+    cmd.add_option("--blend-width", a->blend_width, "degrees over which relit blends HSH into Lambert")
+        ->check(CLI::Range(0.0, 90.0))->capture_default_str();
+    cmd.add_flag("--float", a->float_coeffs, "store coefficients as float (default half)");
+    cmd.add_flag("--force", a->force, "replace an existing output");
+    return [a] { return RunFit(*a); };
+}
+
+}  // namespace screenlit::cli

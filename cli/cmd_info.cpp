@@ -1,0 +1,37 @@
+// SPDX-License-Identifier: MIT
+// screenlit info F.rexr
+#include <algorithm>
+#include <cstdio>
+#include <memory>
+
+#include "command.h"
+#include "screenlit/rexr.h"
+
+namespace screenlit::cli {
+
+RunFn SetupInfo(CLI::App& cmd) {
+    auto file = std::make_shared<std::string>();
+    cmd.add_option("file", *file, "a relightable EXR (.rexr)")->required();
+    return [file] {
+        RexrReader r(*file);
+        const RexrHeader& h = r.Header();
+        double zmin = 90, zmax = 0;
+        for (const Vec3& d : h.light_directions) {
+            zmin = std::min(zmin, ZenithDeg(d));
+            zmax = std::max(zmax, ZenithDeg(d));
+        }
+        std::printf("%s: screenlit relightable EXR\n", file->c_str());
+        std::printf("  size            %d x %d\n", h.width, h.height);
+        std::printf("  model           HSH (%s) order %d, %d coefficients per channel, %s\n", h.basis.c_str(), h.order,
+                    h.Terms(), h.float_coefficients ? "float" : "half");
+        std::printf("  layers          R,G,B preview; hsh.c00..c%02d.{R,G,B}; N.{X,Y,Z}; albedo.{R,G,B}\n", h.Terms() - 1);
+        std::printf("  sampled lights  %zu, zenith %.1f-%.1f deg\n", h.light_directions.size(), zmin, zmax);
+        std::printf("  sampled region  cone of %.1f deg; blend width %.1f deg\n", h.sampled_cone_deg, h.blend_width_deg);
+        std::printf("  default light   %.4f, %.4f, %.4f\n", h.default_light.x, h.default_light.y, h.default_light.z);
+        std::printf("  fit RMSE        %.3f (0-255), regularisation %.4g\n", h.fit_rmse, h.regularization);
+        std::printf("  colour space    %s\n", h.color_space.c_str());
+        return 0;
+    };
+}
+
+}  // namespace screenlit::cli

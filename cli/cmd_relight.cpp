@@ -1,0 +1,71 @@
+// SPDX-License-Identifier: MIT
+// screenlit relight IN.rexr --light x,y,z [--mode …] -o OUT.{exr,png,tif,jpg}
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+
+#include "command.h"
+#include "screenlit/error.h"
+#include "screenlit/relight.h"
+#include "screenlit/staged_output.h"
+
+namespace screenlit::cli {
+
+namespace {
+
+struct RelightArgs {
+    std::string input, output, light, mode = "relit";
+    double intensity = 1.0;
+    bool force = false;
+};
+
+float EncodeSrgb(float v) {
+    v = std::clamp(v, 0.0f, 1.0f);
+    return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
+}
+
+int RunRelight(const RelightArgs& a) {
+    const RelightMode mode = ParseRelightMode(a.mode);
+    RexrReader reader(a.input);
+    Vec3 l = a.light.empty() ? reader.Header().default_light : ParseVec3(a.light, "--light");
+    if (Length(l) < 1e-9)
+        throw Error("--light: zero vector");
+    l = Normalize(l);
+    RefuseToOverwriteInput(a.output, {a.input});
+    Image img = RelightFile(reader, l, mode, a.intensity);
+    std::string ext = std::filesystem::path(a.output).extension().string();
+    for (char& c : ext)
+        c = char(std::tolower((unsigned char)c));
+    PixelType type = PixelType::Float;
+    if (ext != ".exr") {
+        // Display files: normals as (n+1)/2, everything else sRGB-encoded.
+        for (float& v : img.pixels)
+            v = mode == RelightMode::Normal ? std::clamp(0.5f * (v + 1.0f), 0.0f, 1.0f) : EncodeSrgb(v);
+        type = (ext == ".tif" || ext == ".tiff" || ext == ".png16") ? PixelType::UInt16 : PixelType::UInt8;
+    }
+    StagedFile f(a.output, a.force);
+    WriteImage(f.Path(), img, type);
+    f.Commit();
+    std::printf("wrote %s (%s, light %.4f,%.4f,%.4f, blend alpha %.2f)\n", a.output.c_str(), RelightModeName(mode), l.x,
+                l.y, l.z, mode == RelightMode::Relit ? BlendAlpha(reader.Header(), l) : 0.0);
+    return 0;
+}
+
+}  // namespace
+
+RunFn SetupRelight(CLI::App& cmd) {
+    auto a = std::make_shared<RelightArgs>();
+    cmd.add_option("input", a->input, "a relightable EXR (.rexr)")->required();
+    cmd.add_option("--light", a->light, "light direction x,y,z (default: the file's default light)");
+    cmd.add_option("--mode", a->mode, "relit | hsh | lambert | normal | albedo")->capture_default_str();
+    cmd.add_option("--intensity", a->intensity, "scale")->check(CLI::Range(0.0, 1e6))->capture_default_str();
+    cmd.add_option("-o,--output", a->output, "output image (.exr linear float; .png/.jpg/.tif display-encoded)")
+        ->required();
+    cmd.add_flag("--force", a->force, "replace an existing output");
+    return [a] { return RunRelight(*a); };
+}
+
+}  // namespace screenlit::cli

@@ -1,0 +1,57 @@
+// SPDX-License-Identifier: MIT
+// screenlit — fitting a capture: per-pixel HSH coefficients (regularised least squares,
+// one shared projection matrix) and Lambertian photometric stereo (normal, albedo, with
+// shadow/highlight rejection), streamed in row bands into a .rexr.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "screenlit/light_set.h"
+#include "screenlit/photo_stack.h"
+#include "screenlit/progress.h"
+
+namespace screenlit {
+
+struct FitOptions {
+    int order = 0;              ///< HSH order 1–5; 0 = auto (leave-one-out CV)
+    double lambda = -1.0;       ///< ridge weight; < 0 = auto
+    InputEncoding encoding = InputEncoding::Auto;
+    bool float_coefficients = false;
+    double blend_width_deg = 15.0;
+    bool force = false;
+    size_t band_bytes = size_t(192) << 20;  ///< photo samples held at once
+};
+
+struct FitReport {
+    int width = 0, height = 0, order = 0;
+    size_t photos = 0;
+    double lambda = 0.0, rmse = 0.0, loocv_rmse = 0.0;
+    std::string encoding;
+};
+
+/// The T×N projection P = (AᵀA + λ·s·R)⁻¹Aᵀ (row-major) for lights `dirs`, where A is
+/// the N×T HSH basis matrix, R = diag((l(l+1))²)/(n(n+1))² penalises high orders and
+/// s = tr(AᵀA)/T makes λ scale-free. Plain least squares for λ = 0.
+std::vector<double> HshProjection(const std::vector<Vec3>& dirs, int order, double lambda);
+
+/// Leave-one-out RMSE (same units as `samples`) of an HSH fit of (order, λ), over the
+/// columns of `samples` (N rows, `cols` columns, row-major), in closed form.
+double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, const float* samples, size_t cols);
+
+struct LambertPixel {
+    Vec3 normal{0, 0, 1};
+    float albedo[3] = {0, 0, 0};
+    bool ok = false;
+};
+
+/// Woodham photometric stereo for one pixel with rank trimming (drop the darkest 20 %
+/// and brightest 10 % when N ≥ 10) and attached-shadow rejection (n·l < 0.05), then
+/// per-channel albedo ρ_c = Σ I_c (n·l) / Σ (n·l)². `rgb` is N×3 (intensity-corrected).
+LambertPixel PhotometricStereo(const std::vector<Vec3>& dirs, const float* rgb);
+
+/// The whole fit, streamed into `out` (.rexr). Throws Error on bad input.
+FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::string& out,
+                     const ProgressFn& progress = nullptr);
+
+}  // namespace screenlit

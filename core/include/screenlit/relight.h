@@ -1,0 +1,30 @@
+// SPDX-License-Identifier: MIT
+// screenlit — relighting a .rexr under any light direction: HSH inside the sampled
+// region, blended towards Lambert outside it (paper §5, eq. 3). Used by the CLI, the
+// evaluation tools and (later) the OIIO plugin alike.
+#pragma once
+
+#include <string>
+
+#include "screenlit/image_io.h"
+#include "screenlit/rexr.h"
+
+namespace screenlit {
+
+enum class RelightMode { Relit, Hsh, Lambert, Normal, Albedo };
+RelightMode ParseRelightMode(const std::string& name);  ///< Error on unknown names
+const char* RelightModeName(RelightMode m);
+
+/// Blend weight α of the Lambertian model for light `l`: 0 inside the sampled region
+/// (zenith ≤ sampled cone), rising linearly to 1 over the blend width beyond it.
+double BlendAlpha(const RexrHeader& h, Vec3 l);
+
+/// Relights one band into interleaved RGB (band.rows × width × 3), times `intensity`.
+/// Normal mode returns the unit normal XYZ; albedo mode the Lambertian albedo.
+void RelightBand(const RexrHeader& h, const RexrBand& band, Vec3 l, RelightMode mode, double intensity,
+                 float* rgb);
+
+/// Relights a whole file (streamed band by band into the output image).
+Image RelightFile(RexrReader& reader, Vec3 l, RelightMode mode, double intensity = 1.0);
+
+}  // namespace screenlit

@@ -1,0 +1,82 @@
+// SPDX-License-Identifier: MIT
+// screenlit — the relightable EXR (.rexr): a valid OpenEXR file holding per-pixel HSH
+// coefficients, the Lambertian normal and albedo, and an RGB preview. The layout is
+// specified in docs/format.md; the reader validates every header value before it
+// allocates anything.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "screenlit/vec3.h"
+
+namespace screenlit {
+
+constexpr int kRexrVersion = 1;
+constexpr int kRexrMaxDimension = 65536;
+
+struct RexrHeader {
+    int width = 0, height = 0;
+    int order = 2;                     ///< HSH order n: (n+1)² coefficients per channel
+    std::string basis = "hsh-rti";     ///< the RTI tools' HSH convention
+    std::vector<Vec3> light_directions;///< the sampled lights
+    double sampled_cone_deg = 45.0;    ///< the sampled region: lights within this zenith angle
+    double blend_width_deg = 15.0;     ///< α ramps 0→1 over this angle beyond the region
+    Vec3 default_light{0, 0, 1};
+    double fit_rmse = 0.0;             ///< RMSE of the fit on its own photos, 0–255 scale
+    double regularization = 0.0;       ///< λ of the ridge penalty used
+    std::string color_space = "lin_rec709";
+    bool float_coefficients = false;   ///< half by default
+
+    int Terms() const { return (order + 1) * (order + 1); }
+};
+
+/// Per-pixel data of a band of rows [y0, y0+rows), planar per quantity, row-major.
+struct RexrBand {
+    int y0 = 0, rows = 0, width = 0, terms = 0;
+    std::vector<float> coeff;    ///< [term][channel][pixel]: terms·3·rows·width
+    std::vector<float> normal;   ///< [axis][pixel]
+    std::vector<float> albedo;   ///< [channel][pixel]
+    std::vector<float> preview;  ///< [channel][pixel]
+    void Resize(int y0_, int rows_, int width_, int terms_);
+    size_t Pixels() const { return size_t(rows) * width; }
+};
+
+/// Streams a .rexr to disk band by band (scanline EXR, ZIP). Writes to a temporary
+/// name; Finish() renames it into place. Destroying an unfinished writer removes it.
+class RexrWriter {
+public:
+    RexrWriter(const std::string& path, const RexrHeader& header, bool force);
+    ~RexrWriter();
+    /// Bands must arrive in order, top to bottom.
+    void WriteBand(const RexrBand& band);
+    /// The fit RMSE is known only after the last band: it is patched into the (fixed
+    /// size) float attribute screenlit:fitRMSE when the file is finished.
+    void SetFitRmse(double rmse);
+    /// Closes the file, patches the RMSE and renames it into place.
+    void Finish();
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> m;
+};
+
+/// Opens a .rexr (or any EXR with screenlit:* attributes) and reads bands.
+class RexrReader {
+public:
+    explicit RexrReader(const std::string& path);
+    ~RexrReader();
+    const RexrHeader& Header() const;
+    /// Reads rows [y0, y0+rows) (all channels) into `band`.
+    void ReadBand(int y0, int rows, RexrBand& band);
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> m;
+};
+
+/// Cheap check: does the file start with the EXR magic number?
+bool IsExrFile(const std::string& path);
+
+}  // namespace screenlit

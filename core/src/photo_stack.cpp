@@ -1,0 +1,119 @@
+// SPDX-License-Identifier: MIT
+#include "screenlit/photo_stack.h"
+
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+
+#include "screenlit/error.h"
+
+namespace screenlit {
+
+InputEncoding ParseInputEncoding(const std::string& name) {
+    std::string n = name;
+    std::transform(n.begin(), n.end(), n.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    if (n.empty() || n == "auto") return InputEncoding::Auto;
+    if (n == "srgb" || n == "srgb_texture" || n == "srgb_tx") return InputEncoding::SRGB;
+    if (n == "linear" || n == "lin_rec709" || n == "scene_linear" || n == "raw") return InputEncoding::Linear;
+    throw Error("--input-colorspace: unknown colour space '" + name + "' (known: sRGB, linear)");
+}
+
+namespace {
+
+float SrgbToLinear(float v) {
+    return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
+}
+
+}  // namespace
+
+struct PhotoStack::Impl {
+    std::vector<std::string> files;
+    std::vector<std::unique_ptr<OIIO::ImageInput>> inputs;
+    std::vector<bool> srgb;
+    std::vector<std::mutex> locks;
+    int width = 0, height = 0, align = 1;
+    float lut8[256];
+    explicit Impl(size_t n) : locks(n) {}
+};
+
+PhotoStack::PhotoStack(const std::vector<std::string>& files, InputEncoding enc)
+    : m(std::make_unique<Impl>(files.size())) {
+    m->files = files;
+    for (int i = 0; i < 256; ++i)
+        m->lut8[i] = SrgbToLinear(i / 255.0f);
+    for (size_t i = 0; i < files.size(); ++i) {
+        auto in = OIIO::ImageInput::open(files[i]);
+        if (!in) {
+            std::string e = OIIO::geterror();
+            throw Error(files[i] + ": cannot read image" + (e.empty() ? "" : ": " + e));
+        }
+        const OIIO::ImageSpec& s = in->spec();
+        if (s.width < 1 || s.height < 1 || s.width > 65536 || s.height > 65536 || s.nchannels < 1 ||
+            s.nchannels > 64 || s.depth != 1)
+            throw Error(files[i] + ": unsupported image geometry");
+        if (i == 0) {
+            m->width = s.width;
+            m->height = s.height;
+        } else if (s.width != m->width || s.height != m->height) {
+            throw Error(files[i] + ": size " + std::to_string(s.width) + "x" + std::to_string(s.height) +
+                        " differs from the first photo's " + std::to_string(m->width) + "x" +
+                        std::to_string(m->height) + " (" + files[0] + ")");
+        }
+        if (s.tile_width > 0)
+            m->align = std::max(m->align, s.tile_height);
+        bool is_srgb;
+        if (enc == InputEncoding::SRGB)
+            is_srgb = true;
+        else if (enc == InputEncoding::Linear)
+            is_srgb = false;
+        else {
+            const std::string cs = s.get_string_attribute("oiio:ColorSpace");
+            const bool integer = s.format.basetype == OIIO::TypeDesc::UINT8 ||
+                                 s.format.basetype == OIIO::TypeDesc::UINT16;
+            is_srgb = integer ? !OIIO::Strutil::iequals(cs, "linear") : OIIO::Strutil::iequals(cs, "sRGB");
+        }
+        m->srgb.push_back(is_srgb);
+        m->inputs.push_back(std::move(in));
+    }
+}
+
+PhotoStack::~PhotoStack() = default;
+int PhotoStack::Width() const { return m->width; }
+int PhotoStack::Height() const { return m->height; }
+size_t PhotoStack::Count() const { return m->files.size(); }
+int PhotoStack::RowAlignment() const { return m->align; }
+std::string PhotoStack::EncodingName(size_t i) const { return m->srgb[i] ? "sRGB" : "linear"; }
+
+void PhotoStack::ReadRows(size_t i, int y0, int rows, float* dest) {
+    std::lock_guard<std::mutex> lock(m->locks[i]);
+    OIIO::ImageInput& in = *m->inputs[i];
+    const OIIO::ImageSpec& s = in.spec();
+    const int nch = std::min(s.nchannels, 3);
+    const int W = m->width;
+    std::vector<float> buf(size_t(W) * rows * nch);
+    bool ok;
+    // Scanline reads with conversion crash OIIO 2.4 on tiled files: use read_tiles there.
+    if (s.tile_width > 0)
+        ok = in.read_tiles(0, 0, 0, W, y0 + s.y, y0 + s.y + rows, 0, 1, 0, nch, OIIO::TypeFloat, buf.data());
+    else
+        ok = in.read_scanlines(0, 0, y0 + s.y, y0 + s.y + rows, 0, 0, nch, OIIO::TypeFloat, buf.data());
+    if (!ok)
+        throw Error(m->files[i] + ": cannot read rows " + std::to_string(y0) + "-" + std::to_string(y0 + rows - 1) +
+                    ": " + in.geterror());
+    const bool srgb = m->srgb[i];
+    const bool u8 = s.format.basetype == OIIO::TypeDesc::UINT8;
+    const size_t npx = size_t(W) * rows;
+    for (size_t p = 0; p < npx; ++p)
+        for (int c = 0; c < 3; ++c) {
+            float v = buf[p * nch + std::min(c, nch - 1)];
+            if (!std::isfinite(v))
+                throw Error(m->files[i] + ": NaN or infinite pixel value at row " + std::to_string(y0 + p / W));
+            if (srgb)
+                v = u8 ? m->lut8[std::clamp(int(v * 255.0f + 0.5f), 0, 255)] : SrgbToLinear(v);
+            dest[p * 3 + c] = v;
+        }
+}
+
+}  // namespace screenlit

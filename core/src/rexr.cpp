@@ -1,0 +1,308 @@
+// SPDX-License-Identifier: MIT
+#include "screenlit/rexr.h"
+
+#include <ImfChannelList.h>
+#include <ImfChromaticities.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfInputFile.h>
+#include <ImfIntAttribute.h>
+#include <ImfFloatAttribute.h>
+#include <ImfFloatVectorAttribute.h>
+#include <ImfOutputFile.h>
+#include <ImfStandardAttributes.h>
+#include <ImfStringAttribute.h>
+#include <ImfVecAttribute.h>
+#include <Imath/half.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+
+#include "screenlit/error.h"
+#include "screenlit/light_set.h"
+#include "screenlit/staged_output.h"
+
+namespace screenlit {
+
+namespace {
+
+const char* const kRGB[3] = {"R", "G", "B"};
+const char* const kXYZ[3] = {"X", "Y", "Z"};
+
+std::string CoeffChannel(int k, int c) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "hsh.c%02d.%s", k, kRGB[c]);
+    return buf;
+}
+
+// Slice for rows [y0, ...) of a planar float array covering those rows.
+Imf::Slice PlaneSlice(const float* plane, int y0, int width) {
+    char* base = (char*)(plane) - (ptrdiff_t(y0) * width) * ptrdiff_t(sizeof(float));
+    return Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(width));
+}
+
+template <class F>
+void ForEachChannel(int terms, F&& f) {
+    // f(name, plane kind, index): kind 0 coeff (index = k*3+c), 1 normal, 2 albedo, 3 preview.
+    for (int c = 0; c < 3; ++c)
+        f(std::string(kRGB[c]), 3, c);
+    for (int k = 0; k < terms; ++k)
+        for (int c = 0; c < 3; ++c)
+            f(CoeffChannel(k, c), 0, k * 3 + c);
+    for (int a = 0; a < 3; ++a)
+        f(std::string("N.") + kXYZ[a], 1, a);
+    for (int c = 0; c < 3; ++c)
+        f(std::string("albedo.") + kRGB[c], 2, c);
+}
+
+const float* PlaneOf(const RexrBand& b, int kind, int index) {
+    const size_t n = b.Pixels();
+    switch (kind) {
+    case 0: return &b.coeff[size_t(index) * n];
+    case 1: return &b.normal[size_t(index) * n];
+    case 2: return &b.albedo[size_t(index) * n];
+    default: return &b.preview[size_t(index) * n];
+    }
+}
+
+}  // namespace
+
+void RexrBand::Resize(int y0_, int rows_, int width_, int terms_) {
+    y0 = y0_;
+    rows = rows_;
+    width = width_;
+    terms = terms_;
+    const size_t n = Pixels();
+    coeff.resize(n * 3 * size_t(terms));
+    normal.resize(n * 3);
+    albedo.resize(n * 3);
+    preview.resize(n * 3);
+}
+
+bool IsExrFile(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    unsigned char m[4] = {0, 0, 0, 0};
+    in.read(reinterpret_cast<char*>(m), 4);
+    return in.gcount() == 4 && m[0] == 0x76 && m[1] == 0x2f && m[2] == 0x31 && m[3] == 0x01;
+}
+
+// ---------------------------------------------------------------------------------
+
+struct RexrWriter::Impl {
+    std::string path;
+    RexrHeader header;
+    StagedFile staged;
+    std::unique_ptr<Imf::OutputFile> file;
+    int next_row = 0;
+    double rmse = 0.0;
+    Impl(const std::string& p, const RexrHeader& h, bool force) : path(p), header(h), staged(p, force) {}
+};
+
+RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
+    : m(std::make_unique<Impl>(path, h, force)) {
+    Imf::Header hdr(h.width, h.height);
+    hdr.compression() = Imf::ZIP_COMPRESSION;
+    const Imf::PixelType ct = h.float_coefficients ? Imf::FLOAT : Imf::HALF;
+    ForEachChannel(h.Terms(), [&](const std::string& name, int kind, int) {
+        hdr.channels().insert(name, Imf::Channel(kind == 0 ? ct : Imf::HALF));
+    });
+    hdr.insert("screenlit:version", Imf::IntAttribute(kRexrVersion));
+    hdr.insert("screenlit:basis", Imf::StringAttribute(h.basis));
+    hdr.insert("screenlit:order", Imf::IntAttribute(h.order));
+    std::vector<float> dirs;
+    for (const Vec3& d : h.light_directions) {
+        dirs.push_back(float(d.x));
+        dirs.push_back(float(d.y));
+        dirs.push_back(float(d.z));
+    }
+    hdr.insert("screenlit:lightDirections", Imf::FloatVectorAttribute(dirs));
+    hdr.insert("screenlit:sampledRegion", Imf::StringAttribute("cone"));
+    hdr.insert("screenlit:sampledConeDeg", Imf::FloatAttribute(float(h.sampled_cone_deg)));
+    hdr.insert("screenlit:blendWidthDeg", Imf::FloatAttribute(float(h.blend_width_deg)));
+    hdr.insert("screenlit:defaultLight",
+               Imf::V3fAttribute(Imath::V3f(float(h.default_light.x), float(h.default_light.y), float(h.default_light.z))));
+    hdr.insert("screenlit:fitRMSE", Imf::FloatAttribute(float(h.fit_rmse)));
+    hdr.insert("screenlit:regularization", Imf::FloatAttribute(float(h.regularization)));
+    hdr.insert("screenlit:colorSpace", Imf::StringAttribute(h.color_space));
+    Imf::addChromaticities(hdr, Imf::Chromaticities());  // Rec.709 primaries, D65
+    try {
+        m->file = std::make_unique<Imf::OutputFile>(m->staged.Path().c_str(), hdr);
+    } catch (const std::exception& e) {
+        throw Error(path + ": cannot write: " + e.what());
+    }
+}
+
+RexrWriter::~RexrWriter() = default;
+
+void RexrWriter::WriteBand(const RexrBand& b) {
+    if (b.y0 != m->next_row || b.width != m->header.width || b.terms != m->header.Terms())
+        throw Error(m->path + ": internal error: bands out of order");
+    // OpenEXR does not convert float → half on write: convert the half planes here.
+    Imf::FrameBuffer fb;
+    const size_t n = b.Pixels();
+    std::vector<std::vector<Imath::half>> halves;
+    halves.reserve(size_t(b.terms) * 3 + 9);
+    ForEachChannel(b.terms, [&](const std::string& name, int kind, int index) {
+        const float* plane = PlaneOf(b, kind, index);
+        if (kind == 0 && m->header.float_coefficients) {
+            fb.insert(name, PlaneSlice(plane, b.y0, b.width));
+            return;
+        }
+        halves.emplace_back(plane, plane + n);  // float → half per element
+        char* base = (char*)(halves.back().data()) - (ptrdiff_t(b.y0) * b.width) * ptrdiff_t(sizeof(Imath::half));
+        fb.insert(name, Imf::Slice(Imf::HALF, base, sizeof(Imath::half), sizeof(Imath::half) * size_t(b.width)));
+    });
+    try {
+        m->file->setFrameBuffer(fb);
+        m->file->writePixels(b.rows);
+    } catch (const std::exception& e) {
+        throw Error(m->path + ": cannot write: " + e.what());
+    }
+    m->next_row += b.rows;
+}
+
+void RexrWriter::Finish() {
+    if (m->next_row != m->header.height)
+        throw Error(m->path + ": internal error: not all rows written");
+    m->file.reset();  // flushes and closes
+    // Patch the 4-byte value of "screenlit:fitRMSE\0float\0<int32 4><float>" in place.
+    {
+        std::fstream f(m->staged.Path(), std::ios::in | std::ios::out | std::ios::binary);
+        std::string head(size_t(1) << 20, '\0');
+        f.read(&head[0], std::streamsize(head.size()));
+        head.resize(size_t(f.gcount()));
+        const std::string key = std::string("screenlit:fitRMSE") + '\0' + "float" + '\0' + std::string("\x04\0\0\0", 4);
+        const size_t at = head.find(key);
+        if (at == std::string::npos)
+            throw Error(m->path + ": internal error: fitRMSE attribute not found");
+        const float v = float(m->rmse);
+        f.clear();
+        f.seekp(std::streamoff(at + key.size()));
+        f.write(reinterpret_cast<const char*>(&v), 4);  // EXR is little-endian, as is x86
+        f.close();
+        if (!f)
+            throw Error(m->path + ": cannot write");
+    }
+    m->staged.Commit();
+}
+
+void RexrWriter::SetFitRmse(double rmse) { m->rmse = rmse; }
+
+
+// ---------------------------------------------------------------------------------
+
+struct RexrReader::Impl {
+    std::string path;
+    RexrHeader header;
+    std::unique_ptr<Imf::InputFile> file;
+};
+
+namespace {
+
+template <class A>
+const A* Find(const Imf::Header& h, const char* name, const std::string& path, bool required = true) {
+    const A* a = h.findTypedAttribute<A>(name);
+    if (!a && required) {
+        if (!h.findTypedAttribute<Imf::IntAttribute>("screenlit:version"))
+            throw Error(path + ": not a screenlit relightable EXR (no screenlit:version attribute)");
+        throw Error(path + ": missing or mistyped header attribute " + name);
+    }
+    return a;
+}
+
+double CheckRange(double v, double lo, double hi, const std::string& path, const char* name) {
+    if (!std::isfinite(v) || v < lo || v > hi) {
+        char buf[160];
+        std::snprintf(buf, sizeof buf, ": %s: %g out of range [%g, %g]", name, v, lo, hi);
+        throw Error(path + buf);
+    }
+    return v;
+}
+
+}  // namespace
+
+RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
+    m->path = path;
+    if (!IsExrFile(path)) {
+        std::ifstream in(path, std::ios::binary);
+        throw Error(path + (in ? ": not an OpenEXR file (no EXR magic number)" : ": cannot open file"));
+    }
+    try {
+        m->file = std::make_unique<Imf::InputFile>(path.c_str());
+    } catch (const std::exception& e) {
+        throw Error(path + ": corrupt EXR: " + e.what());
+    }
+    const Imf::Header& h = m->file->header();
+    RexrHeader& H = m->header;
+    const Imath::Box2i dw = h.dataWindow();
+    const int64_t w = int64_t(dw.max.x) - dw.min.x + 1, hh = int64_t(dw.max.y) - dw.min.y + 1;
+    if (w < 1 || hh < 1 || w > kRexrMaxDimension || hh > kRexrMaxDimension)
+        throw Error(path + ": image size " + std::to_string(w) + "x" + std::to_string(hh) + " out of range");
+    if (dw.min.x != 0 || dw.min.y != 0)
+        throw Error(path + ": data window must start at 0,0");
+    H.width = int(w);
+    H.height = int(hh);
+    const int version = Find<Imf::IntAttribute>(h, "screenlit:version", path)->value();
+    if (version < 1 || version > kRexrVersion)
+        throw Error(path + ": screenlit:version " + std::to_string(version) + " is not supported (this reader knows 1)");
+    H.basis = Find<Imf::StringAttribute>(h, "screenlit:basis", path)->value();
+    if (H.basis != "hsh-rti")
+        throw Error(path + ": screenlit:basis '" + H.basis + "' is not supported (hsh-rti)");
+    H.order = int(CheckRange(Find<Imf::IntAttribute>(h, "screenlit:order", path)->value(), 1, 5, path, "screenlit:order"));
+    const auto& dirs = Find<Imf::FloatVectorAttribute>(h, "screenlit:lightDirections", path)->value();
+    if (dirs.size() % 3 != 0 || dirs.size() / 3 > kMaxLights)
+        throw Error(path + ": screenlit:lightDirections: length " + std::to_string(dirs.size()) +
+                    " is not 3 x (1.." + std::to_string(kMaxLights) + ")");
+    for (size_t i = 0; i + 2 < dirs.size(); i += 3)
+        H.light_directions.push_back(Vec3(dirs[i], dirs[i + 1], dirs[i + 2]));
+    H.sampled_cone_deg = CheckRange(Find<Imf::FloatAttribute>(h, "screenlit:sampledConeDeg", path)->value(), 0, 90, path,
+                                    "screenlit:sampledConeDeg");
+    H.blend_width_deg = CheckRange(Find<Imf::FloatAttribute>(h, "screenlit:blendWidthDeg", path)->value(), 0, 90, path,
+                                   "screenlit:blendWidthDeg");
+    const Imath::V3f dl = Find<Imf::V3fAttribute>(h, "screenlit:defaultLight", path)->value();
+    H.default_light = Vec3(dl.x, dl.y, dl.z);
+    if (!IsFinite(H.default_light) || Length(H.default_light) < 1e-6)
+        throw Error(path + ": screenlit:defaultLight is not a valid direction");
+    H.default_light = Normalize(H.default_light);
+    if (auto a = Find<Imf::FloatAttribute>(h, "screenlit:fitRMSE", path, false))
+        H.fit_rmse = a->value();
+    if (auto a = Find<Imf::FloatAttribute>(h, "screenlit:regularization", path, false))
+        H.regularization = a->value();
+    if (auto a = Find<Imf::StringAttribute>(h, "screenlit:colorSpace", path, false))
+        H.color_space = a->value();
+    // Every channel the layout needs must be present.
+    bool all_float = true;
+    ForEachChannel(H.Terms(), [&](const std::string& name, int kind, int) {
+        const Imf::Channel* ch = h.channels().findChannel(name);
+        if (!ch)
+            throw Error(path + ": missing channel " + name);
+        if (kind == 0 && ch->type != Imf::FLOAT)
+            all_float = false;
+    });
+    H.float_coefficients = all_float;
+}
+
+RexrReader::~RexrReader() = default;
+
+const RexrHeader& RexrReader::Header() const { return m->header; }
+
+void RexrReader::ReadBand(int y0, int rows, RexrBand& b) {
+    const RexrHeader& H = m->header;
+    if (y0 < 0 || rows < 1 || y0 + rows > H.height)
+        throw Error(m->path + ": rows out of range");
+    b.Resize(y0, rows, H.width, H.Terms());
+    Imf::FrameBuffer fb;
+    ForEachChannel(H.Terms(), [&](const std::string& name, int kind, int index) {
+        fb.insert(name, PlaneSlice(PlaneOf(b, kind, index), y0, H.width));
+    });
+    try {
+        m->file->setFrameBuffer(fb);
+        m->file->readPixels(y0, y0 + rows - 1);
+    } catch (const std::exception& e) {
+        throw Error(m->path + ": corrupt or truncated pixel data: " + e.what());
+    }
+}
+
+}  // namespace screenlit
