@@ -34,6 +34,14 @@ int RunEval(const EvalArgs& a) {
     if (photos.Width() != h.width || photos.Height() != h.height)
         throw Error(files[0] + ": size " + std::to_string(photos.Width()) + "x" + std::to_string(photos.Height()) +
                     " differs from " + a.input + " (" + std::to_string(h.width) + "x" + std::to_string(h.height) + ")");
+    std::vector<float> black;
+    if (!set.black_frame.empty()) {  // a capture.json's black frame is subtracted, as in fit
+        PhotoStack bs({set.Resolve(set.black_frame)}, ParseInputEncoding(a.colorspace));
+        if (bs.Width() != h.width || bs.Height() != h.height)
+            throw Error(set.Resolve(set.black_frame) + ": black frame size differs from " + a.input);
+        black.resize(size_t(h.width) * h.height * 3);
+        bs.ReadRows(0, 0, h.height, black.data());
+    }
     constexpr int kBins = 9;  // 10° bins, the last 80–90
     double bin_sq[kBins] = {}, total_sq = 0;
     size_t bin_n[kBins] = {}, bin_px[kBins] = {};
@@ -45,7 +53,7 @@ int RunEval(const EvalArgs& a) {
         double sq = 0;
         const float inv = float(1.0 / l.intensity);
         for (size_t k = 0; k < photo.size(); ++k) {
-            const double d = 255.0 * (double(rel.pixels[k]) - photo[k] * inv);
+            const double d = 255.0 * (double(rel.pixels[k]) - (photo[k] - (black.empty() ? 0.0f : black[k])) * inv);
             sq += d * d;
         }
         const int bin = std::min(kBins - 1, int(ZenithDeg(l.direction) / 10.0));

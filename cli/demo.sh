@@ -15,11 +15,33 @@ echo "== plan: patterns to show on the monitor"
 echo "== simulate: a glossy relief photographed under each pattern"
 "$SL" simulate --config "$CFG" --scene relief --material glossy --out "$OUT/capture"
 
-# A contact sheet of the simulated photos (sRGB for viewing) and the true normal map.
+echo "== fit: HSH + photometric stereo into a relightable EXR"
+"$SL" fit "$OUT/capture/capture.json" -o "$OUT/coin.rexr"
+"$SL" info "$OUT/coin.rexr"
+
+echo "== relight: a sweep of lights around the object, and the normal map"
+mkdir -p "$OUT/relit"
+sweep=()
+i=0
+for zen in 25 60; do
+  for az in 0 45 90 135 180 225 270 315; do
+    l=$(awk -v a=$az -v z=$zen 'BEGIN{p=3.14159265358979/180; printf "%.5f,%.5f,%.5f", sin(z*p)*cos(a*p), sin(z*p)*sin(a*p), cos(z*p)}')
+    f=$(printf "%s/relit/%02d_az%03d_zen%02d.png" "$OUT" $i $az $zen)
+    "$SL" relight "$OUT/coin.rexr" --light "$l" -o "$f" > /dev/null
+    sweep+=("$f")
+    i=$((i+1))
+  done
+done
+"$SL" relight "$OUT/coin.rexr" --mode normal -o "$OUT/normals.png" > /dev/null
+
+# Contact sheets (oiiotool from openimageio-tools): photos, relit sweep, true normals.
 shots=("$OUT"/capture/images/0{00,02,05,09,14,18,20,23}.exr)
 oiiotool "${shots[@]}" --mosaic:pad=4 4x2 --colorconvert linear sRGB -o "$OUT/capture_sheet.png"
+oiiotool "${sweep[@]}" --mosaic:pad=4 8x2 -o "$OUT/relit_sheet.png"
 oiiotool "$OUT/capture/truth/normal.exr" --addc 1 --mulc 0.5 -d uint8 -o "$OUT/true_normals.png"
 echo
 echo "demo: patterns       $OUT/plan/patterns/ (show them full screen, one per photo)"
 echo "demo: capture        $OUT/capture/ (images/*.exr, capture.json, lights.lp, truth/)"
-echo "demo: look at        $OUT/capture_sheet.png  and  $OUT/true_normals.png"
+echo "demo: relightable    $OUT/coin.rexr"
+echo "demo: look at        $OUT/relit_sheet.png (8 azimuths x zenith 25/60 deg; top row 25 deg)"
+echo "demo:                $OUT/normals.png (fitted) vs $OUT/true_normals.png, and $OUT/capture_sheet.png"

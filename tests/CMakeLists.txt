@@ -8,6 +8,8 @@ add_executable(test_core
   test_light_set.cpp
   test_simulator.cpp
   test_staged_output.cpp
+  test_hsh_fit.cpp
+  test_rexr.cpp
 )
 target_link_libraries(test_core PRIVATE screenlit::core Catch2::Catch2WithMain screenlit_warnings)
 target_compile_definitions(test_core PRIVATE

@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -122,4 +123,79 @@ TEST_CASE("simulate writes a capture with ground truth; bad names leave nothing"
     CHECK(!fs::exists(d / "z.exr"));
     CHECK(Run("simulate --config " + cfg + " --light 1,x,2 -o " + (d / "z.exr")).code != 0);
     CHECK(CountEntries(d.Path()) == 2);  // s/ and t.exr: no temporaries
+}
+
+TEST_CASE("fit, info, relight and eval on a simulated matte sphere", "[cli][fit]") {
+    test::ScratchDir d;
+    const std::string cfg = test::SampleConfig("single_monitor.json");
+    REQUIRE(Run("simulate --config " + cfg + " --scene sphere --material matte --out " + (d / "s")).code == 0);
+    Result f = Run("fit " + (d / "s/capture.json") + " -o " + (d / "m.rexr"));
+    INFO(f.out);
+    REQUIRE(f.code == 0);
+    CHECK_THAT(f.out, Catch::Contains("HSH order"));
+    Result info = Run("info " + (d / "m.rexr"));
+    CHECK(info.code == 0);
+    CHECK_THAT(info.out, Catch::Contains("sampled lights  24"));
+    // Relit under a light inside the sampled cone vs the simulator's truth, near the
+    // apex (the light varies across the object: docs/capture.md).
+    REQUIRE(Run("relight " + (d / "m.rexr") + " --light 0.2,0.1,0.97 -o " + (d / "r.exr")).code == 0);
+    REQUIRE(Run("simulate --config " + cfg + " --scene sphere --material matte --light 0.2,0.1,0.97 -o " + (d / "t.exr")).code == 0);
+    Image r = ReadImage(d / "r.exr"), t = ReadImage(d / "t.exr");
+    double sq = 0;
+    int n = 0;
+    for (int y = 76; y < 116; ++y)
+        for (int x = 108; x < 148; ++x)
+            for (int c = 0; c < 3; ++c, ++n)
+                sq += std::pow(255.0 * (r.at(x, y, c) - t.at(x, y, c)), 2);
+    CHECK(std::sqrt(sq / n) < 2.5);
+    // Normals near the apex point up.
+    REQUIRE(Run("relight " + (d / "m.rexr") + " --mode normal -o " + (d / "n.exr")).code == 0);
+    Image nm = ReadImage(d / "n.exr");
+    CHECK(nm.at(128, 96, 2) > 0.999f);
+    CHECK(Run("relight " + (d / "m.rexr") + " --light 0.5,0.3,0.8 -o " + (d / "r.png")).code == 0);
+    CHECK(ReadImage(d / "r.png").width == 256);
+    Result e = Run("eval " + (d / "m.rexr") + " " + (d / "s/capture.json") + " --csv " + (d / "e.csv"));
+    INFO(e.out);
+    REQUIRE(e.code == 0);
+    const size_t at = e.out.rfind("rmse ");
+    REQUIRE(at != std::string::npos);
+    const double rmse = std::stod(e.out.substr(at + 5));
+    CHECK(rmse > 0.0);
+    CHECK(rmse < 15.0);
+    std::ifstream csv(d / "e.csv");
+    std::string header;
+    std::getline(csv, header);
+    CHECK(header == "model,zenith_min,zenith_max,count,rmse");
+}
+
+TEST_CASE("fit and relight refuse bad input with one line", "[cli][fit][errors]") {
+    test::ScratchDir d;
+    const std::string cfg = test::SampleConfig("single_monitor.json");
+    REQUIRE(Run("simulate --config " + cfg + " --scene sphere --material matte --out " + (d / "s")).code == 0);
+    Result o5 = Run("fit " + (d / "s/capture.json") + " --order 5 -o " + (d / "x.rexr"));
+    CHECK(o5.code != 0);
+    CHECK(IsOneLineError(o5.out));
+    CHECK_THAT(o5.out, Catch::Contains("order 5 needs at least 36 photos; this capture has 24 (order 3 fits)"));
+    CHECK(!fs::exists(d / "x.rexr"));
+    // A photo of another size.
+    Image small(10, 10, 3);
+    WriteImage(d / "s/images/004.exr", small, PixelType::Float);
+    Result sz = Run("fit " + (d / "s/capture.json") + " -o " + (d / "x.rexr"));
+    CHECK(IsOneLineError(sz.out));
+    CHECK_THAT(sz.out, Catch::Contains("004.exr: size 10x10 differs from the first photo's 256x192"));
+    CHECK(!fs::exists(d / "x.rexr"));
+    std::ofstream(d / "fake.rexr") << "nope";
+    Result nr = Run("relight " + (d / "fake.rexr") + " --light 0,0,1 -o " + (d / "o.exr"));
+    CHECK(IsOneLineError(nr.out));
+    CHECK_THAT(nr.out, Catch::Contains("not an OpenEXR file"));
+    CHECK(Run("relight " + (d / "fake.rexr") + " --mode shiny -o " + (d / "o.exr")).code != 0);
+    // Count mismatch in an .lp.
+    std::ofstream(d / "bad.lp") << "3\nimages/000.exr 0 0 1\n";
+    Result lp = Run("fit " + (d / "bad.lp") + " -o " + (d / "x.rexr"));
+    CHECK(IsOneLineError(lp.out));
+    CHECK_THAT(lp.out, Catch::Contains("the first line says 3 lights but the file has 1"));
+    // Never the input as output.
+    Result in = Run("relight " + (d / "fake.rexr") + " -o " + (d / "fake.rexr") + " --force");
+    CHECK(in.code != 0);
+    CHECK(fs::file_size(d / "fake.rexr") == 4);
 }

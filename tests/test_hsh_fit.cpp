@@ -1,0 +1,135 @@
+// SPDX-License-Identifier: MIT
+// HSH basis against the RTIViewer table (rti-math §1.4), orthonormality by quadrature,
+// the fit's linear algebra, and photometric stereo on exact data.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <random>
+
+#include "screenlit/fit.h"
+#include "screenlit/hsh.h"
+
+using namespace screenlit;
+
+TEST_CASE("HSH basis reproduces the RTIViewer cross-check table", "[hsh]") {
+    const double t0[16] = {0.398942, 0, 0.690988, 0, 0, 0, 0.892062, 0, 0, 0, 0, 0, 1.055502, 0, 0, 0};
+    const double t1[16] = {0.398942, 0.470745, 0.505830, 0,        -0.358555, 0.770557, 0.271026, 0,
+                           0,        0.263843, -0.694447, 0.739510, -0.123859, 0,        0,        0};
+    const double t2[16] = {0.398942,  0.282447,  0.505830, -0.376596, 0.100395,  0.462334, 0.271026, -0.616445,
+                           0.344213, -0.246957, 0.194445, 0.443706,  -0.123859, -0.591608, 0.666669, -0.092873};
+    const Vec3 dirs[3] = {Vec3(0, 0, 1), Vec3(0.5, 0, 0.866), Vec3(0.3, -0.4, 0.866)};
+    const double* tables[3] = {t0, t1, t2};
+    for (int d = 0; d < 3; ++d) {
+        double b[16];
+        HshBasis(3, dirs[d], b);
+        for (int k = 0; k < 16; ++k)
+            CHECK(b[k] == Approx(tables[d][k]).margin(2e-6));
+    }
+}
+
+TEST_CASE("The general Legendre rule equals the verbatim table for orders 1-3", "[hsh]") {
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> u(-1, 1);
+    for (int t = 0; t < 50; ++t) {
+        Vec3 d(u(rng), u(rng), std::fabs(u(rng)) + 0.05);
+        double b[16];
+        HshBasis(3, d, b);
+        for (int l = 0; l <= 3; ++l)
+            for (int m = -l; m <= l; ++m)
+                CHECK(HshTermGeneral(l, m, d) == Approx(b[l * (l + 1) + m]).margin(1e-9));
+    }
+}
+
+TEST_CASE("HSH up to order 5 is orthonormal over the hemisphere", "[hsh]") {
+    // Midpoint rule in (θ, φ); the error falls as O(1/N²) (4.6e-3 at N = 60 for order 3).
+    const int order = 5, T = HshTerms(order), N = 240;
+    std::vector<double> G(size_t(T * T), 0.0), b(static_cast<size_t>(T));
+    for (int i = 0; i < N; ++i)
+        for (int j = 0; j < 2 * N; ++j) {
+            const double th = (i + 0.5) * (kPi / 2) / N, ph = (j + 0.5) * 2 * kPi / (2 * N);
+            const double w = std::sin(th) * (kPi / 2 / N) * (2 * kPi / (2 * N));
+            const Vec3 d(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
+            for (int l = 0; l <= order; ++l)
+                for (int m = -l; m <= l; ++m)
+                    b[size_t(l * (l + 1) + m)] = HshTermGeneral(l, m, d);
+            for (int p = 0; p < T; ++p)
+                for (int q = 0; q < T; ++q)
+                    G[size_t(p * T + q)] += w * b[size_t(p)] * b[size_t(q)];
+        }
+    double worst = 0;
+    for (int p = 0; p < T; ++p)
+        for (int q = 0; q < T; ++q)
+            worst = std::max(worst, std::fabs(G[size_t(p * T + q)] - (p == q ? 1.0 : 0.0)));
+    CHECK(worst < 5e-3);
+    // HshBasis (what the fitter uses) is that rule, plus RTIViewer's clamp θ ≤ π/2 − 0.04.
+    std::vector<double> c(static_cast<size_t>(T));
+    for (double th : {0.1, 0.7, 1.3, 1.5})
+        for (double ph : {0.3, 2.0, 4.4}) {
+            const Vec3 d(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
+            HshBasis(order, d, c.data());
+            for (int l = 4; l <= order; ++l)
+                for (int m = -l; m <= l; ++m)
+                    CHECK(c[size_t(l * (l + 1) + m)] == Approx(HshTermGeneral(l, m, d)).margin(1e-9));
+        }
+    // Beyond the clamp, the basis is finite and equals its value at the clamp.
+    HshBasis(order, Vec3(1, 0, -0.2), c.data());
+    HshBasis(order, Vec3(std::sin(kPi / 2 - 0.04), 0, std::cos(kPi / 2 - 0.04)), b.data());
+    for (int k = 0; k < T; ++k)
+        CHECK(c[size_t(k)] == Approx(b[size_t(k)]).margin(1e-9));
+}
+
+TEST_CASE("Unregularised projection recovers known coefficients exactly", "[fit]") {
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> u(-1, 1);
+    std::vector<Vec3> dirs;
+    for (int i = 0; i < 40; ++i)
+        dirs.push_back(Normalize(Vec3(u(rng), u(rng), 1.2 + u(rng))));
+    const int order = 2, T = HshTerms(order);
+    std::vector<double> coef(static_cast<size_t>(T)), b(static_cast<size_t>(T));
+    for (double& c : coef)
+        c = u(rng);
+    std::vector<float> samples(dirs.size());
+    for (size_t i = 0; i < dirs.size(); ++i) {
+        HshBasis(order, dirs[i], b.data());
+        double v = 0;
+        for (int k = 0; k < T; ++k)
+            v += b[size_t(k)] * coef[size_t(k)];
+        samples[i] = float(v);
+    }
+    std::vector<double> P = HshProjection(dirs, order, 0.0);
+    for (int k = 0; k < T; ++k) {
+        double c = 0;
+        for (size_t i = 0; i < dirs.size(); ++i)
+            c += P[size_t(k) * dirs.size() + i] * samples[i];
+        CHECK(c == Approx(coef[size_t(k)]).margin(1e-5));
+    }
+    // Data the model fits exactly has (almost) zero leave-one-out error; λ > 0 adds bias.
+    CHECK(HshLoocvRmse(dirs, order, 0.0, samples.data(), 1) < 1e-5);
+    CHECK(HshLoocvRmse(dirs, order, 0.1, samples.data(), 1) > HshLoocvRmse(dirs, order, 0.0, samples.data(), 1));
+}
+
+TEST_CASE("Photometric stereo recovers normal and albedo, rejecting shadows and highlights", "[fit]") {
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> u(-1, 1);
+    std::vector<Vec3> dirs;
+    for (int i = 0; i < 30; ++i)
+        dirs.push_back(Normalize(Vec3(u(rng) * 0.8, u(rng) * 0.8, 1.0)));
+    const Vec3 n = Normalize(Vec3(0.3, -0.2, 0.9));
+    const float rho[3] = {0.6f, 0.4f, 0.2f};
+    std::vector<float> rgb(dirs.size() * 3);
+    for (size_t i = 0; i < dirs.size(); ++i)
+        for (int c = 0; c < 3; ++c)
+            rgb[i * 3 + c] = rho[c] * float(std::max(0.0, Dot(n, dirs[i])));
+    // Corrupt: two specular spikes and two cast shadows.
+    for (int c = 0; c < 3; ++c) {
+        rgb[0 * 3 + c] += 3.0f;
+        rgb[5 * 3 + c] += 2.0f;
+        rgb[9 * 3 + c] = 0.0f;
+        rgb[12 * 3 + c] = 0.0f;
+    }
+    LambertPixel p = PhotometricStereo(dirs, rgb.data());
+    REQUIRE(p.ok);
+    CHECK(AngleDeg(p.normal, n) < 0.5);
+    for (int c = 0; c < 3; ++c)
+        CHECK(p.albedo[c] == Approx(rho[c]).epsilon(0.01));
+}
