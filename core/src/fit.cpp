@@ -13,6 +13,7 @@
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
 #include "screenlit/rexr.h"
+#include "screenlit/staged_output.h"
 
 namespace screenlit {
 
@@ -154,12 +155,7 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
         inputs.push_back(set.source);
         if (!set.black_frame.empty())
             inputs.push_back(set.Resolve(set.black_frame));
-        namespace fs = std::filesystem;
-        std::error_code ec;
-        const fs::path o = fs::weakly_canonical(fs::absolute(out), ec);
-        for (const std::string& in : inputs)
-            if (fs::weakly_canonical(fs::absolute(in), ec) == o)
-                throw Error(out + ": refusing to overwrite the input " + in);
+        RefuseToOverwriteInput(out, inputs);
     }
     if (!opt.force && std::filesystem::exists(out))
         throw Error(out + ": already exists (use --force to replace it)");
