@@ -25,14 +25,6 @@ struct SimulateArgs {
     uint64_t seed = 1;
 };
 
-void WriteText(const std::string& path, const std::string& text) {
-    std::ofstream f(path, std::ios::binary);
-    f << text;
-    f.close();
-    if (!f)
-        throw Error(path + ": cannot write file");
-}
-
 int RunSimulate(const SimulateArgs& a) {
     if (a.out.empty() == a.output.empty())
         throw Error("simulate: give either --out DIR (a whole capture) or --light x,y,z -o FILE");
@@ -98,7 +90,7 @@ int RunSimulate(const SimulateArgs& a) {
                              "screenlit simulate --config " + a.config + " --scene " + a.scene + " --material " +
                                  a.material + " --specular " + std::to_string(a.specular) + " --shininess " +
                                  std::to_string(a.shininess) + " --light X,Y,Z -o truth.exr"}};
-    WriteText(dir.Path() + "/truth/scene.json", truth.dump(2) + "\n");
+    WriteTextFile(dir.Path() + "/truth/scene.json", truth.dump(2) + "\n");
     dir.Commit();
     std::printf("simulated %zu shots of a %s %s (%dx%d px)\n", plan.shots.size(), a.material.c_str(),
                 a.scene.c_str(), cfg.camera.width_px, cfg.camera.height_px);

@@ -12,6 +12,7 @@
 #include "screenlit/error.h"
 #include "screenlit/image_io.h"
 #include "screenlit/light_set.h"
+#include "screenlit/staged_output.h"
 
 namespace screenlit {
 
@@ -126,14 +127,6 @@ std::string CaptureJson(const CapturePlan& plan) {
 
 namespace {
 
-void WriteText(const std::string& path, const std::string& text) {
-    std::ofstream out(path, std::ios::binary);
-    out << text;
-    out.close();
-    if (!out)
-        throw Error(path + ": cannot write file");
-}
-
 void WritePattern(const std::string& path, const Monitor& mon, const PixelRect* rect) {
     std::vector<uint8_t> px(size_t(mon.width_px) * mon.height_px * 3, 0);
     if (rect) {
@@ -170,11 +163,11 @@ void WritePlanFiles(const CapturePlan& plan, const std::string& dir, bool patter
         if (progress && !plan.black_file.empty())
             progress(++done, total);
     }
-    WriteText(dir + "/capture.json", CaptureJson(plan));
+    WriteTextFile(dir + "/capture.json", CaptureJson(plan));
     LightSet set;
     for (const Shot& s : plan.shots)
         set.lights.push_back({s.file, s.direction, s.intensity});
-    WriteText(dir + "/lights.lp", LpText(set));
+    WriteTextFile(dir + "/lights.lp", LpText(set));
 }
 
 }  // namespace screenlit

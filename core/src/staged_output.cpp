@@ -6,6 +6,7 @@
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <algorithm>
 #include <random>
 
@@ -107,6 +108,16 @@ void StagedFile::Commit() {
     if (ec)
         throw Error(m_final + ": cannot move output into place: " + ec.message());
     m_done = true;
+}
+
+void WriteTextFile(const std::string& path, const std::string& text) {
+    StagedFile f(path, true);
+    std::ofstream out(f.Path(), std::ios::binary);
+    out << text;
+    out.close();
+    if (!out)
+        throw Error(path + ": cannot write file");
+    f.Commit();
 }
 
 void RefuseToOverwriteInput(const std::string& output, const std::vector<std::string>& inputs) {

@@ -44,6 +44,10 @@ private:
     bool m_done = false;
 };
 
+/// Writes a text file atomically (temporary name, renamed at the end); replaces an
+/// existing file. Throws Error naming the file.
+void WriteTextFile(const std::string& path, const std::string& text);
+
 /// Throws Error if `output` is, or lies inside, any of `inputs` — or is one of them.
 void RefuseToOverwriteInput(const std::string& output, const std::vector<std::string>& inputs);
 
