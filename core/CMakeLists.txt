@@ -8,6 +8,7 @@ add_library(screenlit_core STATIC
   src/rexr.cpp
   src/image_io.cpp
   src/json_reader.cpp
+  src/light_field.cpp
   src/light_set.cpp
   src/monitor.cpp
   src/patch_light.cpp

@@ -5,6 +5,7 @@
 
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -198,4 +199,34 @@ TEST_CASE("fit and relight refuse bad input with one line", "[cli][fit][errors]"
     Result in = Run("relight " + (d / "fake.rexr") + " -o " + (d / "fake.rexr") + " --force");
     CHECK(in.code != 0);
     CHECK(fs::file_size(d / "fake.rexr") == 4);
+}
+
+TEST_CASE("Near-field light field: relief normals are right across the whole object", "[cli][fit]") {
+    // One light per photo (at the object point) tilted these normals by 15.8° (median);
+    // the light field computed from the patch corners brings them to ~0.
+    test::ScratchDir d;
+    const std::string cfg = test::SampleConfig("single_monitor.json");
+    REQUIRE(Run("simulate --config " + cfg + " --scene relief --material matte --out " + (d / "s")).code == 0);
+    REQUIRE(Run("fit " + (d / "s/capture.json") + " -o " + (d / "m.rexr")).code == 0);
+    REQUIRE(Run("relight " + (d / "m.rexr") + " --mode normal -o " + (d / "n.exr")).code == 0);
+    const Image truth = ReadImage(d / "s/truth/normal.exr");
+    auto sorted_errors = [&](const std::string& file) {
+        Image fit = ReadImage(file);
+        std::vector<double> err;
+        for (int y = 0; y < fit.height; ++y)
+            for (int x = 0; x < fit.width; ++x) {
+                Vec3 a(fit.at(x, y, 0), fit.at(x, y, 1), fit.at(x, y, 2));
+                Vec3 b(truth.at(x, y, 0), truth.at(x, y, 1), truth.at(x, y, 2));
+                err.push_back(AngleDeg(a, b));
+            }
+        std::sort(err.begin(), err.end());
+        return err;
+    };
+    std::vector<double> err = sorted_errors(d / "n.exr");
+    CHECK(err[err.size() / 2] < 0.2);       // median (measured 0.00°)
+    CHECK(err[err.size() * 9 / 10] < 0.5);  // 90th percentile (measured 0.13°)
+    REQUIRE(Run("fit " + (d / "s/lights.lp") + " -o " + (d / "far.rexr")).code == 0);
+    REQUIRE(Run("relight " + (d / "far.rexr") + " --mode normal -o " + (d / "far.exr")).code == 0);
+    std::vector<double> far = sorted_errors(d / "far.exr");
+    CHECK(far[far.size() / 2] > 5.0);  // measured 15.8°
 }

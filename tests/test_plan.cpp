@@ -8,6 +8,7 @@
 #include <fstream>
 
 #include "screenlit/image_io.h"
+#include "screenlit/light_field.h"
 #include "screenlit/light_set.h"
 #include "screenlit/plan.h"
 #include "test_util.h"
@@ -127,4 +128,34 @@ TEST_CASE("Plan files: patterns, capture.json and lights.lp round trip", "[plan]
     CHECK(j["shots"][5]["patch"]["corners_mm"].size() == 4);
     CHECK(j["config"]["monitors"].size() == 2);
     CHECK(j["irradiance_unit"].get<double>() == Approx(plan.irradiance_unit));
+}
+
+TEST_CASE("Light field: far field is the declared lights; near field the exact patch light", "[plan][field]") {
+    test::ScratchDir tmp;
+    CapturePlan plan = MakePlan(LoadCaptureConfig(test::SampleConfig("single_monitor.json")));
+    WritePlanFiles(plan, tmp.Path(), false);
+    LightSet near = ReadCaptureJson(tmp / "capture.json");
+    REQUIRE(near.geometry);
+    LightSet far = ReadLp(tmp / "lights.lp");
+    CHECK(!far.geometry);
+    LightField ff(far, 400, 300), nf(near, 400, 300, 5, 5);
+    CHECK(!ff.NearField());
+    CHECK(nf.NearField());
+    std::vector<Vec3> v;
+    ff.VectorsAt(17, 230, v);
+    for (size_t i = 0; i < v.size(); ++i)
+        CHECK(Length(v[i] - far.lights[i].direction) < 1e-12);
+    // Node (4, 0) is the top-right corner of the 80 × 60 mm field: (40, 30, 0) mm.
+    const Vec3 p(40, 30, 0);
+    for (size_t i = 0; i < plan.shots.size(); ++i) {
+        const Shot& s = plan.shots[i];
+        Vec3 exact = PatchLightVector(plan.config.monitors[0], s.corners_mm, p, LightModel::Exact) / plan.irradiance_unit;
+        Vec3 got = nf.Node(4, 0)[i] * s.intensity;  // node vectors are relative to the declared intensity
+        CHECK(AngleDeg(got, exact) < 1e-6);
+        CHECK(Length(got) == Approx(Length(exact)).epsilon(1e-9));
+    }
+    // Between nodes: bilinear, and the centre pixel sees the declared light.
+    nf.VectorsAt(200, 150, v);
+    for (size_t i = 0; i < v.size(); ++i)
+        CHECK(Length(v[i] - near.lights[i].direction) < 1e-9);
 }

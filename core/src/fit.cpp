@@ -12,6 +12,7 @@
 #include "parallel.h"
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
+#include "screenlit/light_field.h"
 #include "screenlit/rexr.h"
 #include "screenlit/staged_output.h"
 
@@ -76,27 +77,37 @@ double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, con
     return std::sqrt(sum / (double(N) * double(cols)));
 }
 
-LambertPixel PhotometricStereo(const std::vector<Vec3>& dirs, const float* rgb) {
-    const size_t N = dirs.size();
+LambertPixel PhotometricStereo(const std::vector<Vec3>& lights, const float* rgb) {
+    const size_t N = lights.size();
     LambertPixel out;
+    std::vector<double> Y(N);
+    for (size_t i = 0; i < N; ++i)
+        Y[i] = (rgb[i * 3] + rgb[i * 3 + 1] + rgb[i * 3 + 2]) / 3.0;
+    // Start from rank trimming: drop the darkest 20 % (shadows) and brightest 10 %
+    // (highlights).
     std::vector<size_t> idx(N);
     std::iota(idx.begin(), idx.end(), 0);
-    auto lum = [&](size_t i) { return (rgb[i * 3] + rgb[i * 3 + 1] + rgb[i * 3 + 2]) / 3.0; };
-    std::sort(idx.begin(), idx.end(), [&](size_t a, size_t b) { return lum(a) < lum(b); });
+    std::sort(idx.begin(), idx.end(), [&](size_t a, size_t b) { return Y[a] < Y[b]; });
     size_t lo = 0, hi = N;
     if (N >= 10) {
         lo = size_t(std::floor(0.2 * N));
         hi = N - size_t(std::floor(0.1 * N));
     }
-    std::vector<size_t> keep(idx.begin() + lo, idx.begin() + hi);
+    std::vector<size_t> keep(idx.begin() + long(lo), idx.begin() + long(hi));
+    const size_t min_keep = std::min<size_t>(N, 5);
+    double mean_y = 0.0;
+    for (double y : Y)
+        mean_y += y / double(N);
     Vec3 n;
-    for (int pass = 0; pass < 2; ++pass) {
+    double rho = 0.0;
+    std::vector<double> res;
+    for (int pass = 0; pass < 6; ++pass) {
         Eigen::Matrix3d G = Eigen::Matrix3d::Zero();
         Eigen::Vector3d b = Eigen::Vector3d::Zero();
         for (size_t i : keep) {
-            const Eigen::Vector3d s(dirs[i].x, dirs[i].y, dirs[i].z);
+            const Eigen::Vector3d s(lights[i].x, lights[i].y, lights[i].z);
             G += s * s.transpose();
-            b += s * lum(i);
+            b += s * Y[i];
         }
         Eigen::LDLT<Eigen::Matrix3d> ldlt(G);
         if (keep.size() < 3 || ldlt.info() != Eigen::Success || std::fabs(G.determinant()) < 1e-12)
@@ -104,20 +115,27 @@ LambertPixel PhotometricStereo(const std::vector<Vec3>& dirs, const float* rgb) 
         const Eigen::Vector3d g = ldlt.solve(b);
         if (!(g.norm() > 1e-12))
             return out;
-        n = Vec3(g.x(), g.y(), g.z()) / g.norm();
-        if (pass == 0) {  // attached shadows carry no information: drop them and refit
-            std::vector<size_t> k2;
-            for (size_t i : keep)
-                if (Dot(n, dirs[i]) > 0.05)
-                    k2.push_back(i);
-            if (k2.size() < 3 || k2.size() == keep.size())
-                break;
-            keep.swap(k2);
-        }
+        rho = g.norm();
+        n = Vec3(g.x(), g.y(), g.z()) / rho;
+        // Re-select from all samples: attached shadows (n·l ≤ 0.05) carry no information;
+        // samples far from the Lambertian prediction (highlights above, cast shadows
+        // below) are outliers, judged against a robust (MAD) scale of the inliers.
+        res.clear();
+        for (size_t i : keep)
+            res.push_back(std::fabs(Y[i] - rho * Dot(n, lights[i])));
+        std::nth_element(res.begin(), res.begin() + long(res.size() / 2), res.end());
+        const double tol = 3.0 * 1.4826 * res[res.size() / 2] + 1e-3 * mean_y + 1e-9;
+        std::vector<size_t> k2;
+        for (size_t i = 0; i < N; ++i)
+            if (Dot(n, lights[i]) > 0.05 * Length(lights[i]) && std::fabs(Y[i] - rho * Dot(n, lights[i])) <= tol)
+                k2.push_back(i);
+        if (k2.size() < min_keep || k2 == keep)
+            break;
+        keep.swap(k2);
     }
     double den = 0.0, num[3] = {0, 0, 0};
     for (size_t i : keep) {
-        const double c = std::max(0.0, Dot(n, dirs[i]));
+        const double c = std::max(0.0, Dot(n, lights[i]));
         den += c * c;
         for (int ch = 0; ch < 3; ++ch)
             num[ch] += rgb[i * 3 + ch] * c;
@@ -237,9 +255,27 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     }
 
     const int T = HshTerms(rep.order);
-    const Eigen::MatrixXd A = BasisMatrix(dirs, rep.order);
-    const Eigen::MatrixXf Pf = Projection(A, rep.order, rep.lambda).cast<float>();
-    const Eigen::MatrixXf Af = A.cast<float>();
+    // One projection per node of the light field (one node in the far field). With
+    // node lights v_i = k_i·d_i the model is I_i = k_i·HSH(d_i): the node's projection
+    // is P(d)·diag(1/k) and its forward matrix diag(k)·A(d). Pixels blend the four
+    // nearest nodes bilinearly (the matrices are linear in the blend).
+    const LightField field(set, W, H);
+    const int nodes = field.NodesX() * field.NodesY();
+    std::vector<Eigen::MatrixXf> node_P(static_cast<size_t>(nodes)), node_A(static_cast<size_t>(nodes));
+    for (int nd = 0; nd < nodes; ++nd) {
+        const Vec3* v = field.Node(nd % field.NodesX(), nd / field.NodesX());
+        std::vector<Vec3> d(N);
+        Eigen::VectorXd k(N);
+        for (size_t i = 0; i < N; ++i) {
+            k(Eigen::Index(i)) = Length(v[i]);
+            d[i] = v[i] / k(Eigen::Index(i));
+        }
+        const Eigen::MatrixXd A = BasisMatrix(d, rep.order);
+        node_P[size_t(nd)] = (Projection(A, rep.order, rep.lambda) * k.cwiseInverse().asDiagonal()).cast<float>();
+        node_A[size_t(nd)] = (k.asDiagonal() * A).cast<float>();
+    }
+    // Pixels share a node blend over spans of a row: at most 256 spans per row.
+    const int span = field.NearField() ? std::max(1, (W + 255) / 256) : W;
 
     RexrHeader hdr;
     hdr.width = W;
@@ -273,17 +309,34 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
         Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> M(
             samples.data(), Eigen::Index(N), Eigen::Index(cols));
         ParallelFor(0, rows, [&](int64_t r) {
-            const Eigen::Index c0 = Eigen::Index(r) * W * 3, nc = Eigen::Index(W) * 3;
-            const Eigen::MatrixXf C = Pf * M.middleCols(c0, nc);         // T × (W·3)
-            const Eigen::MatrixXf R = Af * C - M.middleCols(c0, nc);     // residuals
-            double local = R.squaredNorm();
+            double local = 0.0;
             std::vector<float> rgb(N * 3);
-            for (int x = 0; x < W; ++x) {
+            std::vector<Vec3> lights;
+            Eigen::MatrixXf Ps, As;
+            for (int xs = 0; xs < W; xs += span) {
+              const int sw = std::min(span, W - xs);
+              int idx[4];
+              double wt[4];
+              const double cx = xs + 0.5 * sw, cy = y0 + r + 0.5;
+              field.Weights(cx, cy, idx, wt);
+              Ps = node_P[size_t(idx[0])] * float(wt[0]);
+              As = node_A[size_t(idx[0])] * float(wt[0]);
+              for (int q = 1; q < 4; ++q)
+                  if (wt[q] != 0.0) {
+                      Ps += node_P[size_t(idx[q])] * float(wt[q]);
+                      As += node_A[size_t(idx[q])] * float(wt[q]);
+                  }
+              field.VectorsAt(cx, cy, lights);
+              const Eigen::Index c0 = (Eigen::Index(r) * W + xs) * 3, nc = Eigen::Index(sw) * 3;
+              const Eigen::MatrixXf C = Ps * M.middleCols(c0, nc);      // T × (sw·3)
+              local += (As * C - M.middleCols(c0, nc)).squaredNorm();   // residuals
+              for (int xx = 0; xx < sw; ++xx) {
+                const int x = xs + xx;
                 const size_t p = size_t(r) * W + x;
                 for (int c = 0; c < 3; ++c) {
                     double pv = 0.0;
                     for (int k = 0; k < T; ++k) {
-                        const float v = C(k, x * 3 + c);
+                        const float v = C(k, xx * 3 + c);
                         band.coeff[(size_t(k) * 3 + c) * px + p] = v;
                         pv += bdef[size_t(k)] * v;
                     }
@@ -291,13 +344,14 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
                 }
                 for (size_t i = 0; i < N; ++i)
                     for (int c = 0; c < 3; ++c)
-                        rgb[i * 3 + c] = M(Eigen::Index(i), c0 + x * 3 + c);
-                const LambertPixel lp = PhotometricStereo(dirs, rgb.data());
+                        rgb[i * 3 + c] = M(Eigen::Index(i), c0 + xx * 3 + c);
+                const LambertPixel lp = PhotometricStereo(lights, rgb.data());
                 band.normal[0 * px + p] = float(lp.normal.x);
                 band.normal[1 * px + p] = float(lp.normal.y);
                 band.normal[2 * px + p] = float(lp.normal.z);
                 for (int c = 0; c < 3; ++c)
                     band.albedo[size_t(c) * px + p] = lp.albedo[c];
+              }
             }
             double cur = sq_sum.load();
             while (!sq_sum.compare_exchange_weak(cur, cur + local)) {

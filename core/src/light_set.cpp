@@ -130,6 +130,27 @@ LightSet ReadCaptureJson(const std::string& path) {
     }
     if (r.Has("black_frame") && !r.Raw()["black_frame"].is_null())
         set.black_frame = r.At("black_frame").At("file").String();
+    // The geometry, when every shot has its patch and the configuration is embedded.
+    bool complete = r.Has("config") && r.Has("irradiance_unit");
+    for (size_t i = 0; complete && i < shots.Size(); ++i)
+        complete = shots.At(i).Has("patch") && shots.At(i).At("patch").Has("corners_mm");
+    if (complete) {
+        auto g = std::make_shared<LightGeometry>();
+        g->config = ParseCaptureConfig(j["config"].dump(), path + " (embedded config)");
+        g->irradiance_unit = r.At("irradiance_unit").Number(1e-12, 1e6);
+        for (size_t i = 0; i < shots.Size(); ++i) {
+            JsonReader p = shots.At(i).At("patch");
+            g->monitor.push_back(p.Int("monitor", 0, 0, int(g->config.monitors.size()) - 1));
+            JsonReader c = p.At("corners_mm");
+            if (c.Size() != 4)
+                c.Fail("expected 4 corners");
+            Quad q;
+            for (size_t k = 0; k < 4; ++k)
+                q[k] = c.At(k).Vector3();
+            g->corners_mm.push_back(q);
+        }
+        set.geometry = g;
+    }
     return set;
 }
 

@@ -45,10 +45,14 @@ struct LambertPixel {
     bool ok = false;
 };
 
-/// Woodham photometric stereo for one pixel with rank trimming (drop the darkest 20 %
-/// and brightest 10 % when N ≥ 10) and attached-shadow rejection (n·l < 0.05), then
-/// per-channel albedo ρ_c = Σ I_c (n·l) / Σ (n·l)². `rgb` is N×3 (intensity-corrected).
-LambertPixel PhotometricStereo(const std::vector<Vec3>& dirs, const float* rgb);
+/// Woodham photometric stereo for one pixel: least squares I = ρ n·l on the luminance,
+/// started from rank trimming (the darkest 20 % and brightest 10 % dropped when N ≥ 10),
+/// then re-selected up to 6 times from all samples: attached shadows (n·l̂ ≤ 0.05) and
+/// samples whose residual exceeds 3 robust sigmas (1.4826·MAD of the inliers) — the
+/// highlights and cast shadows — are left out. Per-channel albedo
+/// ρ_c = Σ I_c (n·l) / Σ (n·l)² over the inliers. `lights` are light vectors (direction ×
+/// relative intensity), `rgb` is N×3.
+LambertPixel PhotometricStereo(const std::vector<Vec3>& lights, const float* rgb);
 
 /// The whole fit, streamed into `out` (.rexr). Throws Error on bad input.
 FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::string& out,

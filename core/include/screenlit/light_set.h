@@ -3,10 +3,11 @@
 // .lp file (RTIBuilder/relight convention) or a capture.json, written as .lp.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
-#include "screenlit/vec3.h"
+#include "screenlit/capture_config.h"
 
 namespace screenlit {
 
@@ -16,11 +17,22 @@ struct LightSample {
     double intensity = 1.0;  ///< relative brightness; the photo is divided by it
 };
 
+/// The physical geometry behind a capture.json's lights: what every shot's patch
+/// was, so that the light can be computed at any point of the object, not only at the
+/// object point (the near field of a monitor). Absent for .lp files.
+struct LightGeometry {
+    CaptureConfig config;         ///< the monitors and camera (embedded in capture.json)
+    double irradiance_unit = 1.0; ///< S/π of intensity 1
+    std::vector<int> monitor;     ///< per light
+    std::vector<Quad> corners_mm; ///< per light: the lit patch
+};
+
 struct LightSet {
     std::string source;      ///< the manifest file
     std::string base_dir;    ///< relative photo paths resolve against this
     std::vector<LightSample> lights;
     std::string black_frame; ///< optional photo to subtract from every shot
+    std::shared_ptr<const LightGeometry> geometry;  ///< null when unknown (.lp)
 
     /// The path of a photo: absolute as given, else relative to base_dir.
     std::string Resolve(const std::string& file) const;
@@ -34,7 +46,8 @@ constexpr size_t kMaxLights = 100000;
 /// a count that differs from the lines, a zero or NaN vector or a light below the
 /// horizon (z <= 0) is an Error naming the file and line.
 LightSet ReadLp(const std::string& path);
-/// Reads the shots of a capture.json (file, light.direction, light.intensity).
+/// Reads the shots of a capture.json (file, light.direction, light.intensity) and,
+/// when the manifest carries them (config, irradiance_unit, patch corners), the geometry.
 LightSet ReadCaptureJson(const std::string& path);
 /// By extension: ".json" → ReadCaptureJson, anything else → ReadLp.
 LightSet ReadLightSet(const std::string& path);
