@@ -21,6 +21,7 @@ RunFn SetupFit(CLI::App& cmd);
 RunFn SetupRelight(CLI::App& cmd);
 RunFn SetupEval(CLI::App& cmd);
 RunFn SetupInfo(CLI::App& cmd);
+RunFn SetupBench(CLI::App& cmd);
 
 /// Parses "x,y,z" (also spaces) into a vector; Error naming `what` otherwise.
 Vec3 ParseVec3(const std::string& text, const std::string& what);

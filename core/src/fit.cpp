@@ -77,62 +77,128 @@ double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, con
     return std::sqrt(sum / (double(N) * double(cols)));
 }
 
-LambertPixel PhotometricStereo(const std::vector<Vec3>& lights, const float* rgb) {
-    const size_t N = lights.size();
-    LambertPixel out;
-    std::vector<double> Y(N);
-    for (size_t i = 0; i < N; ++i)
-        Y[i] = (rgb[i * 3] + rgb[i * 3 + 1] + rgb[i * 3 + 2]) / 3.0;
-    // Start from rank trimming: drop the darkest 20 % (shadows) and brightest 10 %
-    // (highlights).
-    std::vector<size_t> idx(N);
-    std::iota(idx.begin(), idx.end(), 0);
-    std::sort(idx.begin(), idx.end(), [&](size_t a, size_t b) { return Y[a] < Y[b]; });
-    size_t lo = 0, hi = N;
-    if (N >= 10) {
-        lo = size_t(std::floor(0.2 * N));
-        hi = N - size_t(std::floor(0.1 * N));
+namespace {
+
+// Scratch space of one thread, so that the per-pixel solve allocates nothing.
+struct PsWorkspace {
+    std::vector<double> y, res;
+    std::vector<size_t> keep, next;
+};
+
+// Least squares g = argmin Σ (Y_i − g·l_i)² over `keep`; false if degenerate.
+bool SolveG(const std::vector<Vec3>& L, const std::vector<double>& Y, const std::vector<size_t>& keep, Vec3& n,
+            double& rho) {
+    double g00 = 0, g01 = 0, g02 = 0, g11 = 0, g12 = 0, g22 = 0, b0 = 0, b1 = 0, b2 = 0;
+    for (size_t i : keep) {
+        const Vec3& l = L[i];
+        g00 += l.x * l.x; g01 += l.x * l.y; g02 += l.x * l.z;
+        g11 += l.y * l.y; g12 += l.y * l.z; g22 += l.z * l.z;
+        b0 += l.x * Y[i]; b1 += l.y * Y[i]; b2 += l.z * Y[i];
     }
-    std::vector<size_t> keep(idx.begin() + long(lo), idx.begin() + long(hi));
+    // Symmetric 3×3 solve by cofactors (Cramer), in double precision.
+    const double c00 = g11 * g22 - g12 * g12, c01 = g02 * g12 - g01 * g22, c02 = g01 * g12 - g02 * g11;
+    const double det = g00 * c00 + g01 * c01 + g02 * c02;
+    const double scale = g00 * g11 * g22;
+    if (keep.size() < 3 || !(std::fabs(det) > 1e-10 * std::max(scale, 1e-300)))
+        return false;
+    const double c11 = g00 * g22 - g02 * g02, c12 = g01 * g02 - g00 * g12, c22 = g00 * g11 - g01 * g01;
+    const Vec3 g((c00 * b0 + c01 * b1 + c02 * b2) / det, (c01 * b0 + c11 * b1 + c12 * b2) / det,
+                 (c02 * b0 + c12 * b1 + c22 * b2) / det);
+    rho = Length(g);
+    if (!(rho > 1e-12))
+        return false;
+    n = g / rho;
+    return true;
+}
+
+// The robust path: rank trimming, then iterated re-selection (see fit.h). Leaves the
+// inliers in ws.keep; false if the system is degenerate.
+bool RobustLambert(const std::vector<Vec3>& lights, const std::vector<double>& Y, double mean_y, PsWorkspace& ws,
+                   Vec3& n, double& rho) {
+    const size_t N = lights.size();
+    std::vector<size_t>& keep = ws.keep;
+    // Rank trimming: drop the darkest 20 % (shadows) and brightest 10 % (highlights),
+    // keeping the samples between those two order statistics.
+    keep.clear();
+    if (N >= 10) {
+        ws.res.assign(Y.begin(), Y.end());
+        const size_t lo = size_t(std::floor(0.2 * N)), hi = N - size_t(std::floor(0.1 * N));
+        std::nth_element(ws.res.begin(), ws.res.begin() + long(lo), ws.res.end());
+        const double ylo = ws.res[lo];
+        // The upper order statistic lies in [lo, N): select within that part only.
+        std::nth_element(ws.res.begin() + long(lo), ws.res.begin() + long(hi - 1), ws.res.end());
+        const double yhi = ws.res[hi - 1];
+        for (size_t i = 0; i < N; ++i)
+            if (Y[i] >= ylo && Y[i] <= yhi)
+                keep.push_back(i);
+    } else {
+        for (size_t i = 0; i < N; ++i)
+            keep.push_back(i);
+    }
     const size_t min_keep = std::min<size_t>(N, 5);
-    double mean_y = 0.0;
-    for (double y : Y)
-        mean_y += y / double(N);
-    Vec3 n;
-    double rho = 0.0;
-    std::vector<double> res;
-    for (int pass = 0; pass < 6; ++pass) {
-        Eigen::Matrix3d G = Eigen::Matrix3d::Zero();
-        Eigen::Vector3d b = Eigen::Vector3d::Zero();
-        for (size_t i : keep) {
-            const Eigen::Vector3d s(lights[i].x, lights[i].y, lights[i].z);
-            G += s * s.transpose();
-            b += s * Y[i];
-        }
-        Eigen::LDLT<Eigen::Matrix3d> ldlt(G);
-        if (keep.size() < 3 || ldlt.info() != Eigen::Success || std::fabs(G.determinant()) < 1e-12)
-            return out;
-        const Eigen::Vector3d g = ldlt.solve(b);
-        if (!(g.norm() > 1e-12))
-            return out;
-        rho = g.norm();
-        n = Vec3(g.x(), g.y(), g.z()) / rho;
+    if (!SolveG(lights, Y, keep, n, rho))
+        return false;
+    for (int pass = 0; pass < 4; ++pass) {
         // Re-select from all samples: attached shadows (n·l ≤ 0.05) carry no information;
         // samples far from the Lambertian prediction (highlights above, cast shadows
-        // below) are outliers, judged against a robust (MAD) scale of the inliers.
-        res.clear();
+        // below) are outliers. Robust scale of the inliers' residuals: σ ≈ 1.2533·mean|r|
+        // (Gaussian), which needs no selection; the trimming removed the gross outliers.
+        double abs_sum = 0.0;
         for (size_t i : keep)
-            res.push_back(std::fabs(Y[i] - rho * Dot(n, lights[i])));
-        std::nth_element(res.begin(), res.begin() + long(res.size() / 2), res.end());
-        const double tol = 3.0 * 1.4826 * res[res.size() / 2] + 1e-3 * mean_y + 1e-9;
-        std::vector<size_t> k2;
-        for (size_t i = 0; i < N; ++i)
-            if (Dot(n, lights[i]) > 0.05 * Length(lights[i]) && std::fabs(Y[i] - rho * Dot(n, lights[i])) <= tol)
-                k2.push_back(i);
-        if (k2.size() < min_keep || k2 == keep)
+            abs_sum += std::fabs(Y[i] - rho * Dot(n, lights[i]));
+        const double tol = 3.0 * 1.2533 * abs_sum / double(keep.size()) + 1e-3 * mean_y + 1e-9;
+        ws.next.clear();
+        for (size_t i = 0; i < N; ++i) {
+            const double nl = Dot(n, lights[i]);
+            if (nl > 0.05 * Length(lights[i]) && std::fabs(Y[i] - rho * nl) <= tol)
+                ws.next.push_back(i);
+        }
+        if (ws.next.size() < min_keep || ws.next == keep)
             break;
-        keep.swap(k2);
+        Vec3 n2;
+        double rho2;
+        if (!SolveG(lights, Y, ws.next, n2, rho2))
+            break;
+        keep.swap(ws.next);
+        n = n2;
+        rho = rho2;
     }
+    return true;
+}
+
+LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* rgb, PsWorkspace& ws) {
+    const size_t N = lights.size();
+    LambertPixel out;
+    std::vector<double>& Y = ws.y;
+    Y.resize(N);
+    double mean_y = 0.0;
+    for (size_t i = 0; i < N; ++i) {
+        Y[i] = (double(rgb[i * 3]) + rgb[i * 3 + 1] + rgb[i * 3 + 2]) / 3.0;
+        mean_y += Y[i] / double(N);
+    }
+    // Fast path: a plain fit on every sample is accepted when all samples face the light
+    // and none stands out (max |residual| ≤ 3.5 × RMS residual, as for pure noise) —
+    // the common matte, unshadowed pixel needs no trimming or iteration.
+    std::vector<size_t>& keep = ws.keep;
+    keep.resize(N);
+    std::iota(keep.begin(), keep.end(), size_t(0));
+    Vec3 n;
+    double rho = 0.0;
+    bool accepted = false;
+    if (SolveG(lights, Y, keep, n, rho)) {
+        double sq = 0.0, worst = 0.0;
+        bool facing = true;
+        for (size_t i = 0; i < N && facing; ++i) {
+            const double nl = Dot(n, lights[i]);
+            facing = nl > 0.05 * Length(lights[i]);
+            const double r = std::fabs(Y[i] - rho * nl);
+            sq += r * r;
+            worst = std::max(worst, r);
+        }
+        accepted = facing && worst <= 3.5 * std::sqrt(sq / double(N)) + 1e-4 * mean_y;
+    }
+    if (!accepted && !RobustLambert(lights, Y, mean_y, ws, n, rho))
+        return out;
     double den = 0.0, num[3] = {0, 0, 0};
     for (size_t i : keep) {
         const double c = std::max(0.0, Dot(n, lights[i]));
@@ -147,6 +213,13 @@ LambertPixel PhotometricStereo(const std::vector<Vec3>& lights, const float* rgb
         out.albedo[ch] = float(num[ch] / den);
     out.ok = true;
     return out;
+}
+
+}  // namespace
+
+LambertPixel PhotometricStereo(const std::vector<Vec3>& lights, const float* rgb) {
+    PsWorkspace ws;
+    return PhotometricStereoWs(lights, rgb, ws);
 }
 
 FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::string& out, const ProgressFn& progress) {
@@ -274,8 +347,9 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
         node_P[size_t(nd)] = (Projection(A, rep.order, rep.lambda) * k.cwiseInverse().asDiagonal()).cast<float>();
         node_A[size_t(nd)] = (k.asDiagonal() * A).cast<float>();
     }
-    // Pixels share a node blend over spans of a row: at most 256 spans per row.
-    const int span = field.NearField() ? std::max(1, (W + 255) / 256) : W;
+    // Pixels share a node blend over spans of a row: at most 64 spans per row (the light
+    // changes by well under 0.5° across a span on a 5 cm object at 30 cm).
+    const int span = field.NearField() ? std::max(1, (W + 63) / 64) : W;
 
     RexrHeader hdr;
     hdr.width = W;
@@ -310,8 +384,9 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
             samples.data(), Eigen::Index(N), Eigen::Index(cols));
         ParallelFor(0, rows, [&](int64_t r) {
             double local = 0.0;
-            std::vector<float> rgb(N * 3);
             std::vector<Vec3> lights;
+            PsWorkspace ws;
+            std::vector<float> blk;  // the span's samples, pixel-major: [x][light][channel]
             Eigen::MatrixXf Ps, As;
             for (int xs = 0; xs < W; xs += span) {
               const int sw = std::min(span, W - xs);
@@ -329,7 +404,17 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
               field.VectorsAt(cx, cy, lights);
               const Eigen::Index c0 = (Eigen::Index(r) * W + xs) * 3, nc = Eigen::Index(sw) * 3;
               const Eigen::MatrixXf C = Ps * M.middleCols(c0, nc);      // T × (sw·3)
-              local += (As * C - M.middleCols(c0, nc)).squaredNorm();   // residuals
+              if ((y0 + r) % 4 == 0)  // the fit RMSE is measured on every 4th row
+                  local += (As * C - M.middleCols(c0, nc)).squaredNorm();
+              // Transpose once per span so that each pixel's N samples are contiguous
+              // (gathering them from N photo rows per pixel thrashes the cache).
+              blk.resize(size_t(sw) * N * 3);
+              for (size_t i = 0; i < N; ++i) {
+                  const float* src = &samples[i * cols + size_t(c0)];
+                  for (int xx = 0; xx < sw; ++xx)
+                      for (int c = 0; c < 3; ++c)
+                          blk[(size_t(xx) * N + i) * 3 + c] = src[xx * 3 + c];
+              }
               for (int xx = 0; xx < sw; ++xx) {
                 const int x = xs + xx;
                 const size_t p = size_t(r) * W + x;
@@ -342,10 +427,7 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
                     }
                     band.preview[size_t(c) * px + p] = float(pv);
                 }
-                for (size_t i = 0; i < N; ++i)
-                    for (int c = 0; c < 3; ++c)
-                        rgb[i * 3 + c] = M(Eigen::Index(i), c0 + xx * 3 + c);
-                const LambertPixel lp = PhotometricStereo(lights, rgb.data());
+                const LambertPixel lp = PhotometricStereoWs(lights, &blk[size_t(xx) * N * 3], ws);
                 band.normal[0 * px + p] = float(lp.normal.x);
                 band.normal[1 * px + p] = float(lp.normal.y);
                 band.normal[2 * px + p] = float(lp.normal.z);
@@ -362,7 +444,8 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
         if (progress)
             progress(done_rows, total_work);
     }
-    rep.rmse = 255.0 * std::sqrt(sq_sum.load() / (double(N) * W * H * 3));
+    const double rmse_rows = double((H + 3) / 4);
+    rep.rmse = 255.0 * std::sqrt(sq_sum.load() / (double(N) * W * rmse_rows * 3));
     writer.SetFitRmse(rep.rmse);
     writer.Finish();
     return rep;

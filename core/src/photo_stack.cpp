@@ -92,27 +92,47 @@ void PhotoStack::ReadRows(size_t i, int y0, int rows, float* dest) {
     const OIIO::ImageSpec& s = in.spec();
     const int nch = std::min(s.nchannels, 3);
     const int W = m->width;
-    std::vector<float> buf(size_t(W) * rows * nch);
-    bool ok;
+    const size_t npx = size_t(W) * rows;
+    const bool srgb = m->srgb[i];
+    // 8-bit photos (the usual JPEG) are read natively and decoded through a 256-entry
+    // table: no float conversion pass inside OIIO.
+    const bool u8 = s.format.basetype == OIIO::TypeDesc::UINT8;
+    const OIIO::TypeDesc rtype = u8 ? OIIO::TypeDesc::UINT8 : OIIO::TypeFloat;
+    // Reused across calls: a fresh multi-megabyte buffer per call costs page faults.
+    static thread_local std::vector<unsigned char> buf;
+    buf.resize(npx * nch * rtype.size());
     // Scanline reads with conversion crash OIIO 2.4 on tiled files: use read_tiles there.
+    const int ch0 = 0, ch1 = nch;
+    bool ok;
     if (s.tile_width > 0)
-        ok = in.read_tiles(0, 0, 0, W, y0 + s.y, y0 + s.y + rows, 0, 1, 0, nch, OIIO::TypeFloat, buf.data());
+        ok = in.read_tiles(0, 0, 0, W, y0 + s.y, y0 + s.y + rows, 0, 1, ch0, ch1, rtype, buf.data());
     else
-        ok = in.read_scanlines(0, 0, y0 + s.y, y0 + s.y + rows, 0, 0, nch, OIIO::TypeFloat, buf.data());
+        ok = in.read_scanlines(0, 0, y0 + s.y, y0 + s.y + rows, 0, ch0, ch1, rtype, buf.data());
     if (!ok)
         throw Error(m->files[i] + ": cannot read rows " + std::to_string(y0) + "-" + std::to_string(y0 + rows - 1) +
                     ": " + in.geterror());
-    const bool srgb = m->srgb[i];
-    const bool u8 = s.format.basetype == OIIO::TypeDesc::UINT8;
-    const size_t npx = size_t(W) * rows;
+    if (u8) {
+        float lut[256];
+        for (int k = 0; k < 256; ++k)
+            lut[k] = srgb ? m->lut8[k] : k / 255.0f;
+        const unsigned char* b = buf.data();
+        if (nch == 3) {
+            for (size_t k = 0; k < npx * 3; ++k)
+                dest[k] = lut[b[k]];
+        } else {
+            for (size_t p = 0; p < npx; ++p)
+                for (int c = 0; c < 3; ++c)
+                    dest[p * 3 + c] = lut[b[p * nch + std::min(c, nch - 1)]];
+        }
+        return;
+    }
+    const float* f = reinterpret_cast<const float*>(buf.data());
     for (size_t p = 0; p < npx; ++p)
         for (int c = 0; c < 3; ++c) {
-            float v = buf[p * nch + std::min(c, nch - 1)];
+            float v = f[p * nch + std::min(c, nch - 1)];
             if (!std::isfinite(v))
                 throw Error(m->files[i] + ": NaN or infinite pixel value at row " + std::to_string(y0 + p / W));
-            if (srgb)
-                v = u8 ? m->lut8[std::clamp(int(v * 255.0f + 0.5f), 0, 255)] : SrgbToLinear(v);
-            dest[p * 3 + c] = v;
+            dest[p * 3 + c] = srgb ? SrgbToLinear(v) : v;
         }
 }
 

@@ -15,7 +15,11 @@
 #include <ImfVecAttribute.h>
 #include <Imath/half.h>
 
+#include <ImfThreading.h>
+
+#include <algorithm>
 #include <cmath>
+#include <thread>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -97,6 +101,7 @@ struct RexrWriter::Impl {
     std::unique_ptr<Imf::OutputFile> file;
     int next_row = 0;
     double rmse = 0.0;
+    std::vector<std::vector<Imath::half>> halves;
     Impl(const std::string& p, const RexrHeader& h, bool force) : path(p), header(h), staged(p, force) {}
 };
 
@@ -104,6 +109,7 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     : m(std::make_unique<Impl>(path, h, force)) {
     Imf::Header hdr(h.width, h.height);
     hdr.compression() = Imf::ZIP_COMPRESSION;
+    hdr.zipCompressionLevel() = 1;  // fastest deflate: writing was a third of fit time at the default; reads are unaffected
     const Imf::PixelType ct = h.float_coefficients ? Imf::FLOAT : Imf::HALF;
     ForEachChannel(h.Terms(), [&](const std::string& name, int kind, int) {
         hdr.channels().insert(name, Imf::Channel(kind == 0 ? ct : Imf::HALF));
@@ -128,6 +134,9 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     hdr.insert("screenlit:colorSpace", Imf::StringAttribute(h.color_space));
     Imf::addChromaticities(hdr, Imf::Chromaticities());  // Rec.709 primaries, D65
     try {
+        // Compress on all cores (OpenEXR's own thread pool).
+        if (Imf::globalThreadCount() == 0)
+            Imf::setGlobalThreadCount(int(std::max(1u, std::thread::hardware_concurrency())));
         m->file = std::make_unique<Imf::OutputFile>(m->staged.Path().c_str(), hdr);
     } catch (const std::exception& e) {
         throw Error(path + ": cannot write: " + e.what());
@@ -142,16 +151,18 @@ void RexrWriter::WriteBand(const RexrBand& b) {
     // OpenEXR does not convert float → half on write: convert the half planes here.
     Imf::FrameBuffer fb;
     const size_t n = b.Pixels();
-    std::vector<std::vector<Imath::half>> halves;
-    halves.reserve(size_t(b.terms) * 3 + 9);
+    std::vector<std::vector<Imath::half>>& halves = m->halves;  // reused across bands
+    halves.resize(size_t(b.terms) * 3 + 9);
+    size_t nh = 0;
     ForEachChannel(b.terms, [&](const std::string& name, int kind, int index) {
         const float* plane = PlaneOf(b, kind, index);
         if (kind == 0 && m->header.float_coefficients) {
             fb.insert(name, PlaneSlice(plane, b.y0, b.width));
             return;
         }
-        halves.emplace_back(plane, plane + n);  // float → half per element
-        char* base = (char*)(halves.back().data()) - (ptrdiff_t(b.y0) * b.width) * ptrdiff_t(sizeof(Imath::half));
+        std::vector<Imath::half>& hv = halves[nh++];
+        hv.assign(plane, plane + n);  // float → half per element
+        char* base = (char*)(hv.data()) - (ptrdiff_t(b.y0) * b.width) * ptrdiff_t(sizeof(Imath::half));
         fb.insert(name, Imf::Slice(Imf::HALF, base, sizeof(Imath::half), sizeof(Imath::half) * size_t(b.width)));
     });
     try {

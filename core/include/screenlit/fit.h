@@ -20,7 +20,7 @@ struct FitOptions {
     bool float_coefficients = false;
     double blend_width_deg = 15.0;
     bool force = false;
-    size_t band_bytes = size_t(192) << 20;  ///< photo samples held at once
+    size_t band_bytes = size_t(64) << 20;   ///< photo samples held at once
 };
 
 struct FitReport {
@@ -45,10 +45,11 @@ struct LambertPixel {
     bool ok = false;
 };
 
-/// Woodham photometric stereo for one pixel: least squares I = ρ n·l on the luminance,
-/// started from rank trimming (the darkest 20 % and brightest 10 % dropped when N ≥ 10),
-/// then re-selected up to 6 times from all samples: attached shadows (n·l̂ ≤ 0.05) and
-/// samples whose residual exceeds 3 robust sigmas (1.4826·MAD of the inliers) — the
+/// Woodham photometric stereo for one pixel: least squares I = ρ n·l on the luminance.
+/// A plain fit on all samples is kept when every sample faces the light and no residual
+/// exceeds 3.5× the RMS residual (noise-like). Otherwise the fit restarts from rank trimming (the darkest 20 % and brightest 10 % dropped when N ≥ 10),
+/// then re-selected up to 4 times from all samples: attached shadows (n·l̂ ≤ 0.05) and
+/// samples whose residual exceeds 3 sigmas (σ = 1.2533·mean |residual| of the inliers) — the
 /// highlights and cast shadows — are left out. Per-channel albedo
 /// ρ_c = Σ I_c (n·l) / Σ (n·l)² over the inliers. `lights` are light vectors (direction ×
 /// relative intensity), `rgb` is N×3.
