@@ -9,7 +9,7 @@
 #include <functional>
 #include <string>
 
-#include "screenlit/vec3.h"
+#include "screenlit/parse.h"
 
 namespace screenlit::cli {
 
@@ -22,8 +22,5 @@ RunFn SetupRelight(CLI::App& cmd);
 RunFn SetupEval(CLI::App& cmd);
 RunFn SetupInfo(CLI::App& cmd);
 RunFn SetupBench(CLI::App& cmd);
-
-/// Parses "x,y,z" (also spaces) into a vector; Error naming `what` otherwise.
-Vec3 ParseVec3(const std::string& text, const std::string& what);
 
 }  // namespace screenlit::cli

@@ -3,7 +3,6 @@
 #include <cstdio>
 #include <iostream>
 #include <map>
-#include <sstream>
 
 #include "command.h"
 #include "screenlit/error.h"
@@ -12,25 +11,6 @@
 #define SCREENLIT_VERSION "0.0.0"
 #endif
 
-namespace screenlit::cli {
-
-Vec3 ParseVec3(const std::string& text, const std::string& what) {
-    std::string s = text;
-    for (char& c : s)
-        if (c == ',')
-            c = ' ';
-    std::istringstream ss(s);
-    double v[3];
-    std::string rest;
-    if (!(ss >> v[0] >> v[1] >> v[2]) || (ss >> rest))
-        throw Error(what + ": expected three numbers x,y,z, got '" + text + "'");
-    Vec3 r(v[0], v[1], v[2]);
-    if (!IsFinite(r))
-        throw Error(what + ": not a finite vector: '" + text + "'");
-    return r;
-}
-
-}  // namespace screenlit::cli
 
 namespace {
 

@@ -11,6 +11,7 @@ add_library(screenlit_core STATIC
   src/light_field.cpp
   src/light_set.cpp
   src/monitor.cpp
+  src/parse.cpp
   src/patch_light.cpp
   src/plan.cpp
   src/simulator.cpp
@@ -18,7 +19,10 @@ add_library(screenlit_core STATIC
 )
 add_library(screenlit::core ALIAS screenlit_core)
 target_include_directories(screenlit_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-set_target_properties(screenlit_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# PIC and hidden symbols: the core is linked into the OIIO plugin, which lives inside
+# other people's programs.
+set_target_properties(screenlit_core PROPERTIES POSITION_INDEPENDENT_CODE ON
+                      CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 target_link_libraries(screenlit_core
   PUBLIC  Threads::Threads
   PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR nlohmann_json::nlohmann_json Eigen3::Eigen screenlit_warnings)

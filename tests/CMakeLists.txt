@@ -27,3 +27,14 @@ if(SCREENLIT_BUILD_TOOLS)
   add_dependencies(test_cli screenlit)
   catch_discover_tests(test_cli TEST_PREFIX "cli: ")
 endif()
+
+# The OIIO plugin through the real oiiotool / iinfo / iconvert / iv and Debian's Python.
+if(SCREENLIT_BUILD_TOOLS)
+  foreach(case doors subimages errors iv)
+    add_test(NAME plugin.${case}
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_plugin.py
+                     $<TARGET_FILE:screenlit> $<TARGET_FILE_DIR:rexr_imageio>
+                     ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
+  endforeach()
+  set_tests_properties(plugin.iv PROPERTIES RUN_SERIAL TRUE)
+endif()

@@ -2,6 +2,8 @@
 #include "screenlit/relight.h"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <vector>
 
 #include "parallel.h"
@@ -74,6 +76,21 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
             }
         }
     });
+}
+
+std::vector<RelightView> StandardViews(Vec3 light, RelightMode mode) {
+    std::vector<RelightView> v{{"light", light, mode}};
+    for (int zen : {30, 60})
+        for (int az = 0; az < 360; az += 45) {
+            const double t = zen * kPi / 180.0, p = az * kPi / 180.0;
+            char name[32];
+            std::snprintf(name, sizeof name, "az%03d_zen%02d", az, zen);
+            v.push_back({name, Vec3(std::sin(t) * std::cos(p), std::sin(t) * std::sin(p), std::cos(t)),
+                         RelightMode::Relit});
+        }
+    v.push_back({"normal", light, RelightMode::Normal});
+    v.push_back({"albedo", light, RelightMode::Albedo});
+    return v;
 }
 
 Image RelightFile(RexrReader& reader, Vec3 l, RelightMode mode, double intensity) {

@@ -241,6 +241,9 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
         throw Error(path + (in ? ": not an OpenEXR file (no EXR magic number)" : ": cannot open file"));
     }
     try {
+        // Decompress on all cores, unless the host program (e.g. OIIO) has set a count.
+        if (Imf::globalThreadCount() == 0)
+            Imf::setGlobalThreadCount(int(std::max(1u, std::thread::hardware_concurrency())));
         m->file = std::make_unique<Imf::InputFile>(path.c_str());
     } catch (const std::exception& e) {
         throw Error(path + ": corrupt EXR: " + e.what());

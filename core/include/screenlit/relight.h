@@ -5,6 +5,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "screenlit/image_io.h"
 #include "screenlit/rexr.h"
@@ -23,6 +24,18 @@ double BlendAlpha(const RexrHeader& h, Vec3 l);
 /// Normal mode returns the unit normal XYZ; albedo mode the Lambertian albedo.
 void RelightBand(const RexrHeader& h, const RexrBand& band, Vec3 l, RelightMode mode, double intensity,
                  float* rgb);
+
+/// A named view of a relightable image: what the OIIO plugin shows as a subimage.
+struct RelightView {
+    std::string name;
+    Vec3 light;
+    RelightMode mode;
+};
+
+/// The standard views: 0 = the requested light and mode ("light"), then a sweep of
+/// 8 azimuths (0°, 45°, …) at zenith 30° and 60° ("az045_zen30", relit), then the
+/// normal map ("normal") and the albedo ("albedo").
+std::vector<RelightView> StandardViews(Vec3 light, RelightMode mode);
 
 /// Relights a whole file (streamed band by band into the output image).
 Image RelightFile(RexrReader& reader, Vec3 l, RelightMode mode, double intensity = 1.0);

@@ -1,0 +1,274 @@
+// SPDX-License-Identifier: MIT
+////////////////////////////////////////////////////////////////////////////////////
+// screenlit's OpenImageIO ImageInput for relightable EXRs (.rexr): opens a file relit
+// under a light chosen by an open-config hint, a REST-style file name or the
+// SCREENLIT_LIGHT environment variable (docs/plugin.md). Thin by design: the file
+// format and the relighting come from screenlit's core; this file parses hints and
+// fills OIIO's buffers.
+//
+// Rules from the OIIO 2.4 notes this follows: no exception crosses the ImageInput
+// boundary (errorfmt + return false); the constructor is cheap and never throws; no
+// call to ImageInput::create()/open() from open() (it deadlocks OIIO's registry) —
+// the EXR is read with the OpenEXR API through core; a cheap magic-number check comes
+// first; reads may arrive from several threads (lock, then seek).
+////////////////////////////////////////////////////////////////////////////////////
+#include <OpenImageIO/imageio.h>
+#include <OpenImageIO/strutil.h>
+
+#include <cstdlib>
+#include <cstring>
+#include <map>
+#include <memory>
+#include <vector>
+
+#include "screenlit/error.h"
+#include "screenlit/parse.h"
+#include "screenlit/relight.h"
+#include "screenlit/rexr.h"
+
+OIIO_PLUGIN_NAMESPACE_BEGIN
+
+namespace {
+
+constexpr int kBandRows = 64;
+
+// The light and mode of subimage 0, and where they came from.
+struct Request {
+    screenlit::Vec3 light;
+    screenlit::RelightMode mode = screenlit::RelightMode::Relit;
+    double intensity = 1.0;
+    std::string source;  // config | filename | environment | file default
+};
+
+}  // namespace
+
+class RexrInput final : public ImageInput {
+public:
+    RexrInput() = default;
+    ~RexrInput() override { close(); }
+    const char* format_name() const override { return "rexr"; }
+    int supports(string_view feature) const override { return feature == "arbitrary_metadata"; }
+    bool valid_file(const std::string& filename) const override;
+    bool open(const std::string& name, ImageSpec& newspec) override { return open(name, newspec, ImageSpec()); }
+    bool open(const std::string& name, ImageSpec& newspec, const ImageSpec& config) override;
+    bool close() override;
+    int current_subimage() const override {
+        lock_guard lock(*this);
+        return m_subimage;
+    }
+    bool seek_subimage(int subimage, int miplevel) override;
+    bool read_native_scanline(int subimage, int miplevel, int y, int z, void* data) override;
+    bool read_native_scanlines(int subimage, int miplevel, int ybegin, int yend, int z, void* data) override;
+
+private:
+    bool ResolveRequest(const std::string& filename, const std::map<std::string, std::string>& rest,
+                        const ImageSpec& config);
+    void MakeSpec(int subimage);
+    bool FillBand(int band_y0);  // relights rows [band_y0, band_y0 + kBandRows) of m_subimage
+
+    std::string m_filename;
+    std::unique_ptr<screenlit::RexrReader> m_reader;
+    ImageSpec m_header_attrs;  // screenlit:* metadata passed through to every subimage
+    std::vector<screenlit::RelightView> m_views;
+    Request m_request;
+    int m_subimage = -1;
+    screenlit::RexrBand m_band;
+    int m_band_y0 = -1, m_band_subimage = -1;
+    std::vector<float> m_pixels;  // relit rows of the cached band
+};
+
+bool RexrInput::valid_file(const std::string& filename) const {
+    // Cheap: the EXR magic number only ("not mine" is not "corrupt").
+    std::string base = filename;
+    std::map<std::string, std::string> rest;
+    Strutil::get_rest_arguments(filename, base, rest);
+    return screenlit::IsExrFile(base);
+}
+
+bool RexrInput::ResolveRequest(const std::string& filename, const std::map<std::string, std::string>& rest,
+                               const ImageSpec& config) {
+    using screenlit::ParseVec3;
+    const screenlit::RexrHeader& h = m_reader->Header();
+    Request& r = m_request;
+    r = Request();
+    r.light = h.default_light;
+    r.source = "file default";
+    // Lowest priority first, each later door overriding: environment, file name, config.
+    if (const char* env = std::getenv("SCREENLIT_LIGHT"); env && *env) {
+        r.light = ParseVec3(env, "SCREENLIT_LIGHT");
+        r.source = "environment";
+    }
+    if (auto it = rest.find("light"); it != rest.end()) {
+        r.light = ParseVec3(it->second, filename + ": light");
+        r.source = "filename";
+    }
+    if (auto it = rest.find("mode"); it != rest.end())
+        r.mode = screenlit::ParseRelightMode(it->second);
+    if (auto it = rest.find("intensity"); it != rest.end())
+        r.intensity = screenlit::ParseNumber(it->second, filename + ": intensity");
+    if (const ParamValue* p = config.find_attribute("screenlit:light")) {
+        const TypeDesc t = p->type();
+        if (t.basetype == TypeDesc::FLOAT && t.basevalues() == 3) {  // float[3], vector, point, normal, color
+            const float* f = static_cast<const float*>(p->data());
+            r.light = screenlit::Vec3(f[0], f[1], f[2]);
+        } else if (t == TypeString) {
+            r.light = ParseVec3(p->get_string(), "screenlit:light");
+        } else {
+            throw screenlit::Error("screenlit:light: expected float[3] or a string \"x,y,z\", got " +
+                                   std::string(t.c_str()));
+        }
+        r.source = "config";
+    }
+    if (const ParamValue* p = config.find_attribute("screenlit:mode"))
+        r.mode = screenlit::ParseRelightMode(p->get_string());
+    if (const ParamValue* p = config.find_attribute("screenlit:intensity"))
+        r.intensity = p->get_float(1.0f);
+    if (!screenlit::IsFinite(r.light) || screenlit::Length(r.light) < 1e-9)
+        throw screenlit::Error("light direction is a zero or invalid vector (" + r.source + ")");
+    if (!(r.intensity >= 0.0) || !std::isfinite(r.intensity))
+        throw screenlit::Error("intensity must be a finite number >= 0");
+    r.light = screenlit::Normalize(r.light);
+    return true;
+}
+
+bool RexrInput::open(const std::string& name, ImageSpec& newspec, const ImageSpec& config) {
+    close();
+    std::map<std::string, std::string> rest;
+    std::string filename = name;
+    if (!Strutil::get_rest_arguments(name, filename, rest)) {
+        errorfmt("{}: malformed ?key=value arguments in the file name", name);
+        return false;
+    }
+    if (!screenlit::IsExrFile(filename)) {
+        errorfmt("{}: not a screenlit relightable EXR (no EXR magic number)", filename);
+        return false;
+    }
+    try {
+        m_reader = std::make_unique<screenlit::RexrReader>(filename);
+        ResolveRequest(filename, rest, config);
+    } catch (const std::exception& e) {
+        errorfmt("{}", e.what());
+        close();
+        return false;
+    }
+    m_filename = filename;
+    const screenlit::RexrHeader& h = m_reader->Header();
+    // The file's own metadata, passed through.
+    ImageSpec& a = m_header_attrs;
+    a.attribute("screenlit:version", screenlit::kRexrVersion);
+    a.attribute("screenlit:basis", h.basis);
+    a.attribute("screenlit:order", h.order);
+    a.attribute("screenlit:sampledConeDeg", float(h.sampled_cone_deg));
+    a.attribute("screenlit:blendWidthDeg", float(h.blend_width_deg));
+    const float dl[3] = {float(h.default_light.x), float(h.default_light.y), float(h.default_light.z)};
+    a.attribute("screenlit:defaultLight", TypeVector, dl);
+    a.attribute("screenlit:fitRMSE", float(h.fit_rmse));
+    a.attribute("screenlit:colorSpace", h.color_space);
+    a.attribute("screenlit:lightCount", int(h.light_directions.size()));
+    m_views = screenlit::StandardViews(m_request.light, m_request.mode);
+    MakeSpec(0);
+    newspec = m_spec;
+    return true;
+}
+
+void RexrInput::MakeSpec(int subimage) {
+    const screenlit::RexrHeader& h = m_reader->Header();
+    const screenlit::RelightView& v = m_views[size_t(subimage)];
+    m_spec = ImageSpec(h.width, h.height, 3, TypeFloat);
+    if (v.mode == screenlit::RelightMode::Normal)
+        m_spec.channelnames = {"N.X", "N.Y", "N.Z"};
+    for (const ParamValue& p : m_header_attrs.extra_attribs)
+        m_spec.attribute(p.name().string(), p.type(), p.data());
+    const float l[3] = {float(v.light.x), float(v.light.y), float(v.light.z)};
+    m_spec.attribute("screenlit:light", TypeVector, l);
+    m_spec.attribute("screenlit:mode", screenlit::RelightModeName(v.mode));
+    m_spec.attribute("screenlit:lightSource", subimage == 0 ? m_request.source : std::string("sweep"));
+    m_spec.attribute("screenlit:intensity", float(subimage == 0 ? m_request.intensity : 1.0));
+    m_spec.attribute("oiio:subimagename", v.name);
+    m_spec.attribute("oiio:subimages", int(m_views.size()));
+    const bool data = v.mode == screenlit::RelightMode::Normal;
+    m_spec.attribute("oiio:ColorSpace", data ? std::string("raw") : std::string("Linear"));
+    m_subimage = subimage;
+}
+
+bool RexrInput::seek_subimage(int subimage, int miplevel) {
+    lock_guard lock(*this);
+    if (!m_reader)
+        return false;
+    if (subimage < 0 || subimage >= int(m_views.size()) || miplevel != 0)
+        return false;
+    if (subimage != m_subimage)
+        MakeSpec(subimage);
+    return true;
+}
+
+bool RexrInput::FillBand(int y0) {
+    const screenlit::RexrHeader& h = m_reader->Header();
+    const int rows = std::min(kBandRows, h.height - y0);
+    const screenlit::RelightView& v = m_views[size_t(m_subimage)];
+    try {
+        m_reader->ReadBand(y0, rows, m_band);
+        m_pixels.resize(size_t(rows) * h.width * 3);
+        screenlit::RelightBand(h, m_band, v.light, v.mode, m_subimage == 0 ? m_request.intensity : 1.0,
+                               m_pixels.data());
+    } catch (const std::exception& e) {
+        errorfmt("{}", e.what());
+        m_band_y0 = -1;
+        return false;
+    }
+    m_band_y0 = y0;
+    m_band_subimage = m_subimage;
+    return true;
+}
+
+bool RexrInput::read_native_scanlines(int subimage, int miplevel, int ybegin, int yend, int, void* data) {
+    lock_guard lock(*this);
+    if (!m_reader || subimage < 0 || subimage >= int(m_views.size()) || miplevel != 0) {
+        errorfmt("subimage {} / MIP level {} does not exist", subimage, miplevel);
+        return false;
+    }
+    if (subimage != m_subimage)
+        MakeSpec(subimage);
+    const int W = m_spec.width;
+    if (ybegin < 0 || yend > m_spec.height || ybegin >= yend) {
+        errorfmt("scanlines {}-{} out of range", ybegin, yend);
+        return false;
+    }
+    float* out = static_cast<float*>(data);
+    for (int y = ybegin; y < yend;) {
+        const int band = y / kBandRows * kBandRows;
+        if (m_band_y0 != band || m_band_subimage != subimage)
+            if (!FillBand(band))
+                return false;
+        const int last = std::min(yend, band + kBandRows);
+        std::memcpy(out + size_t(y - ybegin) * W * 3, &m_pixels[size_t(y - band) * W * 3],
+                    size_t(last - y) * W * 3 * sizeof(float));
+        y = last;
+    }
+    return true;
+}
+
+bool RexrInput::read_native_scanline(int subimage, int miplevel, int y, int z, void* data) {
+    return read_native_scanlines(subimage, miplevel, y, y + 1, z, data);
+}
+
+bool RexrInput::close() {
+    m_reader.reset();
+    m_views.clear();
+    m_header_attrs = ImageSpec();
+    m_subimage = -1;
+    m_band_y0 = m_band_subimage = -1;
+    m_pixels.clear();
+    m_pixels.shrink_to_fit();
+    m_band = screenlit::RexrBand();
+    return true;
+}
+
+OIIO_PLUGIN_EXPORTS_BEGIN
+OIIO_EXPORT int rexr_imageio_version = OIIO_PLUGIN_VERSION;
+OIIO_EXPORT const char* rexr_imageio_library_version() { return "screenlit rexr 0.1"; }
+OIIO_EXPORT ImageInput* rexr_input_imageio_create() { return new RexrInput; }
+OIIO_EXPORT const char* rexr_input_extensions[] = {"rexr", nullptr};
+OIIO_PLUGIN_EXPORTS_END
+
+OIIO_PLUGIN_NAMESPACE_END
