@@ -45,3 +45,4 @@ echo "demo: capture        $OUT/capture/ (images/*.exr, capture.json, lights.lp,
 echo "demo: relightable    $OUT/coin.rexr"
 echo "demo: look at        $OUT/relit_sheet.png (8 azimuths x zenith 25/60 deg; top row 25 deg)"
 echo "demo:                $OUT/normals.png (fitted) vs $OUT/true_normals.png, and $OUT/capture_sheet.png"
+echo "demo: in any OIIO app: OIIO_LIBRARY_PATH=$DIST/lib/screenlit/oiio-plugins iv \"$OUT/coin.rexr?light=0.5,0.3,0.8\""
