@@ -9,6 +9,7 @@ add_executable(screenlit
   cmd_eval.cpp
   cmd_info.cpp
   cmd_bench.cpp
+  cmd_study.cpp
 )
 target_compile_definitions(screenlit PRIVATE SCREENLIT_VERSION="${PROJECT_VERSION}")
 target_link_libraries(screenlit PRIVATE screenlit::core CLI11::CLI11 nlohmann_json::nlohmann_json

@@ -1,16 +1,15 @@
 // SPDX-License-Identifier: MIT
-// screenlit eval IN.rexr TEST.lp [--mode M] [--csv F]
+// screenlit eval IN.rexr TEST.lp [--mode M] [--csv F] [--plot F.png]
 #include <cmath>
-#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <memory>
 
 #include "command.h"
+#include "progress.h"
 #include "screenlit/error.h"
-#include "screenlit/light_set.h"
-#include "screenlit/photo_stack.h"
-#include "screenlit/relight.h"
+#include "screenlit/evaluate.h"
+#include "screenlit/plot.h"
 #include "screenlit/staged_output.h"
 
 namespace screenlit::cli {
@@ -18,68 +17,44 @@ namespace screenlit::cli {
 namespace {
 
 struct EvalArgs {
-    std::string input, test, csv, mode = "relit", colorspace;
+    std::string input, test, csv, plot, mode = "relit", colorspace;
     bool force = false;
 };
 
 int RunEval(const EvalArgs& a) {
     const RelightMode mode = ParseRelightMode(a.mode);
     RexrReader reader(a.input);
-    const RexrHeader& h = reader.Header();
     const LightSet set = ReadLightSet(a.test);
-    std::vector<std::string> files;
-    for (const LightSample& l : set.lights)
-        files.push_back(set.Resolve(l.file));
-    PhotoStack photos(files, ParseInputEncoding(a.colorspace));
-    if (photos.Width() != h.width || photos.Height() != h.height)
-        throw Error(files[0] + ": size " + std::to_string(photos.Width()) + "x" + std::to_string(photos.Height()) +
-                    " differs from " + a.input + " (" + std::to_string(h.width) + "x" + std::to_string(h.height) + ")");
-    std::vector<float> black;
-    if (!set.black_frame.empty()) {  // a capture.json's black frame is subtracted, as in fit
-        PhotoStack bs({set.Resolve(set.black_frame)}, ParseInputEncoding(a.colorspace));
-        if (bs.Width() != h.width || bs.Height() != h.height)
-            throw Error(set.Resolve(set.black_frame) + ": black frame size differs from " + a.input);
-        black.resize(size_t(h.width) * h.height * 3);
-        bs.ReadRows(0, 0, h.height, black.data());
-    }
-    constexpr int kBins = 9;  // 10° bins, the last 80–90
-    double bin_sq[kBins] = {}, total_sq = 0;
-    size_t bin_n[kBins] = {}, bin_px[kBins] = {};
-    std::vector<float> photo(size_t(h.width) * h.height * 3);
-    for (size_t i = 0; i < set.lights.size(); ++i) {
-        const LightSample& l = set.lights[i];
-        Image rel = RelightFile(reader, l.direction, mode);
-        photos.ReadRows(i, 0, h.height, photo.data());
-        double sq = 0;
-        const float inv = float(1.0 / l.intensity);
-        for (size_t k = 0; k < photo.size(); ++k) {
-            const double d = 255.0 * (double(rel.pixels[k]) - (photo[k] - (black.empty() ? 0.0f : black[k])) * inv);
-            sq += d * d;
+    for (const std::string& out : {a.csv, a.plot})
+        if (!out.empty()) {
+            RefuseToOverwriteInput(out, {a.input, a.test});
+            if (!a.force && std::ifstream(out))
+                throw Error(out + ": already exists (use --force to replace it)");
         }
-        const int bin = std::min(kBins - 1, int(ZenithDeg(l.direction) / 10.0));
-        bin_sq[bin] += sq;
-        bin_px[bin] += photo.size();
-        bin_n[bin] += 1;
-        total_sq += sq;
+    std::vector<ZenithBin> bins = DecadeBins();
+    double rmse;
+    {
+        ProgressBar bar("eval");
+        rmse = EvaluateRelit(reader, set, mode, ParseInputEncoding(a.colorspace), bins, bar.Fn());
     }
-    const double rmse = std::sqrt(total_sq / (double(photo.size()) * set.lights.size()));
     std::printf("%-12s %6s %8s\n", "zenith", "lights", "rmse");
     std::string csv = "model,zenith_min,zenith_max,count,rmse\n";
-    for (int b = 0; b < kBins; ++b) {
-        if (!bin_n[b])
+    PlotSeries series{RelightModeName(mode), {}, {}};
+    for (const ZenithBin& b : bins) {
+        if (!b.lights)
             continue;
-        const double r = std::sqrt(bin_sq[b] / bin_px[b]);
-        std::printf("%3d-%-3d deg  %6zu %8.3f\n", b * 10, b * 10 + 10, bin_n[b], r);
+        std::printf("%3.0f-%-3.0f deg  %6zu %8.3f\n", b.lo, b.hi, b.lights, b.Rmse());
         char line[128];
-        std::snprintf(line, sizeof line, "%s,%d,%d,%zu,%.4f\n", RelightModeName(mode), b * 10, b * 10 + 10, bin_n[b], r);
+        std::snprintf(line, sizeof line, "%s,%g,%g,%zu,%.4f\n", RelightModeName(mode), b.lo, b.hi, b.lights, b.Rmse());
         csv += line;
+        series.x.push_back(0.5 * (b.lo + b.hi));
+        series.y.push_back(b.Rmse());
     }
-    if (!a.csv.empty()) {
-        RefuseToOverwriteInput(a.csv, {a.input, a.test});
-        StagedFile f(a.csv, a.force);
-        std::ofstream(f.Path()) << csv;
-        f.Commit();
-    }
+    if (!a.csv.empty())
+        WriteTextFile(a.csv, csv);
+    if (!a.plot.empty())
+        WriteLinePlot(a.plot, {"RMSE against held-out photos: " + a.input, "light zenith angle (degrees)",
+                               "RMSE (0-255, linear)"}, {series});
     std::printf("rmse %.4f\n", rmse);
     return 0;
 }
@@ -93,7 +68,8 @@ RunFn SetupEval(CLI::App& cmd) {
     cmd.add_option("--mode", a->mode, "relight mode to evaluate")->capture_default_str();
     cmd.add_option("--input-colorspace", a->colorspace, "decode the photos as sRGB or linear");
     cmd.add_option("--csv", a->csv, "also write the per-bin table as CSV");
-    cmd.add_flag("--force", a->force, "replace an existing CSV");
+    cmd.add_option("--plot", a->plot, "also draw RMSE against zenith angle (PNG)");
+    cmd.add_flag("--force", a->force, "replace existing CSV/plot files");
     return [a] { return RunEval(*a); };
 }
 

@@ -22,5 +22,6 @@ RunFn SetupRelight(CLI::App& cmd);
 RunFn SetupEval(CLI::App& cmd);
 RunFn SetupInfo(CLI::App& cmd);
 RunFn SetupBench(CLI::App& cmd);
+RunFn SetupStudy(CLI::App& cmd);
 
 }  // namespace screenlit::cli

@@ -28,6 +28,7 @@ const CommandEntry kCommands[] = {
     {"relight", "render a .rexr under a light direction", screenlit::cli::SetupRelight},
     {"eval", "RMSE of a .rexr's relit images against held-out photos", screenlit::cli::SetupEval},
     {"info", "describe a .rexr", screenlit::cli::SetupInfo},
+    {"study", "the extrapolation study: fit within a cone, RMSE per zenith bin per model", screenlit::cli::SetupStudy},
     {"bench", "time fit against merely decoding the same photos; peak memory", screenlit::cli::SetupBench},
 };
 

@@ -10,7 +10,7 @@ PACKAGES=(
   libopenexr-dev openexr python3-imath
   libopencolorio-dev opencolorio-tools
   libeigen3-dev catch2 nlohmann-json3-dev libcli11-dev
-  xvfb x11-apps xdotool netpbm
+  xvfb x11-apps xdotool netpbm fonts-dejavu-core
 )
 
 missing=()

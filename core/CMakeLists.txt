@@ -1,6 +1,7 @@
 # screenlit core: the library every part links (math, geometry, file formats, simulator).
 add_library(screenlit_core STATIC
   src/capture_config.cpp
+  src/evaluate.cpp
   src/fit.cpp
   src/hsh.cpp
   src/photo_stack.cpp
@@ -14,8 +15,10 @@ add_library(screenlit_core STATIC
   src/parse.cpp
   src/patch_light.cpp
   src/plan.cpp
+  src/plot.cpp
   src/simulator.cpp
   src/staged_output.cpp
+  src/study.cpp
 )
 add_library(screenlit::core ALIAS screenlit_core)
 target_include_directories(screenlit_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

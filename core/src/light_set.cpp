@@ -154,6 +154,26 @@ LightSet ReadCaptureJson(const std::string& path) {
     return set;
 }
 
+LightSet SubsetLights(const LightSet& set, const std::vector<size_t>& idx) {
+    LightSet out = set;
+    out.lights.clear();
+    std::shared_ptr<LightGeometry> g;
+    if (set.geometry) {
+        g = std::make_shared<LightGeometry>(*set.geometry);
+        g->monitor.clear();
+        g->corners_mm.clear();
+    }
+    for (size_t i : idx) {
+        out.lights.push_back(set.lights.at(i));
+        if (g) {
+            g->monitor.push_back(set.geometry->monitor.at(i));
+            g->corners_mm.push_back(set.geometry->corners_mm.at(i));
+        }
+    }
+    out.geometry = g;
+    return out;
+}
+
 LightSet ReadLightSet(const std::string& path) {
     const std::string ext = fs::path(path).extension().string();
     if (ext == ".json" || ext == ".JSON")

@@ -38,6 +38,9 @@ struct LightSet {
     std::string Resolve(const std::string& file) const;
 };
 
+/// The lights `idx` of `set` (in that order), with their geometry.
+LightSet SubsetLights(const LightSet& set, const std::vector<size_t>& idx);
+
 /// Hard limit on the number of lights in a manifest (checked before allocating).
 constexpr size_t kMaxLights = 100000;
 
