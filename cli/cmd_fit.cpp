@@ -18,7 +18,7 @@ namespace {
 struct FitArgs {
     std::string input, output, order = "auto", colorspace;
     int threads = 0;
-    double blend_width = 15.0, lambda = -1.0;
+    double blend_width = 15.0, lambda = -1.0, lambert_prior = -1.0;
     bool float_coeffs = false, force = false;
 };
 
@@ -39,6 +39,8 @@ int RunFit(const FitArgs& a) {
     if (a.output.size() < 5 || a.output.substr(a.output.size() - 5) != ".rexr")
         throw Error(a.output + ": the output must be a .rexr file");
     opt.lambda = a.lambda;
+    if (a.lambert_prior >= 0.0)
+        opt.lambert_prior = a.lambert_prior;
     opt.encoding = ParseInputEncoding(a.colorspace);
     opt.float_coefficients = a.float_coeffs;
     opt.blend_width_deg = a.blend_width;
@@ -69,7 +71,10 @@ RunFn SetupFit(CLI::App& cmd) {
     cmd.add_option("-o,--output", a->output, "the relightable EXR to write (.rexr)")->required();
     cmd.add_option("--order", a->order, "HSH order 1-5, or auto (leave-one-out cross-validation)")
         ->capture_default_str();
-    cmd.add_option("--lambda", a->lambda, "ridge regularisation weight (default: auto)");
+    cmd.add_option("--lambda", a->lambda, "ridge regularisation weight on high orders (default: auto)");
+    cmd.add_option("--lambert-prior", a->lambert_prior,
+                   "weight of the pull towards each pixel's Lambertian lobe (0 = off; default 0.1)")
+        ->check(CLI::Range(0.0, 10.0));
     cmd.add_option("--input-colorspace", a->colorspace,
                    "decode the photos as sRGB or linear (default: 8/16-bit sRGB, float linear)");
     cmd.add_option("--threads", a->threads, "worker threads (default: all cores)")->check(CLI::Range(0, 256));

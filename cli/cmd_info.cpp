@@ -26,7 +26,11 @@ RunFn SetupInfo(CLI::App& cmd) {
                     h.Terms(), h.float_coefficients ? "float" : "half");
         std::printf("  layers          R,G,B preview; hsh.c00..c%02d.{R,G,B}; N.{X,Y,Z}; albedo.{R,G,B}\n", h.Terms() - 1);
         std::printf("  sampled lights  %zu, zenith %.1f-%.1f deg\n", h.light_directions.size(), zmin, zmax);
-        std::printf("  sampled region  cone of %.1f deg; blend width %.1f deg\n", h.sampled_cone_deg, h.blend_width_deg);
+        if (h.sampled_hull.empty())
+            std::printf("  sampled region  cone of %.1f deg; blend width %.1f deg\n", h.sampled_cone_deg, h.blend_width_deg);
+        else
+            std::printf("  sampled region  spherical hull of %zu lights (zenith up to %.1f deg); blend width %.1f deg\n",
+                        h.sampled_hull.size(), h.sampled_cone_deg, h.blend_width_deg);
         std::printf("  default light   %.4f, %.4f, %.4f\n", h.default_light.x, h.default_light.y, h.default_light.z);
         std::printf("  fit RMSE        %.3f (0-255), regularisation %.4g\n", h.fit_rmse, h.regularization);
         std::printf("  colour space    %s\n", h.color_space.c_str());

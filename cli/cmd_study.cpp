@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: MIT
 // screenlit study INPUT.lp --fit-below DEG [--csv F] [--plot F.png]
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -19,7 +20,7 @@ namespace {
 
 struct StudyArgs {
     std::string input, csv, plot, colorspace;
-    double fit_below = 45.0, blend_width = 15.0;
+    double fit_below = 45.0, blend_width = 15.0, lambert_prior = -1.0;
     int max_order = 4;
     bool force = false;
 };
@@ -37,6 +38,7 @@ int RunStudyCmd(const StudyArgs& a) {
     opt.max_order = a.max_order;
     opt.encoding = ParseInputEncoding(a.colorspace);
     opt.blend_width_deg = a.blend_width;
+    opt.lambert_prior = a.lambert_prior;
     StudyResult r;
     {
         ProgressBar bar("study");
@@ -100,6 +102,14 @@ int RunStudyCmd(const StudyArgs& a) {
         PlotSpec ps{"Fitted within " + std::to_string(int(a.fit_below)) + " deg of zenith: " + a.input,
                     "light zenith angle (degrees)", "RMSE (0-255, linear)"};
         ps.vlines = {a.fit_below};
+        // Plain HSH beyond the cone reaches thousands: a log axis keeps the good models readable.
+        double lo = 1e300, hi = 0;
+        for (const StudyRow& row : r.rows)
+            if (row.rmse > 0) {
+                lo = std::min(lo, row.rmse);
+                hi = std::max(hi, row.rmse);
+            }
+        ps.log_y = hi > 30 * lo;
         WriteLinePlot(a.plot, ps, series);
     }
     return 0;
@@ -115,6 +125,8 @@ RunFn SetupStudy(CLI::App& cmd) {
         ->capture_default_str();
     cmd.add_option("--blend-width", a->blend_width, "blend width of the default relit mode (degrees)")
         ->check(CLI::Range(0.0, 90.0))->capture_default_str();
+    cmd.add_option("--lambert-prior", a->lambert_prior, "the blend model's pull towards Lambert (see fit; default 0.1)")
+        ->check(CLI::Range(0.0, 10.0));
     cmd.add_option("--input-colorspace", a->colorspace, "decode the photos as sRGB or linear");
     cmd.add_option("--csv", a->csv, "write model,zenith_min,zenith_max,count,rmse");
     cmd.add_option("--plot", a->plot, "draw RMSE against zenith angle per model (PNG)");

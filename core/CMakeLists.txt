@@ -6,6 +6,7 @@ add_library(screenlit_core STATIC
   src/hsh.cpp
   src/photo_stack.cpp
   src/relight.cpp
+  src/sampled_region.cpp
   src/rexr.cpp
   src/image_io.cpp
   src/json_reader.cpp

@@ -158,7 +158,9 @@ bool RexrInput::open(const std::string& name, ImageSpec& newspec, const ImageSpe
     a.attribute("screenlit:version", screenlit::kRexrVersion);
     a.attribute("screenlit:basis", h.basis);
     a.attribute("screenlit:order", h.order);
+    a.attribute("screenlit:sampledRegion", h.sampled_hull.empty() ? "cone" : "hull");
     a.attribute("screenlit:sampledConeDeg", float(h.sampled_cone_deg));
+    a.attribute("screenlit:sampledHullVertices", int(h.sampled_hull.size()));
     a.attribute("screenlit:blendWidthDeg", float(h.blend_width_deg));
     const float dl[3] = {float(h.default_light.x), float(h.default_light.y), float(h.default_light.z)};
     a.attribute("screenlit:defaultLight", TypeVector, dl);

@@ -11,6 +11,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <sstream>
+#include <vector>
 
 #include "screenlit/image_io.h"
 #include "screenlit/light_set.h"
@@ -229,4 +232,97 @@ TEST_CASE("Near-field light field: relief normals are right across the whole obj
     REQUIRE(Run("relight " + (d / "far.rexr") + " --mode normal -o " + (d / "far.exr")).code == 0);
     std::vector<double> far = sorted_errors(d / "far.exr");
     CHECK(far[far.size() / 2] > 5.0);  // measured 15.8°
+}
+
+namespace {
+
+double RegionRmse(const Image& a, const Image& b, int x0, int y0, int x1, int y1) {
+    double sq = 0;
+    int n = 0;
+    for (int y = y0; y < y1; ++y)
+        for (int x = x0; x < x1; ++x)
+            for (int c = 0; c < 3; ++c, ++n)
+                sq += std::pow(255.0 * (a.at(x, y, c) - b.at(x, y, c)), 2);
+    return std::sqrt(sq / n);
+}
+
+}  // namespace
+
+TEST_CASE("The Lambert prior tames HSH extrapolation beyond the sampled cone", "[cli][fit][blend]") {
+    // Matte sphere, monitor lights within ~30° of the camera axis; a light at 70° zenith.
+    // The truth is Lambertian, so a pull towards each pixel's lobe must bring the HSH term
+    // itself (--mode hsh, no blending) closer to it than plain regularised HSH.
+    test::ScratchDir d;
+    const std::string cfg = test::SampleConfig("single_monitor.json");
+    REQUIRE(Run("simulate --config " + cfg + " --scene sphere --material matte --out " + (d / "s")).code == 0);
+    REQUIRE(Run("fit " + (d / "s/capture.json") + " -o " + (d / "prior.rexr")).code == 0);
+    REQUIRE(Run("fit " + (d / "s/capture.json") + " --lambert-prior 0 -o " + (d / "plain.rexr")).code == 0);
+    const std::string L = " --light 0.66,0.66,0.342";  // 70° from zenith
+    REQUIRE(Run("simulate --config " + cfg + " --scene sphere --material matte" + L + " -o " + (d / "t.exr")).code == 0);
+    for (const char* m : {"prior", "plain"})
+        REQUIRE(Run("relight " + (d / (std::string(m) + ".rexr")) + L + " --mode hsh -o " +
+                    (d / (std::string(m) + ".exr"))).code == 0);
+    REQUIRE(Run("relight " + (d / "prior.rexr") + L + " -o " + (d / "blend.exr")).code == 0);
+    const Image t = ReadImage(d / "t.exr");
+    // The sphere's central disc, whose normals face the light partly (no table, no rim).
+    const double prior = RegionRmse(ReadImage(d / "prior.exr"), t, 98, 66, 158, 126);
+    const double plain = RegionRmse(ReadImage(d / "plain.exr"), t, 98, 66, 158, 126);
+    const double blend = RegionRmse(ReadImage(d / "blend.exr"), t, 98, 66, 158, 126);
+    INFO("hsh with prior " << prior << ", plain " << plain << ", blend " << blend);
+    CHECK(prior < 0.7 * plain);
+    // 70° is beyond the blend width: relit is the Lambert model from photometric stereo,
+    // whose normals are within ~1° here, so relit is close to the truth.
+    CHECK(blend < 3.0);
+}
+
+TEST_CASE("study reports RMSE per zenith bin and model, and refuses bad cones", "[cli][study]") {
+    test::ScratchDir d;
+    const std::string cfg = test::SampleConfig("dual_monitor.json");
+    REQUIRE(Run("simulate --config " + cfg + " --scene sphere --material matte --out " + (d / "s")).code == 0);
+    const std::string in = d / "s/lights.lp";
+    Result r = Run("study " + in + " --fit-below 45 --max-order 2 --csv " + (d / "st.csv") + " --plot " + (d / "st.png"));
+    INFO(r.out);
+    REQUIRE(r.code == 0);
+    std::ifstream csv(d / "st.csv");
+    std::string line;
+    std::getline(csv, line);
+    CHECK(line == "model,zenith_min,zenith_max,count,rmse");
+    std::map<std::string, int> rows;
+    while (std::getline(csv, line)) {
+        std::stringstream ss(line);
+        std::string model, f;
+        std::getline(ss, model, ',');
+        std::vector<double> v;
+        while (std::getline(ss, f, ','))
+            v.push_back(std::stod(f));
+        REQUIRE(v.size() == 4);
+        CHECK(std::isfinite(v[3]));
+        CHECK(v[3] >= 0.0);
+        CHECK(v[1] > v[0]);
+        CHECK(v[2] >= 1.0);
+        CHECK((v[1] == 90.0 || std::fmod(v[1], 5.0) == 0.0));
+        rows[model]++;
+    }
+    CHECK(rows.size() == 4);  // hsh1 hsh2 lambert blend
+    CHECK(rows["blend"] == 5);  // held out 23, 27, 39, 41 deg: 3 bins; beyond 56-72 deg: 2 bins
+    for (const char* m : {"hsh1", "hsh2", "lambert", "blend"})
+        CHECK(rows[m] > 0);
+    const Image plot = ReadImage(d / "st.png");
+    CHECK(plot.width >= 800);
+    // Bad cones: one line, no output.
+    for (const char* deg : {"0", "90", "-5", "120"}) {
+        Result b = Run("study " + in + " --fit-below " + deg + " --csv " + (d / "b.csv"));
+        CHECK(b.code != 0);
+        CHECK(IsOneLineError(b.out));
+        CHECK_THAT(b.out, Catch::Contains("outside (0, 90)"));
+    }
+    Result few = Run("study " + in + " --fit-below 1 --csv " + (d / "b.csv"));
+    CHECK(IsOneLineError(few.out));
+    CHECK_THAT(few.out, Catch::Contains("the smallest model (hsh1) needs 4"));
+    CHECK(!fs::exists(d / "b.csv"));
+    // Every light inside: interpolation only, said so.
+    Result all = Run("study " + in + " --fit-below 89 --max-order 1");
+    CHECK(all.code == 0);
+    CHECK_THAT(all.out, Catch::Contains("note: no lights beyond 89 deg"));
+    CHECK_THAT(all.out, !Catch::Contains("nan"));
 }

@@ -8,6 +8,7 @@
 
 #include "screenlit/fit.h"
 #include "screenlit/hsh.h"
+#include "screenlit/sampled_region.h"
 
 using namespace screenlit;
 
@@ -132,4 +133,47 @@ TEST_CASE("Photometric stereo recovers normal and albedo, rejecting shadows and 
     CHECK(AngleDeg(p.normal, n) < 0.5);
     for (int c = 0; c < 3; ++c)
         CHECK(p.albedo[c] == Approx(rho[c]).epsilon(0.01));
+}
+
+TEST_CASE("The sampled region is the spherical hull of the lights; distances are angles", "[blend]") {
+    // Lights on a ring at 40° zenith (8 azimuths) plus the zenith: the hull is the ring's
+    // octagon, whose edge midpoints lie at atan(tan 40° · cos 22.5°) = 37.76° zenith.
+    std::vector<Vec3> dirs{Vec3(0, 0, 1)};
+    const double t = 40.0 * kPi / 180;
+    for (int a = 0; a < 8; ++a) {
+        const double p = a * kPi / 4;
+        dirs.push_back(Vec3(std::sin(t) * std::cos(p), std::sin(t) * std::sin(p), std::cos(t)));
+    }
+    const std::vector<Vec3> hull = SphericalHull(dirs);
+    CHECK(hull.size() == 8);  // the zenith is interior
+    auto at = [](double zen, double az) {
+        const double z = zen * kPi / 180, p = az * kPi / 180;
+        return Vec3(std::sin(z) * std::cos(p), std::sin(z) * std::sin(p), std::cos(z));
+    };
+    CHECK(HullDistanceDeg(hull, Vec3(0, 0, 1)) == 0.0);
+    CHECK(HullDistanceDeg(hull, at(39.9, 0)) == 0.0);
+    // Beyond a vertex the nearest point is the vertex: exactly the zenith difference.
+    CHECK(HullDistanceDeg(hull, at(60, 0)) == Approx(20.0).margin(1e-9));
+    // Beyond an edge midpoint: the distance to the great circle through the edge.
+    const double mid = std::atan(std::tan(t) * std::cos(kPi / 8)) * 180 / kPi;
+    CHECK(HullDistanceDeg(hull, at(70, 22.5)) == Approx(70 - mid).margin(1e-6));
+    CHECK(HullDistanceDeg(hull, at(mid - 0.01, 22.5)) == 0.0);
+    // Distances are continuous across the boundary and grow monotonically outwards.
+    double prev = -1;
+    for (double z = 30; z <= 89; z += 0.5) {
+        const double d = HullDistanceDeg(hull, at(z, 10));
+        CHECK(d >= prev);
+        prev = d;
+    }
+    // One-sided lights (a monitor off to the right): the opposite side at the same zenith
+    // is far outside, although a zenith cone would call it sampled.
+    std::vector<Vec3> side{at(20, -20), at(20, 20), at(40, -15), at(40, 15)};
+    const std::vector<Vec3> sh = SphericalHull(side);
+    CHECK(sh.size() == 4);
+    CHECK(HullDistanceDeg(sh, at(30, 0)) == 0.0);
+    CHECK(HullDistanceDeg(sh, at(30, 180)) > 45.0);
+    // Degenerate sets: no direction, a point, directions spread over more than a hemisphere.
+    CHECK(SphericalHull({}).empty());
+    CHECK(HullDistanceDeg(SphericalHull({Vec3(0, 0, 1)}), at(10, 0)) == Approx(10.0).margin(1e-9));
+    CHECK(SphericalHull({Vec3(1, 0, 0.01), Vec3(-1, 0, 0.01), Vec3(0, 1, 0.01), Vec3(0, -1, 0.01), Vec3(0, 0, 1)}).empty());
 }

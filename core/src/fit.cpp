@@ -12,6 +12,7 @@
 #include "parallel.h"
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
+#include "screenlit/sampled_region.h"
 #include "screenlit/light_field.h"
 #include "screenlit/rexr.h"
 #include "screenlit/staged_output.h"
@@ -32,17 +33,52 @@ Eigen::MatrixXd BasisMatrix(const std::vector<Vec3>& dirs, int order) {
     return A;
 }
 
-Eigen::MatrixXd Projection(const Eigen::MatrixXd& A, int order, double lambda) {
-    const int T = int(A.cols());
-    Eigen::MatrixXd AtA = A.transpose() * A;
-    if (lambda > 0.0) {
-        const double s = AtA.trace() / T, top = double(order * (order + 1)) * (order * (order + 1));
-        for (int l = 1; l <= order; ++l)
-            for (int m = -l; m <= l; ++m)
-                AtA(l * (l + 1) + m, l * (l + 1) + m) += lambda * s * double(l * (l + 1)) * (l * (l + 1)) / top;
-    }
+// The penalty W = s·(λ·R + μ·I) of the fit: R = diag((l(l+1))²)/(n(n+1))² penalises high
+// orders, μ pulls every coefficient; s = tr(AᵀA)/T makes both scale-free. The prior the
+// penalty pulls towards is the pixel's Lambertian lobe (see FitCapture).
+Eigen::MatrixXd Penalty(const Eigen::MatrixXd& AtA, int order, double lambda, double mu) {
+    const int T = int(AtA.cols());
+    Eigen::MatrixXd W = Eigen::MatrixXd::Zero(T, T);
+    const double s = AtA.trace() / T, top = double(order * (order + 1)) * (order * (order + 1));
+    for (int l = 0; l <= order; ++l)
+        for (int m = -l; m <= l; ++m)
+            W(l * (l + 1) + m, l * (l + 1) + m) = s * (lambda * double(l * (l + 1)) * (l * (l + 1)) / top + mu);
+    return W;
+}
+
+// P = (AᵀA + W)⁻¹Aᵀ and, optionally, the prior gain Q = (AᵀA + W)⁻¹W: the regularised
+// fit is c = P·y + Q·c_prior.
+Eigen::MatrixXd Projection(const Eigen::MatrixXd& A, int order, double lambda, double mu = 0.0,
+                           Eigen::MatrixXd* prior_gain = nullptr) {
+    const Eigen::MatrixXd AtA = A.transpose() * A;
+    const Eigen::MatrixXd W = Penalty(AtA, order, lambda, mu);
     // Complete orthogonal decomposition: a stable solve even when AᵀA is near singular.
-    return AtA.completeOrthogonalDecomposition().solve(A.transpose());
+    const auto dec = (AtA + W).completeOrthogonalDecomposition();
+    if (prior_gain)
+        *prior_gain = dec.solve(W);
+    return dec.solve(A.transpose());
+}
+
+// G (T×3): the HSH coefficients of the linear lobe l ↦ n·l over the hemisphere, so that
+// a Lambertian pixel ρ·(n·l) has coefficients ρ·G·n (exact for the linear lobe; the
+// clamp max(0, n·l) matters only near the horizon opposite a tilted normal).
+Eigen::MatrixXd LambertLobe(int order) {
+    const int T = HshTerms(order), N = 180;
+    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(T, 3);
+    std::vector<double> b(static_cast<size_t>(T));
+    for (int i = 0; i < N; ++i)
+        for (int j = 0; j < 2 * N; ++j) {
+            const double th = (i + 0.5) * (kPi / 2) / N, ph = (j + 0.5) * kPi / N;
+            const double w = std::sin(th) * (kPi / 2 / N) * (kPi / N);
+            const Vec3 l(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
+            HshBasis(order, l, b.data());
+            for (int k = 0; k < T; ++k) {
+                G(k, 0) += w * b[size_t(k)] * l.x;
+                G(k, 1) += w * b[size_t(k)] * l.y;
+                G(k, 2) += w * b[size_t(k)] * l.z;
+            }
+        }
+    return G;
 }
 
 int BestFeasibleOrder(size_t n) {
@@ -63,12 +99,20 @@ std::vector<double> HshProjection(const std::vector<Vec3>& dirs, int order, doub
     return out;
 }
 
-double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, const float* samples, size_t cols) {
+double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, const float* samples, size_t cols,
+                    double mu, const float* prior) {
+    // Ridge towards a prior c₀ is plain ridge on y − A·c₀: the closed form applies.
     const Eigen::MatrixXd A = BasisMatrix(dirs, order);
-    const Eigen::MatrixXd H = A * Projection(A, order, lambda);  // hat matrix, N×N
+    const Eigen::MatrixXd H = A * Projection(A, order, lambda, mu);  // hat matrix, N×N
     const Eigen::Index N = H.rows();
     Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> Y(samples, N, Eigen::Index(cols));
-    const Eigen::MatrixXd E = (Eigen::MatrixXd::Identity(N, N) - H) * Y.cast<double>();
+    Eigen::MatrixXd Yd = Y.cast<double>();
+    if (prior) {
+        Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> C0(
+            prior, Eigen::Index(HshTerms(order)), Eigen::Index(cols));
+        Yd -= A * C0.cast<double>();
+    }
+    const Eigen::MatrixXd E = (Eigen::MatrixXd::Identity(N, N) - H) * Yd;
     double sum = 0.0;
     for (Eigen::Index i = 0; i < N; ++i) {
         const double d = std::max(1e-6, 1.0 - H(i, i));
@@ -294,14 +338,28 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     rep.height = H;
     rep.photos = N;
     rep.encoding = stack.EncodingName(0);
+    const double mu = opt.lambert_prior;
     {
-        const size_t cols = size_t(W) * band_rows * 3;
-        const size_t want = std::min<size_t>(cols, 6000);
+        // A subsample of up to 2000 pixels (all three channels) spread over the band; with
+        // the Lambert prior, each pixel's lobe from photometric stereo (declared lights).
+        const size_t px_band = size_t(W) * band_rows, cols = px_band * 3;
+        const size_t want_px = std::min<size_t>(px_band, 2000), want = want_px * 3;
         std::vector<float> sub(N * want);
-        for (size_t j = 0; j < want; ++j) {
-            const size_t src = (j * 2654435761u) % cols;  // spread over the band
+        std::vector<Vec3> prior_n(want_px);
+        std::vector<float> prior_rho(want);
+        PsWorkspace ws;
+        std::vector<float> rgb(N * 3);
+        for (size_t j = 0; j < want_px; ++j) {
+            const size_t p = (j * 2654435761u) % px_band;
             for (size_t i = 0; i < N; ++i)
-                sub[i * want + j] = samples[i * cols + src];
+                for (int c = 0; c < 3; ++c)
+                    rgb[i * 3 + c] = sub[i * want + j * 3 + c] = samples[i * cols + p * 3 + c];
+            if (mu > 0.0) {
+                const LambertPixel lp = PhotometricStereoWs(dirs, rgb.data(), ws);
+                prior_n[j] = lp.normal;
+                for (int c = 0; c < 3; ++c)
+                    prior_rho[j * 3 + c] = lp.albedo[c];
+            }
         }
         std::vector<int> orders;
         if (opt.order != 0)
@@ -315,15 +373,29 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
         std::vector<double> lambdas = opt.lambda >= 0 ? std::vector<double>{opt.lambda}
                                                       : std::vector<double>{0.0, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2, 0.1};
         double best = 1e300;
-        for (int o : orders)
+        std::vector<float> prior;
+        for (int o : orders) {
+            if (mu > 0.0) {  // the prior coefficients ρ_c·G·n of every subsample column
+                const Eigen::MatrixXd G = LambertLobe(o);
+                const int T = HshTerms(o);
+                prior.assign(size_t(T) * want, 0.0f);
+                for (size_t j = 0; j < want_px; ++j) {
+                    const Eigen::Vector3d n(prior_n[j].x, prior_n[j].y, prior_n[j].z);
+                    const Eigen::VectorXd g = G * n;
+                    for (int k = 0; k < T; ++k)
+                        for (int c = 0; c < 3; ++c)
+                            prior[size_t(k) * want + j * 3 + c] = float(g(k) * prior_rho[j * 3 + c]);
+                }
+            }
             for (double lam : lambdas) {
-                const double e = HshLoocvRmse(dirs, o, lam, sub.data(), want);
+                const double e = HshLoocvRmse(dirs, o, lam, sub.data(), want, mu, mu > 0.0 ? prior.data() : nullptr);
                 if (e < best * (1.0 - 1e-3)) {  // prefer the simpler model on ties
                     best = e;
                     rep.order = o;
                     rep.lambda = lam;
                 }
             }
+        }
         rep.loocv_rmse = best * 255.0;
     }
 
@@ -334,7 +406,9 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     // nearest nodes bilinearly (the matrices are linear in the blend).
     const LightField field(set, W, H);
     const int nodes = field.NodesX() * field.NodesY();
-    std::vector<Eigen::MatrixXf> node_P(static_cast<size_t>(nodes)), node_A(static_cast<size_t>(nodes));
+    std::vector<Eigen::MatrixXf> node_P(static_cast<size_t>(nodes)), node_A(static_cast<size_t>(nodes)),
+        node_QG(static_cast<size_t>(nodes));
+    const Eigen::MatrixXd lobe = LambertLobe(rep.order);
     for (int nd = 0; nd < nodes; ++nd) {
         const Vec3* v = field.Node(nd % field.NodesX(), nd / field.NodesX());
         std::vector<Vec3> d(N);
@@ -344,8 +418,11 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
             d[i] = v[i] / k(Eigen::Index(i));
         }
         const Eigen::MatrixXd A = BasisMatrix(d, rep.order);
-        node_P[size_t(nd)] = (Projection(A, rep.order, rep.lambda) * k.cwiseInverse().asDiagonal()).cast<float>();
+        Eigen::MatrixXd Q;
+        node_P[size_t(nd)] =
+            (Projection(A, rep.order, rep.lambda, mu, &Q) * k.cwiseInverse().asDiagonal()).cast<float>();
         node_A[size_t(nd)] = (k.asDiagonal() * A).cast<float>();
+        node_QG[size_t(nd)] = (Q * lobe).cast<float>();  // T×3: prior gain times the Lambert lobe
     }
     // Pixels share a node blend over spans of a row: at most 64 spans per row (the light
     // changes by well under 0.5° across a span on a 5 cm object at 30 cm).
@@ -364,6 +441,7 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     }
     hdr.default_light = Normalize(mean);
     hdr.sampled_cone_deg = cone;
+    hdr.sampled_hull = SphericalHull(dirs);
     hdr.blend_width_deg = opt.blend_width_deg;
     hdr.regularization = rep.lambda;
     hdr.float_coefficients = opt.float_coefficients;
@@ -387,7 +465,7 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
             std::vector<Vec3> lights;
             PsWorkspace ws;
             std::vector<float> blk;  // the span's samples, pixel-major: [x][light][channel]
-            Eigen::MatrixXf Ps, As;
+            Eigen::MatrixXf Ps, As, QGs;
             for (int xs = 0; xs < W; xs += span) {
               const int sw = std::min(span, W - xs);
               int idx[4];
@@ -396,16 +474,16 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
               field.Weights(cx, cy, idx, wt);
               Ps = node_P[size_t(idx[0])] * float(wt[0]);
               As = node_A[size_t(idx[0])] * float(wt[0]);
+              QGs = node_QG[size_t(idx[0])] * float(wt[0]);
               for (int q = 1; q < 4; ++q)
                   if (wt[q] != 0.0) {
                       Ps += node_P[size_t(idx[q])] * float(wt[q]);
                       As += node_A[size_t(idx[q])] * float(wt[q]);
+                      QGs += node_QG[size_t(idx[q])] * float(wt[q]);
                   }
               field.VectorsAt(cx, cy, lights);
               const Eigen::Index c0 = (Eigen::Index(r) * W + xs) * 3, nc = Eigen::Index(sw) * 3;
-              const Eigen::MatrixXf C = Ps * M.middleCols(c0, nc);      // T × (sw·3)
-              if ((y0 + r) % 4 == 0)  // the fit RMSE is measured on every 4th row
-                  local += (As * C - M.middleCols(c0, nc)).squaredNorm();
+              Eigen::MatrixXf C = Ps * M.middleCols(c0, nc);            // T × (sw·3)
               // Transpose once per span so that each pixel's N samples are contiguous
               // (gathering them from N photo rows per pixel thrashes the cache).
               blk.resize(size_t(sw) * N * 3);
@@ -418,6 +496,18 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
               for (int xx = 0; xx < sw; ++xx) {
                 const int x = xs + xx;
                 const size_t p = size_t(r) * W + x;
+                const LambertPixel lp = PhotometricStereoWs(lights, &blk[size_t(xx) * N * 3], ws);
+                band.normal[0 * px + p] = float(lp.normal.x);
+                band.normal[1 * px + p] = float(lp.normal.y);
+                band.normal[2 * px + p] = float(lp.normal.z);
+                for (int c = 0; c < 3; ++c)
+                    band.albedo[size_t(c) * px + p] = lp.albedo[c];
+                if (mu > 0.0) {  // the penalty pulls towards the pixel's lobe
+                    const Eigen::Vector3f n(float(lp.normal.x), float(lp.normal.y), float(lp.normal.z));
+                    const Eigen::VectorXf g = QGs * n;
+                    for (int c = 0; c < 3; ++c)
+                        C.col(xx * 3 + c) += g * lp.albedo[c];
+                }
                 for (int c = 0; c < 3; ++c) {
                     double pv = 0.0;
                     for (int k = 0; k < T; ++k) {
@@ -427,13 +517,9 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
                     }
                     band.preview[size_t(c) * px + p] = float(pv);
                 }
-                const LambertPixel lp = PhotometricStereoWs(lights, &blk[size_t(xx) * N * 3], ws);
-                band.normal[0 * px + p] = float(lp.normal.x);
-                band.normal[1 * px + p] = float(lp.normal.y);
-                band.normal[2 * px + p] = float(lp.normal.z);
-                for (int c = 0; c < 3; ++c)
-                    band.albedo[size_t(c) * px + p] = lp.albedo[c];
               }
+              if ((y0 + r) % 4 == 0)  // the fit RMSE is measured on every 4th row
+                  local += (As * C - M.middleCols(c0, nc)).squaredNorm();
             }
             double cur = sq_sum.load();
             while (!sq_sum.compare_exchange_weak(cur, cur + local)) {

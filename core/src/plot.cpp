@@ -35,13 +35,16 @@ void WriteLinePlot(const std::string& path, const PlotSpec& ps, const std::vecto
     OIIO::ImageBuf img(OIIO::ImageSpec(ps.width, ps.height, 3, OIIO::TypeDesc::FLOAT));
     const float white[3] = {1, 1, 1}, black[3] = {0, 0, 0}, grey[3] = {0.85f, 0.85f, 0.85f};
     IBA::fill(img, white);
-    double x0 = 1e300, x1 = -1e300, y1 = 0;
+    double x0 = 1e300, x1 = -1e300, y1 = 0, ypos = 1e300;
     for (const PlotSeries& s : series)
         for (size_t i = 0; i < s.x.size(); ++i) {
             x0 = std::min(x0, s.x[i]);
             x1 = std::max(x1, s.x[i]);
-            if (std::isfinite(s.y[i]))
+            if (std::isfinite(s.y[i])) {
                 y1 = std::max(y1, s.y[i]);
+                if (s.y[i] > 0)
+                    ypos = std::min(ypos, s.y[i]);
+            }
         }
     for (double v : ps.vlines) {
         x0 = std::min(x0, v);
@@ -57,11 +60,23 @@ void WriteLinePlot(const std::string& path, const PlotSpec& ps, const std::vecto
         y1 = 1;
     const double ystep = TickStep(y1, 6), xstep = TickStep(x1 - x0, 9);
     y1 = std::ceil(y1 / ystep) * ystep;
+    // Log axis: whole decades from below the smallest positive value to above the largest.
+    const bool logy = ps.log_y && ypos < 1e300;
+    double ly0 = 0, ly1 = 1;
+    if (logy) {
+        ly0 = std::floor(std::log10(ypos));
+        ly1 = std::max(ly0 + 1, std::ceil(std::log10(std::max(y1, ypos))));
+        y1 = std::pow(10.0, ly1);
+    }
     x0 = std::floor(x0 / xstep) * xstep;
     x1 = std::ceil(x1 / xstep) * xstep;
     const int L = 90, R = ps.width - 190, T = 60, B = ps.height - 70;  // plot area; legend on the right
     auto px = [&](double x) { return int(std::lround(L + (x - x0) / (x1 - x0) * (R - L))); };
-    auto py = [&](double y) { return int(std::lround(B - y / y1 * (B - T))); };
+    auto py = [&](double y) {
+        if (logy)
+            return int(std::lround(B - (std::log10(std::max(y, std::pow(10.0, ly0))) - ly0) / (ly1 - ly0) * (B - T)));
+        return int(std::lround(B - y / y1 * (B - T)));
+    };
     const std::string font = "DejaVuSans";
     auto text = [&](int x, int y, const std::string& s, int size, const float* c, IBA::TextAlignX ax,
                     IBA::TextAlignY ay = IBA::TextAlignY::Baseline) {
@@ -69,10 +84,26 @@ void WriteLinePlot(const std::string& path, const PlotSpec& ps, const std::vecto
     };
     // Grid, ticks and labels.
     char buf[64];
-    for (double y = 0; y <= y1 + 1e-9; y += ystep) {
-        IBA::render_line(img, L, py(y), R, py(y), grey);
-        std::snprintf(buf, sizeof buf, "%g", y);
-        text(L - 8, py(y) + 5, buf, 15, black, IBA::TextAlignX::Right);
+    if (logy) {
+        const float faint[3] = {0.93f, 0.93f, 0.93f};
+        for (double e = ly0; e <= ly1 + 1e-9; e += 1) {
+            const double y = std::pow(10.0, e);
+            IBA::render_line(img, L, py(y), R, py(y), grey);
+            std::snprintf(buf, sizeof buf, "%g", y);
+            text(L - 8, py(y) + 5, buf, 15, black, IBA::TextAlignX::Right);
+            if (e < ly1)
+                for (double m : {2.0, 5.0}) {
+                    IBA::render_line(img, L, py(m * y), R, py(m * y), faint);
+                    std::snprintf(buf, sizeof buf, "%g", m * y);
+                    text(L - 8, py(m * y) + 4, buf, 11, black, IBA::TextAlignX::Right);
+                }
+        }
+    } else {
+        for (double y = 0; y <= y1 + 1e-9; y += ystep) {
+            IBA::render_line(img, L, py(y), R, py(y), grey);
+            std::snprintf(buf, sizeof buf, "%g", y);
+            text(L - 8, py(y) + 5, buf, 15, black, IBA::TextAlignX::Right);
+        }
     }
     for (double x = x0; x <= x1 + 1e-9; x += xstep) {
         IBA::render_line(img, px(x), B, px(x), B + 6, black);
@@ -83,9 +114,9 @@ void WriteLinePlot(const std::string& path, const PlotSpec& ps, const std::vecto
     for (double v : ps.vlines)
         for (int y = T; y < B; y += 12)
             IBA::render_line(img, px(v), y, px(v), std::min(B, y + 6), black);
-    text((L + R) / 2, 35, ps.title, 20, black, IBA::TextAlignX::Center);
+    text((L + R) / 2, 26, ps.title, 18, black, IBA::TextAlignX::Center);
     text((L + R) / 2, ps.height - 20, ps.xlabel, 17, black, IBA::TextAlignX::Center);
-    text(12, T - 15, ps.ylabel, 17, black, IBA::TextAlignX::Left);
+    text(12, T - 10, ps.ylabel + (logy ? " (log scale)" : ""), 16, black, IBA::TextAlignX::Left);
     // Series: lines with dots; a legend entry each.
     for (size_t k = 0; k < series.size(); ++k) {
         const float* c = kColours[k % (sizeof kColours / sizeof kColours[0])];

@@ -9,6 +9,7 @@
 #include "parallel.h"
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
+#include "screenlit/sampled_region.h"
 
 namespace screenlit {
 
@@ -33,7 +34,8 @@ const char* RelightModeName(RelightMode m) {
 }
 
 double BlendAlpha(const RexrHeader& h, Vec3 l) {
-    const double beyond = ZenithDeg(Normalize(l)) - h.sampled_cone_deg;
+    const double beyond = h.sampled_hull.empty() ? ZenithDeg(Normalize(l)) - h.sampled_cone_deg
+                                                 : HullDistanceDeg(h.sampled_hull, l);
     if (beyond <= 0.0)
         return 0.0;
     if (h.blend_width_deg <= 0.0)

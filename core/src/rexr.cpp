@@ -124,7 +124,16 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
         dirs.push_back(float(d.z));
     }
     hdr.insert("screenlit:lightDirections", Imf::FloatVectorAttribute(dirs));
-    hdr.insert("screenlit:sampledRegion", Imf::StringAttribute("cone"));
+    hdr.insert("screenlit:sampledRegion", Imf::StringAttribute(h.sampled_hull.empty() ? "cone" : "hull"));
+    if (!h.sampled_hull.empty()) {
+        std::vector<float> hull;
+        for (const Vec3& d : h.sampled_hull) {
+            hull.push_back(float(d.x));
+            hull.push_back(float(d.y));
+            hull.push_back(float(d.z));
+        }
+        hdr.insert("screenlit:sampledHull", Imf::FloatVectorAttribute(hull));
+    }
     hdr.insert("screenlit:sampledConeDeg", Imf::FloatAttribute(float(h.sampled_cone_deg)));
     hdr.insert("screenlit:blendWidthDeg", Imf::FloatAttribute(float(h.blend_width_deg)));
     hdr.insert("screenlit:defaultLight",
@@ -271,6 +280,21 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
                     " is not 3 x (1.." + std::to_string(kMaxLights) + ")");
     for (size_t i = 0; i + 2 < dirs.size(); i += 3)
         H.light_directions.push_back(Vec3(dirs[i], dirs[i + 1], dirs[i + 2]));
+    const std::string region = Find<Imf::StringAttribute>(h, "screenlit:sampledRegion", path)->value();
+    if (region == "hull") {
+        const auto& hull = Find<Imf::FloatVectorAttribute>(h, "screenlit:sampledHull", path)->value();
+        if (hull.empty() || hull.size() % 3 != 0 || hull.size() / 3 > kMaxLights)
+            throw Error(path + ": screenlit:sampledHull: length " + std::to_string(hull.size()) +
+                        " is not 3 x (1.." + std::to_string(kMaxLights) + ")");
+        for (size_t i = 0; i + 2 < hull.size(); i += 3) {
+            const Vec3 v(hull[i], hull[i + 1], hull[i + 2]);
+            if (!IsFinite(v) || std::fabs(Length(v) - 1.0) > 1e-3)
+                throw Error(path + ": screenlit:sampledHull: vertex " + std::to_string(i / 3) + " is not a unit vector");
+            H.sampled_hull.push_back(Normalize(v));
+        }
+    } else if (region != "cone") {
+        throw Error(path + ": screenlit:sampledRegion '" + region + "' is not supported (cone, hull)");
+    }
     H.sampled_cone_deg = CheckRange(Find<Imf::FloatAttribute>(h, "screenlit:sampledConeDeg", path)->value(), 0, 90, path,
                                     "screenlit:sampledConeDeg");
     H.blend_width_deg = CheckRange(Find<Imf::FloatAttribute>(h, "screenlit:blendWidthDeg", path)->value(), 0, 90, path,

@@ -2,6 +2,7 @@
 #include "screenlit/study.h"
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <random>
 
@@ -37,7 +38,11 @@ struct Model {
 
 StudyResult RunStudy(const LightSet& set, const StudyOptions& opt, const ProgressFn& progress) {
     if (!(opt.fit_below_deg > 0.0 && opt.fit_below_deg < 90.0))
-        throw Error("--fit-below: " + std::to_string(opt.fit_below_deg) + " is outside (0, 90) degrees");
+    {
+        char deg[32];
+        std::snprintf(deg, sizeof deg, "%g", opt.fit_below_deg);
+        throw Error(std::string("--fit-below ") + deg + ": outside (0, 90) degrees");
+    }
     StudyResult res;
     std::vector<size_t> inside, outside, train, held;
     for (size_t i = 0; i < set.lights.size(); ++i)
@@ -79,6 +84,10 @@ StudyResult RunStudy(const LightSet& set, const StudyOptions& opt, const Progres
         fo.encoding = opt.encoding;
         fo.blend_width_deg = opt.blend_width_deg;
         fo.force = true;
+        if (m.order == 0 && opt.lambert_prior >= 0.0)
+            fo.lambert_prior = opt.lambert_prior;
+        if (m.order != 0)
+            fo.lambert_prior = 0.0;  // plain HSH
         // Beyond the cone: the model fitted to every light inside it.
         if (!outside.empty()) {
             const std::string f = (scratch.path / (m.name + "_all.rexr")).string();
@@ -95,7 +104,7 @@ StudyResult RunStudy(const LightSet& set, const StudyOptions& opt, const Progres
             progress(++step, steps);
         // Inside the cone: the model fitted without the held-out lights, tested on them.
         if (!held.empty()) {
-            if (m.order && size_t(HshTerms(m.order)) > train.size()) {
+            if (size_t(HshTerms(std::max(m.order, 1))) > train.size()) {
                 res.notes.push_back(m.name + ": too few lights left after holding out " + std::to_string(held.size()) +
                                     " for the interpolation bins");
             } else {

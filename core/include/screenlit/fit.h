@@ -15,7 +15,11 @@ namespace screenlit {
 
 struct FitOptions {
     int order = 0;              ///< HSH order 1–5; 0 = auto (leave-one-out CV)
-    double lambda = -1.0;       ///< ridge weight; < 0 = auto
+    double lambda = -1.0;       ///< ridge weight on high orders; < 0 = auto
+    /// Weight μ of the pull of every coefficient towards the pixel's Lambertian lobe
+    /// (ρ·G·n): it steers what the sampled lights do not constrain — the extrapolation
+    /// beyond the sampled cone — towards Lambert. 0 = off (plain regularised HSH).
+    double lambert_prior = 0.1;
     InputEncoding encoding = InputEncoding::Auto;
     bool float_coefficients = false;
     double blend_width_deg = 15.0;
@@ -35,9 +39,11 @@ struct FitReport {
 /// s = tr(AᵀA)/T makes λ scale-free. Plain least squares for λ = 0.
 std::vector<double> HshProjection(const std::vector<Vec3>& dirs, int order, double lambda);
 
-/// Leave-one-out RMSE (same units as `samples`) of an HSH fit of (order, λ), over the
-/// columns of `samples` (N rows, `cols` columns, row-major), in closed form.
-double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, const float* samples, size_t cols);
+/// Leave-one-out RMSE (same units as `samples`) of an HSH fit of (order, λ, μ), over the
+/// columns of `samples` (N rows, `cols` columns, row-major), in closed form. With
+/// `prior` (T rows × `cols`, row-major) the penalty pulls towards those coefficients.
+double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, const float* samples, size_t cols,
+                    double mu = 0.0, const float* prior = nullptr);
 
 struct LambertPixel {
     Vec3 normal{0, 0, 1};

@@ -18,6 +18,7 @@ struct PlotSpec {
     int width = 1000, height = 620;
     std::vector<double> vlines;  ///< dashed vertical markers (e.g. the fitted cone)
     double ymax = 0.0;           ///< 0 = from the data
+    bool log_y = false;          ///< logarithmic y axis (decades), for errors spanning orders of magnitude
 };
 
 /// Writes the plot atomically. Throws Error naming the file.

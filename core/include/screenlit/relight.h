@@ -17,7 +17,8 @@ RelightMode ParseRelightMode(const std::string& name);  ///< Error on unknown na
 const char* RelightModeName(RelightMode m);
 
 /// Blend weight α of the Lambertian model for light `l`: 0 inside the sampled region
-/// (zenith ≤ sampled cone), rising linearly to 1 over the blend width beyond it.
+/// (the spherical hull of the sampled lights; the zenith cone for files without one),
+/// rising linearly to 1 over the blend width with the angular distance beyond it.
 double BlendAlpha(const RexrHeader& h, Vec3 l);
 
 /// Relights one band into interleaved RGB (band.rows × width × 3), times `intensity`.

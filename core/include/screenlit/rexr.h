@@ -21,7 +21,8 @@ struct RexrHeader {
     int order = 2;                     ///< HSH order n: (n+1)² coefficients per channel
     std::string basis = "hsh-rti";     ///< the RTI tools' HSH convention
     std::vector<Vec3> light_directions;///< the sampled lights
-    double sampled_cone_deg = 45.0;    ///< the sampled region: lights within this zenith angle
+    double sampled_cone_deg = 45.0;    ///< the largest sampled zenith angle
+    std::vector<Vec3> sampled_hull;    ///< the sampled region: spherical convex hull (empty = the cone)
     double blend_width_deg = 15.0;     ///< α ramps 0→1 over this angle beyond the region
     Vec3 default_light{0, 0, 1};
     double fit_rmse = 0.0;             ///< RMSE of the fit on its own photos, 0–255 scale

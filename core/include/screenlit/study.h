@@ -18,6 +18,7 @@ struct StudyOptions {
     InputEncoding encoding = InputEncoding::Auto;
     double blend_width_deg = 15.0;
     int holdout_every = 4;          ///< inside the cone every k-th light is held out
+    double lambert_prior = -1.0;    ///< for the blend model; < 0 = FitOptions' default
 };
 
 struct StudyRow {
