@@ -39,8 +39,7 @@ int RunFit(const FitArgs& a) {
     if (a.output.size() < 5 || a.output.substr(a.output.size() - 5) != ".rexr")
         throw Error(a.output + ": the output must be a .rexr file");
     opt.lambda = a.lambda;
-    if (a.lambert_prior >= 0.0)
-        opt.lambert_prior = a.lambert_prior;
+    opt.lambert_prior = a.lambert_prior;
     opt.encoding = ParseInputEncoding(a.colorspace);
     opt.float_coefficients = a.float_coeffs;
     opt.blend_width_deg = a.blend_width;
@@ -55,8 +54,9 @@ int RunFit(const FitArgs& a) {
         rep = FitCapture(set, opt, a.output, bar.Fn());
     }
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::printf("fitted %zu photos (%dx%d, %s) with HSH order %d (%d terms), lambda %.4g\n", rep.photos, rep.width,
-                rep.height, rep.encoding.c_str(), rep.order, (rep.order + 1) * (rep.order + 1), rep.lambda);
+    std::printf("fitted %zu photos (%dx%d, %s) with HSH order %d (%d terms), lambda %.4g, lambert prior %.4g\n",
+                rep.photos, rep.width, rep.height, rep.encoding.c_str(), rep.order, (rep.order + 1) * (rep.order + 1),
+                rep.lambda, rep.lambert_prior);
     std::printf("fit RMSE %.3f, leave-one-out RMSE %.3f (0-255 of linear values), %.2f s\n", rep.rmse,
                 rep.loocv_rmse, secs);
     std::printf("wrote %s\n", a.output.c_str());
@@ -73,7 +73,7 @@ RunFn SetupFit(CLI::App& cmd) {
         ->capture_default_str();
     cmd.add_option("--lambda", a->lambda, "ridge regularisation weight on high orders (default: auto)");
     cmd.add_option("--lambert-prior", a->lambert_prior,
-                   "weight of the pull towards each pixel's Lambertian lobe (0 = off; default 0.1)")
+                   "weight of the pull towards each pixel's Lambertian lobe (0 = off; default: auto, by leave-one-out error)")
         ->check(CLI::Range(0.0, 10.0));
     cmd.add_option("--input-colorspace", a->colorspace,
                    "decode the photos as sRGB or linear (default: 8/16-bit sRGB, float linear)");

@@ -32,7 +32,8 @@ RunFn SetupInfo(CLI::App& cmd) {
             std::printf("  sampled region  spherical hull of %zu lights (zenith up to %.1f deg); blend width %.1f deg\n",
                         h.sampled_hull.size(), h.sampled_cone_deg, h.blend_width_deg);
         std::printf("  default light   %.4f, %.4f, %.4f\n", h.default_light.x, h.default_light.y, h.default_light.z);
-        std::printf("  fit RMSE        %.3f (0-255), regularisation %.4g\n", h.fit_rmse, h.regularization);
+        std::printf("  fit RMSE        %.3f (0-255), regularisation %.4g, lambert prior %.4g\n", h.fit_rmse,
+                    h.regularization, h.lambert_prior);
         std::printf("  colour space    %s\n", h.color_space.c_str());
         return 0;
     };

@@ -125,7 +125,7 @@ RunFn SetupStudy(CLI::App& cmd) {
         ->capture_default_str();
     cmd.add_option("--blend-width", a->blend_width, "blend width of the default relit mode (degrees)")
         ->check(CLI::Range(0.0, 90.0))->capture_default_str();
-    cmd.add_option("--lambert-prior", a->lambert_prior, "the blend model's pull towards Lambert (see fit; default 0.1)")
+    cmd.add_option("--lambert-prior", a->lambert_prior, "the blend model's pull towards Lambert (see fit; default auto)")
         ->check(CLI::Range(0.0, 10.0));
     cmd.add_option("--input-colorspace", a->colorspace, "decode the photos as sRGB or linear");
     cmd.add_option("--csv", a->csv, "write model,zenith_min,zenith_max,count,rmse");

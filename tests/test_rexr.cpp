@@ -137,3 +137,33 @@ TEST_CASE("Corrupt and foreign files give clear errors", "[rexr][errors]") {
     // An existing output is refused.
     CHECK_THROWS_WITH(RexrWriter(d / "t.rexr", h, false), Catch::Contains("already exists"));
 }
+
+TEST_CASE("The sampled hull round-trips and is validated on read", "[rexr][blend]") {
+    test::ScratchDir d;
+    RexrHeader h = SmallHeader(false);
+    h.sampled_hull = {Normalize(Vec3(0.3, 0, 1)), Normalize(Vec3(0, 0.3, 1)), Normalize(Vec3(-0.3, -0.3, 1))};
+    h.lambert_prior = 0.3;
+    auto write = [&](const std::string& f, const RexrHeader& hh) {
+        RexrWriter w(d / f, hh, false);
+        RexrBand b;
+        b.Resize(0, hh.height, hh.width, hh.Terms());
+        Fill(b);
+        w.WriteBand(b);
+        w.Finish();
+    };
+    write("h.rexr", h);
+    RexrReader r(d / "h.rexr");
+    REQUIRE(r.Header().sampled_hull.size() == 3);
+    for (size_t i = 0; i < 3; ++i)
+        CHECK(AngleDeg(r.Header().sampled_hull[i], h.sampled_hull[i]) < 1e-4);
+    CHECK(r.Header().lambert_prior == Approx(0.3));
+    // Inside the triangle: HSH (α = 0); 10° beyond a vertex with a 20° width: α = 0.5.
+    CHECK(BlendAlpha(r.Header(), Vec3(0, 0, 1)) == 0.0);
+    const Vec3 v = h.sampled_hull[0];
+    const double t = std::atan2(v.x, v.z) + 10.0 * kPi / 180;
+    CHECK(BlendAlpha(r.Header(), Vec3(std::sin(t), 0, std::cos(t))) == Approx(0.5).margin(1e-4));
+    RexrHeader bad = h;
+    bad.sampled_hull[1] = Vec3(0, 2, 1);
+    write("bad.rexr", bad);
+    CHECK_THROWS_WITH(RexrReader(d / "bad.rexr"), Catch::EndsWith("screenlit:sampledHull: vertex 1 is not a unit vector"));
+}

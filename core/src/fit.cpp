@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <map>
 #include <filesystem>
 #include <numeric>
 
@@ -119,6 +120,43 @@ double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, con
         sum += E.row(i).squaredNorm() / (d * d);
     }
     return std::sqrt(sum / (double(N) * double(cols)));
+}
+
+// Extrapolation error of an (order, λ, μ) fit: fitted to the inner ¾ of the lights (by
+// angle from their mean direction), predicting the outer ¼ — the lights at the edge of
+// the sampled region, the nearest the data has to lights beyond it. Same units as
+// `samples`; < 0 when too few inner lights remain for the order.
+static double EdgeHoldoutRmse(const std::vector<Vec3>& dirs, int order, double lambda, const float* samples, size_t cols,
+                       double mu, const float* prior) {
+    const size_t N = dirs.size(), T = size_t(HshTerms(order));
+    Vec3 mean;
+    for (const Vec3& d : dirs)
+        mean += d;
+    const Vec3 c = Normalize(mean);
+    std::vector<size_t> idx(N);
+    for (size_t i = 0; i < N; ++i)
+        idx[i] = i;
+    std::stable_sort(idx.begin(), idx.end(), [&](size_t a, size_t b) { return Dot(dirs[a], c) > Dot(dirs[b], c); });
+    const size_t inner = N - std::max<size_t>(1, N / 4);
+    if (inner < T + 1)
+        return -1.0;
+    std::vector<Vec3> din, dout;
+    for (size_t k = 0; k < N; ++k)
+        (k < inner ? din : dout).push_back(dirs[idx[k]]);
+    Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> Y(samples, Eigen::Index(N),
+                                                                                             Eigen::Index(cols));
+    Eigen::MatrixXd Yd = Y.cast<double>();
+    if (prior) {
+        Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> C0(
+            prior, Eigen::Index(T), Eigen::Index(cols));
+        Yd -= BasisMatrix(dirs, order) * C0.cast<double>();
+    }
+    Eigen::MatrixXd Yin(Eigen::Index(inner), Yd.cols()), Yout(Eigen::Index(N - inner), Yd.cols());
+    for (size_t k = 0; k < N; ++k)
+        (k < inner ? Yin.row(Eigen::Index(k)) : Yout.row(Eigen::Index(k - inner))) = Yd.row(Eigen::Index(idx[k]));
+    const Eigen::MatrixXd Ain = BasisMatrix(din, order);
+    const Eigen::MatrixXd E = Yout - BasisMatrix(dout, order) * (Projection(Ain, order, lambda, mu) * Yin);
+    return std::sqrt(E.squaredNorm() / (double(E.rows()) * double(cols)));
 }
 
 namespace {
@@ -338,7 +376,8 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     rep.height = H;
     rep.photos = N;
     rep.encoding = stack.EncodingName(0);
-    const double mu = opt.lambert_prior;
+    double mu = opt.lambert_prior;
+    const bool auto_mu = mu < 0.0;
     {
         // A subsample of up to 2000 pixels (all three channels) spread over the band; with
         // the Lambert prior, each pixel's lobe from photometric stereo (declared lights).
@@ -354,7 +393,7 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
             for (size_t i = 0; i < N; ++i)
                 for (int c = 0; c < 3; ++c)
                     rgb[i * 3 + c] = sub[i * want + j * 3 + c] = samples[i * cols + p * 3 + c];
-            if (mu > 0.0) {
+            if (mu != 0.0) {
                 const LambertPixel lp = PhotometricStereoWs(dirs, rgb.data(), ws);
                 prior_n[j] = lp.normal;
                 for (int c = 0; c < 3; ++c)
@@ -371,11 +410,18 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
         if (orders.empty())
             orders.push_back(1);
         std::vector<double> lambdas = opt.lambda >= 0 ? std::vector<double>{opt.lambda}
-                                                      : std::vector<double>{0.0, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2, 0.1};
+                                                      : std::vector<double>{0.0, 1e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0};
+        const std::vector<double> mus = auto_mu ? std::vector<double>{0.0, 0.01, 0.03, 0.1, 0.3, 1.0}
+                                                : std::vector<double>{mu};
+        struct Choice {
+            int order = 0;
+            double lambda = 0.0, loocv = 1e300, edge = -1.0;
+        };
+        std::map<double, Choice> per_mu;
         double best = 1e300;
         std::vector<float> prior;
         for (int o : orders) {
-            if (mu > 0.0) {  // the prior coefficients ρ_c·G·n of every subsample column
+            if (auto_mu || mu > 0.0) {  // the prior coefficients ρ_c·G·n of every subsample column
                 const Eigen::MatrixXd G = LambertLobe(o);
                 const int T = HshTerms(o);
                 prior.assign(size_t(T) * want, 0.0f);
@@ -387,16 +433,30 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
                             prior[size_t(k) * want + j * 3 + c] = float(g(k) * prior_rho[j * 3 + c]);
                 }
             }
-            for (double lam : lambdas) {
-                const double e = HshLoocvRmse(dirs, o, lam, sub.data(), want, mu, mu > 0.0 ? prior.data() : nullptr);
-                if (e < best * (1.0 - 1e-3)) {  // prefer the simpler model on ties
-                    best = e;
-                    rep.order = o;
-                    rep.lambda = lam;
+            for (double m : mus)
+                for (double lam : lambdas) {
+                    const double e = HshLoocvRmse(dirs, o, lam, sub.data(), want, m, m > 0.0 ? prior.data() : nullptr);
+                    Choice& ch = per_mu[m];
+                    if (e < ch.loocv * (1.0 - 1e-3)) {  // prefer the simpler model on ties
+                        ch = {o, lam, e, 0.0};
+                        if (auto_mu)  // what the prior is for: the edge of the sampled region
+                            ch.edge = EdgeHoldoutRmse(dirs, o, lam, sub.data(), want, m, m > 0.0 ? prior.data() : nullptr);
+                    }
                 }
+        }
+        // For each μ the (order, λ) of least leave-one-out error; among those, the μ of least
+        // combined interpolation (leave-one-out) and edge (extrapolation) error.
+        for (const auto& [m, ch] : per_mu) {
+            const double score = ch.edge >= 0.0 ? std::hypot(ch.loocv, ch.edge) : ch.loocv;
+            if (score < best * (1.0 - 1e-3)) {
+                best = score;
+                rep.order = ch.order;
+                rep.lambda = ch.lambda;
+                rep.lambert_prior = m;
+                rep.loocv_rmse = ch.loocv * 255.0;
             }
         }
-        rep.loocv_rmse = best * 255.0;
+        mu = rep.lambert_prior;
     }
 
     const int T = HshTerms(rep.order);
@@ -444,6 +504,7 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     hdr.sampled_hull = SphericalHull(dirs);
     hdr.blend_width_deg = opt.blend_width_deg;
     hdr.regularization = rep.lambda;
+    hdr.lambert_prior = rep.lambert_prior;
     hdr.float_coefficients = opt.float_coefficients;
     hdr.color_space = "lin_rec709";
     RexrWriter writer(out, hdr, opt.force);

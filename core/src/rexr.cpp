@@ -140,6 +140,7 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
                Imf::V3fAttribute(Imath::V3f(float(h.default_light.x), float(h.default_light.y), float(h.default_light.z))));
     hdr.insert("screenlit:fitRMSE", Imf::FloatAttribute(float(h.fit_rmse)));
     hdr.insert("screenlit:regularization", Imf::FloatAttribute(float(h.regularization)));
+    hdr.insert("screenlit:lambertPrior", Imf::FloatAttribute(float(h.lambert_prior)));
     hdr.insert("screenlit:colorSpace", Imf::StringAttribute(h.color_space));
     Imf::addChromaticities(hdr, Imf::Chromaticities());  // Rec.709 primaries, D65
     try {
@@ -308,6 +309,8 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
         H.fit_rmse = a->value();
     if (auto a = Find<Imf::FloatAttribute>(h, "screenlit:regularization", path, false))
         H.regularization = a->value();
+    if (auto a = Find<Imf::FloatAttribute>(h, "screenlit:lambertPrior", path, false))
+        H.lambert_prior = a->value();
     if (auto a = Find<Imf::StringAttribute>(h, "screenlit:colorSpace", path, false))
         H.color_space = a->value();
     // Every channel the layout needs must be present.

@@ -18,8 +18,9 @@ struct FitOptions {
     double lambda = -1.0;       ///< ridge weight on high orders; < 0 = auto
     /// Weight μ of the pull of every coefficient towards the pixel's Lambertian lobe
     /// (ρ·G·n): it steers what the sampled lights do not constrain — the extrapolation
-    /// beyond the sampled cone — towards Lambert. 0 = off (plain regularised HSH).
-    double lambert_prior = 0.1;
+    /// beyond the sampled cone — towards Lambert. 0 = off (plain regularised HSH);
+    /// < 0 = auto: chosen with order and λ by leave-one-out error.
+    double lambert_prior = -1.0;
     InputEncoding encoding = InputEncoding::Auto;
     bool float_coefficients = false;
     double blend_width_deg = 15.0;
@@ -30,7 +31,7 @@ struct FitOptions {
 struct FitReport {
     int width = 0, height = 0, order = 0;
     size_t photos = 0;
-    double lambda = 0.0, rmse = 0.0, loocv_rmse = 0.0;
+    double lambda = 0.0, lambert_prior = 0.0, rmse = 0.0, loocv_rmse = 0.0;
     std::string encoding;
 };
 

@@ -27,6 +27,7 @@ struct RexrHeader {
     Vec3 default_light{0, 0, 1};
     double fit_rmse = 0.0;             ///< RMSE of the fit on its own photos, 0–255 scale
     double regularization = 0.0;       ///< λ of the ridge penalty used
+    double lambert_prior = 0.0;        ///< μ of the pull towards the Lambertian lobe
     std::string color_space = "lin_rec709";
     bool float_coefficients = false;   ///< half by default
 
