@@ -21,6 +21,7 @@ add_library(screenlit_warnings INTERFACE)
 target_compile_options(screenlit_warnings INTERFACE -Wall -Wextra -Wno-unused-parameter)
 
 add_subdirectory(core)
+add_subdirectory(ocio)
 add_subdirectory(plugin)
 if(SCREENLIT_BUILD_TOOLS)
   add_subdirectory(cli)

@@ -10,8 +10,9 @@ add_executable(screenlit
   cmd_info.cpp
   cmd_bench.cpp
   cmd_study.cpp
+  cmd_graycard.cpp
 )
 target_compile_definitions(screenlit PRIVATE SCREENLIT_VERSION="${PROJECT_VERSION}")
-target_link_libraries(screenlit PRIVATE screenlit::core CLI11::CLI11 nlohmann_json::nlohmann_json
+target_link_libraries(screenlit PRIVATE screenlit::core screenlit::ocio CLI11::CLI11 nlohmann_json::nlohmann_json
                       screenlit_warnings)
 install(TARGETS screenlit RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

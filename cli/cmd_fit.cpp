@@ -7,6 +7,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include "command.h"
+#include "screenlit/ocio.h"
 #include "progress.h"
 #include "screenlit/error.h"
 #include "screenlit/fit.h"
@@ -16,7 +17,7 @@ namespace screenlit::cli {
 namespace {
 
 struct FitArgs {
-    std::string input, output, order = "auto", colorspace;
+    std::string input, output, order = "auto", colorspace, ocio_config;
     int threads = 0;
     double blend_width = 15.0, lambda = -1.0, lambert_prior = -1.0;
     bool float_coeffs = false, force = false;
@@ -40,7 +41,9 @@ int RunFit(const FitArgs& a) {
         throw Error(a.output + ": the output must be a .rexr file");
     opt.lambda = a.lambda;
     opt.lambert_prior = a.lambert_prior;
-    opt.encoding = ParseInputEncoding(a.colorspace);
+    opt.decode = MakeInputDecode(a.ocio_config, a.colorspace);
+    if (!opt.decode)
+        opt.encoding = ParseInputEncoding(a.colorspace);
     opt.float_coefficients = a.float_coeffs;
     opt.blend_width_deg = a.blend_width;
     opt.force = a.force;
@@ -76,7 +79,9 @@ RunFn SetupFit(CLI::App& cmd) {
                    "weight of the pull towards each pixel's Lambertian lobe (0 = off; default: auto, by leave-one-out error)")
         ->check(CLI::Range(0.0, 10.0));
     cmd.add_option("--input-colorspace", a->colorspace,
-                   "decode the photos as sRGB or linear (default: 8/16-bit sRGB, float linear)");
+                   "decode the photos as sRGB, linear, or a colour space of --ocio-config (default: 8/16-bit "
+                   "sRGB, float linear)");
+    cmd.add_option("--ocio-config", a->ocio_config, "an OCIO config (e.g. from screenlit graycard)");
     cmd.add_option("--threads", a->threads, "worker threads (default: all cores)")->check(CLI::Range(0, 256));
     cmd.add_option("--blend-width", a->blend_width, "degrees over which relit blends HSH into Lambert")
         ->check(CLI::Range(0.0, 90.0))->capture_default_str();

@@ -34,7 +34,8 @@ RunFn SetupInfo(CLI::App& cmd) {
         std::printf("  default light   %.4f, %.4f, %.4f\n", h.default_light.x, h.default_light.y, h.default_light.z);
         std::printf("  fit RMSE        %.3f (0-255), regularisation %.4g, lambert prior %.4g\n", h.fit_rmse,
                     h.regularization, h.lambert_prior);
-        std::printf("  colour space    %s\n", h.color_space.c_str());
+        std::printf("  colour space    %s%s%s\n", h.color_space.c_str(), h.input_colorspace.empty() ? "" : "; photos decoded as ",
+                    h.input_colorspace.c_str());
         return 0;
     };
 }

@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "command.h"
+#include "screenlit/ocio.h"
 #include "screenlit/error.h"
 #include "screenlit/relight.h"
 #include "screenlit/staged_output.h"
@@ -17,7 +18,7 @@ namespace screenlit::cli {
 namespace {
 
 struct RelightArgs {
-    std::string input, output, light, mode = "relit";
+    std::string input, output, light, mode = "relit", ocio_config, display, view;
     double intensity = 1.0;
     bool force = false;
 };
@@ -41,9 +42,16 @@ int RunRelight(const RelightArgs& a) {
         c = char(std::tolower((unsigned char)c));
     PixelType type = PixelType::Float;
     if (ext != ".exr") {
-        // Display files: normals as (n+1)/2, everything else sRGB-encoded.
-        for (float& v : img.pixels)
-            v = mode == RelightMode::Normal ? std::clamp(0.5f * (v + 1.0f), 0.0f, 1.0f) : EncodeSrgb(v);
+        // Display files: normals as (n+1)/2, everything else display-encoded: through the
+        // OCIO config's display/view when one is named, else sRGB.
+        if (!a.ocio_config.empty() && mode != RelightMode::Normal) {
+            OcioDisplayEncoder(a.ocio_config, a.display, a.view).Apply(img.pixels.data(), img.pixels.size() / 3);
+            for (float& v : img.pixels)
+                v = std::clamp(v, 0.0f, 1.0f);
+        } else {
+            for (float& v : img.pixels)
+                v = mode == RelightMode::Normal ? std::clamp(0.5f * (v + 1.0f), 0.0f, 1.0f) : EncodeSrgb(v);
+        }
         type = (ext == ".tif" || ext == ".tiff" || ext == ".png16") ? PixelType::UInt16 : PixelType::UInt8;
     }
     StagedFile f(a.output, a.force);
@@ -64,6 +72,9 @@ RunFn SetupRelight(CLI::App& cmd) {
     cmd.add_option("--intensity", a->intensity, "scale")->check(CLI::Range(0.0, 1e6))->capture_default_str();
     cmd.add_option("-o,--output", a->output, "output image (.exr linear float; .png/.jpg/.tif display-encoded)")
         ->required();
+    cmd.add_option("--ocio-config", a->ocio_config, "encode PNG/JPEG/TIFF for a display of this OCIO config");
+    cmd.add_option("--display", a->display, "with --ocio-config: the display (default: the config's)");
+    cmd.add_option("--view", a->view, "with --ocio-config: the view (default: the display's)");
     cmd.add_flag("--force", a->force, "replace an existing output");
     return [a] { return RunRelight(*a); };
 }

@@ -23,5 +23,6 @@ RunFn SetupEval(CLI::App& cmd);
 RunFn SetupInfo(CLI::App& cmd);
 RunFn SetupBench(CLI::App& cmd);
 RunFn SetupStudy(CLI::App& cmd);
+RunFn SetupGraycard(CLI::App& cmd);
 
 }  // namespace screenlit::cli

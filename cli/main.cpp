@@ -29,6 +29,8 @@ const CommandEntry kCommands[] = {
     {"eval", "RMSE of a .rexr's relit images against held-out photos", screenlit::cli::SetupEval},
     {"info", "describe a .rexr", screenlit::cli::SetupInfo},
     {"study", "the extrapolation study: fit within a cone, RMSE per zenith bin per model", screenlit::cli::SetupStudy},
+    {"graycard", "white balance from a gray card: an OCIO config with a calibrated capture colour space",
+     screenlit::cli::SetupGraycard},
     {"bench", "time fit against merely decoding the same photos; peak memory", screenlit::cli::SetupBench},
 };
 

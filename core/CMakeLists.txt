@@ -3,6 +3,7 @@ add_library(screenlit_core STATIC
   src/capture_config.cpp
   src/evaluate.cpp
   src/fit.cpp
+  src/graycard.cpp
   src/hsh.cpp
   src/photo_stack.cpp
   src/relight.cpp

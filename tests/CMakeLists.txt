@@ -37,4 +37,10 @@ if(SCREENLIT_BUILD_TOOLS)
                      ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
   endforeach()
   set_tests_properties(plugin.iv PROPERTIES RUN_SERIAL TRUE)
+  # Gray card → OCIO config → calibrated fit, through ociocheck and oiiotool.
+  foreach(case card fit errors)
+    add_test(NAME color.${case}
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_color.py
+                     $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
+  endforeach()
 endif()

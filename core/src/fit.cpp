@@ -333,7 +333,7 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     if (!opt.force && std::filesystem::exists(out))
         throw Error(out + ": already exists (use --force to replace it)");
 
-    PhotoStack stack(files, opt.encoding);
+    PhotoStack stack(files, opt.encoding, opt.decode.get());
     std::unique_ptr<PhotoStack> black;
     if (!set.black_frame.empty()) {
         black = std::make_unique<PhotoStack>(std::vector<std::string>{set.Resolve(set.black_frame)}, opt.encoding);
@@ -507,6 +507,7 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     hdr.lambert_prior = rep.lambert_prior;
     hdr.float_coefficients = opt.float_coefficients;
     hdr.color_space = "lin_rec709";
+    hdr.input_colorspace = stack.EncodingName(0);
     RexrWriter writer(out, hdr, opt.force);
     std::vector<double> bdef(static_cast<size_t>(T));
     HshBasis(rep.order, hdr.default_light, bdef.data());

@@ -35,12 +35,16 @@ struct PhotoStack::Impl {
     std::vector<std::mutex> locks;
     int width = 0, height = 0, align = 1;
     float lut8[256];
+    const PixelDecode* decode = nullptr;
     explicit Impl(size_t n) : locks(n) {}
 };
 
-PhotoStack::PhotoStack(const std::vector<std::string>& files, InputEncoding enc)
+PhotoStack::PhotoStack(const std::vector<std::string>& files, InputEncoding enc, const PixelDecode* decode)
     : m(std::make_unique<Impl>(files.size())) {
     m->files = files;
+    m->decode = decode;
+    if (decode)
+        enc = InputEncoding::Linear;  // the raw values, scaled to 0..1, go to the decode
     for (int i = 0; i < 256; ++i)
         m->lut8[i] = SrgbToLinear(i / 255.0f);
     for (size_t i = 0; i < files.size(); ++i) {
@@ -84,7 +88,9 @@ int PhotoStack::Width() const { return m->width; }
 int PhotoStack::Height() const { return m->height; }
 size_t PhotoStack::Count() const { return m->files.size(); }
 int PhotoStack::RowAlignment() const { return m->align; }
-std::string PhotoStack::EncodingName(size_t i) const { return m->srgb[i] ? "sRGB" : "linear"; }
+std::string PhotoStack::EncodingName(size_t i) const {
+    return m->decode ? m->decode->Name() : m->srgb[i] ? "sRGB" : "linear";
+}
 
 void PhotoStack::ReadRows(size_t i, int y0, int rows, float* dest) {
     std::lock_guard<std::mutex> lock(m->locks[i]);
@@ -111,6 +117,15 @@ void PhotoStack::ReadRows(size_t i, int y0, int rows, float* dest) {
     if (!ok)
         throw Error(m->files[i] + ": cannot read rows " + std::to_string(y0) + "-" + std::to_string(y0 + rows - 1) +
                     ": " + in.geterror());
+    const PixelDecode* dec = m->decode;
+    if (u8 && dec && dec->Table8(0)) {  // a per-channel decode: exact tables
+        const float* t[3] = {dec->Table8(0), dec->Table8(1), dec->Table8(2)};
+        const unsigned char* b = buf.data();
+        for (size_t p = 0; p < npx; ++p)
+            for (int c = 0; c < 3; ++c)
+                dest[p * 3 + c] = t[c][b[p * nch + std::min(c, nch - 1)]];
+        return;
+    }
     if (u8) {
         float lut[256];
         for (int k = 0; k < 256; ++k)
@@ -124,6 +139,8 @@ void PhotoStack::ReadRows(size_t i, int y0, int rows, float* dest) {
                 for (int c = 0; c < 3; ++c)
                     dest[p * 3 + c] = lut[b[p * nch + std::min(c, nch - 1)]];
         }
+        if (dec)
+            dec->Apply(dest, npx);
         return;
     }
     const float* f = reinterpret_cast<const float*>(buf.data());
@@ -134,6 +151,8 @@ void PhotoStack::ReadRows(size_t i, int y0, int rows, float* dest) {
                 throw Error(m->files[i] + ": NaN or infinite pixel value at row " + std::to_string(y0 + p / W));
             dest[p * 3 + c] = srgb ? SrgbToLinear(v) : v;
         }
+    if (dec)
+        dec->Apply(dest, npx);
 }
 
 }  // namespace screenlit

@@ -142,6 +142,9 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     hdr.insert("screenlit:regularization", Imf::FloatAttribute(float(h.regularization)));
     hdr.insert("screenlit:lambertPrior", Imf::FloatAttribute(float(h.lambert_prior)));
     hdr.insert("screenlit:colorSpace", Imf::StringAttribute(h.color_space));
+    hdr.insert("oiio:ColorSpace", Imf::StringAttribute(h.color_space));
+    if (!h.input_colorspace.empty())
+        hdr.insert("screenlit:inputColorSpace", Imf::StringAttribute(h.input_colorspace));
     Imf::addChromaticities(hdr, Imf::Chromaticities());  // Rec.709 primaries, D65
     try {
         // Compress on all cores (OpenEXR's own thread pool).
@@ -313,6 +316,8 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
         H.lambert_prior = a->value();
     if (auto a = Find<Imf::StringAttribute>(h, "screenlit:colorSpace", path, false))
         H.color_space = a->value();
+    if (auto a = Find<Imf::StringAttribute>(h, "screenlit:inputColorSpace", path, false))
+        H.input_colorspace = a->value().substr(0, 4096);
     // Every channel the layout needs must be present.
     bool all_float = true;
     ForEachChannel(H.Terms(), [&](const std::string& name, int kind, int) {

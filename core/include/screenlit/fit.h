@@ -4,6 +4,7 @@
 // shadow/highlight rejection), streamed in row bands into a .rexr.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,7 @@ struct FitOptions {
     /// < 0 = auto: chosen with order and λ by leave-one-out error.
     double lambert_prior = -1.0;
     InputEncoding encoding = InputEncoding::Auto;
+    std::shared_ptr<const PixelDecode> decode;  ///< an OCIO input colour space (overrides `encoding`)
     bool float_coefficients = false;
     double blend_width_deg = 15.0;
     bool force = false;

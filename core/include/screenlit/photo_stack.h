@@ -14,10 +14,23 @@ namespace screenlit {
 enum class InputEncoding { Auto, SRGB, Linear };
 InputEncoding ParseInputEncoding(const std::string& name);  ///< "", "sRGB", "linear"…
 
+/// A decode from a camera's encoding to scene-linear RGB beyond the built-in sRGB/linear
+/// (an OCIO colour space: ocio/). Applied to the file's values scaled to 0..1.
+class PixelDecode {
+public:
+    virtual ~PixelDecode() = default;
+    virtual void Apply(float* rgb, size_t pixels) const = 0;  ///< interleaved RGB, in place
+    /// For 8-bit input, exact per-channel tables (256 entries) when the decode acts on
+    /// each channel alone; nullptr otherwise.
+    virtual const float* Table8(int channel) const = 0;
+    virtual std::string Name() const = 0;
+};
+
 class PhotoStack {
 public:
     /// Opens every file; all must share one size (Error naming the first that does not).
-    PhotoStack(const std::vector<std::string>& files, InputEncoding enc);
+    /// With `decode`, every photo is decoded by it (and `enc` is ignored).
+    PhotoStack(const std::vector<std::string>& files, InputEncoding enc, const PixelDecode* decode = nullptr);
     ~PhotoStack();
     int Width() const;
     int Height() const;

@@ -29,6 +29,7 @@ struct RexrHeader {
     double regularization = 0.0;       ///< λ of the ridge penalty used
     double lambert_prior = 0.0;        ///< μ of the pull towards the Lambertian lobe
     std::string color_space = "lin_rec709";
+    std::string input_colorspace;      ///< how the photos were decoded (e.g. "capture (OCIO …)")
     bool float_coefficients = false;   ///< half by default
 
     int Terms() const { return (order + 1) * (order + 1); }

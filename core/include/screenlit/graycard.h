@@ -1,0 +1,28 @@
+// SPDX-License-Identifier: MIT
+// screenlit — gray-card white balance: a robust mean of the card in a photo, decoded to
+// linear, and the per-channel gains that make it neutral at its known reflectance.
+#pragma once
+
+#include <string>
+
+#include "screenlit/photo_stack.h"
+
+namespace screenlit {
+
+struct GrayCardCalibration {
+    double reflectance = 0.18;
+    double card_mean[3] = {0, 0, 0};   ///< linear card values before correction
+    double gains[3] = {1, 1, 1};       ///< per-channel gains: card → reflectance
+    std::string source_image, source_colorspace;  ///< the built-in decode: "sRGB" or "linear"
+    int roi[4] = {0, 0, 0, 0};         ///< x, y, w, h in pixels
+    size_t pixels_used = 0, pixels_rejected = 0;
+    bool non_neutral = false;          ///< the gains differ by more than 3x: probably not a gray card
+};
+
+/// Measures the card in `roi` (x, y, w, h) of `image`: pixels with a clipped channel
+/// (≥ 0.99 of full scale in integer files) and outliers (beyond 3.5 robust sigmas of the
+/// per-channel median) are rejected; the rest are averaged. Errors: ROI outside the
+/// image, a card that is mostly clipped, or black.
+GrayCardCalibration MeasureGrayCard(const std::string& image, const int roi[4], double reflectance, InputEncoding enc);
+
+}  // namespace screenlit

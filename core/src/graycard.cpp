@@ -1,0 +1,87 @@
+// SPDX-License-Identifier: MIT
+#include "screenlit/graycard.h"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "screenlit/error.h"
+
+namespace screenlit {
+
+GrayCardCalibration MeasureGrayCard(const std::string& image, const int roi[4], double reflectance, InputEncoding enc) {
+    if (!(reflectance > 0.0 && reflectance <= 1.0))
+        throw Error("--reflectance: " + std::to_string(reflectance) + " is outside (0, 1]");
+    PhotoStack stack({image}, enc);
+    const int W = stack.Width(), H = stack.Height();
+    const int x = roi[0], y = roi[1], w = roi[2], h = roi[3];
+    if (w < 1 || h < 1 || x < 0 || y < 0 || int64_t(x) + w > W || int64_t(y) + h > H)
+        throw Error(image + ": ROI " + std::to_string(x) + "," + std::to_string(y) + "," + std::to_string(w) + "," +
+                    std::to_string(h) + " is not inside the " + std::to_string(W) + "x" + std::to_string(H) + " image");
+    GrayCardCalibration cal;
+    cal.reflectance = reflectance;
+    cal.source_image = image;
+    cal.source_colorspace = stack.EncodingName(0);
+    std::copy(roi, roi + 4, cal.roi);
+    // The linear value of full scale for the built-in decodes is 1 (integer files).
+    const float clip = 0.99f;
+    std::vector<float> rows(size_t(W) * h * 3);
+    stack.ReadRows(0, y, h, rows.data());
+    std::vector<float> px;  // kept pixels, interleaved
+    size_t clipped = 0;
+    for (int r = 0; r < h; ++r)
+        for (int c = x; c < x + w; ++c) {
+            const float* p = &rows[(size_t(r) * W + c) * 3];
+            if (std::max({p[0], p[1], p[2]}) >= clip) {
+                ++clipped;
+                continue;
+            }
+            px.insert(px.end(), p, p + 3);
+        }
+    const size_t total = size_t(w) * h;
+    if (clipped * 2 > total)
+        throw Error(image + ": the gray card is clipped (" + std::to_string(clipped) + " of " + std::to_string(total) +
+                    " pixels at full scale): expose darker");
+    size_t n = px.size() / 3;
+    double med[3], sig[3];
+    for (int c = 0; c < 3; ++c) {
+        std::vector<float> v(n);
+        for (size_t i = 0; i < n; ++i)
+            v[i] = px[i * 3 + c];
+        std::nth_element(v.begin(), v.begin() + long(n / 2), v.end());
+        med[c] = v[n / 2];
+        for (float& e : v)
+            e = std::fabs(e - float(med[c]));
+        std::nth_element(v.begin(), v.begin() + long(n / 2), v.end());
+        // Floor: 8-bit steps make the MAD of a smooth card tiny or zero.
+        sig[c] = std::max(1.4826 * v[n / 2], 0.02 * std::fabs(med[c]) + 1e-4);
+    }
+    if (std::max({med[0], med[1], med[2]}) < 0.002)
+        throw Error(image + ": the gray card is black in the ROI (linear median " + std::to_string(med[1]) +
+                    "): is the ROI on the card, and the card lit?");
+    double sum[3] = {0, 0, 0};
+    size_t used = 0;
+    for (size_t i = 0; i < n; ++i) {
+        bool ok = true;
+        for (int c = 0; c < 3; ++c)
+            ok = ok && std::fabs(px[i * 3 + c] - med[c]) <= 3.5 * sig[c];
+        if (!ok)
+            continue;
+        for (int c = 0; c < 3; ++c)
+            sum[c] += px[i * 3 + c];
+        ++used;
+    }
+    cal.pixels_used = used;
+    cal.pixels_rejected = total - used;
+    for (int c = 0; c < 3; ++c) {
+        cal.card_mean[c] = sum[c] / double(used);
+        if (!(cal.card_mean[c] > 1e-6))
+            throw Error(image + ": the gray card has no signal in channel " + std::string(1, "RGB"[c]));
+        cal.gains[c] = reflectance / cal.card_mean[c];
+    }
+    cal.non_neutral = std::max({cal.gains[0], cal.gains[1], cal.gains[2]}) >
+                      3.0 * std::min({cal.gains[0], cal.gains[1], cal.gains[2]});
+    return cal;
+}
+
+}  // namespace screenlit
