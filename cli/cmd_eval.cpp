@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "command.h"
+#include "screenlit/ocio.h"
 #include "progress.h"
 #include "screenlit/error.h"
 #include "screenlit/evaluate.h"
@@ -17,7 +18,7 @@ namespace screenlit::cli {
 namespace {
 
 struct EvalArgs {
-    std::string input, test, csv, plot, mode = "relit", colorspace;
+    std::string input, test, csv, plot, mode = "relit", colorspace, ocio_config;
     bool force = false;
 };
 
@@ -35,7 +36,9 @@ int RunEval(const EvalArgs& a) {
     double rmse;
     {
         ProgressBar bar("eval");
-        rmse = EvaluateRelit(reader, set, mode, ParseInputEncoding(a.colorspace), bins, bar.Fn());
+        const auto decode = MakeInputDecode(a.ocio_config, a.colorspace);
+        rmse = EvaluateRelit(reader, set, mode, decode ? InputEncoding::Auto : ParseInputEncoding(a.colorspace), bins,
+                             bar.Fn(), decode.get());
     }
     std::printf("%-12s %6s %8s\n", "zenith", "lights", "rmse");
     std::string csv = "model,zenith_min,zenith_max,count,rmse\n";
@@ -66,7 +69,9 @@ RunFn SetupEval(CLI::App& cmd) {
     cmd.add_option("input", a->input, "a relightable EXR (.rexr)")->required();
     cmd.add_option("test", a->test, "held-out photos: an .lp or capture.json")->required();
     cmd.add_option("--mode", a->mode, "relight mode to evaluate")->capture_default_str();
-    cmd.add_option("--input-colorspace", a->colorspace, "decode the photos as sRGB or linear");
+    cmd.add_option("--input-colorspace", a->colorspace,
+                   "decode the photos as sRGB, linear, or a colour space of --ocio-config");
+    cmd.add_option("--ocio-config", a->ocio_config, "an OCIO config (e.g. from screenlit graycard)");
     cmd.add_option("--csv", a->csv, "also write the per-bin table as CSV");
     cmd.add_option("--plot", a->plot, "also draw RMSE against zenith angle (PNG)");
     cmd.add_flag("--force", a->force, "replace existing CSV/plot files");

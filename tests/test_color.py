@@ -129,6 +129,12 @@ try:
                 check(np.all(err < 0.015), "calibrated fit recovers the albedo within 1.5%% (%s)" % err)
             else:
                 check(np.any(err > 0.2), "without calibration the tint stays (%s)" % err)
+        # eval through the same decode: the calibrated model predicts its own photos well,
+        # in the calibrated space (the sphere capture's fit RMSE is ~1 on 0-255).
+        ev = run([SL, "eval", tmp + "/cal.rexr", tmp + "/cam/lights.lp", "--ocio-config", cfg,
+                  "--input-colorspace", "capture"]).stdout
+        rm = float(ev.strip().split("\n")[-1].split()[1])
+        check(rm < 4.0, "eval through the calibration: rmse %.3f < 4" % rm)
         # A display-encoded relight through the config.
         run([SL, "relight", tmp + "/cal.rexr", "--ocio-config", cfg, "--display", "sRGB", "--view", "Standard",
              "-o", tmp + "/r.png"])

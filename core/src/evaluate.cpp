@@ -39,12 +39,12 @@ std::vector<ZenithBin> SplitBins(double split) {
 }
 
 double EvaluateRelit(RexrReader& rexr, const LightSet& test, RelightMode mode, InputEncoding enc,
-                     std::vector<ZenithBin>& bins, const ProgressFn& progress) {
+                     std::vector<ZenithBin>& bins, const ProgressFn& progress, const PixelDecode* decode) {
     const RexrHeader& h = rexr.Header();
     std::vector<std::string> files;
     for (const LightSample& l : test.lights)
         files.push_back(test.Resolve(l.file));
-    PhotoStack photos(files, enc);
+    PhotoStack photos(files, enc, decode);
     if (photos.Width() != h.width || photos.Height() != h.height)
         throw Error(files[0] + ": size " + std::to_string(photos.Width()) + "x" + std::to_string(photos.Height()) +
                     " differs from the relightable image's " + std::to_string(h.width) + "x" +

@@ -28,9 +28,10 @@ std::vector<ZenithBin> DecadeBins();
 std::vector<ZenithBin> SplitBins(double split_deg);
 
 /// Relights `rexr` under every light of `test`, compares with its photos (decoded as
-/// `enc`, black frame subtracted, divided by intensity) and accumulates into `bins`.
-/// Returns the overall RMSE.
+/// `enc`, or by `decode` when given; black frame subtracted, divided by intensity) and
+/// accumulates into `bins`. Returns the overall RMSE.
 double EvaluateRelit(RexrReader& rexr, const LightSet& test, RelightMode mode, InputEncoding enc,
-                     std::vector<ZenithBin>& bins, const ProgressFn& progress = nullptr);
+                     std::vector<ZenithBin>& bins, const ProgressFn& progress = nullptr,
+                     const PixelDecode* decode = nullptr);
 
 }  // namespace screenlit
