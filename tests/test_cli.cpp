@@ -50,6 +50,17 @@ bool IsOneLineError(const std::string& out) {
     return out.rfind("screenlit: error: ", 0) == 0 && out.find('\n') == out.size() - 1;
 }
 
+/// RMSE on the 0-255 scale of two linear images over the rectangle [x0, x1) × [y0, y1).
+double RegionRmse(const Image& a, const Image& b, int x0, int y0, int x1, int y1) {
+    double sq = 0;
+    int n = 0;
+    for (int y = y0; y < y1; ++y)
+        for (int x = x0; x < x1; ++x)
+            for (int c = 0; c < 3; ++c, ++n)
+                sq += std::pow(255.0 * (a.at(x, y, c) - b.at(x, y, c)), 2);
+    return std::sqrt(sq / n);
+}
+
 }  // namespace
 
 TEST_CASE("plan writes patterns, capture.json and lights.lp", "[cli]") {
@@ -145,13 +156,7 @@ TEST_CASE("fit, info, relight and eval on a simulated matte sphere", "[cli][fit]
     REQUIRE(Run("relight " + (d / "m.rexr") + " --light 0.2,0.1,0.97 -o " + (d / "r.exr")).code == 0);
     REQUIRE(Run("simulate --config " + cfg + " --scene sphere --material matte --light 0.2,0.1,0.97 -o " + (d / "t.exr")).code == 0);
     Image r = ReadImage(d / "r.exr"), t = ReadImage(d / "t.exr");
-    double sq = 0;
-    int n = 0;
-    for (int y = 76; y < 116; ++y)
-        for (int x = 108; x < 148; ++x)
-            for (int c = 0; c < 3; ++c, ++n)
-                sq += std::pow(255.0 * (r.at(x, y, c) - t.at(x, y, c)), 2);
-    CHECK(std::sqrt(sq / n) < 2.5);
+    CHECK(RegionRmse(r, t, 108, 76, 148, 116) < 2.5);
     // Normals near the apex point up.
     REQUIRE(Run("relight " + (d / "m.rexr") + " --mode normal -o " + (d / "n.exr")).code == 0);
     Image nm = ReadImage(d / "n.exr");
@@ -233,20 +238,6 @@ TEST_CASE("Near-field light field: relief normals are right across the whole obj
     std::vector<double> far = sorted_errors(d / "far.exr");
     CHECK(far[far.size() / 2] > 5.0);  // measured 15.8°
 }
-
-namespace {
-
-double RegionRmse(const Image& a, const Image& b, int x0, int y0, int x1, int y1) {
-    double sq = 0;
-    int n = 0;
-    for (int y = y0; y < y1; ++y)
-        for (int x = x0; x < x1; ++x)
-            for (int c = 0; c < 3; ++c, ++n)
-                sq += std::pow(255.0 * (a.at(x, y, c) - b.at(x, y, c)), 2);
-    return std::sqrt(sq / n);
-}
-
-}  // namespace
 
 TEST_CASE("The Lambert prior tames HSH extrapolation beyond the sampled cone", "[cli][fit][blend]") {
     // Matte sphere, monitor lights within ~30° of the camera axis; a light at 70° zenith.

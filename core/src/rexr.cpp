@@ -117,23 +117,16 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     hdr.insert("screenlit:version", Imf::IntAttribute(kRexrVersion));
     hdr.insert("screenlit:basis", Imf::StringAttribute(h.basis));
     hdr.insert("screenlit:order", Imf::IntAttribute(h.order));
-    std::vector<float> dirs;
-    for (const Vec3& d : h.light_directions) {
-        dirs.push_back(float(d.x));
-        dirs.push_back(float(d.y));
-        dirs.push_back(float(d.z));
-    }
-    hdr.insert("screenlit:lightDirections", Imf::FloatVectorAttribute(dirs));
+    auto flat = [](const std::vector<Vec3>& v) {  // x0 y0 z0 x1 …, as the header stores vectors
+        std::vector<float> f;
+        for (const Vec3& d : v)
+            f.insert(f.end(), {float(d.x), float(d.y), float(d.z)});
+        return Imf::FloatVectorAttribute(f);
+    };
+    hdr.insert("screenlit:lightDirections", flat(h.light_directions));
     hdr.insert("screenlit:sampledRegion", Imf::StringAttribute(h.sampled_hull.empty() ? "cone" : "hull"));
-    if (!h.sampled_hull.empty()) {
-        std::vector<float> hull;
-        for (const Vec3& d : h.sampled_hull) {
-            hull.push_back(float(d.x));
-            hull.push_back(float(d.y));
-            hull.push_back(float(d.z));
-        }
-        hdr.insert("screenlit:sampledHull", Imf::FloatVectorAttribute(hull));
-    }
+    if (!h.sampled_hull.empty())
+        hdr.insert("screenlit:sampledHull", flat(h.sampled_hull));
     hdr.insert("screenlit:sampledConeDeg", Imf::FloatAttribute(float(h.sampled_cone_deg)));
     hdr.insert("screenlit:blendWidthDeg", Imf::FloatAttribute(float(h.blend_width_deg)));
     hdr.insert("screenlit:defaultLight",

@@ -202,13 +202,15 @@ void WriteGrayCardConfig(const std::string& dir, const GrayCardCalibration& cal,
         lin->addAlias("lin_rec709");
         cfg->addColorSpace(lin);
 
-        auto group = OCIO::GroupTransform::Create();
-        if (cal.source_colorspace == "sRGB") {
-            auto curve = OCIO::ExponentWithLinearTransform::Create();  // forward: encoded → linear
+        auto srgb_curve = [] {  // the sRGB curve; forward: encoded → linear
+            auto curve = OCIO::ExponentWithLinearTransform::Create();
             curve->setGamma({2.4, 2.4, 2.4, 1.0});
             curve->setOffset({0.055, 0.055, 0.055, 0.0});
-            group->appendTransform(curve);
-        }
+            return curve;
+        };
+        auto group = OCIO::GroupTransform::Create();
+        if (cal.source_colorspace == "sRGB")
+            group->appendTransform(srgb_curve());
         auto ft = OCIO::FileTransform::Create();
         ft->setSrc("graycard.clf");
         ft->setInterpolation(OCIO::INTERP_LINEAR);
@@ -223,15 +225,12 @@ void WriteGrayCardConfig(const std::string& dir, const GrayCardCalibration& cal,
         cap->setTransform(group, OCIO::COLORSPACE_DIR_TO_REFERENCE);
         cfg->addColorSpace(cap);
 
-        auto enc = OCIO::ExponentWithLinearTransform::Create();
-        enc->setGamma({2.4, 2.4, 2.4, 1.0});
-        enc->setOffset({0.055, 0.055, 0.055, 0.0});
         auto srgb = OCIO::ColorSpace::Create(OCIO::REFERENCE_SPACE_SCENE);
         srgb->setName("srgb");
         srgb->setFamily("screenlit");
         srgb->setEncoding("sdr-video");
         srgb->setDescription("sRGB-encoded Rec.709 (display encoding)");
-        srgb->setTransform(enc, OCIO::COLORSPACE_DIR_TO_REFERENCE);
+        srgb->setTransform(srgb_curve(), OCIO::COLORSPACE_DIR_TO_REFERENCE);
         cfg->addColorSpace(srgb);
 
         auto raw = OCIO::ColorSpace::Create(OCIO::REFERENCE_SPACE_SCENE);
