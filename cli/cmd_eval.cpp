@@ -36,7 +36,7 @@ int RunEval(const EvalArgs& a) {
     double rmse;
     {
         ProgressBar bar("eval");
-        const auto decode = MakeInputDecode(a.ocio_config, a.colorspace);
+        const auto decode = MakeInputDecode(a.ocio_config, a.colorspace, set);
         rmse = EvaluateRelit(reader, set, mode, decode ? InputEncoding::Auto : ParseInputEncoding(a.colorspace), bins,
                              bar.Fn(), decode.get());
     }
@@ -55,9 +55,13 @@ int RunEval(const EvalArgs& a) {
     }
     if (!a.csv.empty())
         WriteTextFile(a.csv, csv);
-    if (!a.plot.empty())
-        WriteLinePlot(a.plot, {"RMSE against held-out photos: " + a.input, "light zenith angle (degrees)",
-                               "RMSE (0-255, linear)"}, {series});
+    if (!a.plot.empty()) {
+        PlotSpec ps;
+        ps.title = "RMSE against held-out photos: " + a.input;
+        ps.xlabel = "light zenith angle (degrees)";
+        ps.ylabel = "RMSE (0-255, linear)";
+        WriteLinePlot(a.plot, ps, {series});
+    }
     std::printf("rmse %.4f\n", rmse);
     return 0;
 }

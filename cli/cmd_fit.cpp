@@ -41,7 +41,14 @@ int RunFit(const FitArgs& a) {
         throw Error(a.output + ": the output must be a .rexr file");
     opt.lambda = a.lambda;
     opt.lambert_prior = a.lambert_prior;
-    opt.decode = MakeInputDecode(a.ocio_config, a.colorspace);
+    // Named colour spaces are checked before any file is read; without flags, the
+    // calibration the capture names (if any).
+    const bool flags = !a.ocio_config.empty() || !a.colorspace.empty();
+    if (flags)
+        opt.decode = MakeInputDecode(a.ocio_config, a.colorspace);
+    const LightSet set = ReadLightSet(a.input);
+    if (!flags)
+        opt.decode = MakeInputDecode("", "", set);
     if (!opt.decode)
         opt.encoding = ParseInputEncoding(a.colorspace);
     opt.float_coefficients = a.float_coeffs;
@@ -49,7 +56,6 @@ int RunFit(const FitArgs& a) {
     opt.force = a.force;
     if (a.threads > 0)
         OIIO::attribute("threads", a.threads);
-    const LightSet set = ReadLightSet(a.input);
     const auto t0 = std::chrono::steady_clock::now();
     FitReport rep;
     {

@@ -10,6 +10,7 @@
 #include "command.h"
 #include "screenlit/ocio.h"
 #include "screenlit/error.h"
+#include "screenlit/image_io.h"
 #include "screenlit/relight.h"
 #include "screenlit/staged_output.h"
 
@@ -22,11 +23,6 @@ struct RelightArgs {
     double intensity = 1.0;
     bool force = false;
 };
-
-float EncodeSrgb(float v) {
-    v = std::clamp(v, 0.0f, 1.0f);
-    return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
-}
 
 int RunRelight(const RelightArgs& a) {
     const RelightMode mode = ParseRelightMode(a.mode);
@@ -50,7 +46,7 @@ int RunRelight(const RelightArgs& a) {
                 v = std::clamp(v, 0.0f, 1.0f);
         } else {
             for (float& v : img.pixels)
-                v = mode == RelightMode::Normal ? std::clamp(0.5f * (v + 1.0f), 0.0f, 1.0f) : EncodeSrgb(v);
+                v = mode == RelightMode::Normal ? std::clamp(0.5f * (v + 1.0f), 0.0f, 1.0f) : LinearToSrgb(v);
         }
         type = (ext == ".tif" || ext == ".tiff" || ext == ".png16") ? PixelType::UInt16 : PixelType::UInt8;
     }

@@ -3,6 +3,7 @@
 // screenlit simulate --config CFG --scene S --material M --light x,y,z -o F.exr
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -19,7 +20,7 @@ namespace screenlit::cli {
 namespace {
 
 struct SimulateArgs {
-    std::string config, scene = "relief", material = "glossy", out, output, light;
+    std::string config, scene = "relief", material = "glossy", out, output, light, photo_format = "exr";
     double noise = 0.0, ambient = 0.0, specular = 0.35, shininess = 60.0;
     bool quantize = false, force = false;
     uint64_t seed = 1;
@@ -41,7 +42,19 @@ int RunSimulate(const SimulateArgs& a) {
     opt.quantize8 = a.quantize;
     opt.ambient = a.ambient;
     opt.seed = a.seed;
-    CapturePlan plan = MakePlan(cfg, "exr");
+    const bool png = a.photo_format == "png";
+    CapturePlan plan = MakePlan(cfg, png ? "png" : "exr");
+    // A photo as the camera writes it: linear float EXR, or 8-bit sRGB-encoded PNG.
+    auto write_photo = [png](const std::string& path, const Image& img) {
+        if (!png) {
+            WriteImage(path, img, PixelType::Float);
+            return;
+        }
+        std::vector<uint8_t> px(img.pixels.size());
+        for (size_t k = 0; k < px.size(); ++k)
+            px[k] = uint8_t(std::lround(LinearToSrgb(img.pixels[k]) * 255.0f));
+        WriteImageU8(path, img.width, img.height, img.channels, px);
+    };
     if (!a.output.empty()) {
         Vec3 l = ParseVec3(a.light, "--light");
         if (Length(l) < 1e-9)
@@ -65,11 +78,11 @@ int RunSimulate(const SimulateArgs& a) {
         ProgressBar bar("simulate");
         const size_t total = plan.shots.size() + (plan.black_file.empty() ? 0 : 1);
         for (size_t i = 0; i < plan.shots.size(); ++i) {
-            WriteImage(dir.Path() + "/" + plan.shots[i].file, sim.RenderShot(i), PixelType::Float);
+            write_photo(dir.Path() + "/" + plan.shots[i].file, sim.RenderShot(i));
             bar.Update(i + 1, total);
         }
         if (!plan.black_file.empty()) {
-            WriteImage(dir.Path() + "/" + plan.black_file, sim.RenderBlack(), PixelType::Float);
+            write_photo(dir.Path() + "/" + plan.black_file, sim.RenderBlack());
             bar.Update(total, total);
         }
     }
@@ -86,6 +99,7 @@ int RunSimulate(const SimulateArgs& a) {
                             {"ambient", a.ambient},
                             {"seed", a.seed},
                             {"irradiance_unit", plan.irradiance_unit},
+                            {"photo_format", png ? "png (8-bit sRGB)" : "exr (linear float)"},
                             {"relight_command",
                              "screenlit simulate --config " + a.config + " --scene " + a.scene + " --material " +
                                  a.material + " --specular " + std::to_string(a.specular) + " --shininess " +
@@ -111,6 +125,9 @@ RunFn SetupSimulate(CLI::App& cmd) {
     cmd.add_option("--noise", a->noise, "Gaussian noise sigma, linear units (1 = white)")
         ->check(CLI::Range(0.0, 1.0))->capture_default_str();
     cmd.add_flag("--quantize", a->quantize, "quantise the linear values to 8 bits");
+    cmd.add_option("--photo-format", a->photo_format,
+                   "exr (linear float) or png (8-bit sRGB-encoded, as a camera writes)")
+        ->check(CLI::IsMember({"exr", "png"}))->capture_default_str();
     cmd.add_option("--ambient", a->ambient, "ambient light, in units of the capture's intensity")
         ->check(CLI::Range(0.0, 10.0))->capture_default_str();
     cmd.add_option("--specular", a->specular, "glossy: specular weight ks")->check(CLI::Range(0.0, 1.0))

@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "command.h"
+#include "screenlit/ocio.h"
 #include "progress.h"
 #include "screenlit/error.h"
 #include "screenlit/plot.h"
@@ -19,7 +20,7 @@ namespace screenlit::cli {
 namespace {
 
 struct StudyArgs {
-    std::string input, csv, plot, colorspace;
+    std::string input, csv, plot, colorspace, ocio_config;
     double fit_below = 45.0, blend_width = 15.0, lambert_prior = -1.0;
     int max_order = 4;
     bool force = false;
@@ -36,7 +37,9 @@ int RunStudyCmd(const StudyArgs& a) {
     StudyOptions opt;
     opt.fit_below_deg = a.fit_below;
     opt.max_order = a.max_order;
-    opt.encoding = ParseInputEncoding(a.colorspace);
+    opt.decode = MakeInputDecode(a.ocio_config, a.colorspace, set);
+    if (!opt.decode)
+        opt.encoding = ParseInputEncoding(a.colorspace);
     opt.blend_width_deg = a.blend_width;
     opt.lambert_prior = a.lambert_prior;
     StudyResult r;
@@ -99,8 +102,10 @@ int RunStudyCmd(const StudyArgs& a) {
                 }
             series.push_back(s);
         }
-        PlotSpec ps{"Fitted within " + std::to_string(int(a.fit_below)) + " deg of zenith: " + a.input,
-                    "light zenith angle (degrees)", "RMSE (0-255, linear)"};
+        PlotSpec ps;
+        ps.title = "Fitted within " + std::to_string(int(a.fit_below)) + " deg of zenith: " + a.input;
+        ps.xlabel = "light zenith angle (degrees)";
+        ps.ylabel = "RMSE (0-255, linear)";
         ps.vlines = {a.fit_below};
         // Plain HSH beyond the cone reaches thousands: a log axis keeps the good models readable.
         double lo = 1e300, hi = 0;
@@ -127,7 +132,9 @@ RunFn SetupStudy(CLI::App& cmd) {
         ->check(CLI::Range(0.0, 90.0))->capture_default_str();
     cmd.add_option("--lambert-prior", a->lambert_prior, "the blend model's pull towards Lambert (see fit; default auto)")
         ->check(CLI::Range(0.0, 10.0));
-    cmd.add_option("--input-colorspace", a->colorspace, "decode the photos as sRGB or linear");
+    cmd.add_option("--input-colorspace", a->colorspace,
+                   "decode the photos as sRGB, linear, or a colour space of --ocio-config");
+    cmd.add_option("--ocio-config", a->ocio_config, "an OCIO config (e.g. from screenlit graycard)");
     cmd.add_option("--csv", a->csv, "write model,zenith_min,zenith_max,count,rmse");
     cmd.add_option("--plot", a->plot, "draw RMSE against zenith angle per model (PNG)");
     cmd.add_flag("--force", a->force, "replace existing CSV/plot files");

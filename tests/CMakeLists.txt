@@ -38,7 +38,7 @@ if(SCREENLIT_BUILD_TOOLS)
   endforeach()
   set_tests_properties(plugin.iv PROPERTIES RUN_SERIAL TRUE)
   # Gray card → OCIO config → calibrated fit, through ociocheck and oiiotool.
-  foreach(case card fit errors)
+  foreach(case card fit sim errors)
     add_test(NAME color.${case}
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_color.py
                      $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})

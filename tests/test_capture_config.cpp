@@ -39,6 +39,10 @@ TEST_CASE("Sample configurations load", "[config]") {
     CaptureConfig two = LoadCaptureConfig(test::SampleConfig("dual_monitor.json"));
     REQUIRE(two.monitors.size() == 2);
     CHECK(two.patches.size() == 32);
+    CaptureConfig gc = LoadCaptureConfig(test::SampleConfig("single_monitor_graycard.json"));
+    CHECK(gc.gray_card.present);
+    CHECK(gc.gray_card.reflectance == 0.18);
+    CHECK(gc.monitors[0].white_rgb[2] == 0.64);
     // The flanking monitors face the object.
     for (const Monitor& m : two.monitors)
         CHECK(Dot(m.normal, Normalize(-m.center_mm)) == Approx(1.0));
@@ -113,6 +117,22 @@ TEST_CASE("Bad configurations name the file and the key", "[config][errors]") {
     j = BaseConfig();
     j["monitors"][0]["white_level"] = 300;
     CHECK_THAT(ErrorOf(j), Catch::Contains("monitors[0].white_level: value 300 out of range"));
+
+    j = BaseConfig();
+    j["gray_card"] = json::parse(R"({"roi_px": [240, 10, 40, 40]})");  // the camera is 256 px wide
+    CHECK_THAT(ErrorOf(j), Catch::StartsWith("cfg.json: gray_card.roi_px: the card's rectangle is empty or not inside"));
+
+    j = BaseConfig();
+    j["gray_card"] = json::parse(R"({"roi_px": [10, 10, 40, 40], "reflectance": 0})");
+    CHECK_THAT(ErrorOf(j), Catch::Contains("gray_card.reflectance: value 0 out of range"));
+
+    j = BaseConfig();
+    j["color"] = json::parse(R"({"ocio_config": "calib/config.ocio"})");
+    CHECK_THAT(ErrorOf(j), Catch::StartsWith("cfg.json: color: missing 'input_colorspace'"));
+
+    j = BaseConfig();
+    j["monitors"][0]["white_rgb"] = {1.0, 0.0, 0.5};
+    CHECK_THAT(ErrorOf(j), Catch::Contains("monitors[0].white_rgb[1]: value 0 out of range"));
 
     CHECK_THAT(std::string([] {
                    try { ParseCaptureConfig("{\"monitors\": [", "cfg.json"); } catch (const Error& e) { return std::string(e.what()); }

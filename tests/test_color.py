@@ -4,7 +4,10 @@
 config (`screenlit graycard`) that OCIO's own tools accept and that brings the card to its
 reflectance; a capture photographed under the same tint, fitted through that config, gets
 the true albedo back. Run by ctest with Debian's Python:
-    test_color.py SCREENLIT_EXE CONFIG CASE        (CASE: card | fit | errors)
+    test_color.py SCREENLIT_EXE CONFIG CASE        (CASE: card | fit | sim | errors)
+The `sim` case runs the whole chain inside the simulator: a warm monitor white and a gray
+card on the table (sample_configs/single_monitor_graycard.json), 8-bit sRGB photos,
+`graycard capture.json`, a rig config naming the calibration, a shoot, a fit with no flags.
 """
 import json
 import os
@@ -139,6 +142,66 @@ try:
         run([SL, "relight", tmp + "/cal.rexr", "--ocio-config", cfg, "--display", "sRGB", "--view", "Standard",
              "-o", tmp + "/r.png"])
         check(os.path.exists(tmp + "/r.png"), "relight writes a display-encoded PNG through OCIO")
+    elif CASE == "sim":
+        gc_cfg = os.path.join(os.path.dirname(CONFIG), "single_monitor_graycard.json")
+        white = np.array(json.load(open(gc_cfg))["monitors"][0]["white_rgb"])
+        sim = [SL, "simulate", "--scene", "relief", "--material", "matte", "--photo-format", "png",
+               "--noise", "0.004"]
+        # 1. The calibration shoot: the card lies on the table in every photo.
+        run(sim + ["--config", gc_cfg, "--out", tmp + "/calshoot"])
+        r = run([SL, "graycard", tmp + "/calshoot/capture.json", "--out", tmp + "/calib"])
+        print(r.stdout)
+        j = json.load(open(tmp + "/calib/graycard.json"))
+        check(j.get("black_frame", "").endswith("black.png"), "graycard subtracts the capture's black frame")
+        # The gains undo the monitor's white exactly (1/white_rgb): the card is flat on the
+        # object plane, where the light field the fit uses is exact. 8-bit steps, dithered by
+        # the noise, leave ~0.2%.
+        want = 1 / white
+        check(np.allclose(j["gains"], want, rtol=0.01), "gains %s vs 1/white_rgb %s (1%%)" % (j["gains"], want))
+        # 2. The rig's config names the calibration; every shoot after that uses it.
+        rig = json.load(open(gc_cfg))
+        rig["color"] = {"ocio_config": "calib/config.ocio", "input_colorspace": "capture"}
+        json.dump(rig, open(tmp + "/rig.json", "w"), indent=1)
+        run(sim + ["--config", tmp + "/rig.json", "--seed", "2", "--out", tmp + "/shoot"])
+        cj = json.load(open(tmp + "/shoot/capture.json"))
+        check(cj.get("color", {}).get("ocio_config") == "../calib/config.ocio",
+              "capture.json names the calibration relative to itself (%s)" % cj.get("color"))
+        r = run([SL, "fit", tmp + "/shoot/capture.json", "-o", tmp + "/cal.rexr"])
+        check("capture (OCIO" in r.stdout, "fit decodes through the capture's calibration: " + r.stdout.split("\n")[0])
+        run([SL, "fit", tmp + "/shoot/capture.json", "--input-colorspace", "sRGB", "-o", tmp + "/raw.rexr"])
+        # 3. The reference: the same rig with a neutral white, no calibration.
+        ref = json.load(open(gc_cfg))
+        del ref["monitors"][0]["white_rgb"]
+        json.dump(ref, open(tmp + "/neutral.json", "w"), indent=1)
+        run(sim + ["--config", tmp + "/neutral.json", "--seed", "2", "--out", tmp + "/neutral"])
+        run([SL, "fit", tmp + "/neutral/capture.json", "-o", tmp + "/ref.rexr"])
+        albedo = {}
+        for name in ("cal", "raw", "ref"):
+            run([SL, "relight", tmp + "/" + name + ".rexr", "--mode", "albedo", "-o", tmp + "/" + name + "_a.exr"])
+            albedo[name] = read(tmp + "/" + name + "_a.exr")[60:130, 90:170].reshape(-1, 3).mean(axis=0)
+        truth = read(tmp + "/shoot/truth/albedo.exr")[60:130, 90:170].reshape(-1, 3).mean(axis=0)
+        for name in ("cal", "raw"):
+            err = albedo[name] / albedo["ref"] - 1
+            print(name, "albedo", albedo[name], "neutral-rig fit", albedo["ref"], "truth", truth, "rel", err)
+        err = np.abs(albedo["cal"] / albedo["ref"] - 1)
+        check(np.all(err < 0.015), "calibrated albedo = the neutral rig's within 1.5%% (%s)" % err)
+        raw = albedo["raw"] / albedo["ref"]
+        check(np.allclose(raw, white, rtol=0.02), "uncalibrated albedo keeps the tint %s (%s)" % (white, raw))
+        # The eval of the calibrated model decodes the shoot the same way, so it scores like the
+        # neutral rig's model on its own shoot (same geometry and near-field error; the blue
+        # gain of 1.57 amplifies 8-bit steps and noise, hence the 25% allowance).
+        def rmse(args):
+            return float(run([SL, "eval"] + args).stdout.strip().split("\n")[-1].split()[1])
+        rm_cal = rmse([tmp + "/cal.rexr", tmp + "/shoot/capture.json"])
+        rm_ref = rmse([tmp + "/ref.rexr", tmp + "/neutral/capture.json"])
+        check(rm_cal < 1.25 * rm_ref, "eval through the capture's calibration: rmse %.3f vs neutral rig %.3f"
+              % (rm_cal, rm_ref))
+        # A calibration the capture names but that is gone: one-line error naming the capture.
+        shutil.rmtree(tmp + "/calib")
+        r = run([SL, "fit", tmp + "/shoot/capture.json", "-o", tmp + "/gone.rexr"], ok=False)
+        err = r.stdout + r.stderr
+        check(r.returncode != 0 and "capture.json: color:" in err and err.count("\n") == 1,
+              "missing calibration: %r" % err.strip())
     elif CASE == "errors":
         def one_line_error(r, text, what):
             err = r.stdout + r.stderr

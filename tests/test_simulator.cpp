@@ -189,6 +189,40 @@ TEST_CASE("Noise has the requested sigma; quantisation gives 8-bit levels", "[si
     }
 }
 
+TEST_CASE("A monitor's white_rgb tints each channel; the gray card is a flat neutral patch", "[sim]") {
+    CapturePlan plan = SmallPlan("single_monitor_graycard.json");
+    const double* rgb = plan.config.monitors[0].white_rgb;
+    // Scale the card's ROI (given for 256x192) to the 128x96 test camera.
+    for (int& v : plan.config.gray_card.roi)
+        v /= 2;
+    Simulator tinted(plan, SceneKind::Relief, Material{MaterialKind::Glossy}, SimulateOptions{});
+    CapturePlan neutral_plan = plan;
+    for (double& c : neutral_plan.config.monitors[0].white_rgb)
+        c = 1.0;
+    Simulator neutral(neutral_plan, SceneKind::Relief, Material{MaterialKind::Glossy}, SimulateOptions{});
+    // Every emitter (patch and black level) is tinted, specular too: channel c scales by rgb[c].
+    const Image a = tinted.RenderShot(8), b = neutral.RenderShot(8);
+    double worst = 0;
+    for (size_t k = 0; k < a.pixels.size(); ++k)
+        worst = std::max(worst, std::fabs(a.pixels[k] - b.pixels[k] * rgb[k % 3]));
+    CHECK(worst < 1e-6);
+    // The card: reflectance 0.18 in every channel, on the flat table.
+    const int* roi = plan.config.gray_card.roi;
+    const Scene& sc = tinted.GetScene();
+    for (int y = roi[1]; y < roi[1] + roi[3]; ++y)
+        for (int x = roi[0]; x < roi[0] + roi[2]; ++x) {
+            CHECK(sc.Albedo(x, y)[0] == Approx(0.18f));
+            CHECK(sc.Albedo(x, y)[2] == Approx(0.18f));
+            CHECK(sc.Normal(x, y).z == Approx(1.0));
+        }
+    // A card over the object is refused.
+    CapturePlan bad = plan;
+    bad.config.gray_card.roi[0] = 50;
+    bad.config.gray_card.roi[1] = 40;
+    CHECK_THROWS_WITH(Simulator(bad, SceneKind::Sphere, Material{}, SimulateOptions{}),
+                      Catch::Contains("gray_card.roi_px: the card would cover the object"));
+}
+
 TEST_CASE("Unknown scene or material names are errors", "[sim][errors]") {
     CHECK_THROWS_WITH(ParseSceneKind("teapot"), "unknown scene 'teapot' (known: sphere, relief)");
     CHECK_THROWS_WITH(ParseMaterialKind("metal"), "unknown material 'metal' (known: matte, glossy)");

@@ -2,6 +2,7 @@
 #include "screenlit/capture_config.h"
 
 #include <algorithm>
+#include <filesystem>
 #include <fstream>
 #include <initializer_list>
 #include <sstream>
@@ -28,7 +29,7 @@ void CheckKeys(const JsonReader& r, std::initializer_list<const char*> known) {
 
 Monitor ParseMonitor(const JsonReader& m) {
     CheckKeys(m, {"size_mm", "resolution_px", "center_mm", "normal", "up", "white_level",
-                  "display_gamma", "black_level", "profile_exponent", "name"});
+                  "display_gamma", "black_level", "profile_exponent", "white_rgb", "name"});
     Monitor mon;
     auto size = m.At("size_mm").Numbers<2>(1.0, 10000.0);
     mon.width_mm = size[0];
@@ -60,6 +61,10 @@ Monitor ParseMonitor(const JsonReader& m) {
     mon.display_gamma = m.Number("display_gamma", 2.2, 0.5, 5.0);
     mon.black_level = m.Number("black_level", 0.0, 0.0, 0.5);
     mon.profile_exponent = m.Number("profile_exponent", 0.0, 0.0, 20.0);
+    if (m.Has("white_rgb")) {
+        auto rgb = m.At("white_rgb").Numbers<3>(0.01, 4.0);
+        std::copy(rgb.begin(), rgb.end(), mon.white_rgb);
+    }
     for (const Vec3& c : mon.ScreenCorners())
         if (c.z <= 0.0)
             m.At("center_mm").Fail("part of the screen lies behind the object plane (z <= 0)");
@@ -145,7 +150,7 @@ CaptureConfig ParseCaptureConfig(const std::string& json_text, const std::string
     nlohmann::json j = JsonReader::ParseText(json_text, source);
     JsonReader r(j, source);
     CheckKeys(r, {"name", "monitors", "camera", "patches", "black_frame", "light_model",
-                  "photo_extension", "irradiance_unit", "comment"});
+                  "photo_extension", "irradiance_unit", "gray_card", "color", "comment"});
     CaptureConfig cfg;
     cfg.source = source;
     cfg.json = j.dump();
@@ -185,6 +190,31 @@ CaptureConfig ParseCaptureConfig(const std::string& json_text, const std::string
                      [](char ch) { return std::isalnum((unsigned char)ch); }))
         r.At("photo_extension").Fail("expected 1-8 letters or digits, e.g. \"jpg\"");
     cfg.irradiance_unit = r.Number("irradiance_unit", 0.0, 1e-12, 1e6);
+    if (r.Has("gray_card")) {
+        JsonReader g = r.At("gray_card");
+        CheckKeys(g, {"roi_px", "reflectance"});
+        auto a = g.At("roi_px").Numbers<4>(0, 16384);
+        for (int k = 0; k < 4; ++k) {
+            cfg.gray_card.roi[k] = int(a[k]);
+            if (a[k] != cfg.gray_card.roi[k])
+                g.At("roi_px").Fail("expected whole pixel numbers x, y, w, h");
+        }
+        const int* q = cfg.gray_card.roi;
+        if (q[2] < 1 || q[3] < 1 || q[0] + q[2] > cfg.camera.width_px || q[1] + q[3] > cfg.camera.height_px)
+            g.At("roi_px").Fail("the card's rectangle is empty or not inside the " +
+                                std::to_string(cfg.camera.width_px) + "x" + std::to_string(cfg.camera.height_px) +
+                                " camera image");
+        cfg.gray_card.reflectance = g.Number("reflectance", 0.18, 0.001, 1.0);
+        cfg.gray_card.present = true;
+    }
+    if (r.Has("color")) {
+        JsonReader c = r.At("color");
+        CheckKeys(c, {"ocio_config", "input_colorspace"});
+        cfg.color.ocio_config = c.String("ocio_config", "");
+        cfg.color.input_colorspace = c.String("input_colorspace", "");
+        if (cfg.color.input_colorspace.empty())
+            c.Fail("missing 'input_colorspace' (e.g. \"capture\" of a screenlit graycard config)");
+    }
     return cfg;
 }
 
@@ -196,7 +226,17 @@ CaptureConfig LoadCaptureConfig(const std::string& path) {
     ss << in.rdbuf();
     if (ss.str().size() > (16u << 20))
         throw Error(path + ": configuration file too large (> 16 MiB)");
-    return ParseCaptureConfig(ss.str(), path);
+    CaptureConfig cfg = ParseCaptureConfig(ss.str(), path);
+    // A calibration named relative to the configuration file: make it absolute, so the
+    // capture.json written elsewhere can name it relative to itself.
+    if (!cfg.color.ocio_config.empty()) {
+        namespace fs = std::filesystem;
+        fs::path p(cfg.color.ocio_config);
+        if (p.is_relative())
+            p = fs::absolute(fs::path(path).parent_path() / p);
+        cfg.color.ocio_config = p.lexically_normal().string();
+    }
+    return cfg;
 }
 
 }  // namespace screenlit

@@ -51,7 +51,7 @@ double EvaluateRelit(RexrReader& rexr, const LightSet& test, RelightMode mode, I
                     std::to_string(h.height));
     std::vector<float> black;
     if (!test.black_frame.empty()) {  // a capture.json's black frame is subtracted, as in fit
-        PhotoStack bs({test.Resolve(test.black_frame)}, enc);
+        PhotoStack bs({test.Resolve(test.black_frame)}, enc, decode);  // decoded as the shots are
         if (bs.Width() != h.width || bs.Height() != h.height)
             throw Error(test.Resolve(test.black_frame) + ": black frame size differs from the photos'");
         black.resize(size_t(h.width) * h.height * 3);

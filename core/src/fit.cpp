@@ -336,7 +336,9 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     PhotoStack stack(files, opt.encoding, opt.decode.get());
     std::unique_ptr<PhotoStack> black;
     if (!set.black_frame.empty()) {
-        black = std::make_unique<PhotoStack>(std::vector<std::string>{set.Resolve(set.black_frame)}, opt.encoding);
+        // Decoded exactly as the shots are: the calibration's gains apply to both.
+        black = std::make_unique<PhotoStack>(std::vector<std::string>{set.Resolve(set.black_frame)}, opt.encoding,
+                                             opt.decode.get());
         if (black->Width() != stack.Width() || black->Height() != stack.Height())
             throw Error(set.Resolve(set.black_frame) + ": black frame size differs from the photos'");
     }

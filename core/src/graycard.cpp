@@ -6,13 +6,21 @@
 #include <vector>
 
 #include "screenlit/error.h"
+#include "screenlit/light_field.h"
 
 namespace screenlit {
 
-GrayCardCalibration MeasureGrayCard(const std::string& image, const int roi[4], double reflectance, InputEncoding enc) {
+GrayCardCalibration MeasureGrayCard(const std::string& image, const int roi[4], double reflectance, InputEncoding enc,
+                                    const std::string& black, double expected) {
     if (!(reflectance > 0.0 && reflectance <= 1.0))
         throw Error("--reflectance: " + std::to_string(reflectance) + " is outside (0, 1]");
-    PhotoStack stack({image}, enc);
+    if (!(expected > 0.0) || !std::isfinite(expected))
+        throw Error(image + ": the card receives no light in this photo (expected level " + std::to_string(expected) +
+                    ")");
+    std::vector<std::string> files{image};
+    if (!black.empty())
+        files.push_back(black);
+    PhotoStack stack(files, enc);
     const int W = stack.Width(), H = stack.Height();
     const int x = roi[0], y = roi[1], w = roi[2], h = roi[3];
     if (w < 1 || h < 1 || x < 0 || y < 0 || int64_t(x) + w > W || int64_t(y) + h > H)
@@ -21,12 +29,19 @@ GrayCardCalibration MeasureGrayCard(const std::string& image, const int roi[4], 
     GrayCardCalibration cal;
     cal.reflectance = reflectance;
     cal.source_image = image;
+    cal.black_image = black;
+    cal.expected = expected;
     cal.source_colorspace = stack.EncodingName(0);
     std::copy(roi, roi + 4, cal.roi);
     // The linear value of full scale for the built-in decodes is 1 (integer files).
     const float clip = 0.99f;
     std::vector<float> rows(size_t(W) * h * 3);
     stack.ReadRows(0, y, h, rows.data());
+    std::vector<float> black_rows;
+    if (!black.empty()) {
+        black_rows.resize(rows.size());
+        stack.ReadRows(1, y, h, black_rows.data());
+    }
     std::vector<float> px;  // kept pixels, interleaved
     size_t clipped = 0;
     for (int r = 0; r < h; ++r)
@@ -36,7 +51,13 @@ GrayCardCalibration MeasureGrayCard(const std::string& image, const int roi[4], 
                 ++clipped;
                 continue;
             }
-            px.insert(px.end(), p, p + 3);
+            if (black_rows.empty()) {
+                px.insert(px.end(), p, p + 3);
+            } else {
+                const float* b = &black_rows[(size_t(r) * W + c) * 3];
+                for (int k = 0; k < 3; ++k)
+                    px.push_back(p[k] - b[k]);
+            }
         }
     const size_t total = size_t(w) * h;
     if (clipped * 2 > total)
@@ -77,11 +98,35 @@ GrayCardCalibration MeasureGrayCard(const std::string& image, const int roi[4], 
         cal.card_mean[c] = sum[c] / double(used);
         if (!(cal.card_mean[c] > 1e-6))
             throw Error(image + ": the gray card has no signal in channel " + std::string(1, "RGB"[c]));
-        cal.gains[c] = reflectance / cal.card_mean[c];
+        cal.gains[c] = reflectance * expected / cal.card_mean[c];
     }
     cal.non_neutral = std::max({cal.gains[0], cal.gains[1], cal.gains[2]}) >
                       3.0 * std::min({cal.gains[0], cal.gains[1], cal.gains[2]});
     return cal;
+}
+
+GrayCardCalibration MeasureGrayCardInCapture(const LightSet& set, const int roi[4], double reflectance,
+                                             InputEncoding enc) {
+    if (set.lights.empty())
+        throw Error(set.source + ": no shots");
+    int W, H;
+    {
+        PhotoStack probe({set.Resolve(set.lights[0].file)}, enc);
+        W = probe.Width();
+        H = probe.Height();
+    }
+    // The light each shot sends to the card's centre, in the units the fit divides the
+    // photos into (the declared intensity): near-field direction and fall-off included.
+    const LightField field(set, W, H);
+    std::vector<Vec3> v;
+    field.VectorsAt(roi[0] + 0.5 * roi[2], roi[1] + 0.5 * roi[3], v);
+    size_t best = 0;
+    for (size_t i = 1; i < v.size(); ++i)
+        if (v[i].z * set.lights[i].intensity > v[best].z * set.lights[best].intensity)
+            best = i;
+    const double expected = v[best].z * set.lights[best].intensity;  // a flat card: n = +z
+    return MeasureGrayCard(set.Resolve(set.lights[best].file), roi, reflectance, enc,
+                           set.black_frame.empty() ? "" : set.Resolve(set.black_frame), expected);
 }
 
 }  // namespace screenlit

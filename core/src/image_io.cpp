@@ -1,12 +1,25 @@
 // SPDX-License-Identifier: MIT
 #include "screenlit/image_io.h"
 
+#include <algorithm>
+#include <cmath>
+
 #include <OpenImageIO/imageio.h>
 
 #include "screenlit/error.h"
 #include "screenlit/staged_output.h"
 
 namespace screenlit {
+
+float SrgbToLinear(float v) {
+    return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
+}
+
+float LinearToSrgb(float v) {
+    v = std::clamp(v, 0.0f, 1.0f);
+    return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
+}
+
 
 namespace {
 

@@ -130,6 +130,23 @@ LightSet ReadCaptureJson(const std::string& path) {
     }
     if (r.Has("black_frame") && !r.Raw()["black_frame"].is_null())
         set.black_frame = r.At("black_frame").At("file").String();
+    if (r.Has("gray_card")) {
+        JsonReader g = r.At("gray_card");
+        auto a = g.At("roi_px").Numbers<4>(0, 16384);
+        for (int k = 0; k < 4; ++k)
+            set.gray_card.roi[k] = int(a[k]);
+        if (set.gray_card.roi[2] < 1 || set.gray_card.roi[3] < 1)
+            g.At("roi_px").Fail("empty rectangle");
+        set.gray_card.reflectance = g.Number("reflectance", 0.18, 0.001, 1.0);
+        set.gray_card.present = true;
+    }
+    if (r.Has("color")) {
+        JsonReader c = r.At("color");
+        set.color.input_colorspace = c.At("input_colorspace").String();
+        set.color.ocio_config = c.String("ocio_config", "");
+        if (!set.color.ocio_config.empty())
+            set.color.ocio_config = fs::path(set.Resolve(set.color.ocio_config)).lexically_normal().string();
+    }
     // The geometry, when every shot has its patch and the configuration is embedded.
     bool complete = r.Has("config") && r.Has("irradiance_unit");
     for (size_t i = 0; complete && i < shots.Size(); ++i)

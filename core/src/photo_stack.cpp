@@ -8,6 +8,7 @@
 #include <mutex>
 
 #include "screenlit/error.h"
+#include "screenlit/image_io.h"
 
 namespace screenlit {
 
@@ -19,14 +20,6 @@ InputEncoding ParseInputEncoding(const std::string& name) {
     if (n == "linear" || n == "lin_rec709" || n == "scene_linear" || n == "raw") return InputEncoding::Linear;
     throw Error("--input-colorspace: unknown colour space '" + name + "' (known: sRGB, linear)");
 }
-
-namespace {
-
-float SrgbToLinear(float v) {
-    return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
-}
-
-}  // namespace
 
 struct PhotoStack::Impl {
     std::vector<std::string> files;

@@ -90,7 +90,7 @@ CapturePlan MakePlan(const CaptureConfig& cfg, const std::string& photo_extensio
     return plan;
 }
 
-std::string CaptureJson(const CapturePlan& plan) {
+std::string CaptureJson(const CapturePlan& plan, const std::string& dir) {
     using nlohmann::json;
     json j;
     j["format"] = "screenlit-capture";
@@ -104,6 +104,23 @@ std::string CaptureJson(const CapturePlan& plan) {
         j["black_frame"] = {{"file", plan.black_file}, {"patterns", plan.black_patterns}};
     else
         j["black_frame"] = nullptr;
+    const CaptureConfig& cfg = plan.config;
+    if (cfg.gray_card.present)
+        j["gray_card"] = {{"roi_px", {cfg.gray_card.roi[0], cfg.gray_card.roi[1], cfg.gray_card.roi[2], cfg.gray_card.roi[3]}},
+                          {"reflectance", cfg.gray_card.reflectance}};
+    if (!cfg.color.input_colorspace.empty()) {
+        // The config path relative to where capture.json goes, so the shoot folder and
+        // its calibration can move together.
+        std::string path = cfg.color.ocio_config;
+        if (!path.empty() && !dir.empty()) {
+            namespace fs = std::filesystem;
+            std::error_code ec;
+            fs::path rel = fs::relative(fs::path(path), fs::absolute(dir), ec);
+            if (!ec && !rel.empty())
+                path = rel.string();
+        }
+        j["color"] = {{"ocio_config", path}, {"input_colorspace", cfg.color.input_colorspace}};
+    }
     json shots = json::array();
     for (const Shot& s : plan.shots) {
         json corners = json::array();
@@ -163,7 +180,7 @@ void WritePlanFiles(const CapturePlan& plan, const std::string& dir, bool patter
         if (progress && !plan.black_file.empty())
             progress(++done, total);
     }
-    WriteTextFile(dir + "/capture.json", CaptureJson(plan));
+    WriteTextFile(dir + "/capture.json", CaptureJson(plan, dir));
     LightSet set;
     for (const Shot& s : plan.shots)
         set.lights.push_back({s.file, s.direction, s.intensity});

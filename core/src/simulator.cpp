@@ -143,6 +143,21 @@ Scene::Scene(SceneKind kind, const CameraSpec& cam)
     BuildHorizon();
 }
 
+void Scene::PlaceGrayCard(const GrayCardSpec& card, const std::string& source) {
+    const int x0 = card.roi[0], y0 = card.roi[1], x1 = x0 + card.roi[2], y1 = y0 + card.roi[3];
+    if (x0 < 0 || y0 < 0 || x1 > m_w || y1 > m_h || x1 <= x0 || y1 <= y0)
+        throw Error(source + ": gray_card.roi_px: not inside the " + std::to_string(m_w) + "x" + std::to_string(m_h) +
+                    " camera image");
+    for (int y = y0; y < y1; ++y)
+        for (int x = x0; x < x1; ++x) {
+            const size_t i = size_t(y) * m_w + x;
+            if (m_object[i])
+                throw Error(source + ": gray_card.roi_px: the card would cover the object (pixel " + std::to_string(x) +
+                            "," + std::to_string(y) + "); put it on the table beside it");
+            std::fill(&m_albedo[i * 3], &m_albedo[i * 3] + 3, float(card.reflectance));
+        }
+}
+
 Vec3 Scene::Position(int x, int y) const {
     const double px = (x + 0.5) * m_pixel_mm - 0.5 * m_cam.field_width_mm;
     const double py = 0.5 * m_cam.FieldHeightMm() - (y + 0.5) * m_pixel_mm;
@@ -209,9 +224,12 @@ bool Scene::Visible(int x, int y, Vec3 dir) const {
 Simulator::Simulator(const CapturePlan& plan, SceneKind scene, Material material, SimulateOptions opt)
     : m_plan(plan), m_scene(std::make_unique<Scene>(scene, plan.config.camera)), m_material(material),
       m_opt(opt) {
+    if (plan.config.gray_card.present)
+        m_scene->PlaceGrayCard(plan.config.gray_card, plan.config.source);
     for (const Monitor& mon : plan.config.monitors)
         if (mon.black_level > 0.0)
-            m_black_emitters.push_back({mon.ScreenCorners(), mon.black_level, mon.profile_exponent});
+            m_black_emitters.push_back(
+                {mon.ScreenCorners(), mon.black_level, mon.profile_exponent, {mon.white_rgb[0], mon.white_rgb[1], mon.white_rgb[2]}});
 }
 
 Simulator::~Simulator() = default;
@@ -234,7 +252,8 @@ void Simulator::Shade(const std::vector<Emitter>& emitters, Image& img) const {
             const Vec3 n = sc.Normal(x, int(y));
             const float* rho = sc.Albedo(x, int(y));
             const bool glossy = glossy_material && sc.OnObject(x, int(y));
-            double diffuse = 0.0, specular = 0.0;  // ∫ L cos dω / π  and  ∫ L cos f_s dω
+            // ∫ L cos dω / π  and  ∫ L cos f_s dω, per channel (the emitters' tint)
+            double diffuse[3] = {0, 0, 0}, specular[3] = {0, 0, 0};
             for (const Emitter& em : emitters) {
                 const Quad& q = em.quad;
                 const Vec3 e1 = q[1] - q[0], e2 = q[3] - q[0];
@@ -253,7 +272,9 @@ void Simulator::Shade(const std::vector<Emitter>& emitters, Image& img) const {
                 }
                 const bool unshadowed = min_tan > sc.MaxHorizon(x, int(y)) + 1e-6;
                 if (unshadowed && above && !glossy && em.profile_exponent == 0.0) {
-                    diffuse += Dot(n, QuadVectorIrradiance(q, P, em.radiance)) / kPi;  // exact
+                    const double d = Dot(n, QuadVectorIrradiance(q, P, em.radiance)) / kPi;  // exact
+                    for (int c = 0; c < 3; ++c)
+                        diffuse[c] += d * em.rgb[c];
                     continue;
                 }
                 double dsum = 0.0, ssum = 0.0;
@@ -284,11 +305,13 @@ void Simulator::Shade(const std::vector<Emitter>& emitters, Image& img) const {
                     }
                 if (all_visible && above && em.profile_exponent == 0.0)
                     dsum = Dot(n, QuadVectorIrradiance(q, P, em.radiance));  // exact
-                diffuse += dsum / kPi;
-                specular += ssum;
+                for (int c = 0; c < 3; ++c) {
+                    diffuse[c] += dsum / kPi * em.rgb[c];
+                    specular[c] += ssum * em.rgb[c];
+                }
             }
             for (int c = 0; c < 3; ++c) {
-                const double v = gain * (rho[c] * diffuse + specular) + m_opt.ambient * rho[c];
+                const double v = gain * (rho[c] * diffuse[c] + specular[c]) + m_opt.ambient * rho[c];
                 img.at(x, int(y), c) = float(v);
             }
         }
@@ -316,7 +339,8 @@ Image Simulator::RenderShot(size_t i) const {
     const Shot& shot = m_plan.shots.at(i);
     const Monitor& mon = m_plan.config.monitors[shot.patch.monitor];
     std::vector<Emitter> em = m_black_emitters;
-    em.push_back({shot.corners_mm, mon.PatchRadiance() - mon.black_level, mon.profile_exponent});
+    em.push_back({shot.corners_mm, mon.PatchRadiance() - mon.black_level, mon.profile_exponent,
+                  {mon.white_rgb[0], mon.white_rgb[1], mon.white_rgb[2]}});
     Image img(m_scene->Width(), m_scene->Height(), 3);
     Shade(em, img);
     AddNoise(img, i + 1);

@@ -82,6 +82,7 @@ StudyResult RunStudy(const LightSet& set, const StudyOptions& opt, const Progres
         fo.order = m.order;
         fo.lambda = m.order ? 0.0 : -1.0;  // plain least squares for hshN; the default fit otherwise
         fo.encoding = opt.encoding;
+        fo.decode = opt.decode;
         fo.blend_width_deg = opt.blend_width_deg;
         fo.force = true;
         if (m.order == 0 && opt.lambert_prior >= 0.0)
@@ -96,8 +97,8 @@ StudyResult RunStudy(const LightSet& set, const StudyOptions& opt, const Progres
                 res.blend_order = rep.order;
             RexrReader r(f);
             std::vector<ZenithBin> ob{{opt.fit_below_deg, 90.0}};
-            EvaluateRelit(r, out_set, m.mode, opt.encoding, bins);
-            EvaluateRelit(r, out_set, m.mode, opt.encoding, ob);
+            EvaluateRelit(r, out_set, m.mode, opt.encoding, bins, nullptr, opt.decode.get());
+            EvaluateRelit(r, out_set, m.mode, opt.encoding, ob, nullptr, opt.decode.get());
             res.overall.push_back({m.name, opt.fit_below_deg, 90.0, ob[0].lights, ob[0].Rmse()});
         }
         if (progress)
@@ -111,7 +112,7 @@ StudyResult RunStudy(const LightSet& set, const StudyOptions& opt, const Progres
                 const std::string f = (scratch.path / (m.name + "_train.rexr")).string();
                 FitCapture(train_set, fo, f);
                 RexrReader r(f);
-                EvaluateRelit(r, held_set, m.mode, opt.encoding, bins);
+                EvaluateRelit(r, held_set, m.mode, opt.encoding, bins, nullptr, opt.decode.get());
             }
         }
         if (progress)

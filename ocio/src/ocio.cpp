@@ -180,6 +180,9 @@ void WriteGrayCardConfig(const std::string& dir, const GrayCardCalibration& cal,
         j["exposure_stops"] = std::log2(cal.gains[1]);
         j["source_image"] = cal.source_image;
         j["source_colorspace"] = cal.source_colorspace;
+        if (!cal.black_image.empty())
+            j["black_frame"] = cal.black_image;
+        j["expected_white_level"] = cal.expected;
         j["roi"] = {cal.roi[0], cal.roi[1], cal.roi[2], cal.roi[3]};
         j["pixels_used"] = cal.pixels_used;
         j["pixels_rejected"] = cal.pixels_rejected;
@@ -287,6 +290,18 @@ std::shared_ptr<const PixelDecode> MakeInputDecode(const std::string& config, co
     if (colorspace.empty())
         throw Error(config + ": --ocio-config needs --input-colorspace (e.g. capture)");
     return std::make_shared<OcioDecoder>(config, colorspace);
+}
+
+std::shared_ptr<const PixelDecode> MakeInputDecode(const std::string& config, const std::string& colorspace,
+                                                   const LightSet& set) {
+    if (config.empty() && colorspace.empty() && !set.color.input_colorspace.empty()) {
+        try {
+            return MakeInputDecode(set.color.ocio_config, set.color.input_colorspace);
+        } catch (const Error& e) {
+            throw Error(set.source + ": color: " + e.what());
+        }
+    }
+    return MakeInputDecode(config, colorspace);
 }
 
 const char* OcioVersion() { return OCIO::GetVersion(); }

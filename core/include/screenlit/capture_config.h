@@ -27,6 +27,19 @@ struct CameraSpec {
 
 enum class LightModel { Exact, Clark };
 
+/// A gray card in the camera's view: its rectangle in photo pixels and its reflectance.
+struct GrayCardSpec {
+    bool present = false;
+    int roi[4] = {0, 0, 0, 0};  ///< x, y, w, h in camera pixels
+    double reflectance = 0.18;
+};
+
+/// The colour calibration photos of this rig decode through (e.g. from screenlit graycard).
+struct ColorSpec {
+    std::string ocio_config;       ///< path; LoadCaptureConfig makes it absolute
+    std::string input_colorspace;  ///< a colour space of that config (or a built-in)
+};
+
 struct CaptureConfig {
     std::string source;           ///< the file it was read from (for messages)
     std::string json;             ///< the configuration as read (copied into capture.json)
@@ -40,6 +53,8 @@ struct CaptureConfig {
     /// Vector irradiance (in units of full-white radiance, divided by π) that counts as
     /// intensity 1. 0 = automatic: the brightest planned patch.
     double irradiance_unit = 0.0;
+    GrayCardSpec gray_card;       ///< optional: where the card is (the simulator renders it there)
+    ColorSpec color;              ///< optional: the calibration capture.json names
 };
 
 /// Reads and validates a configuration file. Throws Error("FILE: KEY: problem").

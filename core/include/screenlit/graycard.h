@@ -5,6 +5,7 @@
 
 #include <string>
 
+#include "screenlit/light_set.h"
 #include "screenlit/photo_stack.h"
 
 namespace screenlit {
@@ -14,6 +15,8 @@ struct GrayCardCalibration {
     double card_mean[3] = {0, 0, 0};   ///< linear card values before correction
     double gains[3] = {1, 1, 1};       ///< per-channel gains: card → reflectance
     std::string source_image, source_colorspace;  ///< the built-in decode: "sRGB" or "linear"
+    std::string black_image;           ///< the black frame subtracted first (may be empty)
+    double expected = 1.0;             ///< what a white card records there once calibrated
     int roi[4] = {0, 0, 0, 0};         ///< x, y, w, h in pixels
     size_t pixels_used = 0, pixels_rejected = 0;
     bool non_neutral = false;          ///< the gains differ by more than 3x: probably not a gray card
@@ -21,8 +24,19 @@ struct GrayCardCalibration {
 
 /// Measures the card in `roi` (x, y, w, h) of `image`: pixels with a clipped channel
 /// (≥ 0.99 of full scale in integer files) and outliers (beyond 3.5 robust sigmas of the
-/// per-channel median) are rejected; the rest are averaged. Errors: ROI outside the
-/// image, a card that is mostly clipped, or black.
-GrayCardCalibration MeasureGrayCard(const std::string& image, const int roi[4], double reflectance, InputEncoding enc);
+/// per-channel median) are rejected; the rest are averaged. With a `black` frame, it is
+/// subtracted first (linear). gains = reflectance · expected / card, where `expected` is
+/// what a white card there should record after calibration: 1 for a lone photo (the card
+/// faces the light), and from a capture the light's n·s at the card in the fit's units.
+/// Errors: ROI outside the image, a card that is mostly clipped, or black.
+GrayCardCalibration MeasureGrayCard(const std::string& image, const int roi[4], double reflectance, InputEncoding enc,
+                                    const std::string& black = "", double expected = 1.0);
+
+/// The card in a capture (capture.json with its geometry, or .lp): measured in the shot
+/// that lights it most, less the black frame, with `expected` = n·s of that shot at the
+/// card's centre on the object plane (the same near-field light field the fit uses), so
+/// calibrated photos divided by their intensity give the card its reflectance.
+GrayCardCalibration MeasureGrayCardInCapture(const LightSet& set, const int roi[4], double reflectance,
+                                             InputEncoding enc);
 
 }  // namespace screenlit

@@ -20,6 +20,11 @@ struct Image {
 
 enum class PixelType { UInt8, UInt16, Half, Float };
 
+/// The sRGB transfer curve (IEC 61966-2-1): encoded 0..1 → linear, and linear → encoded
+/// (clamped to 0..1, for 8-bit display files).
+float SrgbToLinear(float encoded);
+float LinearToSrgb(float linear);
+
 /// Writes an image atomically: to a temporary name beside `path`, renamed at the end.
 /// The format follows the extension. Float data is written as-is (no colour
 /// transform): callers encode for display first where the file is 8-bit.

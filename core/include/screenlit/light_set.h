@@ -33,6 +33,9 @@ struct LightSet {
     std::vector<LightSample> lights;
     std::string black_frame; ///< optional photo to subtract from every shot
     std::shared_ptr<const LightGeometry> geometry;  ///< null when unknown (.lp)
+    GrayCardSpec gray_card;  ///< capture.json: where the gray card is, if the config said
+    ColorSpec color;         ///< capture.json: the calibration to decode the photos with
+                             ///< (ocio_config resolved against base_dir; empty = none)
 
     /// The path of a photo: absolute as given, else relative to base_dir.
     std::string Resolve(const std::string& file) const;

@@ -29,6 +29,10 @@ struct Monitor {
     double display_gamma = 2.2;      ///< display transfer: radiance ∝ (value/255)^γ
     double black_level = 0.0;        ///< radiance of a black pixel, relative to full white
     double profile_exponent = 0.0;   ///< angular profile L(θe) ∝ cos^k θe (0 = Lambertian)
+    /// The RGB the camera records for the screen's white, relative (1,1,1 = neutral): a
+    /// warm monitor, or a camera white-balanced for another light. The simulator tints
+    /// with it; a gray card calibration removes it.
+    double white_rgb[3] = {1.0, 1.0, 1.0};
 
     Vec3 Right() const { return Cross(up, normal); }
     /// Relative radiance of the lit patch (full white 255 = 1).

@@ -39,8 +39,9 @@ Vec3 PatchLightVector(const Monitor& mon, const Quad& corners, Vec3 point, Light
 /// (`photo_extension`, default from the config).
 CapturePlan MakePlan(const CaptureConfig& cfg, const std::string& photo_extension = "");
 
-/// capture.json of a plan (schema: docs/capture.md).
-std::string CaptureJson(const CapturePlan& plan);
+/// capture.json of a plan (schema: docs/capture.md). `dir` is where it will be written:
+/// the config's colour calibration is named relative to it.
+std::string CaptureJson(const CapturePlan& plan, const std::string& dir = "");
 
 /// Writes patterns/NNN.png (one per shot; NNN_mK.png per monitor when there are
 /// several), capture.json and lights.lp into `dir`, which must exist.

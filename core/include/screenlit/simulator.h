@@ -16,7 +16,9 @@
 //    and an optional ambient term; the black frame is those last two alone;
 //  * the camera gain is fixed by the capture's irradiance unit, so an unshadowed
 //    matte pixel records ρ·(n·s) for the declared light s = intensity·direction;
-//  * optional Gaussian noise and 8-bit quantisation of the linear values.
+//  * optional Gaussian noise and 8-bit quantisation of the linear values;
+//  * each monitor's white_rgb tints its light (a coloured white), and the config's
+//    gray_card is a neutral matte card of known reflectance on the table.
 // Ground truth "relit under direction l" is the image under a distant light of unit
 // intensity: ρ·max(0, n·l)·V(l) for matte, plus π·f_spec·(n·l) for glossy.
 #pragma once
@@ -69,6 +71,9 @@ public:
     /// The highest horizon (tan of elevation) around pixel (x, y), over all azimuths:
     /// every direction steeper than this is visible.
     float MaxHorizon(int x, int y) const { return m_horizon_max[size_t(y) * m_w + x]; }
+    /// Lays a neutral matte card of the given reflectance on the table (Error if the
+    /// rectangle leaves the image or covers the object; `source` names the config).
+    void PlaceGrayCard(const GrayCardSpec& card, const std::string& source);
 
 private:
     SceneKind m_kind;
@@ -102,6 +107,7 @@ private:
         Quad quad;
         double radiance;
         double profile_exponent;
+        double rgb[3];  ///< the monitor's white as the camera records it
     };
     void Shade(const std::vector<Emitter>& emitters, Image& img) const;
     void AddNoise(Image& img, uint64_t stream) const;

@@ -4,6 +4,7 @@
 // the error is interpolation error, measured on held-out lights there.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,7 @@ struct StudyOptions {
     double fit_below_deg = 45.0;
     int max_order = 4;              ///< hsh1 … hshN with N ≤ this (and feasible)
     InputEncoding encoding = InputEncoding::Auto;
+    std::shared_ptr<const PixelDecode> decode;  ///< an OCIO decode instead of `encoding`
     double blend_width_deg = 15.0;
     int holdout_every = 4;          ///< inside the cone every k-th light is held out
     double lambert_prior = -1.0;    ///< for the blend model; < 0 = FitOptions' default

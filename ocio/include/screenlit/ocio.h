@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "screenlit/graycard.h"
+#include "screenlit/light_set.h"
 #include "screenlit/photo_stack.h"
 
 namespace screenlit {
@@ -59,6 +60,11 @@ void WriteGrayCardConfig(const std::string& dir, const GrayCardCalibration& cal,
 /// built-in (sRGB, linear, empty) and no config is named; with an unknown NAME and no
 /// config, the config in $OCIO if set, else an Error listing the built-ins.
 std::shared_ptr<const PixelDecode> MakeInputDecode(const std::string& config, const std::string& colorspace);
+
+/// The same, but when neither flag is given, the calibration the capture names
+/// (capture.json "color"), if any.
+std::shared_ptr<const PixelDecode> MakeInputDecode(const std::string& config, const std::string& colorspace,
+                                                   const LightSet& set);
 
 /// OCIO's library version string.
 const char* OcioVersion();
