@@ -10,6 +10,7 @@ add_executable(screenlit
   cmd_info.cpp
   cmd_bench.cpp
   cmd_study.cpp
+  cmd_adapt.cpp
   cmd_graycard.cpp
 )
 target_compile_definitions(screenlit PRIVATE SCREENLIT_VERSION="${PROJECT_VERSION}")

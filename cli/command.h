@@ -24,5 +24,6 @@ RunFn SetupInfo(CLI::App& cmd);
 RunFn SetupBench(CLI::App& cmd);
 RunFn SetupStudy(CLI::App& cmd);
 RunFn SetupGraycard(CLI::App& cmd);
+RunFn SetupAdapt(CLI::App& cmd);
 
 }  // namespace screenlit::cli

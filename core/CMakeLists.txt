@@ -1,5 +1,6 @@
 # screenlit core: the library every part links (math, geometry, file formats, simulator).
 add_library(screenlit_core STATIC
+  src/adapt.cpp
   src/capture_config.cpp
   src/evaluate.cpp
   src/fit.cpp

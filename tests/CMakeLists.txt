@@ -37,6 +37,12 @@ if(SCREENLIT_BUILD_TOOLS)
                      ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
   endforeach()
   set_tests_properties(plugin.iv PROPERTIES RUN_SERIAL TRUE)
+  # Adaptive capture: the issue's targets, a real shoot round by round, bad input.
+  foreach(case targets folder errors)
+    add_test(NAME adapt.${case}
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_adapt.py
+                     $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
+  endforeach()
   # Gray card → OCIO config → calibrated fit, through ociocheck and oiiotool.
   foreach(case card fit sim errors)
     add_test(NAME color.${case}

@@ -126,6 +126,8 @@ LightSet ReadCaptureJson(const std::string& path) {
             s.At("file").Fail("empty file name");
         ls.direction = CheckDirection(light.At("direction").Vector3(), path + ": " + light.Path() + ".direction");
         ls.intensity = light.Number("intensity", 1.0, 1e-9, 1e9);
+        // A photo shot with a longer exposure records proportionally more of its light.
+        ls.intensity *= s.Number("exposure", 1.0, 1e-6, 1e6);
         set.lights.push_back(ls);
     }
     if (r.Has("black_frame") && !r.Raw()["black_frame"].is_null())

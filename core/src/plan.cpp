@@ -137,6 +137,8 @@ std::string CaptureJson(const CapturePlan& plan, const std::string& dir) {
                           {{"direction", ToJson(s.direction)},
                            {"intensity", s.intensity},
                            {"zenith_deg", ZenithDeg(s.direction)}}}});
+        if (s.exposure != 1.0)
+            shots.back()["exposure"] = s.exposure;
     }
     j["shots"] = shots;
     return j.dump(2) + "\n";
@@ -183,7 +185,7 @@ void WritePlanFiles(const CapturePlan& plan, const std::string& dir, bool patter
     WriteTextFile(dir + "/capture.json", CaptureJson(plan, dir));
     LightSet set;
     for (const Shot& s : plan.shots)
-        set.lights.push_back({s.file, s.direction, s.intensity});
+        set.lights.push_back({s.file, s.direction, s.intensity * s.exposure});
     WriteTextFile(dir + "/lights.lp", LpText(set));
 }
 

@@ -343,6 +343,9 @@ Image Simulator::RenderShot(size_t i) const {
                   {mon.white_rgb[0], mon.white_rgb[1], mon.white_rgb[2]}});
     Image img(m_scene->Width(), m_scene->Height(), 3);
     Shade(em, img);
+    if (shot.exposure != 1.0)  // a longer exposure: more signal, the same read noise
+        for (float& v : img.pixels)
+            v = float(v * shot.exposure);
     AddNoise(img, i + 1);
     return img;
 }

@@ -14,7 +14,7 @@ namespace screenlit {
 struct LightSample {
     std::string file;        ///< as written in the manifest (relative or absolute)
     Vec3 direction;          ///< unit vector, x right, y up, z towards the camera
-    double intensity = 1.0;  ///< relative brightness; the photo is divided by it
+    double intensity = 1.0;  ///< relative brightness as recorded (light × exposure); the photo is divided by it
 };
 
 /// The physical geometry behind a capture.json's lights: what every shot's patch

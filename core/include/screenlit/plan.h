@@ -19,6 +19,9 @@ struct Shot {
     Quad corners_mm;                    ///< the lit rectangle (TL, TR, BR, BL), object frame
     Vec3 direction;                     ///< unit light direction at the object point
     double intensity = 1.0;             ///< relative brightness (irradiance / irradiance_unit)
+    /// Relative camera exposure of the photo (1 = the capture's reference exposure): dim,
+    /// small patches are shot longer. The photo records intensity × exposure.
+    double exposure = 1.0;
 };
 
 struct CapturePlan {
