@@ -2,13 +2,19 @@
 // .rexr: write/read round trip, relight against the coefficients, and corrupt input.
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
 #include "screenlit/relight.h"
+#include "screenlit/fit.h"
+#include "screenlit/image_io.h"
+#include "screenlit/light_set.h"
+#include "screenlit/plan.h"
 #include "screenlit/rexr.h"
+#include "screenlit/simulator.h"
 #include "test_util.h"
 
 using namespace screenlit;
@@ -166,4 +172,51 @@ TEST_CASE("The sampled hull round-trips and is validated on read", "[rexr][blend
     bad.sampled_hull[1] = Vec3(0, 2, 1);
     write("bad.rexr", bad);
     CHECK_THROWS_WITH(RexrReader(d / "bad.rexr"), Catch::EndsWith("screenlit:sampledHull: vertex 1 is not a unit vector"));
+}
+
+TEST_CASE("Fitting in many row bands (pipelined, sparse model choice) equals fitting in one", "[rexr][fit]") {
+    test::ScratchDir dir;
+    CaptureConfig cfg = LoadCaptureConfig(test::SampleConfig("single_monitor.json"));
+    cfg.camera.width_px = 300;  // wider than the 256-pixel far-field span
+    cfg.camera.height_px = 70;
+    const CapturePlan plan = MakePlan(cfg, "exr");
+    SimulateOptions so;
+    so.noise_sigma = 0.002;
+    Simulator sim(plan, SceneKind::Sphere, Material{MaterialKind::Glossy}, so);
+    std::filesystem::create_directories(dir / "images");
+    for (size_t i = 0; i < plan.shots.size(); ++i)
+        WriteImage(dir / plan.shots[i].file, sim.RenderShot(i), PixelType::Float);
+    WriteImage(dir / plan.black_file, sim.RenderBlack(), PixelType::Float);
+    WritePlanFiles(plan, dir.Path(), false);
+    for (const char* manifest : {"capture.json", "lights.lp"}) {  // near field and far field
+        const LightSet set = ReadLightSet(dir / manifest);
+        FitOptions fo;
+        fo.order = 3;
+        fo.lambda = 0.01;
+        fo.lambert_prior = 0.1;
+        const FitReport one = FitCapture(set, fo, dir / "one.rexr");
+        fo.band_bytes = 1;  // the minimum: 16-row bands, 5 of them
+        const FitReport many = FitCapture(set, fo, dir / "many.rexr");
+        CHECK(many.rmse == Approx(one.rmse).epsilon(1e-4));
+        RexrReader a(dir / "one.rexr"), b(dir / "many.rexr");
+        RexrBand ba, bb;
+        a.ReadBand(0, 70, ba);
+        b.ReadBand(0, 70, bb);
+        double worst = 0;
+        for (size_t k = 0; k < ba.coeff.size(); ++k)
+            worst = std::max(worst, double(std::fabs(ba.coeff[k] - bb.coeff[k])));
+        for (size_t k = 0; k < ba.normal.size(); ++k)
+            worst = std::max(worst, double(std::fabs(ba.normal[k] - bb.normal[k])));
+        CHECK(worst == 0.0);  // the same arithmetic per pixel, whatever the band layout
+        // The automatic choice in many bands reads a subsample spread over the whole image:
+        // it must see the sphere, so it cannot pick a plain far-field model of the table.
+        FitOptions autofit;
+        autofit.band_bytes = 1;
+        const FitReport ch = FitCapture(set, autofit, dir / "auto.rexr");
+        CHECK(ch.order >= 2);
+        CHECK(ch.loocv_rmse > 0.5);  // glossy highlights are in the subsample
+        std::filesystem::remove(dir / "one.rexr");
+        std::filesystem::remove(dir / "many.rexr");
+        std::filesystem::remove(dir / "auto.rexr");
+    }
 }

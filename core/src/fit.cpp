@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <future>
 #include <cmath>
 #include <map>
 #include <filesystem>
@@ -348,27 +349,32 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     band_rows = std::max(align, band_rows / align * align);
     band_rows = std::min(band_rows, H);
 
-    // Band buffers: samples[light][pixel*3+c].
-    std::vector<float> samples, black_rows;
-    auto read_band = [&](int y0, int rows) {
+    // Band buffers: samples[light][pixel*3+c]. Two of them: the next band is read (and
+    // decoded) while this one is fitted.
+    struct SampleBuf {
+        std::vector<float> samples, black_rows;
+    };
+    SampleBuf bufs[2];
+    auto read_band_into = [&](SampleBuf& b, int y0, int rows) {
         const size_t cols = size_t(W) * rows * 3;
-        samples.resize(N * cols);
+        b.samples.resize(N * cols);
         if (black) {
-            black_rows.resize(cols);
-            black->ReadRows(0, y0, rows, black_rows.data());
+            b.black_rows.resize(cols);
+            black->ReadRows(0, y0, rows, b.black_rows.data());
         }
         ParallelFor(0, int64_t(N), [&](int64_t i) {
-            float* row = &samples[size_t(i) * cols];
+            float* row = &b.samples[size_t(i) * cols];
             stack.ReadRows(size_t(i), y0, rows, row);
             const float inv = float(1.0 / set.lights[size_t(i)].intensity);
             for (size_t k = 0; k < cols; ++k)
-                row[k] = (row[k] - (black ? black_rows[k] : 0.0f)) * inv;
+                row[k] = (row[k] - (black ? b.black_rows[k] : 0.0f)) * inv;
         });
     };
+    read_band_into(bufs[0], 0, band_rows);
+    const std::vector<float>* first_samples = &bufs[0].samples;
 
     const size_t total_work = size_t(H);
     size_t done_rows = 0;
-    read_band(0, band_rows);
     if (progress)
         progress(0, total_work);
 
@@ -381,20 +387,59 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     double mu = opt.lambert_prior;
     const bool auto_mu = mu < 0.0;
     {
-        // A subsample of up to 2000 pixels (all three channels) spread over the band; with
-        // the Lambert prior, each pixel's lobe from photometric stereo (declared lights).
-        const size_t px_band = size_t(W) * band_rows, cols = px_band * 3;
-        const size_t want_px = std::min<size_t>(px_band, 2000), want = want_px * 3;
+        // A subsample of up to 2000 pixels (all three channels) spread over the whole image;
+        // with the Lambert prior, each pixel's lobe from photometric stereo (declared lights).
+        // When the image is one band it is that band; otherwise 64 rows spread from top to
+        // bottom are read first (for JPEG a decode of each photo, in order), so that the
+        // choice sees the object and not only the top strip of the frame.
+        const size_t want_px = std::min<size_t>(size_t(W) * H, 2000), want = want_px * 3;
         std::vector<float> sub(N * want);
+        if (band_rows >= H) {
+            const size_t px_band = size_t(W) * H, cols = px_band * 3;
+            const std::vector<float>& samples = *first_samples;
+            for (size_t j = 0; j < want_px; ++j) {
+                const size_t p = (j * 2654435761u) % px_band;
+                for (size_t i = 0; i < N; ++i)
+                    for (int c = 0; c < 3; ++c)
+                        sub[i * want + j * 3 + c] = samples[i * cols + p * 3 + c];
+            }
+        } else {
+            const int nrows = std::min(H, 64);
+            std::vector<int> ys(static_cast<size_t>(nrows));
+            for (int k = 0; k < nrows; ++k)
+                ys[size_t(k)] = int((k + 0.5) * H / nrows);
+            // Pixel j: row ys[j % nrows], a column spread by a golden-ratio sequence.
+            auto column = [&](size_t j) { return int(std::fmod(double(j / nrows) * 0.6180339887 + 0.5 * (j % nrows) / nrows, 1.0) * W); };
+            std::vector<float> black_row;
+            std::vector<std::vector<float>> black_rows_at(static_cast<size_t>(nrows));
+            if (black)
+                for (int k = 0; k < nrows; ++k) {
+                    black_rows_at[size_t(k)].resize(size_t(W) * 3);
+                    black->ReadRows(0, ys[size_t(k)], 1, black_rows_at[size_t(k)].data());
+                }
+            ParallelFor(0, int64_t(N), [&](int64_t i) {
+                std::vector<float> row(size_t(W) * 3);
+                const float inv = float(1.0 / set.lights[size_t(i)].intensity);
+                for (int k = 0; k < nrows; ++k) {
+                    stack.ReadRows(size_t(i), ys[size_t(k)], 1, row.data());
+                    for (size_t j = size_t(k); j < want_px; j += size_t(nrows)) {
+                        const int x = column(j);
+                        for (int c = 0; c < 3; ++c) {
+                            const float b = black ? black_rows_at[size_t(k)][size_t(x) * 3 + c] : 0.0f;
+                            sub[size_t(i) * want + j * 3 + c] = (row[size_t(x) * 3 + c] - b) * inv;
+                        }
+                    }
+                }
+            });
+        }
         std::vector<Vec3> prior_n(want_px);
         std::vector<float> prior_rho(want);
         PsWorkspace ws;
         std::vector<float> rgb(N * 3);
         for (size_t j = 0; j < want_px; ++j) {
-            const size_t p = (j * 2654435761u) % px_band;
             for (size_t i = 0; i < N; ++i)
                 for (int c = 0; c < 3; ++c)
-                    rgb[i * 3 + c] = sub[i * want + j * 3 + c] = samples[i * cols + p * 3 + c];
+                    rgb[i * 3 + c] = sub[i * want + j * 3 + c];
             if (mu != 0.0) {
                 const LambertPixel lp = PhotometricStereoWs(dirs, rgb.data(), ws);
                 prior_n[j] = lp.normal;
@@ -486,9 +531,10 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
         node_A[size_t(nd)] = (k.asDiagonal() * A).cast<float>();
         node_QG[size_t(nd)] = (Q * lobe).cast<float>();  // T×3: prior gain times the Lambert lobe
     }
-    // Pixels share a node blend over spans of a row: at most 64 spans per row (the light
-    // changes by well under 0.5° across a span on a 5 cm object at 30 cm).
-    const int span = field.NearField() ? std::max(1, (W + 63) / 64) : W;
+    // Pixels share a node blend over spans of a row: in the near field at most 64 spans
+    // per row (the light changes by well under 0.5° across a span on a 5 cm object at
+    // 30 cm); in the far field 256 pixels, so that a span's samples stay in the L2 cache.
+    const int span = field.NearField() ? std::max(1, (W + 63) / 64) : std::min(W, 256);
 
     RexrHeader hdr;
     hdr.width = W;
@@ -515,21 +561,34 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     HshBasis(rep.order, hdr.default_light, bdef.data());
 
     std::atomic<double> sq_sum{0.0};
-    RexrBand band;
-    for (int y0 = 0; y0 < H; y0 += band_rows) {
+    // A three-stage pipeline: while band k is fitted, band k+1 is read and decoded and band
+    // k-1 is converted and compressed into the file (two sample buffers, two output bands).
+    RexrBand bands[2];
+    std::future<void> reading, writing;
+    int k = 0;
+    for (int y0 = 0; y0 < H; y0 += band_rows, ++k) {
         const int rows = std::min(band_rows, H - y0);
-        if (y0 > 0)
-            read_band(y0, rows);
+        if (reading.valid())
+            reading.get();
+        const std::vector<float>& samples = bufs[k % 2].samples;
+        if (y0 + rows < H) {
+            const int y1 = y0 + rows, rows1 = std::min(band_rows, H - y1);
+            SampleBuf& nb = bufs[(k + 1) % 2];
+            reading = std::async(std::launch::async, [&read_band_into, &nb, y1, rows1] { read_band_into(nb, y1, rows1); });
+        }
+        RexrBand& band = bands[k % 2];
         const size_t px = size_t(W) * rows, cols = px * 3;
         band.Resize(y0, rows, W, T);
         Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> M(
             samples.data(), Eigen::Index(N), Eigen::Index(cols));
         ParallelFor(0, rows, [&](int64_t r) {
             double local = 0.0;
-            std::vector<Vec3> lights;
-            PsWorkspace ws;
-            std::vector<float> blk;  // the span's samples, pixel-major: [x][light][channel]
-            Eigen::MatrixXf Ps, As, QGs;
+            // Per-thread workspaces, kept across rows and bands: fresh multi-megabyte
+            // buffers per row cost an mmap, page faults and zeroing each time.
+            static thread_local std::vector<Vec3> lights;
+            static thread_local PsWorkspace ws;
+            static thread_local std::vector<float> blk;  // the span's samples, pixel-major: [x][light][channel]
+            static thread_local Eigen::MatrixXf Ps, As, QGs, C, R;
             for (int xs = 0; xs < W; xs += span) {
               const int sw = std::min(span, W - xs);
               int idx[4];
@@ -547,7 +606,7 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
                   }
               field.VectorsAt(cx, cy, lights);
               const Eigen::Index c0 = (Eigen::Index(r) * W + xs) * 3, nc = Eigen::Index(sw) * 3;
-              Eigen::MatrixXf C = Ps * M.middleCols(c0, nc);            // T × (sw·3)
+              C.noalias() = Ps * M.middleCols(c0, nc);  // T × (sw·3)
               // Transpose once per span so that each pixel's N samples are contiguous
               // (gathering them from N photo rows per pixel thrashes the cache).
               blk.resize(size_t(sw) * N * 3);
@@ -568,7 +627,8 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
                     band.albedo[size_t(c) * px + p] = lp.albedo[c];
                 if (mu > 0.0) {  // the penalty pulls towards the pixel's lobe
                     const Eigen::Vector3f n(float(lp.normal.x), float(lp.normal.y), float(lp.normal.z));
-                    const Eigen::VectorXf g = QGs * n;
+                    static thread_local Eigen::VectorXf g;
+                    g.noalias() = QGs * n;
                     for (int c = 0; c < 3; ++c)
                         C.col(xx * 3 + c) += g * lp.albedo[c];
                 }
@@ -582,18 +642,25 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
                     band.preview[size_t(c) * px + p] = float(pv);
                 }
               }
-              if ((y0 + r) % 4 == 0)  // the fit RMSE is measured on every 4th row
-                  local += (As * C - M.middleCols(c0, nc)).squaredNorm();
+              if ((y0 + r) % 4 == 0) {  // the fit RMSE is measured on every 4th row
+                  R.noalias() = As * C;
+                  R -= M.middleCols(c0, nc);
+                  local += R.squaredNorm();
+              }
             }
             double cur = sq_sum.load();
             while (!sq_sum.compare_exchange_weak(cur, cur + local)) {
             }
         });
-        writer.WriteBand(band);
+        if (writing.valid())
+            writing.get();
+        writing = std::async(std::launch::async, [&writer, &band] { writer.WriteBand(band); });
         done_rows += size_t(rows);
         if (progress)
             progress(done_rows, total_work);
     }
+    if (writing.valid())
+        writing.get();
     const double rmse_rows = double((H + 3) / 4);
     rep.rmse = 255.0 * std::sqrt(sq_sum.load() / (double(N) * W * rmse_rows * 3));
     writer.SetFitRmse(rep.rmse);

@@ -108,8 +108,10 @@ struct RexrWriter::Impl {
 RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     : m(std::make_unique<Impl>(path, h, force)) {
     Imf::Header hdr(h.width, h.height);
-    hdr.compression() = Imf::ZIP_COMPRESSION;
-    hdr.zipCompressionLevel() = 1;  // fastest deflate: writing was a third of fit time at the default; reads are unaffected
+    // PIZ (wavelet + Huffman, lossless): on a 12 MP order-2 fit it writes 1.4x faster than
+    // ZIP at deflate level 1 (25.6 s vs 36.0 s for the whole fit), reads as fast (6.5 s vs
+    // 6.2 s to relight), and is 6 % larger (676 vs 639 MB). Measured in docs/format.md.
+    hdr.compression() = Imf::PIZ_COMPRESSION;
     const Imf::PixelType ct = h.float_coefficients ? Imf::FLOAT : Imf::HALF;
     ForEachChannel(h.Terms(), [&](const std::string& name, int kind, int) {
         hdr.channels().insert(name, Imf::Channel(kind == 0 ? ct : Imf::HALF));
