@@ -135,6 +135,42 @@ TEST_CASE("Photometric stereo recovers normal and albedo, rejecting shadows and 
         CHECK(p.albedo[c] == Approx(rho[c]).epsilon(0.01));
 }
 
+TEST_CASE("Photometric stereo on a shiny coloured pixel: a white lobe over many lights is left out", "[fit]") {
+    // A glaze-like pixel under a monitor: 30 lights within 40 deg of the zenith, a broad white
+    // Blinn-Phong lobe (exponent 60, 4x the diffuse at its peak) that lifts a third of them.
+    // The luminance fit alone is pulled tens of degrees towards the mirror direction; the
+    // specular-free chroma is exactly Lambertian.
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> u(-0.64, 0.64);
+    std::vector<Vec3> dirs;
+    while (dirs.size() < 30) {
+        const Vec3 d = Normalize(Vec3(u(rng), u(rng), 1.0));
+        if (ZenithDeg(d) < 40.0)
+            dirs.push_back(d);
+    }
+    const Vec3 n = Normalize(Vec3(-0.2, 0.05, 1.0)), view(0, 0, 1);
+    const float rho[3] = {0.45f, 0.32f, 0.20f};
+    std::vector<float> rgb(dirs.size() * 3);
+    size_t lifted = 0;
+    for (size_t i = 0; i < dirs.size(); ++i) {
+        const double d = std::max(0.0, Dot(n, dirs[i]));
+        const double spec = 4.0 * 0.32 * std::pow(std::max(0.0, Dot(n, Normalize(dirs[i] + view))), 60.0) * d;
+        lifted += spec > 0.1 * 0.32 * d;
+        for (int c = 0; c < 3; ++c)
+            rgb[i * 3 + c] = float(rho[c] * d + spec);
+    }
+    REQUIRE(lifted > dirs.size() / 3);  // the lobe reaches a third of the lights
+    LambertPixel p = PhotometricStereo(dirs, rgb.data());
+    REQUIRE(p.ok);
+    CHECK(AngleDeg(p.normal, n) < 1.0);
+    // The albedo is an upper envelope's complement: no sample is free of the lobe, so it is
+    // biased up, but by percent, not by the factor of the luminance fit.
+    for (int c = 0; c < 3; ++c) {
+        CHECK(p.albedo[c] > 0.99 * rho[c]);
+        CHECK(p.albedo[c] < 1.15 * rho[c]);
+    }
+}
+
 TEST_CASE("The sampled region is the spherical hull of the lights; distances are angles", "[blend]") {
     // Lights on a ring at 40° zenith (8 azimuths) plus the zenith: the hull is the ring's
     // octagon, whose edge midpoints lie at atan(tan 40° · cos 22.5°) = 37.76° zenith.

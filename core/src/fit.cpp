@@ -164,7 +164,8 @@ namespace {
 
 // Scratch space of one thread, so that the per-pixel solve allocates nothing.
 struct PsWorkspace {
-    std::vector<double> y, res;
+    std::vector<double> y, res, s;
+    std::vector<std::pair<double, size_t>> q;
     std::vector<size_t> keep, next;
 };
 
@@ -282,6 +283,77 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
     }
     if (!accepted && !RobustLambert(lights, Y, mean_y, ws, n, rho))
         return out;
+    // Highlights of dielectrics (varnish, glaze, plastic) have the light's colour — white
+    // once white-balanced — so the specular-free signal S_i = Σ_c I_ic − 3·min_c I_ic keeps
+    // only the diffuse chroma, which is Lambertian even where a broad lobe covers most of
+    // the lights (a shiny, near-flat object under a monitor). On a coloured pixel, when S
+    // explains its samples much better than the luminance fit does (under a fifth of its
+    // relative RMS, over all samples facing the normal), its normal is taken and the
+    // albedo comes from the lower envelope. Gray pixels (S at the noise) keep the luminance fit.
+    {
+        auto rel_rms = [&](const std::vector<double>& v, Vec3 nn, double rr, double mean) {
+            double sq = 0.0;
+            size_t k = 0;
+            for (size_t i = 0; i < N; ++i) {
+                const double d = Dot(nn, lights[i]);
+                if (d <= 0.05 * Length(lights[i]))
+                    continue;
+                const double r = v[i] - rr * d;
+                sq += r * r;
+                ++k;
+            }
+            return k ? std::sqrt(sq / double(k)) / mean : 1e30;
+        };
+        // Only a luminance fit that leaves more than 3 % (relative RMS) unexplained is
+        // questioned: matte pixels, the common case, skip the second fit.
+        const double rel_y = mean_y > 0.0 ? rel_rms(Y, n, rho, mean_y) : 0.0;
+        std::vector<double>& S = ws.s;
+        double mean_s = 0.0;
+        if (rel_y > 0.03) {
+            S.resize(N);
+            for (size_t i = 0; i < N; ++i) {
+                const float* p = &rgb[i * 3];
+                S[i] = double(p[0]) + p[1] + p[2] - 3.0 * std::min({p[0], p[1], p[2]});
+                mean_s += S[i] / double(N);
+            }
+        }
+        Vec3 ns;
+        double rhos = 0.0;
+        std::vector<size_t> keep_l = keep;
+        if (rel_y > 0.03 && mean_s > 0.05 * 3.0 * mean_y + 3e-3 && RobustLambert(lights, S, mean_s, ws, ns, rhos)) {
+            if (rel_rms(S, ns, rhos, mean_s) < 0.2 * rel_y) {
+                // Albedo: per channel the mean of I_c/(n·l) over the S fit's inliers (cast shadows
+                // left out) ranked 5–25 % by Y/(n·l), below the highlights (positive). A
+                // lobe broad enough to reach every light still biases it up (+4–8 % on the
+                // simulated glossy relief, from ×4–7 with the luminance fit).
+                std::vector<std::pair<double, size_t>>& q = ws.q;
+                q.clear();
+                for (size_t i : ws.keep) {  // the S fit's inliers: no cast shadows
+                    const double d = Dot(ns, lights[i]);
+                    if (d > 0.1 * Length(lights[i]))
+                        q.push_back({Y[i] / d, i});
+                }
+                if (q.size() >= 3) {
+                    std::sort(q.begin(), q.end());
+                    const size_t a = size_t(std::floor(0.05 * double(q.size())));
+                    const size_t b = std::max(a + 1, size_t(std::ceil(0.25 * double(q.size()))));
+                    double acc[3] = {0, 0, 0};
+                    for (size_t k = a; k < b; ++k) {
+                        const size_t i = q[k].second;
+                        const double d = Dot(ns, lights[i]);
+                        for (int ch = 0; ch < 3; ++ch)
+                            acc[ch] += rgb[i * 3 + ch] / d;
+                    }
+                    out.normal = ns;
+                    for (int ch = 0; ch < 3; ++ch)
+                        out.albedo[ch] = float(acc[ch] / double(b - a));
+                    out.ok = true;
+                    return out;
+                }
+            }
+        }
+        keep.swap(keep_l);
+    }
     double den = 0.0, num[3] = {0, 0, 0};
     for (size_t i : keep) {
         const double c = std::max(0.0, Dot(n, lights[i]));

@@ -60,8 +60,11 @@ struct LambertPixel {
 /// then re-selected up to 4 times from all samples: attached shadows (n·l̂ ≤ 0.05) and
 /// samples whose residual exceeds 3 sigmas (σ = 1.2533·mean |residual| of the inliers) — the
 /// highlights and cast shadows — are left out. Per-channel albedo
-/// ρ_c = Σ I_c (n·l) / Σ (n·l)² over the inliers. `lights` are light vectors (direction ×
-/// relative intensity), `rgb` is N×3.
+/// ρ_c = Σ I_c (n·l) / Σ (n·l)² over the inliers. A coloured pixel whose luminance fit leaves
+/// more than 3 % relative RMS is refitted on the specular-free S = Σ_c I_c − 3·min_c I_c (white
+/// highlights cancel); when that explains the samples five times better its normal is kept
+/// and ρ_c is the mean of I_c/(n·l) over S's inliers ranked 5–25 % by Y/(n·l).
+/// `lights` are light vectors (direction × relative intensity), `rgb` is N×3.
 LambertPixel PhotometricStereo(const std::vector<Vec3>& lights, const float* rgb);
 
 /// The whole fit, streamed into `out` (.rexr). Throws Error on bad input.
