@@ -169,8 +169,13 @@ TEST_CASE("fit, info, relight and eval on a simulated matte sphere", "[cli][fit]
     const size_t at = e.out.rfind("rmse ");
     REQUIRE(at != std::string::npos);
     const double rmse = std::stod(e.out.substr(at + 5));
+    // On its own photos, relit under the light each pixel received (the near-field light
+    // field), eval reproduces the fit's own RMSE (that one on every 4th row): within 10 %.
+    const size_t fr = f.out.find("fit RMSE ");
+    REQUIRE(fr != std::string::npos);
+    const double fit_rmse = std::stod(f.out.substr(fr + 9));
     CHECK(rmse > 0.0);
-    CHECK(rmse < 15.0);
+    CHECK(rmse == Approx(fit_rmse).epsilon(0.1));
     std::ifstream csv(d / "e.csv");
     std::string header;
     std::getline(csv, header);

@@ -1,10 +1,14 @@
 // SPDX-License-Identifier: MIT
 #include "screenlit/evaluate.h"
 
+#include <algorithm>
 #include <cmath>
+#include <memory>
 #include <limits>
 
 #include "screenlit/error.h"
+#include "screenlit/hsh.h"
+#include "screenlit/light_field.h"
 
 namespace screenlit {
 
@@ -38,6 +42,68 @@ std::vector<ZenithBin> SplitBins(double split) {
     return b;
 }
 
+namespace {
+
+// The relit image under test light `i` as each pixel received it: the light field's node
+// vectors v = k·d blended bilinearly, exactly the fit's forward model — the HSH part
+// Σ_q w_q k_q H(d_q)·c, the Lambert part ρ·max(0, n·v) — and the blend weight α of the
+// declared direction.
+Image RelightNearField(RexrReader& reader, const LightField& field, const LightSet& test, size_t i, RelightMode mode) {
+    const RexrHeader& h = reader.Header();
+    const int T = h.Terms(), nodes = field.NodesX() * field.NodesY();
+    if (mode == RelightMode::Normal || mode == RelightMode::Albedo)
+        return RelightFile(reader, test.lights[i].direction, mode);
+    std::vector<double> nb(size_t(nodes) * T);  // k·H(d) per node
+    std::vector<Vec3> nv(static_cast<size_t>(nodes));
+    for (int q = 0; q < nodes; ++q) {
+        const Vec3 v = field.Node(q % field.NodesX(), q / field.NodesX())[i];
+        nv[size_t(q)] = v;
+        HshBasis(h.order, Normalize(v), &nb[size_t(q) * T]);
+        for (int k = 0; k < T; ++k)
+            nb[size_t(q) * T + k] *= Length(v);
+    }
+    const double alpha = mode == RelightMode::Lambert ? 1.0
+                         : mode == RelightMode::Hsh   ? 0.0
+                                                      : BlendAlpha(h, test.lights[i].direction);
+    Image img(h.width, h.height, 3);
+    RexrBand band;
+    std::vector<double> w(static_cast<size_t>(T));
+    for (int y0 = 0; y0 < h.height; y0 += 64) {
+        const int rows = std::min(64, h.height - y0);
+        reader.ReadBand(y0, rows, band);
+        const size_t px = band.Pixels();
+        for (int r = 0; r < rows; ++r)
+            for (int x = 0; x < h.width; ++x) {
+                int idx[4];
+                double wt[4];
+                field.Weights(x + 0.5, y0 + r + 0.5, idx, wt);
+                std::fill(w.begin(), w.end(), 0.0);
+                Vec3 v;
+                for (int q = 0; q < 4; ++q) {
+                    if (wt[q] == 0.0)
+                        continue;
+                    for (int k = 0; k < T; ++k)
+                        w[size_t(k)] += wt[q] * nb[size_t(idx[q]) * T + k];
+                    v += nv[size_t(idx[q])] * wt[q];
+                }
+                const size_t p = size_t(r) * h.width + x;
+                const Vec3 n(band.normal[p], band.normal[px + p], band.normal[2 * px + p]);
+                const double ndl = std::max(0.0, Dot(n, v));
+                for (int c = 0; c < 3; ++c) {
+                    double hsh = 0.0;
+                    if (alpha < 1.0)
+                        for (int k = 0; k < T; ++k)
+                            hsh += w[size_t(k)] * band.coeff[(size_t(k) * 3 + c) * px + p];
+                    const double lam = alpha > 0.0 ? band.albedo[size_t(c) * px + p] * ndl : 0.0;
+                    img.at(x, y0 + r, c) = float(alpha * lam + (1.0 - alpha) * hsh);
+                }
+            }
+    }
+    return img;
+}
+
+}  // namespace
+
 double EvaluateRelit(RexrReader& rexr, const LightSet& test, RelightMode mode, InputEncoding enc,
                      std::vector<ZenithBin>& bins, const ProgressFn& progress, const PixelDecode* decode) {
     const RexrHeader& h = rexr.Header();
@@ -58,11 +124,17 @@ double EvaluateRelit(RexrReader& rexr, const LightSet& test, RelightMode mode, I
         bs.ReadRows(0, 0, h.height, black.data());
     }
     std::vector<float> photo(size_t(h.width) * h.height * 3);
+    // A capture.json with its geometry: the photos were lit by near patches, so each pixel is
+    // relit under the light it received (the same light field the fit uses).
+    std::unique_ptr<LightField> field;
+    if (test.geometry)
+        field = std::make_unique<LightField>(test, h.width, h.height);
     double total = 0;
     size_t values = 0;
     for (size_t i = 0; i < test.lights.size(); ++i) {
         const LightSample& l = test.lights[i];
-        const Image rel = RelightFile(rexr, l.direction, mode);
+        const Image rel = field && field->NearField() ? RelightNearField(rexr, *field, test, i, mode)
+                                                      : RelightFile(rexr, l.direction, mode);
         photos.ReadRows(i, 0, h.height, photo.data());
         const float inv = float(1.0 / l.intensity);
         double sq = 0;
