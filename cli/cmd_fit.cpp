@@ -20,7 +20,7 @@ struct FitArgs {
     std::string input, output, order = "auto", colorspace, ocio_config;
     int threads = 0;
     double blend_width = 15.0, lambda = -1.0, lambert_prior = -1.0;
-    bool float_coeffs = false, force = false;
+    bool float_coeffs = false, force = false, no_depth = false;
 };
 
 int RunFit(const FitArgs& a) {
@@ -52,6 +52,7 @@ int RunFit(const FitArgs& a) {
     if (!opt.decode)
         opt.encoding = ParseInputEncoding(a.colorspace);
     opt.float_coefficients = a.float_coeffs;
+    opt.depth = !a.no_depth;
     opt.blend_width_deg = a.blend_width;
     opt.force = a.force;
     if (a.threads > 0)
@@ -68,6 +69,9 @@ int RunFit(const FitArgs& a) {
                 rep.lambda, rep.lambert_prior);
     std::printf("fit RMSE %.3f, leave-one-out RMSE %.3f (0-255 of linear values), %.2f s\n", rep.rmse,
                 rep.loocv_rmse, secs);
+    if (rep.depth_min_mm != rep.depth_max_mm)
+        std::printf("near field: the light evaluated on the estimated surface, %.1f to %.1f mm about the object point\n",
+                    rep.depth_min_mm, rep.depth_max_mm);
     std::printf("wrote %s\n", a.output.c_str());
     return 0;
 }
@@ -92,6 +96,8 @@ RunFn SetupFit(CLI::App& cmd) {
     cmd.add_option("--blend-width", a->blend_width, "degrees over which relit blends HSH into Lambert")
         ->check(CLI::Range(0.0, 90.0))->capture_default_str();
     cmd.add_flag("--float", a->float_coeffs, "store coefficients as float (default half)");
+    cmd.add_flag("--no-depth", a->no_depth,
+                 "near field: evaluate the light on the plane z = 0, not on the surface estimated from the normals");
     cmd.add_flag("--force", a->force, "replace an existing output");
     return [a] { return RunFit(*a); };
 }

@@ -77,6 +77,9 @@ int RunGray(const GrayArgs& a) {
     std::printf("gray card in %s (%s%s): linear mean %.5f, %.5f, %.5f over %zu pixels (%zu rejected)\n",
                 image.c_str(), black ? "less the black frame, " : "", cal.source_colorspace.c_str(), cal.card_mean[0], cal.card_mean[1], cal.card_mean[2],
                 cal.pixels_used, cal.pixels_rejected);
+    if (set && set->geometry)
+        std::printf("the card lies %.1f mm %s the object point (from its shading across the %zu shots)\n",
+                    std::fabs(cal.card_height_mm), cal.card_height_mm <= 0 ? "below" : "above", set->lights.size());
     std::printf("gains %.5f, %.5f, %.5f (white balance %.4f, 1, %.4f; exposure %+.3f stops) to reflectance %g\n",
                 cal.gains[0], cal.gains[1], cal.gains[2], cal.gains[0] / cal.gains[1], cal.gains[2] / cal.gains[1],
                 std::log2(cal.gains[1]), cal.reflectance);

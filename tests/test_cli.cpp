@@ -157,6 +157,10 @@ TEST_CASE("fit, info, relight and eval on a simulated matte sphere", "[cli][fit]
     REQUIRE(Run("simulate --config " + cfg + " --scene sphere --material matte --light 0.2,0.1,0.97 -o " + (d / "t.exr")).code == 0);
     Image r = ReadImage(d / "r.exr"), t = ReadImage(d / "t.exr");
     CHECK(RegionRmse(r, t, 108, 76, 148, 116) < 2.5);
+    // Issue 3's target, relit within 1.0 of the truth inside the sampled cone: over the
+    // inner 60 % of the sphere's radius (±32 px about the apex) — the light field is taken on
+    // the surface estimated from the normals (measured 0.51; on the plane z = 0, 1.29).
+    CHECK(RegionRmse(r, t, 96, 64, 160, 128) < 1.0);
     // Normals near the apex point up.
     REQUIRE(Run("relight " + (d / "m.rexr") + " --mode normal -o " + (d / "n.exr")).code == 0);
     Image nm = ReadImage(d / "n.exr");

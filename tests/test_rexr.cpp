@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
@@ -172,6 +173,24 @@ TEST_CASE("The sampled hull round-trips and is validated on read", "[rexr][blend
     bad.sampled_hull[1] = Vec3(0, 2, 1);
     write("bad.rexr", bad);
     CHECK_THROWS_WITH(RexrReader(d / "bad.rexr"), Catch::EndsWith("screenlit:sampledHull: vertex 1 is not a unit vector"));
+    // The near-field surface (height grid) round-trips; a count that does not match the size
+    // or a non-finite height is refused before use.
+    RexrHeader g = h;
+    g.height_grid_w = 3;
+    g.height_grid_h = 2;
+    g.height_grid_mm = {0, -1.5f, -24, 0.25f, 3, -7};
+    write("g.rexr", g);
+    RexrReader rg(d / "g.rexr");
+    CHECK(rg.Header().height_grid_w == 3);
+    CHECK(rg.Header().height_grid_mm == g.height_grid_mm);
+    RexrHeader g2 = g;
+    g2.height_grid_mm.pop_back();
+    write("g2.rexr", g2);
+    CHECK_THROWS_WITH(RexrReader(d / "g2.rexr"), Catch::EndsWith("screenlit:heightGridMm: 5 values for a 3x2 grid"));
+    RexrHeader g3 = g;
+    g3.height_grid_mm[2] = std::numeric_limits<float>::infinity();
+    write("g3.rexr", g3);
+    CHECK_THROWS_WITH(RexrReader(d / "g3.rexr"), Catch::Contains("a height is not a finite value"));
 }
 
 TEST_CASE("Fitting in many row bands (pipelined, sparse model choice) equals fitting in one", "[rexr][fit]") {

@@ -127,8 +127,10 @@ double EvaluateRelit(RexrReader& rexr, const LightSet& test, RelightMode mode, I
     // A capture.json with its geometry: the photos were lit by near patches, so each pixel is
     // relit under the light it received (the same light field the fit uses).
     std::unique_ptr<LightField> field;
-    if (test.geometry)
-        field = std::make_unique<LightField>(test, h.width, h.height);
+    if (test.geometry)  // on the surface the fit estimated, when it did
+        field = std::make_unique<LightField>(
+            test, h.width, h.height, 17, 13,
+            HeightGridFunction(h.height_grid_mm, h.height_grid_w, h.height_grid_h, h.width, h.height));
     double total = 0;
     size_t values = 0;
     for (size_t i = 0; i < test.lights.size(); ++i) {

@@ -2,6 +2,7 @@
 #include "screenlit/fit.h"
 
 #include <Eigen/Dense>
+#include <Eigen/Sparse>
 
 #include <algorithm>
 #include <atomic>
@@ -9,6 +10,7 @@
 #include <cmath>
 #include <map>
 #include <filesystem>
+#include <functional>
 #include <numeric>
 
 #include "parallel.h"
@@ -377,6 +379,84 @@ LambertPixel PhotometricStereo(const std::vector<Vec3>& lights, const float* rgb
     return PhotometricStereoWs(lights, rgb, ws);
 }
 
+namespace {
+
+// The object's height (mm above the plane z = 0) on a gx × gy grid of pixels, from the
+// normals of photometric stereo under the plane's light field: least-squares integration of
+// the slopes −n_x/n_z, −n_y/n_z (capped at 6, i.e. 80°; pixels where PS fails carry no
+// weight), anchored at z = 0 at the image centre, where the plan put the object point.
+std::vector<double> EstimateHeights(const LightField& plane, const std::vector<float>& grid, size_t N, int gx, int gy,
+                                    int W, int H, double pixel_mm) {
+    const size_t G = size_t(gx) * gy;
+    std::vector<double> sx(G, 0.0), sy(G, 0.0), ok(G, 0.0);
+    PsWorkspace ws;
+    std::vector<Vec3> lights;
+    std::vector<float> rgb(N * 3);
+    for (int k = 0; k < gy; ++k)
+        for (int j = 0; j < gx; ++j) {
+            const size_t g = size_t(k) * gx + j;
+            plane.VectorsAt((j + 0.5) * W / gx, (k + 0.5) * H / gy, lights);
+            for (size_t i = 0; i < N; ++i)
+                for (int c = 0; c < 3; ++c)
+                    rgb[i * 3 + c] = grid[(i * G + g) * 3 + c];
+            const LambertPixel lp = PhotometricStereoWs(lights, rgb.data(), ws);
+            if (!lp.ok || lp.normal.z < 0.05)
+                continue;
+            ok[g] = 1.0;
+            sx[g] = std::clamp(-lp.normal.x / lp.normal.z, -6.0, 6.0);  // dz/dx (mm/mm)
+            sy[g] = std::clamp(-lp.normal.y / lp.normal.z, -6.0, 6.0);  // dz/dy, y up
+        }
+    const double dx = pixel_mm * W / gx, dy = pixel_mm * H / gy;
+    std::vector<Eigen::Triplet<double>> t;
+    std::vector<double> rhs;
+    auto eq = [&](size_t a, size_t b, double d, double w) {  // w·(z_b − z_a − d) = 0
+        const int r = int(rhs.size());
+        t.emplace_back(r, int(b), w);
+        t.emplace_back(r, int(a), -w);
+        rhs.push_back(w * d);
+    };
+    for (int k = 0; k < gy; ++k)
+        for (int j = 0; j < gx; ++j) {
+            const size_t g = size_t(k) * gx + j;
+            if (j + 1 < gx) {
+                const double w = ok[g] * ok[g + 1];
+                if (w > 0)
+                    eq(g, g + 1, 0.5 * (sx[g] + sx[g + 1]) * dx, w);
+            }
+            if (k + 1 < gy) {  // one grid row down is dy lower in y
+                const double w = ok[g] * ok[g + gx];
+                if (w > 0)
+                    eq(g, g + gx, -0.5 * (sy[g] + sy[g + gx]) * dy, w);
+            }
+        }
+    // Weak ties to zero keep cells cut off by failed pixels defined; the anchor fixes the level.
+    for (size_t g = 0; g < G; ++g) {
+        const int r = int(rhs.size());
+        t.emplace_back(r, int(g), 1e-3);
+        rhs.push_back(0.0);
+    }
+    const size_t centre = size_t(gy / 2) * gx + size_t(gx / 2);
+    {
+        const int r = int(rhs.size());
+        t.emplace_back(r, int(centre), 10.0);
+        rhs.push_back(0.0);
+    }
+    Eigen::SparseMatrix<double> A(Eigen::Index(rhs.size()), Eigen::Index(G));
+    A.setFromTriplets(t.begin(), t.end());
+    const Eigen::SparseMatrix<double> AtA = A.transpose() * A;
+    const Eigen::VectorXd Atb = A.transpose() * Eigen::Map<const Eigen::VectorXd>(rhs.data(), Eigen::Index(rhs.size()));
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(AtA);
+    std::vector<double> z(G, 0.0);
+    if (solver.info() == Eigen::Success) {
+        const Eigen::VectorXd sol = solver.solve(Atb);
+        for (size_t g = 0; g < G; ++g)
+            z[g] = std::isfinite(sol(Eigen::Index(g))) ? sol(Eigen::Index(g)) : 0.0;
+    }
+    return z;
+}
+
+}  // namespace
+
 FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::string& out, const ProgressFn& progress) {
     const size_t N = set.lights.size();
     if (N < 4)
@@ -458,6 +538,13 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     rep.encoding = stack.EncodingName(0);
     double mu = opt.lambert_prior;
     const bool auto_mu = mu < 0.0;
+    // The depth grid (near field only): every photo's samples at gy × gx pixels on a regular
+    // grid, for the object's height (see EstimateHeights).
+    const bool depth = set.geometry != nullptr && opt.depth;
+    const int gy = std::min(H, 64), gx = std::min({W, 256, std::max(2, int(std::lround(double(gy) * W / H)))});
+    std::vector<float> grid(depth ? N * size_t(gx) * gy * 3 : 0);  // [light][pixel*3+c]
+    auto grid_x = [&](int j) { return std::min(W - 1, int((j + 0.5) * W / gx)); };
+    auto grid_y = [&](int k) { return std::min(H - 1, int((k + 0.5) * H / gy)); };
     {
         // A subsample of up to 2000 pixels (all three channels) spread over the whole image;
         // with the Lambert prior, each pixel's lobe from photometric stereo (declared lights).
@@ -475,11 +562,18 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
                     for (int c = 0; c < 3; ++c)
                         sub[i * want + j * 3 + c] = samples[i * cols + p * 3 + c];
             }
+            if (depth)
+                for (size_t i = 0; i < N; ++i)
+                    for (int k = 0; k < gy; ++k)
+                        for (int j = 0; j < gx; ++j)
+                            for (int c = 0; c < 3; ++c)
+                                grid[(i * size_t(gx) * gy + size_t(k) * gx + j) * 3 + c] =
+                                    samples[i * cols + (size_t(grid_y(k)) * W + grid_x(j)) * 3 + c];
         } else {
-            const int nrows = std::min(H, 64);
+            const int nrows = gy;  // the depth grid's rows serve the subsample too
             std::vector<int> ys(static_cast<size_t>(nrows));
             for (int k = 0; k < nrows; ++k)
-                ys[size_t(k)] = int((k + 0.5) * H / nrows);
+                ys[size_t(k)] = grid_y(k);
             // Pixel j: row ys[j % nrows], a column spread by a golden-ratio sequence.
             auto column = [&](size_t j) { return int(std::fmod(double(j / nrows) * 0.6180339887 + 0.5 * (j % nrows) / nrows, 1.0) * W); };
             std::vector<float> black_row;
@@ -501,6 +595,13 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
                             sub[size_t(i) * want + j * 3 + c] = (row[size_t(x) * 3 + c] - b) * inv;
                         }
                     }
+                    if (depth)
+                        for (int j = 0; j < gx; ++j)
+                            for (int c = 0; c < 3; ++c) {
+                                const size_t x = size_t(grid_x(j));
+                                const float b = black ? black_rows_at[size_t(k)][x * 3 + c] : 0.0f;
+                                grid[(size_t(i) * gx * gy + size_t(k) * gx + j) * 3 + c] = (row[x * 3 + c] - b) * inv;
+                            }
                 }
             });
         }
@@ -583,7 +684,18 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     // node lights v_i = k_i·d_i the model is I_i = k_i·HSH(d_i): the node's projection
     // is P(d)·diag(1/k) and its forward matrix diag(k)·A(d). Pixels blend the four
     // nearest nodes bilinearly (the matrices are linear in the blend).
-    const LightField field(set, W, H);
+    // Near field: the light at each point of the object, on its estimated surface.
+    std::vector<float> heights;
+    if (depth) {
+        const LightField plane(set, W, H);
+        const double pixel_mm = set.geometry->config.camera.field_width_mm / W;
+        for (double z : EstimateHeights(plane, grid, N, gx, gy, W, H, pixel_mm))
+            heights.push_back(float(z));
+        rep.depth_min_mm = *std::min_element(heights.begin(), heights.end());
+        rep.depth_max_mm = *std::max_element(heights.begin(), heights.end());
+    }
+    const auto height_fn = HeightGridFunction(heights, gx, gy, W, H);
+    const LightField field(set, W, H, 17, 13, height_fn);
     const int nodes = field.NodesX() * field.NodesY();
     std::vector<Eigen::MatrixXf> node_P(static_cast<size_t>(nodes)), node_A(static_cast<size_t>(nodes)),
         node_QG(static_cast<size_t>(nodes));
@@ -625,6 +737,11 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     hdr.blend_width_deg = opt.blend_width_deg;
     hdr.regularization = rep.lambda;
     hdr.lambert_prior = rep.lambert_prior;
+    if (!heights.empty()) {
+        hdr.height_grid_w = gx;
+        hdr.height_grid_h = gy;
+        hdr.height_grid_mm = heights;
+    }
     hdr.float_coefficients = opt.float_coefficients;
     hdr.color_space = "lin_rec709";
     hdr.input_colorspace = stack.EncodingName(0);

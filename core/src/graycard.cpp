@@ -115,18 +115,88 @@ GrayCardCalibration MeasureGrayCardInCapture(const LightSet& set, const int roi[
         W = probe.Width();
         H = probe.Height();
     }
+    if (roi[2] < 1 || roi[3] < 1 || roi[0] < 0 || roi[1] < 0 || int64_t(roi[0]) + roi[2] > W ||
+        int64_t(roi[1]) + roi[3] > H)
+        throw Error(set.Resolve(set.lights[0].file) + ": ROI " + std::to_string(roi[0]) + "," + std::to_string(roi[1]) +
+                    "," + std::to_string(roi[2]) + "," + std::to_string(roi[3]) + " is not inside the " +
+                    std::to_string(W) + "x" + std::to_string(H) + " image");
     // The light each shot sends to the card's centre, in the units the fit divides the
-    // photos into (the declared intensity): near-field direction and fall-off included.
-    const LightField field(set, W, H);
-    std::vector<Vec3> v;
-    field.VectorsAt(roi[0] + 0.5 * roi[2], roi[1] + 0.5 * roi[3], v);
+    // photos into (the declared intensity): near-field direction and fall-off included. The
+    // card lies on the table, below or above the object point by an unknown height: it is
+    // found from the photos themselves — the card's brightness in shot i, divided by the
+    // light n·v_i(z) its centre would receive at height z, is the same for every shot only at
+    // the right z (a 1-D search over -300..+100 mm).
+    const double cx = roi[0] + 0.5 * roi[2], cy = roi[1] + 0.5 * roi[3];
+    double z_card = 0.0;
+    const size_t N = set.lights.size();
+    if (set.geometry && N >= 3) {
+        std::vector<std::string> files;
+        for (const LightSample& l : set.lights)
+            files.push_back(set.Resolve(l.file));
+        PhotoStack photos(files, enc);
+        std::vector<float> rows(size_t(W) * roi[3] * 3), black_rows;
+        if (!set.black_frame.empty()) {
+            PhotoStack b({set.Resolve(set.black_frame)}, enc);
+            black_rows.resize(rows.size());
+            b.ReadRows(0, roi[1], roi[3], black_rows.data());
+        }
+        std::vector<double> m(N);
+        for (size_t i = 0; i < N; ++i) {
+            photos.ReadRows(i, roi[1], roi[3], rows.data());
+            double sum = 0.0;
+            for (int r = 0; r < roi[3]; ++r)
+                for (int c = roi[0]; c < roi[0] + roi[2]; ++c)
+                    for (int k = 0; k < 3; ++k) {
+                        const size_t at = (size_t(r) * W + c) * 3 + k;
+                        sum += rows[at] - (black_rows.empty() ? 0.0f : black_rows[at]);
+                    }
+            m[i] = sum / (double(roi[2]) * roi[3] * 3) / set.lights[i].intensity;
+        }
+        const CameraSpec& cam = set.geometry->config.camera;
+        const double fw = cam.field_width_mm, fh = fw * H / W;
+        const double x = cx / W * fw - fw / 2, y = fh / 2 - cy / H * fh;
+        double best_cv = 1e300;
+        for (double z = -300.0; z <= 100.0; z += 0.25) {
+            double s1 = 0.0, s2 = 0.0;
+            size_t k = 0;
+            for (size_t i = 0; i < N; ++i) {
+                const double e = LightVectorAt(set, i, Vec3(x, y, z)).z;
+                if (!(e > 0.05) || !(m[i] > 0.0))
+                    continue;
+                const double r = m[i] / e;
+                s1 += r;
+                s2 += r * r;
+                ++k;
+            }
+            if (k < 3)
+                continue;
+            const double mean = s1 / double(k), var = std::max(0.0, s2 / double(k) - mean * mean);
+            const double cv = std::sqrt(var) / mean;
+            if (cv < best_cv) {
+                best_cv = cv;
+                z_card = z;
+            }
+        }
+    }
+    std::vector<Vec3> v(N);
+    const CameraSpec* cam = set.geometry ? &set.geometry->config.camera : nullptr;
+    for (size_t i = 0; i < N; ++i) {
+        if (!cam) {
+            v[i] = set.lights[i].direction;
+            continue;
+        }
+        const double fw = cam->field_width_mm, fh = fw * H / W;
+        v[i] = LightVectorAt(set, i, Vec3(cx / W * fw - fw / 2, fh / 2 - cy / H * fh, z_card));
+    }
     size_t best = 0;
     for (size_t i = 1; i < v.size(); ++i)
         if (v[i].z * set.lights[i].intensity > v[best].z * set.lights[best].intensity)
             best = i;
     const double expected = v[best].z * set.lights[best].intensity;  // a flat card: n = +z
-    return MeasureGrayCard(set.Resolve(set.lights[best].file), roi, reflectance, enc,
-                           set.black_frame.empty() ? "" : set.Resolve(set.black_frame), expected);
+    GrayCardCalibration cal = MeasureGrayCard(set.Resolve(set.lights[best].file), roi, reflectance, enc,
+                                              set.black_frame.empty() ? "" : set.Resolve(set.black_frame), expected);
+    cal.card_height_mm = z_card;
+    return cal;
 }
 
 }  // namespace screenlit

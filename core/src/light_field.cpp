@@ -8,7 +8,8 @@
 
 namespace screenlit {
 
-LightField::LightField(const LightSet& set, int width, int height, int nodes_x, int nodes_y)
+LightField::LightField(const LightSet& set, int width, int height, int nodes_x, int nodes_y,
+                       const std::function<double(double, double)>& height_mm)
     : m_w(width), m_h(height), m_lights(set.lights.size()) {
     const LightGeometry* g = set.geometry.get();
     if (!g || nodes_x < 2 || nodes_y < 2) {
@@ -22,22 +23,27 @@ LightField::LightField(const LightSet& set, int width, int height, int nodes_x, 
     m_vec.resize(size_t(m_nx) * m_ny * m_lights);
     // Pixel → object plane: the camera's field of view, with the photos' aspect.
     const double fw = g->config.camera.field_width_mm, fh = fw * height / width;
-    for (size_t i = 0; i < m_lights; ++i) {
-        const Monitor& mon = g->config.monitors[size_t(g->monitor[i])];
-        const Vec3 s0 = PatchLightVector(mon, g->corners_mm[i], Vec3(), g->config.light_model);
-        const double len0 = Length(s0);
-        // Keep the declared light at the object point (it may have been calibrated):
-        // add only the geometric change of direction and the relative intensity.
-        const Vec3 declared = set.lights[i].direction, geo0 = s0 / len0;
+    for (size_t i = 0; i < m_lights; ++i)
         for (int iy = 0; iy < m_ny; ++iy)
             for (int ix = 0; ix < m_nx; ++ix) {
                 const double px = double(ix) / (m_nx - 1) * width, py = double(iy) / (m_ny - 1) * height;
-                const Vec3 p(px / width * fw - fw / 2, fh / 2 - py / height * fh, 0.0);
-                const Vec3 s = PatchLightVector(mon, g->corners_mm[i], p, g->config.light_model);
-                const Vec3 dir = Normalize(Normalize(s) + (declared - geo0));
-                m_vec[(size_t(iy) * m_nx + ix) * m_lights + i] = dir * (Length(s) / len0);
+                const Vec3 p(px / width * fw - fw / 2, fh / 2 - py / height * fh, height_mm ? height_mm(px, py) : 0.0);
+                m_vec[(size_t(iy) * m_nx + ix) * m_lights + i] = LightVectorAt(set, i, p);
             }
-    }
+}
+
+Vec3 LightVectorAt(const LightSet& set, size_t i, Vec3 p) {
+    const LightGeometry* g = set.geometry.get();
+    if (!g)
+        return set.lights.at(i).direction;
+    const Monitor& mon = g->config.monitors[size_t(g->monitor.at(i))];
+    const Vec3 s0 = PatchLightVector(mon, g->corners_mm[i], Vec3(), g->config.light_model);
+    const double len0 = Length(s0);
+    // Keep the declared light at the object point (it may have been calibrated): add only
+    // the geometric change of direction and the relative intensity.
+    const Vec3 declared = set.lights[i].direction, geo0 = s0 / len0;
+    const Vec3 s = PatchLightVector(mon, g->corners_mm[i], p, g->config.light_model);
+    return Normalize(Normalize(s) + (declared - geo0)) * (Length(s) / len0);
 }
 
 void LightField::Weights(double x, double y, int idx[4], double w[4]) const {
@@ -73,6 +79,19 @@ void LightField::VectorsAt(double x, double y, std::vector<Vec3>& out) const {
         for (size_t i = 0; i < m_lights; ++i)
             out[i] += v[i] * w[k];
     }
+}
+
+std::function<double(double, double)> HeightGridFunction(std::vector<float> grid, int gx, int gy, int W, int H) {
+    if (grid.empty() || gx < 1 || gy < 1 || grid.size() != size_t(gx) * size_t(gy))
+        return nullptr;
+    return [grid = std::move(grid), gx, gy, W, H](double px, double py) {
+        const double fx = std::clamp(px / W * gx - 0.5, 0.0, gx - 1.0), fy = std::clamp(py / H * gy - 0.5, 0.0, gy - 1.0);
+        const int x0 = std::min(int(fx), std::max(0, gx - 2)), y0 = std::min(int(fy), std::max(0, gy - 2));
+        const int x1 = std::min(x0 + 1, gx - 1), y1 = std::min(y0 + 1, gy - 1);
+        const double ax = fx - x0, ay = fy - y0;
+        auto z = [&](int x, int y) { return double(grid[size_t(y) * gx + x]); };
+        return (1 - ay) * ((1 - ax) * z(x0, y0) + ax * z(x1, y0)) + ay * ((1 - ax) * z(x0, y1) + ax * z(x1, y1));
+    };
 }
 
 }  // namespace screenlit

@@ -136,6 +136,10 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     hdr.insert("screenlit:fitRMSE", Imf::FloatAttribute(float(h.fit_rmse)));
     hdr.insert("screenlit:regularization", Imf::FloatAttribute(float(h.regularization)));
     hdr.insert("screenlit:lambertPrior", Imf::FloatAttribute(float(h.lambert_prior)));
+    if (!h.height_grid_mm.empty()) {
+        hdr.insert("screenlit:heightGridSize", Imf::V2iAttribute(Imath::V2i(h.height_grid_w, h.height_grid_h)));
+        hdr.insert("screenlit:heightGridMm", Imf::FloatVectorAttribute(h.height_grid_mm));
+    }
     hdr.insert("screenlit:colorSpace", Imf::StringAttribute(h.color_space));
     hdr.insert("oiio:ColorSpace", Imf::StringAttribute(h.color_space));
     if (!h.input_colorspace.empty())
@@ -309,6 +313,22 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
         H.regularization = a->value();
     if (auto a = Find<Imf::FloatAttribute>(h, "screenlit:lambertPrior", path, false))
         H.lambert_prior = a->value();
+    if (auto a = Find<Imf::V2iAttribute>(h, "screenlit:heightGridSize", path, false)) {
+        const Imath::V2i g = a->value();
+        if (g.x < 1 || g.y < 1 || g.x > kRexrMaxHeightGrid || g.y > kRexrMaxHeightGrid)
+            throw Error(path + ": screenlit:heightGridSize " + std::to_string(g.x) + "x" + std::to_string(g.y) +
+                        " is outside 1.." + std::to_string(kRexrMaxHeightGrid));
+        const auto& v = Find<Imf::FloatVectorAttribute>(h, "screenlit:heightGridMm", path)->value();
+        if (v.size() != size_t(g.x) * size_t(g.y))
+            throw Error(path + ": screenlit:heightGridMm: " + std::to_string(v.size()) + " values for a " +
+                        std::to_string(g.x) + "x" + std::to_string(g.y) + " grid");
+        for (float z : v)
+            if (!std::isfinite(z) || std::fabs(z) > 1e4f)
+                throw Error(path + ": screenlit:heightGridMm: a height is not a finite value within 10 m");
+        H.height_grid_w = g.x;
+        H.height_grid_h = g.y;
+        H.height_grid_mm = v;
+    }
     if (auto a = Find<Imf::StringAttribute>(h, "screenlit:colorSpace", path, false))
         H.color_space = a->value();
     if (auto a = Find<Imf::StringAttribute>(h, "screenlit:inputColorSpace", path, false))

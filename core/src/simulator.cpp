@@ -129,13 +129,16 @@ Scene::Scene(SceneKind kind, const CameraSpec& cam)
     m_albedo.resize(n * 3);
     m_object.resize(n);
     const double size = std::min(cam.field_width_mm, cam.FieldHeightMm());
+    // The object point (the origin the plan computes the lights at) is the object's surface
+    // under the image centre (docs/capture.md): the relief is lowered by its height there.
+    const double lift = kind == SceneKind::Relief ? ReliefAt(0.0, 0.0, 0.42 * size).h : 0.0;
     for (int y = 0; y < m_h; ++y)
         for (int x = 0; x < m_w; ++x) {
             const Vec3 p = Position(x, y);
             HeightSample s = kind == SceneKind::Sphere ? SphereAt(p.x, p.y, 0.4 * size)
                                                        : ReliefAt(p.x, p.y, 0.42 * size);
             const size_t i = size_t(y) * m_w + x;
-            m_height[i] = float(s.h);
+            m_height[i] = float(s.h - lift);
             m_normal[i] = Normalize(Vec3(-s.hx, -s.hy, 1.0));
             std::copy(s.albedo, s.albedo + 3, &m_albedo[i * 3]);
             m_object[i] = s.object ? 1 : 0;

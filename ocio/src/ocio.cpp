@@ -183,6 +183,7 @@ void WriteGrayCardConfig(const std::string& dir, const GrayCardCalibration& cal,
         if (!cal.black_image.empty())
             j["black_frame"] = cal.black_image;
         j["expected_white_level"] = cal.expected;
+        j["card_height_mm"] = cal.card_height_mm;
         j["roi"] = {cal.roi[0], cal.roi[1], cal.roi[2], cal.roi[3]};
         j["pixels_used"] = cal.pixels_used;
         j["pixels_rejected"] = cal.pixels_rejected;

@@ -28,12 +28,16 @@ struct FitOptions {
     double blend_width_deg = 15.0;
     bool force = false;
     size_t band_bytes = size_t(64) << 20;   ///< photo samples held at once
+    /// Near field: estimate the object's height from a first photometric stereo on a coarse
+    /// grid and evaluate the light field on that surface instead of the plane z = 0.
+    bool depth = true;
 };
 
 struct FitReport {
     int width = 0, height = 0, order = 0;
     size_t photos = 0;
     double lambda = 0.0, lambert_prior = 0.0, rmse = 0.0, loocv_rmse = 0.0;
+    double depth_min_mm = 0.0, depth_max_mm = 0.0;  ///< estimated height range (near field with depth)
     std::string encoding;
 };
 

@@ -17,6 +17,7 @@ struct GrayCardCalibration {
     std::string source_image, source_colorspace;  ///< the built-in decode: "sRGB" or "linear"
     std::string black_image;           ///< the black frame subtracted first (may be empty)
     double expected = 1.0;             ///< what a white card records there once calibrated
+    double card_height_mm = 0.0;       ///< from a capture with geometry: the card's height found from its shading
     int roi[4] = {0, 0, 0, 0};         ///< x, y, w, h in pixels
     size_t pixels_used = 0, pixels_rejected = 0;
     bool non_neutral = false;          ///< the gains differ by more than 3x: probably not a gray card
@@ -34,7 +35,8 @@ GrayCardCalibration MeasureGrayCard(const std::string& image, const int roi[4], 
 
 /// The card in a capture (capture.json with its geometry, or .lp): measured in the shot
 /// that lights it most, less the black frame, with `expected` = n·s of that shot at the
-/// card's centre on the object plane (the same near-field light field the fit uses), so
+/// card's centre (the fit's near-field light, at the card's height: the height at which the
+/// card's brightness across the shots is most consistent with the patches' fall-off), so
 /// calibrated photos divided by their intensity give the card its reflectance.
 GrayCardCalibration MeasureGrayCardInCapture(const LightSet& set, const int roi[4], double reflectance,
                                              InputEncoding enc);

@@ -6,6 +6,7 @@
 // the image through the camera's field of view) and interpolates bilinearly.
 #pragma once
 
+#include <functional>
 #include <vector>
 
 #include "screenlit/light_set.h"
@@ -14,8 +15,11 @@ namespace screenlit {
 
 class LightField {
 public:
-    /// Far field (one node, the declared lights) when `set` has no geometry.
-    LightField(const LightSet& set, int width, int height, int nodes_x = 17, int nodes_y = 13);
+    /// Far field (one node, the declared lights) when `set` has no geometry. `height_mm`
+    /// (optional) gives the object's height above the plane z = 0 at a pixel position;
+    /// the nodes are then evaluated on that surface instead of the plane.
+    LightField(const LightSet& set, int width, int height, int nodes_x = 17, int nodes_y = 13,
+               const std::function<double(double px, double py)>& height_mm = nullptr);
 
     bool NearField() const { return m_nx * m_ny > 1; }
     int NodesX() const { return m_nx; }
@@ -34,5 +38,16 @@ private:
     size_t m_lights;
     std::vector<Vec3> m_vec;
 };
+
+/// The light vector of light `i` at a point of the object frame (mm), in the units above
+/// (direction × intensity relative to the declared one); the declared direction without
+/// geometry.
+Vec3 LightVectorAt(const LightSet& set, size_t i, Vec3 point_mm);
+
+/// Bilinear interpolation of a gx × gy grid of heights (mm) whose samples sit at the centres
+/// of a regular grid over a width × height image; pixel coordinates in, mm out. Empty grid:
+/// nullptr (the plane z = 0).
+std::function<double(double, double)> HeightGridFunction(std::vector<float> grid, int gx, int gy, int width,
+                                                         int height);
 
 }  // namespace screenlit

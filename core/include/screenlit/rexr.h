@@ -15,6 +15,7 @@ namespace screenlit {
 
 constexpr int kRexrVersion = 1;
 constexpr int kRexrMaxDimension = 65536;
+constexpr int kRexrMaxHeightGrid = 1024;  ///< per side, of screenlit:heightGridSize
 
 struct RexrHeader {
     int width = 0, height = 0;
@@ -31,6 +32,10 @@ struct RexrHeader {
     std::string color_space = "lin_rec709";
     std::string input_colorspace;      ///< how the photos were decoded (e.g. "capture (OCIO …)")
     bool float_coefficients = false;   ///< half by default
+    /// Near-field fits: the surface the light was evaluated on, heights in mm above the
+    /// plane z = 0 on a grid of height_grid_w × height_grid_h pixel positions (empty = the plane).
+    int height_grid_w = 0, height_grid_h = 0;
+    std::vector<float> height_grid_mm;
 
     int Terms() const { return (order + 1) * (order + 1); }
 };
