@@ -46,14 +46,10 @@ int RunSimulate(const SimulateArgs& a) {
     CapturePlan plan = MakePlan(cfg, png ? "png" : "exr");
     // A photo as the camera writes it: linear float EXR, or 8-bit sRGB-encoded PNG.
     auto write_photo = [png](const std::string& path, const Image& img) {
-        if (!png) {
+        if (png)
+            WriteImageSrgb8(path, img);
+        else
             WriteImage(path, img, PixelType::Float);
-            return;
-        }
-        std::vector<uint8_t> px(img.pixels.size());
-        for (size_t k = 0; k < px.size(); ++k)
-            px[k] = uint8_t(std::lround(LinearToSrgb(img.pixels[k]) * 255.0f));
-        WriteImageU8(path, img.width, img.height, img.channels, px);
     };
     if (!a.output.empty()) {
         Vec3 l = ParseVec3(a.light, "--light");

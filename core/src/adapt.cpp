@@ -54,14 +54,10 @@ public:
         auto write = [&](const std::string& path, const Image& img) {
             if (fs::exists(path))
                 return;  // resumed: the photo is already there
-            if (!m_png) {
+            if (m_png)
+                WriteImageSrgb8(path, img);
+            else
                 WriteImage(path, img, PixelType::Float);
-                return;
-            }
-            std::vector<uint8_t> px(img.pixels.size());
-            for (size_t k = 0; k < px.size(); ++k)
-                px[k] = uint8_t(std::lround(LinearToSrgb(img.pixels[k]) * 255.0f));
-            WriteImageU8(path, img.width, img.height, img.channels, px);
         };
         for (size_t i = 0; i < round.shots.size(); ++i)
             write(dir + "/" + round.shots[i].file, sim.RenderShot(i));

@@ -77,4 +77,11 @@ Image ReadImage(const std::string& path) {
     return img;
 }
 
+void WriteImageSrgb8(const std::string& path, const Image& img) {
+    std::vector<uint8_t> px(img.pixels.size());
+    for (size_t k = 0; k < px.size(); ++k)
+        px[k] = uint8_t(std::lround(LinearToSrgb(img.pixels[k]) * 255.0f));
+    WriteImageU8(path, img.width, img.height, img.channels, px);
+}
+
 }  // namespace screenlit

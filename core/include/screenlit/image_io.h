@@ -31,6 +31,8 @@ float LinearToSrgb(float linear);
 void WriteImage(const std::string& path, const Image& img, PixelType type);
 void WriteImageU8(const std::string& path, int width, int height, int channels,
                   const std::vector<uint8_t>& pixels);
+/// A linear image as a camera writes it: sRGB-encoded, clamped, rounded to 8 bits.
+void WriteImageSrgb8(const std::string& path, const Image& img);
 
 /// Reads a whole image as float (no colour conversion). Throws Error naming the file.
 Image ReadImage(const std::string& path);
