@@ -88,15 +88,7 @@ Image RelightNearField(RexrReader& reader, const LightField& field, const LightS
                 }
                 const size_t p = size_t(r) * h.width + x;
                 const Vec3 n(band.normal[p], band.normal[px + p], band.normal[2 * px + p]);
-                const double ndl = std::max(0.0, Dot(n, v));
-                for (int c = 0; c < 3; ++c) {
-                    double hsh = 0.0;
-                    if (alpha < 1.0)
-                        for (int k = 0; k < T; ++k)
-                            hsh += w[size_t(k)] * band.coeff[(size_t(k) * 3 + c) * px + p];
-                    const double lam = alpha > 0.0 ? band.albedo[size_t(c) * px + p] * ndl : 0.0;
-                    img.at(x, y0 + r, c) = float(alpha * lam + (1.0 - alpha) * hsh);
-                }
+                RelitPixel(band, p, w.data(), std::max(0.0, Dot(n, v)), alpha, 1.0f, &img.at(x, y0 + r, 0));
             }
     }
     return img;

@@ -168,7 +168,7 @@ namespace {
 struct PsWorkspace {
     std::vector<double> y, res, s;
     std::vector<std::pair<double, size_t>> q;
-    std::vector<size_t> keep, next;
+    std::vector<size_t> keep, next, keep_l;
 };
 
 // Least squares g = argmin Σ (Y_i − g·l_i)² over `keep`; false if degenerate.
@@ -321,8 +321,10 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
         }
         Vec3 ns;
         double rhos = 0.0;
-        std::vector<size_t> keep_l = keep;
-        if (rel_y > 0.03 && mean_s > 0.05 * 3.0 * mean_y + 3e-3 && RobustLambert(lights, S, mean_s, ws, ns, rhos)) {
+        const bool try_s = rel_y > 0.03 && mean_s > 0.05 * 3.0 * mean_y + 3e-3;
+        if (try_s)
+            ws.keep_l.assign(keep.begin(), keep.end());  // RobustLambert reuses ws.keep
+        if (try_s && RobustLambert(lights, S, mean_s, ws, ns, rhos)) {
             if (rel_rms(S, ns, rhos, mean_s) < 0.2 * rel_y) {
                 // Albedo: per channel the mean of I_c/(n·l) over the S fit's inliers (cast shadows
                 // left out) ranked 5–25 % by Y/(n·l), below the highlights (positive). A
@@ -354,7 +356,8 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
                 }
             }
         }
-        keep.swap(keep_l);
+        if (try_s)
+            keep.swap(ws.keep_l);
     }
     double den = 0.0, num[3] = {0, 0, 0};
     for (size_t i : keep) {
@@ -523,14 +526,13 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
         });
     };
     read_band_into(bufs[0], 0, band_rows);
-    const std::vector<float>* first_samples = &bufs[0].samples;
 
     const size_t total_work = size_t(H);
     size_t done_rows = 0;
     if (progress)
         progress(0, total_work);
 
-    // Choose order and λ by leave-one-out cross-validation on a subsample of the first band.
+    // Choose order, λ and μ by leave-one-out cross-validation on a subsample (below).
     FitReport rep;
     rep.width = W;
     rep.height = H;
@@ -553,9 +555,15 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
         // choice sees the object and not only the top strip of the frame.
         const size_t want_px = std::min<size_t>(size_t(W) * H, 2000), want = want_px * 3;
         std::vector<float> sub(N * want);
+        // Row k of the depth grid, from photo i's row (black frame subtracted, ÷ intensity).
+        auto take_grid_row = [&](size_t i, int k, const float* row) {
+            for (int j = 0; j < gx; ++j)
+                for (int c = 0; c < 3; ++c)
+                    grid[(i * size_t(gx) * gy + size_t(k) * gx + j) * 3 + c] = row[size_t(grid_x(j)) * 3 + c];
+        };
         if (band_rows >= H) {
             const size_t px_band = size_t(W) * H, cols = px_band * 3;
-            const std::vector<float>& samples = *first_samples;
+            const std::vector<float>& samples = bufs[0].samples;
             for (size_t j = 0; j < want_px; ++j) {
                 const size_t p = (j * 2654435761u) % px_band;
                 for (size_t i = 0; i < N; ++i)
@@ -565,45 +573,23 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
             if (depth)
                 for (size_t i = 0; i < N; ++i)
                     for (int k = 0; k < gy; ++k)
-                        for (int j = 0; j < gx; ++j)
-                            for (int c = 0; c < 3; ++c)
-                                grid[(i * size_t(gx) * gy + size_t(k) * gx + j) * 3 + c] =
-                                    samples[i * cols + (size_t(grid_y(k)) * W + grid_x(j)) * 3 + c];
+                        take_grid_row(i, k, &samples[i * cols + size_t(grid_y(k)) * W * 3]);
         } else {
             const int nrows = gy;  // the depth grid's rows serve the subsample too
-            std::vector<int> ys(static_cast<size_t>(nrows));
-            for (int k = 0; k < nrows; ++k)
-                ys[size_t(k)] = grid_y(k);
-            // Pixel j: row ys[j % nrows], a column spread by a golden-ratio sequence.
+            // Pixel j: row j % nrows, a column spread by a golden-ratio sequence.
             auto column = [&](size_t j) { return int(std::fmod(double(j / nrows) * 0.6180339887 + 0.5 * (j % nrows) / nrows, 1.0) * W); };
-            std::vector<float> black_row;
-            std::vector<std::vector<float>> black_rows_at(static_cast<size_t>(nrows));
-            if (black)
-                for (int k = 0; k < nrows; ++k) {
-                    black_rows_at[size_t(k)].resize(size_t(W) * 3);
-                    black->ReadRows(0, ys[size_t(k)], 1, black_rows_at[size_t(k)].data());
-                }
-            ParallelFor(0, int64_t(N), [&](int64_t i) {
-                std::vector<float> row(size_t(W) * 3);
-                const float inv = float(1.0 / set.lights[size_t(i)].intensity);
-                for (int k = 0; k < nrows; ++k) {
-                    stack.ReadRows(size_t(i), ys[size_t(k)], 1, row.data());
-                    for (size_t j = size_t(k); j < want_px; j += size_t(nrows)) {
-                        const int x = column(j);
-                        for (int c = 0; c < 3; ++c) {
-                            const float b = black ? black_rows_at[size_t(k)][size_t(x) * 3 + c] : 0.0f;
-                            sub[size_t(i) * want + j * 3 + c] = (row[size_t(x) * 3 + c] - b) * inv;
-                        }
-                    }
+            SampleBuf one;  // one row of every photo, read like a band
+            for (int k = 0; k < nrows; ++k) {
+                read_band_into(one, grid_y(k), 1);
+                for (size_t i = 0; i < N; ++i) {
+                    const float* row = &one.samples[i * size_t(W) * 3];
+                    for (size_t j = size_t(k); j < want_px; j += size_t(nrows))
+                        for (int c = 0; c < 3; ++c)
+                            sub[i * want + j * 3 + c] = row[size_t(column(j)) * 3 + c];
                     if (depth)
-                        for (int j = 0; j < gx; ++j)
-                            for (int c = 0; c < 3; ++c) {
-                                const size_t x = size_t(grid_x(j));
-                                const float b = black ? black_rows_at[size_t(k)][x * 3 + c] : 0.0f;
-                                grid[(size_t(i) * gx * gy + size_t(k) * gx + j) * 3 + c] = (row[x * 3 + c] - b) * inv;
-                            }
+                        take_grid_row(i, k, row);
                 }
-            });
+            }
         }
         std::vector<Vec3> prior_n(want_px);
         std::vector<float> prior_rho(want);

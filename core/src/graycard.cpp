@@ -10,6 +10,17 @@
 
 namespace screenlit {
 
+namespace {
+
+void CheckRoi(const std::string& image, const int roi[4], int W, int H) {
+    const int x = roi[0], y = roi[1], w = roi[2], h = roi[3];
+    if (w < 1 || h < 1 || x < 0 || y < 0 || int64_t(x) + w > W || int64_t(y) + h > H)
+        throw Error(image + ": ROI " + std::to_string(x) + "," + std::to_string(y) + "," + std::to_string(w) + "," +
+                    std::to_string(h) + " is not inside the " + std::to_string(W) + "x" + std::to_string(H) + " image");
+}
+
+}  // namespace
+
 GrayCardCalibration MeasureGrayCard(const std::string& image, const int roi[4], double reflectance, InputEncoding enc,
                                     const std::string& black, double expected) {
     if (!(reflectance > 0.0 && reflectance <= 1.0))
@@ -22,10 +33,8 @@ GrayCardCalibration MeasureGrayCard(const std::string& image, const int roi[4], 
         files.push_back(black);
     PhotoStack stack(files, enc);
     const int W = stack.Width(), H = stack.Height();
+    CheckRoi(image, roi, W, H);
     const int x = roi[0], y = roi[1], w = roi[2], h = roi[3];
-    if (w < 1 || h < 1 || x < 0 || y < 0 || int64_t(x) + w > W || int64_t(y) + h > H)
-        throw Error(image + ": ROI " + std::to_string(x) + "," + std::to_string(y) + "," + std::to_string(w) + "," +
-                    std::to_string(h) + " is not inside the " + std::to_string(W) + "x" + std::to_string(H) + " image");
     GrayCardCalibration cal;
     cal.reflectance = reflectance;
     cal.source_image = image;
@@ -109,17 +118,13 @@ GrayCardCalibration MeasureGrayCardInCapture(const LightSet& set, const int roi[
                                              InputEncoding enc) {
     if (set.lights.empty())
         throw Error(set.source + ": no shots");
-    int W, H;
-    {
-        PhotoStack probe({set.Resolve(set.lights[0].file)}, enc);
-        W = probe.Width();
-        H = probe.Height();
-    }
-    if (roi[2] < 1 || roi[3] < 1 || roi[0] < 0 || roi[1] < 0 || int64_t(roi[0]) + roi[2] > W ||
-        int64_t(roi[1]) + roi[3] > H)
-        throw Error(set.Resolve(set.lights[0].file) + ": ROI " + std::to_string(roi[0]) + "," + std::to_string(roi[1]) +
-                    "," + std::to_string(roi[2]) + "," + std::to_string(roi[3]) + " is not inside the " +
-                    std::to_string(W) + "x" + std::to_string(H) + " image");
+    const size_t N = set.lights.size();
+    std::vector<std::string> files;
+    for (const LightSample& l : set.lights)
+        files.push_back(set.Resolve(l.file));
+    PhotoStack photos(files, enc);  // also checks that every shot opens and shares one size
+    const int W = photos.Width(), H = photos.Height();
+    CheckRoi(files[0], roi, W, H);
     // The light each shot sends to the card's centre, in the units the fit divides the
     // photos into (the declared intensity): near-field direction and fall-off included. The
     // card lies on the table, below or above the object point by an unknown height: it is
@@ -128,12 +133,7 @@ GrayCardCalibration MeasureGrayCardInCapture(const LightSet& set, const int roi[
     // the right z (a 1-D search over -300..+100 mm).
     const double cx = roi[0] + 0.5 * roi[2], cy = roi[1] + 0.5 * roi[3];
     double z_card = 0.0;
-    const size_t N = set.lights.size();
     if (set.geometry && N >= 3) {
-        std::vector<std::string> files;
-        for (const LightSample& l : set.lights)
-            files.push_back(set.Resolve(l.file));
-        PhotoStack photos(files, enc);
         std::vector<float> rows(size_t(W) * roi[3] * 3), black_rows;
         if (!set.black_frame.empty()) {
             PhotoStack b({set.Resolve(set.black_frame)}, enc);
@@ -152,15 +152,13 @@ GrayCardCalibration MeasureGrayCardInCapture(const LightSet& set, const int roi[
                     }
             m[i] = sum / (double(roi[2]) * roi[3] * 3) / set.lights[i].intensity;
         }
-        const CameraSpec& cam = set.geometry->config.camera;
-        const double fw = cam.field_width_mm, fh = fw * H / W;
-        const double x = cx / W * fw - fw / 2, y = fh / 2 - cy / H * fh;
         double best_cv = 1e300;
         for (double z = -300.0; z <= 100.0; z += 0.25) {
+            const Vec3 p = PixelToObject(set.geometry->config.camera, W, H, cx, cy, z);
             double s1 = 0.0, s2 = 0.0;
             size_t k = 0;
             for (size_t i = 0; i < N; ++i) {
-                const double e = LightVectorAt(set, i, Vec3(x, y, z)).z;
+                const double e = LightVectorAt(set, i, p).z;
                 if (!(e > 0.05) || !(m[i] > 0.0))
                     continue;
                 const double r = m[i] / e;
@@ -178,16 +176,11 @@ GrayCardCalibration MeasureGrayCardInCapture(const LightSet& set, const int roi[
             }
         }
     }
+    // Without geometry LightVectorAt is the declared direction.
+    const Vec3 card = set.geometry ? PixelToObject(set.geometry->config.camera, W, H, cx, cy, z_card) : Vec3();
     std::vector<Vec3> v(N);
-    const CameraSpec* cam = set.geometry ? &set.geometry->config.camera : nullptr;
-    for (size_t i = 0; i < N; ++i) {
-        if (!cam) {
-            v[i] = set.lights[i].direction;
-            continue;
-        }
-        const double fw = cam->field_width_mm, fh = fw * H / W;
-        v[i] = LightVectorAt(set, i, Vec3(cx / W * fw - fw / 2, fh / 2 - cy / H * fh, z_card));
-    }
+    for (size_t i = 0; i < N; ++i)
+        v[i] = LightVectorAt(set, i, card);
     size_t best = 0;
     for (size_t i = 1; i < v.size(); ++i)
         if (v[i].z * set.lights[i].intensity > v[best].z * set.lights[best].intensity)

@@ -21,15 +21,18 @@ LightField::LightField(const LightSet& set, int width, int height, int nodes_x, 
     m_nx = nodes_x;
     m_ny = nodes_y;
     m_vec.resize(size_t(m_nx) * m_ny * m_lights);
-    // Pixel → object plane: the camera's field of view, with the photos' aspect.
-    const double fw = g->config.camera.field_width_mm, fh = fw * height / width;
     for (size_t i = 0; i < m_lights; ++i)
         for (int iy = 0; iy < m_ny; ++iy)
             for (int ix = 0; ix < m_nx; ++ix) {
                 const double px = double(ix) / (m_nx - 1) * width, py = double(iy) / (m_ny - 1) * height;
-                const Vec3 p(px / width * fw - fw / 2, fh / 2 - py / height * fh, height_mm ? height_mm(px, py) : 0.0);
+                const Vec3 p = PixelToObject(g->config.camera, width, height, px, py, height_mm ? height_mm(px, py) : 0.0);
                 m_vec[(size_t(iy) * m_nx + ix) * m_lights + i] = LightVectorAt(set, i, p);
             }
+}
+
+Vec3 PixelToObject(const CameraSpec& cam, int width, int height, double px, double py, double z_mm) {
+    const double fw = cam.field_width_mm, fh = fw * height / width;
+    return Vec3(px / width * fw - fw / 2, fh / 2 - py / height * fh, z_mm);
 }
 
 Vec3 LightVectorAt(const LightSet& set, size_t i, Vec3 p) {

@@ -68,14 +68,7 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
                 continue;
             }
             const double ndl = std::max(0.0, b.normal[p] * l.x + b.normal[px + p] * l.y + b.normal[2 * px + p] * l.z);
-            for (int c = 0; c < 3; ++c) {
-                double hsh = 0.0;
-                if (alpha < 1.0)
-                    for (int k = 0; k < T; ++k)
-                        hsh += w[size_t(k)] * b.coeff[(size_t(k) * 3 + c) * px + p];
-                const double lam = alpha > 0.0 ? b.albedo[size_t(c) * px + p] * ndl : 0.0;
-                out[c] = fi * float(alpha * lam + (1.0 - alpha) * hsh);
-            }
+            RelitPixel(b, p, w.data(), ndl, alpha, fi, out);
         }
     });
 }

@@ -39,6 +39,10 @@ private:
     std::vector<Vec3> m_vec;
 };
 
+/// The point of the object frame (mm) at pixel position (px, py) of a width × height photo
+/// and height z: the camera's field of view over the plane z = 0, with the photo's aspect.
+Vec3 PixelToObject(const CameraSpec& cam, int width, int height, double px, double py, double z_mm = 0.0);
+
 /// The light vector of light `i` at a point of the object frame (mm), in the units above
 /// (direction × intensity relative to the declared one); the declared direction without
 /// geometry.

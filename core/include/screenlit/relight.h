@@ -21,6 +21,22 @@ const char* RelightModeName(RelightMode m);
 /// rising linearly to 1 over the blend width with the angular distance beyond it.
 double BlendAlpha(const RexrHeader& h, Vec3 l);
 
+/// One relit pixel p of a band: the HSH value with basis weights `w` (the band's terms),
+/// blended by α into the Lambertian ρ·ndl, times `intensity`, into out[0..2]. The shared
+/// per-pixel step of RelightBand and of eval's near-field relighting.
+inline void RelitPixel(const RexrBand& b, size_t p, const double* w, double ndl, double alpha, float intensity,
+                       float* out) {
+    const size_t px = b.Pixels();
+    for (int c = 0; c < 3; ++c) {
+        double hsh = 0.0;
+        if (alpha < 1.0)
+            for (int k = 0; k < b.terms; ++k)
+                hsh += w[k] * b.coeff[(size_t(k) * 3 + c) * px + p];
+        const double lam = alpha > 0.0 ? b.albedo[size_t(c) * px + p] * ndl : 0.0;
+        out[c] = intensity * float(alpha * lam + (1.0 - alpha) * hsh);
+    }
+}
+
 /// Relights one band into interleaved RGB (band.rows × width × 3), times `intensity`.
 /// Normal mode returns the unit normal XYZ; albedo mode the Lambertian albedo.
 void RelightBand(const RexrHeader& h, const RexrBand& band, Vec3 l, RelightMode mode, double intensity,
