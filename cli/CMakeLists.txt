@@ -8,6 +8,7 @@ add_executable(screenlit
   cmd_relight.cpp
   cmd_eval.cpp
   cmd_info.cpp
+  cmd_convert.cpp
   cmd_bench.cpp
   cmd_study.cpp
   cmd_adapt.cpp

@@ -5,16 +5,38 @@
 #include <memory>
 
 #include "command.h"
-#include "screenlit/rexr.h"
+#include "screenlit/rti_formats.h"
 
 namespace screenlit::cli {
 
 RunFn SetupInfo(CLI::App& cmd) {
     auto file = std::make_shared<std::string>();
-    cmd.add_option("file", *file, "a relightable EXR (.rexr)")->required();
+    cmd.add_option("file", *file, "a relightable image: .rexr, .rti, .ptm or a relight web folder")->required();
     return [file] {
-        RexrReader r(*file);
-        const RexrHeader& h = r.Header();
+        const std::unique_ptr<RelightableReader> r = OpenRelightable(*file);
+        const RexrHeader& h = r->Header();
+        if (h.format != "rexr") {
+            std::printf("%s: %s\n", file->c_str(),
+                        h.format == "rti"   ? "RTI HSH 1.2 (.rti)"
+                        : h.format == "ptm" ? "polynomial texture map (.ptm)"
+                                            : "relight web format (info.json + planes)");
+            std::printf("  size            %d x %d\n", h.width, h.height);
+            if (h.basis == "ptm")
+                std::printf("  model           PTM biquadratic, 6 coefficients per channel, 8-bit\n");
+            else
+                std::printf("  model           HSH (RTI convention) order %d, %d coefficients per channel, 8-bit\n",
+                            h.order, h.Terms());
+            std::printf("  colour space    %s%s\n", h.color_space.c_str(),
+                        h.DisplayEncoded() ? " (display-encoded, as the RTI tools fit JPEGs; relit values clamp to 0-1)"
+                                           : " (scene-linear: written by screenlit convert --encoding linear)");
+            if (h.sampled_hull.empty())
+                std::printf("  sampled region  %s\n", h.sampled_cone_deg >= 90 ? "not recorded (the whole hemisphere)"
+                                                                               : "a cone (recorded by screenlit)");
+            else
+                std::printf("  sampled region  spherical hull of %zu lights (recorded by screenlit)\n", h.sampled_hull.size());
+            std::printf("  normal, albedo  derived from the model (Lambertian fit over 37 directions)\n");
+            return 0;
+        }
         double zmin = 90, zmax = 0;
         for (const Vec3& d : h.light_directions) {
             zmin = std::min(zmin, ZenithDeg(d));

@@ -12,6 +12,7 @@
 #include "screenlit/error.h"
 #include "screenlit/image_io.h"
 #include "screenlit/relight.h"
+#include "screenlit/rti_formats.h"
 #include "screenlit/staged_output.h"
 
 namespace screenlit::cli {
@@ -26,7 +27,8 @@ struct RelightArgs {
 
 int RunRelight(const RelightArgs& a) {
     const RelightMode mode = ParseRelightMode(a.mode);
-    RexrReader reader(a.input);
+    const std::unique_ptr<RelightableReader> source = OpenRelightable(a.input);
+    RelightableReader& reader = *source;
     Vec3 l = a.light.empty() ? reader.Header().default_light : ParseVec3(a.light, "--light");
     if (Length(l) < 1e-9)
         throw Error("--light: zero vector");
@@ -40,7 +42,9 @@ int RunRelight(const RelightArgs& a) {
     if (ext != ".exr") {
         // Display files: normals as (n+1)/2, everything else display-encoded: through the
         // OCIO config's display/view when one is named, else sRGB.
-        if (!a.ocio_config.empty() && mode != RelightMode::Normal) {
+        if (reader.Header().DisplayEncoded() && mode != RelightMode::Normal) {
+            // .rti/.ptm values are display-encoded already (what RTIViewer shows).
+        } else if (!a.ocio_config.empty() && mode != RelightMode::Normal) {
             OcioDisplayEncoder(a.ocio_config, a.display, a.view).Apply(img.pixels.data(), img.pixels.size() / 3);
             for (float& v : img.pixels)
                 v = std::clamp(v, 0.0f, 1.0f);

@@ -25,5 +25,6 @@ RunFn SetupBench(CLI::App& cmd);
 RunFn SetupStudy(CLI::App& cmd);
 RunFn SetupGraycard(CLI::App& cmd);
 RunFn SetupAdapt(CLI::App& cmd);
+RunFn SetupConvert(CLI::App& cmd);
 
 }  // namespace screenlit::cli

@@ -18,6 +18,7 @@ find_package(Eigen3 3.3 CONFIG REQUIRED)
 find_package(nlohmann_json 3.10 CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(Threads REQUIRED)
+find_package(JPEG REQUIRED)   # libjpeg-turbo: the JPEG planes inside .ptm files and relight web folders
 if(SCREENLIT_BUILD_TESTS)
   find_package(Catch2 2.13 CONFIG REQUIRED)
 endif()

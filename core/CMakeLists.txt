@@ -2,15 +2,18 @@
 add_library(screenlit_core STATIC
   src/adapt.cpp
   src/capture_config.cpp
+  src/convert.cpp
   src/evaluate.cpp
   src/fit.cpp
   src/graycard.cpp
   src/hsh.cpp
   src/photo_stack.cpp
   src/relight.cpp
+  src/rti_formats.cpp
   src/sampled_region.cpp
   src/rexr.cpp
   src/image_io.cpp
+  src/jpeg_codec.cpp
   src/json_reader.cpp
   src/light_field.cpp
   src/light_set.cpp
@@ -31,4 +34,4 @@ set_target_properties(screenlit_core PROPERTIES POSITION_INDEPENDENT_CODE ON
                       CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 target_link_libraries(screenlit_core
   PUBLIC  Threads::Threads
-  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR nlohmann_json::nlohmann_json Eigen3::Eigen screenlit_warnings)
+  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR nlohmann_json::nlohmann_json Eigen3::Eigen JPEG::JPEG screenlit_warnings)

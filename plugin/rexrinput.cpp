@@ -25,6 +25,7 @@
 #include "screenlit/parse.h"
 #include "screenlit/relight.h"
 #include "screenlit/rexr.h"
+#include "screenlit/rti_formats.h"
 
 OIIO_PLUGIN_NAMESPACE_BEGIN
 
@@ -46,7 +47,7 @@ class RexrInput final : public ImageInput {
 public:
     RexrInput() = default;
     ~RexrInput() override { close(); }
-    const char* format_name() const override { return "rexr"; }
+    const char* format_name() const override { return "rexr"; }  // also .rti and .ptm
     int supports(string_view feature) const override { return feature == "arbitrary_metadata"; }
     bool valid_file(const std::string& filename) const override;
     bool open(const std::string& name, ImageSpec& newspec) override { return open(name, newspec, ImageSpec()); }
@@ -67,7 +68,7 @@ private:
     bool FillBand(int band_y0);  // relights rows [band_y0, band_y0 + kBandRows) of m_subimage
 
     std::string m_filename;
-    std::unique_ptr<screenlit::RexrReader> m_reader;
+    std::unique_ptr<screenlit::RelightableReader> m_reader;
     ImageSpec m_header_attrs;  // screenlit:* metadata passed through to every subimage
     std::vector<screenlit::RelightView> m_views;
     Request m_request;
@@ -78,11 +79,13 @@ private:
 };
 
 bool RexrInput::valid_file(const std::string& filename) const {
-    // Cheap: the EXR magic number only ("not mine" is not "corrupt").
+    // Cheap: the magic number only ("not mine" is not "corrupt").
     std::string base = filename;
     std::map<std::string, std::string> rest;
     Strutil::get_rest_arguments(filename, base, rest);
-    return screenlit::IsExrFile(base);
+    const auto f = screenlit::DetectRelightableFormat(base);
+    return f == screenlit::RelightableFormat::Rexr || f == screenlit::RelightableFormat::Rti ||
+           f == screenlit::RelightableFormat::Ptm;
 }
 
 bool RexrInput::ResolveRequest(const std::string& filename, const std::map<std::string, std::string>& rest,
@@ -139,12 +142,14 @@ bool RexrInput::open(const std::string& name, ImageSpec& newspec, const ImageSpe
         errorfmt("{}: malformed ?key=value arguments in the file name", name);
         return false;
     }
-    if (!screenlit::IsExrFile(filename)) {
-        errorfmt("{}: not a screenlit relightable EXR (no EXR magic number)", filename);
+    const auto format = screenlit::DetectRelightableFormat(filename);
+    if (format != screenlit::RelightableFormat::Rexr && format != screenlit::RelightableFormat::Rti &&
+        format != screenlit::RelightableFormat::Ptm) {
+        errorfmt("{}: not a relightable image (no .rexr/EXR, #HSH1.2 or PTM_1.x magic)", filename);
         return false;
     }
     try {
-        m_reader = std::make_unique<screenlit::RexrReader>(filename);
+        m_reader = screenlit::OpenRelightable(filename);
         ResolveRequest(filename, rest, config);
     } catch (const std::exception& e) {
         errorfmt("{}", e.what());
@@ -156,6 +161,7 @@ bool RexrInput::open(const std::string& name, ImageSpec& newspec, const ImageSpe
     // The file's own metadata, passed through.
     ImageSpec& a = m_header_attrs;
     a.attribute("screenlit:version", screenlit::kRexrVersion);
+    a.attribute("screenlit:format", h.format);
     a.attribute("screenlit:basis", h.basis);
     a.attribute("screenlit:order", h.order);
     a.attribute("screenlit:sampledRegion", h.sampled_hull.empty() ? "cone" : "hull");
@@ -189,7 +195,9 @@ void RexrInput::MakeSpec(int subimage) {
     m_spec.attribute("oiio:subimagename", v.name);
     m_spec.attribute("oiio:subimages", int(m_views.size()));
     const bool data = v.mode == screenlit::RelightMode::Normal;
-    m_spec.attribute("oiio:ColorSpace", data ? std::string("raw") : std::string("Linear"));
+    m_spec.attribute("oiio:ColorSpace", data                     ? std::string("raw")
+                                        : h.DisplayEncoded() ? std::string("sRGB")
+                                                             : std::string("Linear"));
     m_subimage = subimage;
 }
 
@@ -270,7 +278,7 @@ OIIO_PLUGIN_EXPORTS_BEGIN
 OIIO_EXPORT int rexr_imageio_version = OIIO_PLUGIN_VERSION;
 OIIO_EXPORT const char* rexr_imageio_library_version() { return "screenlit rexr 0.1"; }
 OIIO_EXPORT ImageInput* rexr_input_imageio_create() { return new RexrInput; }
-OIIO_EXPORT const char* rexr_input_extensions[] = {"rexr", nullptr};
+OIIO_EXPORT const char* rexr_input_extensions[] = {"rexr", "rti", "ptm", nullptr};
 OIIO_PLUGIN_EXPORTS_END
 
 OIIO_PLUGIN_NAMESPACE_END

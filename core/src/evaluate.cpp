@@ -48,7 +48,7 @@ namespace {
 // vectors v = k·d blended bilinearly, exactly the fit's forward model — the HSH part
 // Σ_q w_q k_q H(d_q)·c, the Lambert part ρ·max(0, n·v) — and the blend weight α of the
 // declared direction.
-Image RelightNearField(RexrReader& reader, const LightField& field, const LightSet& test, size_t i, RelightMode mode) {
+Image RelightNearField(RelightableReader& reader, const LightField& field, const LightSet& test, size_t i, RelightMode mode) {
     const RexrHeader& h = reader.Header();
     const int T = h.Terms(), nodes = field.NodesX() * field.NodesY();
     if (mode == RelightMode::Normal || mode == RelightMode::Albedo)
@@ -58,7 +58,7 @@ Image RelightNearField(RexrReader& reader, const LightField& field, const LightS
     for (int q = 0; q < nodes; ++q) {
         const Vec3 v = field.Node(q % field.NodesX(), q / field.NodesX())[i];
         nv[size_t(q)] = v;
-        HshBasis(h.order, Normalize(v), &nb[size_t(q) * T]);
+        ModelBasis(h, Normalize(v), &nb[size_t(q) * T]);
         for (int k = 0; k < T; ++k)
             nb[size_t(q) * T + k] *= Length(v);
     }
@@ -96,7 +96,7 @@ Image RelightNearField(RexrReader& reader, const LightField& field, const LightS
 
 }  // namespace
 
-double EvaluateRelit(RexrReader& rexr, const LightSet& test, RelightMode mode, InputEncoding enc,
+double EvaluateRelit(RelightableReader& rexr, const LightSet& test, RelightMode mode, InputEncoding enc,
                      std::vector<ZenithBin>& bins, const ProgressFn& progress, const PixelDecode* decode) {
     const RexrHeader& h = rexr.Header();
     std::vector<std::string> files;

@@ -33,6 +33,22 @@ const char* RelightModeName(RelightMode m) {
     return "albedo";
 }
 
+void ModelBasis(const RexrHeader& h, Vec3 l, double* w) {
+    l = Normalize(l);
+    if (h.basis == "ptm") {
+        // RTIViewer evalPoly: (lu, lv) = (lx, ly) of the unit light vector.
+        const double u = l.x, v = l.y;
+        w[0] = u * u;
+        w[1] = v * v;
+        w[2] = u * v;
+        w[3] = u;
+        w[4] = v;
+        w[5] = 1.0;
+        return;
+    }
+    HshBasis(h.order, l, w);
+}
+
 double BlendAlpha(const RexrHeader& h, Vec3 l) {
     const double beyond = h.sampled_hull.empty() ? ZenithDeg(Normalize(l)) - h.sampled_cone_deg
                                                  : HullDistanceDeg(h.sampled_hull, l);
@@ -50,7 +66,8 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
     const size_t px = b.Pixels();
     const int T = b.terms;
     std::vector<double> w(static_cast<size_t>(T));
-    HshBasis(h.order, l, w.data());
+    ModelBasis(h, l, w.data());
+    const bool clamp = h.DisplayEncoded() && mode != RelightMode::Normal;
     double alpha = mode == RelightMode::Lambert ? 1.0 : mode == RelightMode::Hsh ? 0.0 : BlendAlpha(h, l);
     const float fi = float(intensity);
     ParallelFor(0, b.rows, [&](int64_t r) {
@@ -64,11 +81,14 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
             }
             if (mode == RelightMode::Albedo) {
                 for (int c = 0; c < 3; ++c)
-                    out[c] = b.albedo[size_t(c) * px + p];
+                    out[c] = clamp ? std::clamp(b.albedo[size_t(c) * px + p], 0.0f, 1.0f) : b.albedo[size_t(c) * px + p];
                 continue;
             }
             const double ndl = std::max(0.0, b.normal[p] * l.x + b.normal[px + p] * l.y + b.normal[2 * px + p] * l.z);
             RelitPixel(b, p, w.data(), ndl, alpha, fi, out);
+            if (clamp)
+                for (int c = 0; c < 3; ++c)
+                    out[c] = std::clamp(out[c], 0.0f, 1.0f);
         }
     });
 }
@@ -88,7 +108,7 @@ std::vector<RelightView> StandardViews(Vec3 light, RelightMode mode) {
     return v;
 }
 
-Image RelightFile(RexrReader& reader, Vec3 l, RelightMode mode, double intensity) {
+Image RelightFile(RelightableReader& reader, Vec3 l, RelightMode mode, double intensity) {
     const RexrHeader& h = reader.Header();
     Image img(h.width, h.height, 3);
     const int band_rows = 64;

@@ -30,7 +30,7 @@ std::vector<ZenithBin> SplitBins(double split_deg);
 /// Relights `rexr` under every light of `test`, compares with its photos (decoded as
 /// `enc`, or by `decode` when given; black frame subtracted, divided by intensity) and
 /// accumulates into `bins`. Returns the overall RMSE.
-double EvaluateRelit(RexrReader& rexr, const LightSet& test, RelightMode mode, InputEncoding enc,
+double EvaluateRelit(RelightableReader& rexr, const LightSet& test, RelightMode mode, InputEncoding enc,
                      std::vector<ZenithBin>& bins, const ProgressFn& progress = nullptr,
                      const PixelDecode* decode = nullptr);
 

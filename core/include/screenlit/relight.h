@@ -16,6 +16,10 @@ enum class RelightMode { Relit, Hsh, Lambert, Normal, Albedo };
 RelightMode ParseRelightMode(const std::string& name);  ///< Error on unknown names
 const char* RelightModeName(RelightMode m);
 
+/// The model's basis functions at light `l` (normalised) into w[0..h.Terms()): HSH in
+/// the RTI convention, or for "ptm" the biquadratic (lu², lv², lu·lv, lu, lv, 1).
+void ModelBasis(const RexrHeader& h, Vec3 l, double* w);
+
 /// Blend weight α of the Lambertian model for light `l`: 0 inside the sampled region
 /// (the spherical hull of the sampled lights; the zenith cone for files without one),
 /// rising linearly to 1 over the blend width with the angular distance beyond it.
@@ -39,6 +43,8 @@ inline void RelitPixel(const RexrBand& b, size_t p, const double* w, double ndl,
 
 /// Relights one band into interleaved RGB (band.rows × width × 3), times `intensity`.
 /// Normal mode returns the unit normal XYZ; albedo mode the Lambertian albedo.
+/// Display-encoded files (RexrHeader::DisplayEncoded) are clamped to [0, 1], as the RTI
+/// viewers clamp to 0..255.
 void RelightBand(const RexrHeader& h, const RexrBand& band, Vec3 l, RelightMode mode, double intensity,
                  float* rgb);
 
@@ -55,6 +61,6 @@ struct RelightView {
 std::vector<RelightView> StandardViews(Vec3 light, RelightMode mode);
 
 /// Relights a whole file (streamed band by band into the output image).
-Image RelightFile(RexrReader& reader, Vec3 l, RelightMode mode, double intensity = 1.0);
+Image RelightFile(RelightableReader& reader, Vec3 l, RelightMode mode, double intensity = 1.0);
 
 }  // namespace screenlit

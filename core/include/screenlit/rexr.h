@@ -20,7 +20,8 @@ constexpr int kRexrMaxHeightGrid = 1024;  ///< per side, of screenlit:heightGrid
 struct RexrHeader {
     int width = 0, height = 0;
     int order = 2;                     ///< HSH order n: (n+1)² coefficients per channel
-    std::string basis = "hsh-rti";     ///< the RTI tools' HSH convention
+    std::string basis = "hsh-rti";     ///< the RTI tools' HSH convention; "ptm" (read from .ptm only)
+    std::string format = "rexr";       ///< the file it came from: rexr, rti, ptm, relight-web
     std::vector<Vec3> light_directions;///< the sampled lights
     double sampled_cone_deg = 45.0;    ///< the largest sampled zenith angle
     std::vector<Vec3> sampled_hull;    ///< the sampled region: spherical convex hull (empty = the cone)
@@ -29,6 +30,8 @@ struct RexrHeader {
     double fit_rmse = 0.0;             ///< RMSE of the fit on its own photos, 0–255 scale
     double regularization = 0.0;       ///< λ of the ridge penalty used
     double lambert_prior = 0.0;        ///< μ of the pull towards the Lambertian lobe
+    /// "lin_rec709" (scene-linear, what fit writes) or "sRGB": display-encoded values as
+    /// the RTI tools fit them from JPEGs; such files relight clamped to [0, 1] as RTIViewer does.
     std::string color_space = "lin_rec709";
     std::string input_colorspace;      ///< how the photos were decoded (e.g. "capture (OCIO …)")
     bool float_coefficients = false;   ///< half by default
@@ -37,7 +40,8 @@ struct RexrHeader {
     int height_grid_w = 0, height_grid_h = 0;
     std::vector<float> height_grid_mm;
 
-    int Terms() const { return (order + 1) * (order + 1); }
+    int Terms() const { return basis == "ptm" ? 6 : (order + 1) * (order + 1); }
+    bool DisplayEncoded() const { return color_space == "sRGB"; }
 };
 
 /// Per-pixel data of a band of rows [y0, y0+rows), planar per quantity, row-major.
@@ -70,14 +74,24 @@ private:
     std::unique_ptr<Impl> m;
 };
 
+/// Any relightable image read band by band: a .rexr, or a .rti/.ptm/relight web folder
+/// (rti_formats.h), which fill the same header and bands (their normal and albedo are
+/// derived from the model). OpenRelightable() picks the reader from the file's magic.
+class RelightableReader {
+public:
+    virtual ~RelightableReader() = default;
+    virtual const RexrHeader& Header() const = 0;
+    /// Reads rows [y0, y0+rows) (all planes) into `band`.
+    virtual void ReadBand(int y0, int rows, RexrBand& band) = 0;
+};
+
 /// Opens a .rexr (or any EXR with screenlit:* attributes) and reads bands.
-class RexrReader {
+class RexrReader final : public RelightableReader {
 public:
     explicit RexrReader(const std::string& path);
-    ~RexrReader();
-    const RexrHeader& Header() const;
-    /// Reads rows [y0, y0+rows) (all channels) into `band`.
-    void ReadBand(int y0, int rows, RexrBand& band);
+    ~RexrReader() override;
+    const RexrHeader& Header() const override;
+    void ReadBand(int y0, int rows, RexrBand& band) override;
 
 private:
     struct Impl;

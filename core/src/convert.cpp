@@ -1,0 +1,252 @@
+// SPDX-License-Identifier: MIT
+#include "screenlit/convert.h"
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <filesystem>
+
+#include "parallel.h"
+#include "screenlit/error.h"
+#include "screenlit/hsh.h"
+#include "screenlit/image_io.h"
+#include "screenlit/relight.h"
+#include "screenlit/sampled_region.h"
+#include "screenlit/staged_output.h"
+
+namespace screenlit {
+
+namespace fs = std::filesystem;
+
+RelightableFormat OutputFormatFor(const std::string& path) {
+    std::string ext = fs::path(path).extension().string();
+    for (char& c : ext)
+        c = char(std::tolower((unsigned char)c));
+    if (ext == ".rexr") return RelightableFormat::Rexr;
+    if (ext == ".rti") return RelightableFormat::Rti;
+    if (ext == ".ptm") return RelightableFormat::Ptm;
+    if (ext.empty()) return RelightableFormat::RelightWeb;
+    throw Error(path + ": unknown output format '" + ext + "' (.rexr, .rti, .ptm, or a folder for relight's web format)");
+}
+
+namespace {
+
+using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+// Maps source bands to target coefficients: exact copy (zero-padded) or a weighted
+// least-squares refit of the target basis to the relit, re-encoded source.
+class ModelMap {
+public:
+    ModelMap(const RexrHeader& src, const RexrHeader& dst, bool exact) : m_src(src), m_dst(dst), m_exact(exact) {
+        if (exact)
+            return;
+        // Fibonacci directions over the hemisphere up to 85° from the zenith (≈ 1.4° apart).
+        const int N = 400;
+        const double zmin = std::cos(85.0 * kPi / 180.0);
+        for (int i = 0; i < N; ++i) {
+            const double z = 1.0 - (1.0 - zmin) * (i + 0.5) / N, r = std::sqrt(1 - z * z);
+            const double phi = i * kPi * (3.0 - std::sqrt(5.0));
+            m_dirs.push_back(Vec3(r * std::cos(phi), r * std::sin(phi), z));
+        }
+        const int D = int(m_dirs.size()), Ts = src.Terms(), Tt = dst.Terms();
+        m_A.resize(D, Ts);
+        RowMat B(D, Tt);
+        Eigen::VectorXd W(D);
+        std::vector<double> w(size_t(std::max(Ts, Tt)));
+        for (int d = 0; d < D; ++d) {
+            ModelBasis(src, m_dirs[size_t(d)], w.data());
+            for (int k = 0; k < Ts; ++k)
+                m_A(d, k) = w[size_t(k)];
+            ModelBasis(dst, m_dirs[size_t(d)], w.data());
+            for (int k = 0; k < Tt; ++k)
+                B(d, k) = w[size_t(k)];
+            m_alpha.push_back(BlendAlpha(src, m_dirs[size_t(d)]));
+            // The sampled region, where the source is trusted, counts 20× more than the
+            // blend towards Lambert beyond it (which the refit then follows loosely).
+            W(d) = m_alpha.back() > 0.0 ? 0.05 : 1.0;
+        }
+        const Eigen::MatrixXd BtW = B.transpose() * W.asDiagonal();
+        Eigen::MatrixXd N2 = BtW * B;
+        N2.diagonal().array() += 1e-7 * N2.trace() / Tt;
+        m_P = N2.ldlt().solve(BtW);
+        m_B = B;
+    }
+    int Directions() const { return int(m_dirs.size()); }
+
+    // coeff_out [Tt][3][px] from the source band.
+    void Map(const RexrBand& b, std::vector<float>& out, double* sq_err) const {
+        const int Ts = b.terms, Tt = m_dst.Terms();
+        const size_t px = b.Pixels();
+        out.assign(size_t(Tt) * 3 * px, 0.0f);
+        if (m_exact) {
+            std::copy(b.coeff.begin(), b.coeff.begin() + std::ptrdiff_t(size_t(std::min(Ts, Tt)) * 3 * px), out.begin());
+            return;
+        }
+        const bool src_disp = m_src.DisplayEncoded(), dst_disp = m_dst.DisplayEncoded();
+        const int D = Directions();
+        const int64_t chunks = int64_t((px + 255) / 256);
+        std::vector<double> err(size_t(chunks), 0.0);
+        ParallelFor(0, chunks, [&](int64_t ch) {
+            const size_t p0 = size_t(ch) * 256, n = std::min<size_t>(256, px - p0);
+            RowMat C(Ts, 3 * n);
+            for (int k = 0; k < Ts; ++k)
+                for (int c = 0; c < 3; ++c)
+                    for (size_t i = 0; i < n; ++i)
+                        C(k, Eigen::Index(c * n + i)) = b.coeff[(size_t(k) * 3 + c) * px + p0 + i];
+            RowMat V = m_A * C;  // D × 3n: the source relit at every direction
+            for (int d = 0; d < D; ++d) {
+                const double a = m_alpha[size_t(d)];
+                const Vec3 l = m_dirs[size_t(d)];
+                for (int c = 0; c < 3; ++c)
+                    for (size_t i = 0; i < n; ++i) {
+                        double& v = V(d, Eigen::Index(c * n + i));
+                        if (a > 0) {
+                            const size_t p = p0 + i;
+                            const double ndl = std::max(
+                                0.0, b.normal[p] * l.x + b.normal[px + p] * l.y + b.normal[2 * px + p] * l.z);
+                            v = (1 - a) * v + a * b.albedo[size_t(c) * px + p] * ndl;
+                        }
+                        if (src_disp)
+                            v = std::clamp(v, 0.0, 1.0);  // what the viewers show
+                        if (src_disp != dst_disp)
+                            v = dst_disp ? LinearToSrgb(float(std::max(v, 0.0))) : SrgbToLinear(float(std::clamp(v, 0.0, 1.0)));
+                    }
+            }
+            const RowMat Ct = m_P * V;
+            const RowMat R = m_B * Ct - V;
+            err[size_t(ch)] = R.squaredNorm();
+            for (int k = 0; k < Tt; ++k)
+                for (int c = 0; c < 3; ++c)
+                    for (size_t i = 0; i < n; ++i)
+                        out[(size_t(k) * 3 + c) * px + p0 + i] = float(Ct(k, Eigen::Index(c * n + i)));
+        });
+        if (sq_err)
+            for (double e : err)
+                *sq_err += e;
+    }
+
+private:
+    const RexrHeader &m_src, &m_dst;
+    bool m_exact;
+    std::vector<Vec3> m_dirs;
+    std::vector<double> m_alpha;
+    RowMat m_A, m_B;
+    Eigen::MatrixXd m_P;
+};
+
+std::string EncodingOf(const RexrHeader& h) { return h.DisplayEncoded() ? "srgb" : "linear"; }
+
+}  // namespace
+
+ConvertReport Convert(const std::string& in, const std::string& out, const ConvertOptions& opt) {
+    ConvertReport rep;
+    rep.from = DetectRelightableFormat(in);
+    rep.to = OutputFormatFor(out);
+    RefuseToOverwriteInput(out, {in});
+    std::unique_ptr<RelightableReader> reader = OpenRelightable(in);
+    const RexrHeader& src = reader->Header();
+    if (!opt.encoding.empty() && opt.encoding != "srgb" && opt.encoding != "linear")
+        throw Error("--encoding " + opt.encoding + ": expected srgb or linear");
+    if (opt.order < 0 || opt.order > kMaxHshOrder)
+        throw Error("--order " + std::to_string(opt.order) + ": outside 1.." + std::to_string(kMaxHshOrder));
+    rep.in_encoding = EncodingOf(src);
+    rep.out_encoding = !opt.encoding.empty() ? opt.encoding : rep.to == RelightableFormat::Rexr ? rep.in_encoding : "srgb";
+
+    RexrHeader dst = src;
+    dst.format = RelightableFormatName(rep.to);
+    dst.color_space = rep.out_encoding == "srgb" ? "sRGB" : "lin_rec709";
+    const bool src_hsh = src.basis != "ptm";
+    if (rep.to == RelightableFormat::Ptm) {
+        dst.basis = "ptm";
+        dst.order = 2;
+        if (opt.order)
+            throw Error("--order: a .ptm has its own biquadratic basis (6 terms)");
+    } else {
+        dst.basis = "hsh-rti";
+        const int cap = rep.to == RelightableFormat::Rti ? 3 : rep.to == RelightableFormat::RelightWeb ? 2 : kMaxHshOrder;
+        // A refit into display encoding is less smooth than the linear model: give it the
+        // format's most terms. Exact copies keep the source's order.
+        const bool refit = !src_hsh || rep.in_encoding != rep.out_encoding;
+        int order = opt.order ? opt.order : refit ? cap : src.order;
+        if (opt.order && opt.order > cap)
+            throw Error("--order " + std::to_string(opt.order) + ": " + RelightableFormatName(rep.to) +
+                        " holds HSH orders up to " + std::to_string(cap));
+        dst.order = std::min(order, cap);
+    }
+    rep.exact = src_hsh && dst.basis == "hsh-rti" && dst.order >= src.order && rep.in_encoding == rep.out_encoding;
+    rep.in_terms = src.Terms();
+    rep.out_terms = dst.Terms();
+    const ModelMap map(src, dst, rep.exact);
+    rep.refit_directions = rep.exact ? 0 : map.Directions();
+    double sq = 0.0;
+    uint64_t samples = 0;
+
+    if (rep.to == RelightableFormat::Rexr) {
+        // Keep the fitted normal and albedo where the values keep their meaning; otherwise
+        // derive them (and the preview) from the new model.
+        const bool keep_lambert = src.format == "rexr" && rep.in_encoding == rep.out_encoding;
+        dst.float_coefficients = src.float_coefficients;
+        RexrWriter writer(out, dst, opt.force);
+        RexrBand sb, tb;
+        std::vector<double> wd(size_t(dst.Terms()));
+        ModelBasis(dst, dst.default_light, wd.data());
+        for (int y0 = 0; y0 < src.height; y0 += 64) {
+            const int rows = std::min(64, src.height - y0);
+            reader->ReadBand(y0, rows, sb);
+            tb.Resize(y0, rows, src.width, dst.Terms());
+            map.Map(sb, tb.coeff, &sq);
+            samples += uint64_t(sb.Pixels()) * 3 * map.Directions();
+            if (keep_lambert) {
+                tb.normal = sb.normal;
+                tb.albedo = sb.albedo;
+                const size_t px = tb.Pixels();
+                for (int c = 0; c < 3; ++c)
+                    for (size_t p = 0; p < px; ++p) {
+                        double v = 0;
+                        for (int k = 0; k < dst.Terms(); ++k)
+                            v += wd[size_t(k)] * tb.coeff[(size_t(k) * 3 + c) * px + p];
+                        tb.preview[size_t(c) * px + p] = float(v);
+                    }
+            } else {
+                DeriveLambertian(dst, tb);
+            }
+            writer.WriteBand(tb);
+        }
+        writer.SetFitRmse(dst.fit_rmse);
+        writer.Finish();
+    } else {
+        LegacyWriteInfo info;
+        info.width = src.width;
+        info.height = src.height;
+        info.terms = dst.Terms();
+        info.color_space = dst.color_space;
+        info.sampled_hull = src.sampled_hull;
+        info.sampled_cone_deg = src.sampled_cone_deg;
+        info.blend_width_deg = src.blend_width_deg;
+        info.default_light = src.default_light;
+        info.lights = src.light_directions;
+        RexrBand sb;
+        bool counting = true;  // the first pass (ranges) accumulates the refit error
+        const CoeffBandFn band = [&](int y0, int rows, std::vector<float>& coeff) {
+            if (y0 == 0 && samples)
+                counting = false;
+            reader->ReadBand(y0, rows, sb);
+            map.Map(sb, coeff, counting ? &sq : nullptr);
+            if (counting)
+                samples += uint64_t(sb.Pixels()) * 3 * map.Directions();
+        };
+        if (rep.to == RelightableFormat::Rti)
+            rep.quant = WriteRti(out, info, band, opt.force);
+        else if (rep.to == RelightableFormat::Ptm)
+            rep.quant = WritePtm(out, info, band, opt.force);
+        else
+            rep.quant = WriteRelightWeb(out, info, band, opt.force);
+    }
+    if (!rep.exact && samples)
+        rep.refit_rmse = 255.0 * std::sqrt(sq / double(samples));
+    return rep;
+}
+
+}  // namespace screenlit

@@ -1,0 +1,888 @@
+// SPDX-License-Identifier: MIT
+// Readers and writers of .rti, .ptm and relight's web format. Every count and size in a
+// header is checked against the file's real length before anything is allocated.
+#include "screenlit/rti_formats.h"
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <array>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "jpeg_codec.h"
+#include "json_reader.h"
+#include "parallel.h"
+#include "screenlit/error.h"
+#include "screenlit/hsh.h"
+#include "screenlit/relight.h"
+#include "screenlit/staged_output.h"
+
+namespace screenlit {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::vector<uint8_t> ReadWholeFile(const std::string& path, uint64_t limit) {
+    std::error_code ec;
+    const auto size = fs::file_size(path, ec);
+    if (ec)
+        throw Error(path + ": cannot open file");
+    if (size > limit)
+        throw Error(path + ": file is larger than " + std::to_string(limit >> 30) + " GiB");
+    std::ifstream in(path, std::ios::binary);
+    if (!in)
+        throw Error(path + ": cannot open file");
+    std::vector<uint8_t> bytes(static_cast<size_t>(size));
+    if (size && !in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size)))
+        throw Error(path + ": cannot read file");
+    return bytes;
+}
+
+// One quantised coefficient plane in the file's bytes, addressed top row first:
+// value(x, y) = byte(origin + y·row_stride + x·px_stride) · mul + add.
+struct PlaneRef {
+    const uint8_t* origin = nullptr;
+    ptrdiff_t px_stride = 1, row_stride = 0;
+    float mul = 1.0f, add = 0.0f;
+    float At(int x, int y) const { return float(origin[ptrdiff_t(y) * row_stride + ptrdiff_t(x) * px_stride]) * mul + add; }
+};
+
+// A reader over quantised planes: the .rti, .ptm and web readers only fill these.
+class QuantizedReader final : public RelightableReader {
+public:
+    RexrHeader header;
+    std::string name;
+    std::vector<uint8_t> file;                    // the raw file (raw bodies point into it)
+    std::vector<std::vector<uint8_t>> decoded;    // decoded JPEG planes
+    bool lrgb = false;
+    std::vector<PlaneRef> coeff;  // [term·3 + channel]; for LRGB: [term] luminance (÷255)
+    std::vector<PlaneRef> rgb;    // LRGB chroma, ÷255
+
+    const RexrHeader& Header() const override { return header; }
+    void ReadBand(int y0, int rows, RexrBand& b) override {
+        const RexrHeader& H = header;
+        if (y0 < 0 || rows < 1 || int64_t(y0) + rows > H.height)
+            throw Error(name + ": rows out of range");
+        const int T = H.Terms();
+        b.Resize(y0, rows, H.width, T);
+        const size_t px = b.Pixels();
+        ParallelFor(0, rows, [&](int64_t r) {
+            const int y = y0 + int(r);
+            for (int x = 0; x < H.width; ++x) {
+                const size_t p = size_t(r) * H.width + x;
+                for (int k = 0; k < T; ++k)
+                    for (int c = 0; c < 3; ++c)
+                        b.coeff[(size_t(k) * 3 + c) * px + p] =
+                            lrgb ? coeff[size_t(k)].At(x, y) * rgb[size_t(c)].At(x, y) : coeff[size_t(k) * 3 + c].At(x, y);
+            }
+        });
+        DeriveLambertian(H, b);
+    }
+};
+
+RexrHeader LegacyHeader(const char* format, int w, int h) {
+    RexrHeader H;
+    H.format = format;
+    H.width = w;
+    H.height = h;
+    H.color_space = "sRGB";
+    H.sampled_cone_deg = 90.0;  // no record of the lights: the whole hemisphere is "sampled"
+    H.blend_width_deg = 15.0;
+    return H;
+}
+
+// ---- text cursor over a header --------------------------------------------------------
+
+struct Cursor {
+    const std::vector<uint8_t>& b;
+    size_t pos = 0;
+    const std::string& name;
+
+    bool AtEnd() const { return pos >= b.size(); }
+    // One line without its "\n" / "\r\n" and trailing blanks; at most 4096 bytes.
+    std::string Line() {
+        std::string s;
+        while (pos < b.size() && b[pos] != '\n') {
+            if (s.size() >= 4096)
+                throw Error(name + ": header line longer than 4096 bytes (not a text header)");
+            s.push_back(char(b[pos++]));
+        }
+        if (pos >= b.size())
+            throw Error(name + ": truncated header");
+        ++pos;
+        while (!s.empty() && (s.back() == '\r' || s.back() == ' ' || s.back() == '\t'))
+            s.pop_back();
+        return s;
+    }
+    // One whitespace-separated token (at most 64 bytes).
+    std::string Token() {
+        while (pos < b.size() && std::isspace(b[pos]))
+            ++pos;
+        std::string s;
+        while (pos < b.size() && !std::isspace(b[pos])) {
+            if (s.size() >= 64)
+                throw Error(name + ": malformed header (a token longer than 64 bytes)");
+            s.push_back(char(b[pos++]));
+        }
+        if (s.empty())
+            throw Error(name + ": truncated header");
+        return s;
+    }
+    // Skips blanks to the end of the current line (the binary body starts after it).
+    void EndLine() {
+        while (pos < b.size() && (b[pos] == ' ' || b[pos] == '\t' || b[pos] == '\r'))
+            ++pos;
+        if (pos >= b.size() || b[pos] != '\n')
+            throw Error(name + ": malformed header (expected the end of a line)");
+        ++pos;
+    }
+};
+
+long ParseInt(const std::string& s, long lo, long hi, const std::string& name, const char* what) {
+    char* end = nullptr;
+    errno = 0;
+    const long v = std::strtol(s.c_str(), &end, 10);
+    if (s.empty() || *end || errno || v < lo || v > hi)
+        throw Error(name + ": " + what + " '" + s + "' is not an integer in " + std::to_string(lo) + ".." +
+                    std::to_string(hi));
+    return v;
+}
+
+double ParseFloat(const std::string& s, const std::string& name, const char* what) {
+    char* end = nullptr;
+    const double v = std::strtod(s.c_str(), &end);
+    if (s.empty() || *end || !std::isfinite(v) || std::fabs(v) > 1e30)
+        throw Error(name + ": " + what + " '" + s + "' is not a finite number");
+    return v;
+}
+
+std::vector<std::string> SplitWords(const std::string& s) {
+    std::istringstream in(s);
+    std::vector<std::string> w;
+    for (std::string t; in >> t;)
+        w.push_back(t);
+    return w;
+}
+
+float LittleFloat(const uint8_t* p) {
+    uint32_t u = uint32_t(p[0]) | uint32_t(p[1]) << 8 | uint32_t(p[2]) << 16 | uint32_t(p[3]) << 24;
+    float f;
+    std::memcpy(&f, &u, 4);
+    return f;
+}
+
+// "#screenlit colorSpace=… defaultLight=x,y,z sampledConeDeg=… blendWidthDeg=… sampledHull=x,y,z;…"
+// A comment: anything it does not understand is ignored (the file stays readable).
+void ParseScreenlitComment(const std::string& line, RexrHeader& H) {
+    for (const std::string& kv : SplitWords(line.substr(10))) {
+        const size_t eq = kv.find('=');
+        if (eq == std::string::npos)
+            continue;
+        const std::string k = kv.substr(0, eq), v = kv.substr(eq + 1);
+        auto vec = [](const std::string& s, Vec3& out) {
+            double a, b, c;
+            char tail;
+            if (std::sscanf(s.c_str(), "%lf,%lf,%lf%c", &a, &b, &c, &tail) != 3)
+                return false;
+            out = Vec3(a, b, c);
+            return IsFinite(out) && std::fabs(Length(out) - 1.0) < 1e-3;
+        };
+        auto num = [](const std::string& s, double lo, double hi, double& out) {
+            char* end = nullptr;
+            const double d = std::strtod(s.c_str(), &end);
+            if (s.empty() || *end || !(d >= lo && d <= hi))
+                return false;
+            out = d;
+            return true;
+        };
+        Vec3 l;
+        if (k == "colorSpace" && (v == "sRGB" || v == "lin_rec709"))
+            H.color_space = v;
+        else if (k == "defaultLight" && vec(v, l))
+            H.default_light = Normalize(l);
+        else if (k == "sampledConeDeg")
+            num(v, 0, 90, H.sampled_cone_deg);
+        else if (k == "blendWidthDeg")
+            num(v, 0, 90, H.blend_width_deg);
+        else if (k == "sampledHull") {
+            std::vector<Vec3> hull;
+            std::istringstream in(v);
+            for (std::string s; std::getline(in, s, ';') && hull.size() < 4096;)
+                if (vec(s, l))
+                    hull.push_back(Normalize(l));
+                else
+                    return;  // malformed: keep the cone
+            H.sampled_hull = hull;
+        }
+    }
+}
+
+}  // namespace
+
+// ---- .rti ------------------------------------------------------------------------------
+
+std::unique_ptr<RelightableReader> ParseRtiBytes(std::vector<uint8_t> bytes, const std::string& name) {
+    auto r = std::make_unique<QuantizedReader>();
+    r->name = name;
+    r->file = std::move(bytes);
+    const std::vector<uint8_t>& b = r->file;
+    Cursor cur{b, 0, name};
+    if (b.size() < 7 || std::memcmp(b.data(), "#HSH1.2", 7) != 0)
+        throw Error(name + ": not an HSH .rti file (it must start with #HSH1.2)");
+    cur.Line();
+    RexrHeader H = LegacyHeader("rti", 0, 0);
+    std::string line;
+    for (int n = 0;; ++n) {
+        if (n > 100000)
+            throw Error(name + ": more than 100000 comment lines");
+        line = cur.Line();
+        if (line.empty() || line[0] != '#')
+            break;
+        if (line.rfind("#screenlit ", 0) == 0)
+            ParseScreenlitComment(line, H);
+    }
+    const long type = ParseInt(line, 0, 1000, name, "RTI type");
+    if (type != 3)
+        throw Error(name + ": RTI type " + std::to_string(type) + " is not supported (only 3 = HSH)");
+    std::vector<std::string> w = SplitWords(cur.Line());
+    if (w.size() != 3)
+        throw Error(name + ": expected 'width height channels' on the third header line");
+    const long W = ParseInt(w[0], 1, kRtiMaxDimension, name, "width");
+    const long Hh = ParseInt(w[1], 1, kRtiMaxDimension, name, "height");
+    if (ParseInt(w[2], 1, 1000, name, "channels") != 3)
+        throw Error(name + ": channels " + w[2] + " is not supported (3)");
+    w = SplitWords(cur.Line());
+    if (w.size() < 1)
+        throw Error(name + ": expected 'terms basis_type element_size'");
+    long T = ParseInt(w[0], 1, 1000, name, "terms");
+    if (T == 1) T = 4;  // legacy headers (RTIViewer)
+    if (T == 2) T = 9;
+    if (T != 4 && T != 9 && T != 16)
+        throw Error(name + ": " + std::to_string(T) + " terms is not supported (4, 9 or 16)");
+    if (w.size() >= 3 && w[2] != "1")
+        throw Error(name + ": element size " + w[2] + " is not supported (1 byte per coefficient)");
+    const uint64_t body = 8 * uint64_t(T) + uint64_t(W) * uint64_t(Hh) * 3 * uint64_t(T);
+    if (b.size() - cur.pos < body)
+        throw Error(name + ": truncated: " + std::to_string(W) + "x" + std::to_string(Hh) + " x " + std::to_string(T) +
+                    " terms needs " + std::to_string(body) + " bytes after the header, the file has " +
+                    std::to_string(b.size() - cur.pos));
+    H.width = int(W);
+    H.height = int(Hh);
+    H.order = T == 4 ? 1 : T == 9 ? 2 : 3;
+    const uint8_t* base = b.data() + cur.pos;
+    const uint8_t* data = base + 8 * T;
+    for (long t = 0; t < T; ++t) {
+        const float scale = LittleFloat(base + 4 * t), bias = LittleFloat(base + 4 * (T + t));
+        if (!std::isfinite(scale) || !std::isfinite(bias) || std::fabs(scale) > 1e6f || std::fabs(bias) > 1e6f)
+            throw Error(name + ": scale/bias of term " + std::to_string(t) + " is not a finite number within 1e6");
+    }
+    r->coeff.resize(size_t(T) * 3);
+    for (long t = 0; t < T; ++t)
+        for (int c = 0; c < 3; ++c) {
+            PlaneRef& p = r->coeff[size_t(t) * 3 + c];
+            p.origin = data + size_t(c) * T + t;
+            p.px_stride = 3 * T;
+            p.row_stride = ptrdiff_t(W) * 3 * T;
+            p.mul = LittleFloat(base + 4 * t) / 255.0f;
+            p.add = LittleFloat(base + 4 * (T + t));
+        }
+    r->header = H;
+    return r;
+}
+
+// ---- .ptm ------------------------------------------------------------------------------
+
+std::unique_ptr<RelightableReader> ParsePtmBytes(std::vector<uint8_t> bytes, const std::string& name) {
+    auto r = std::make_unique<QuantizedReader>();
+    r->name = name;
+    r->file = std::move(bytes);
+    const std::vector<uint8_t>& b = r->file;
+    Cursor cur{b, 0, name};
+    if (b.size() < 7 || std::memcmp(b.data(), "PTM_1.", 6) != 0)
+        throw Error(name + ": not a .ptm file (it must start with PTM_1.1 or PTM_1.2)");
+    const std::string version = cur.Line();
+    if (version != "PTM_1.1" && version != "PTM_1.2")
+        throw Error(name + ": PTM version '" + version.substr(0, 16) + "' is not supported (PTM_1.1, PTM_1.2)");
+    const std::string format = cur.Token();
+    const bool jpeg = format == "PTM_FORMAT_JPEG_RGB" || format == "PTM_FORMAT_JPEG_LRGB";
+    const bool lrgb = format == "PTM_FORMAT_LRGB" || format == "PTM_FORMAT_JPEG_LRGB";
+    if (!jpeg && format != "PTM_FORMAT_RGB" && format != "PTM_FORMAT_LRGB")
+        throw Error(name + ": " + format + " is not supported (PTM_FORMAT_RGB, _LRGB, _JPEG_RGB, _JPEG_LRGB)");
+    const long W = ParseInt(cur.Token(), 1, kRtiMaxDimension, name, "width");
+    const long Hh = ParseInt(cur.Token(), 1, kRtiMaxDimension, name, "height");
+    float scale[6];
+    int bias[6];
+    for (float& s : scale)
+        s = float(ParseFloat(cur.Token(), name, "scale"));
+    for (int& v : bias)
+        v = int(ParseInt(cur.Token(), -1000000, 1000000, name, "bias"));
+    const uint64_t WH = uint64_t(W) * uint64_t(Hh);
+    RexrHeader H = LegacyHeader("ptm", int(W), int(Hh));
+    H.basis = "ptm";
+    H.order = 2;  // the biquadratic
+    r->header = H;
+    r->lrgb = lrgb;
+    auto lum_ref = [&](int i, const uint8_t* origin, ptrdiff_t px, ptrdiff_t row) {
+        PlaneRef p;
+        p.origin = origin;
+        p.px_stride = px;
+        p.row_stride = row;
+        p.mul = scale[i] / 255.0f;  // a_i = (byte − bias_i)·scale_i, 0..255 units → ÷255
+        p.add = -float(bias[i]) * scale[i] / 255.0f;
+        return p;
+    };
+    auto rgb_ref = [&](const uint8_t* origin, ptrdiff_t px, ptrdiff_t row) {
+        PlaneRef p;
+        p.origin = origin;
+        p.px_stride = px;
+        p.row_stride = row;
+        p.mul = 1.0f / 255.0f;
+        p.add = 0.0f;
+        return p;
+    };
+    // Rows are stored bottom row first: top row y is stored row H−1−y.
+    const ptrdiff_t last = ptrdiff_t(Hh) - 1;
+    if (!jpeg) {
+        cur.EndLine();
+        const uint64_t body = lrgb ? WH * 9 : WH * 18;
+        if (b.size() - cur.pos < body)
+            throw Error(name + ": truncated: " + std::to_string(W) + "x" + std::to_string(Hh) + " " + format + " needs " +
+                        std::to_string(body) + " bytes of coefficients, the file has " +
+                        std::to_string(b.size() - cur.pos));
+        const uint8_t* d = b.data() + cur.pos;
+        if (lrgb && version == "PTM_1.1") {  // 9 bytes per pixel, interleaved
+            for (int i = 0; i < 6; ++i)
+                r->coeff.push_back(lum_ref(i, d + last * W * 9 + i, 9, -ptrdiff_t(W) * 9));
+            for (int c = 0; c < 3; ++c)
+                r->rgb.push_back(rgb_ref(d + last * W * 9 + 6 + c, 9, -ptrdiff_t(W) * 9));
+        } else if (lrgb) {  // all a0..a5, then all R,G,B
+            for (int i = 0; i < 6; ++i)
+                r->coeff.push_back(lum_ref(i, d + last * W * 6 + i, 6, -ptrdiff_t(W) * 6));
+            const uint8_t* rgb = d + WH * 6;
+            for (int c = 0; c < 3; ++c)
+                r->rgb.push_back(rgb_ref(rgb + last * W * 3 + c, 3, -ptrdiff_t(W) * 3));
+        } else {  // three blocks R, G, B of a0..a5 per pixel
+            r->coeff.resize(18);
+            for (int c = 0; c < 3; ++c)
+                for (int i = 0; i < 6; ++i)
+                    r->coeff[size_t(i) * 3 + c] = lum_ref(i, d + c * WH * 6 + last * W * 6 + i, 6, -ptrdiff_t(W) * 6);
+        }
+        return r;
+    }
+    // JPEG bodies: quality, then 7 arrays of n ints, then the n grayscale streams.
+    const int n = lrgb ? 9 : 18;
+    ParseInt(cur.Token(), 0, 100, name, "JPEG quality");
+    std::array<std::array<long, 18>, 7> arr{};
+    const char* what[7] = {"transform", "motion_x", "motion_y", "order", "reference", "size", "overflow"};
+    for (int a = 0; a < 7; ++a)
+        for (int i = 0; i < n; ++i)
+            arr[size_t(a)][size_t(i)] = ParseInt(cur.Token(), a == 4 ? -1 : a < 3 ? -1000000 : 0,
+                                                 a < 3 ? 1000000 : a == 3 ? n - 1 : a == 4 ? n - 1 : 2000000000L, name,
+                                                 what[a]);
+    cur.EndLine();
+    const auto &transform = arr[0], &mx = arr[1], &my = arr[2], &order = arr[3], &ref = arr[4], &size = arr[5],
+               &overflow = arr[6];
+    std::array<int, 18> at{};  // at[position] = plane
+    std::array<bool, 18> seen{};
+    for (int i = 0; i < n; ++i) {
+        if (transform[size_t(i)] != 0 || mx[size_t(i)] != 0 || my[size_t(i)] != 0)
+            throw Error(name + ": plane " + std::to_string(i) + " uses a transform or motion compensation (not supported)");
+        if (seen[size_t(order[size_t(i)])])
+            throw Error(name + ": the JPEG plane order is not a permutation of 0.." + std::to_string(n - 1));
+        seen[size_t(order[size_t(i)])] = true;
+        at[size_t(order[size_t(i)])] = i;
+    }
+    // Streams are stored by position; each plane is size[plane] bytes + 5·overflow[plane].
+    uint64_t need = 0;
+    for (int i = 0; i < n; ++i)
+        need += uint64_t(size[size_t(i)]) + 5 * uint64_t(overflow[size_t(i)]);
+    if (b.size() - cur.pos < need)
+        throw Error(name + ": truncated: the JPEG planes need " + std::to_string(need) + " bytes, the file has " +
+                    std::to_string(b.size() - cur.pos));
+    r->decoded.resize(size_t(n));
+    std::array<bool, 18> done{};
+    size_t pos = cur.pos;
+    for (int k = 0; k < n; ++k) {
+        const int p = at[size_t(k)];
+        const std::string plane = name + ": JPEG plane " + std::to_string(p);
+        std::vector<uint8_t> pix = DecodeJpeg(b.data() + pos, size_t(size[size_t(p)]), int(W), int(Hh), 1, plane);
+        pos += size_t(size[size_t(p)]);
+        const long rp = ref[size_t(p)];
+        if (rp >= 0) {  // predicted: value = decoded − 128 + reference plane
+            if (!done[size_t(rp)])
+                throw Error(plane + ": refers to plane " + std::to_string(rp) + ", which is not decoded before it");
+            const std::vector<uint8_t>& rv = r->decoded[size_t(rp)];
+            for (size_t q = 0; q < pix.size(); ++q)
+                pix[q] = uint8_t(std::clamp(int(pix[q]) - 128 + int(rv[q]), 0, 255));
+        }
+        for (long o = 0; o < overflow[size_t(p)]; ++o, pos += 5) {  // 4-byte big-endian index + value
+            const uint8_t* e = b.data() + pos;
+            const uint64_t idx = uint64_t(e[0]) << 24 | uint64_t(e[1]) << 16 | uint64_t(e[2]) << 8 | e[3];
+            if (idx >= WH)
+                throw Error(plane + ": overflow record for pixel " + std::to_string(idx) + " outside the image");
+            pix[size_t(idx)] = e[4];
+        }
+        r->decoded[size_t(p)] = std::move(pix);
+        done[size_t(p)] = true;
+    }
+    auto plane_origin = [&](int p) { return r->decoded[size_t(p)].data() + last * W; };
+    if (lrgb) {
+        for (int i = 0; i < 6; ++i)
+            r->coeff.push_back(lum_ref(i, plane_origin(i), 1, -ptrdiff_t(W)));
+        for (int c = 0; c < 3; ++c)
+            r->rgb.push_back(rgb_ref(plane_origin(6 + c), 1, -ptrdiff_t(W)));
+    } else {
+        r->coeff.resize(18);
+        for (int c = 0; c < 3; ++c)
+            for (int i = 0; i < 6; ++i)
+                r->coeff[size_t(i) * 3 + c] = lum_ref(i, plane_origin(c * 6 + i), 1, -ptrdiff_t(W));
+    }
+    return r;
+}
+
+// ---- relight web format ------------------------------------------------------------------
+
+namespace {
+
+std::unique_ptr<RelightableReader> OpenRelightWeb(const std::string& path) {
+    const fs::path dir = fs::is_directory(path) ? fs::path(path) : fs::path(path).parent_path();
+    const std::string info = (dir / "info.json").string();
+    if (!fs::exists(info))
+        throw Error(path + ": not a relight web folder (no info.json)");
+    const std::vector<uint8_t> text = ReadWholeFile(info, 1 << 24);
+    const nlohmann::json j = JsonReader::ParseText(std::string(text.begin(), text.end()), info);
+    const JsonReader J(j, info);
+    const int W = J.At("width").Int(1, kRtiMaxDimension), Hh = J.At("height").Int(1, kRtiMaxDimension);
+    const std::string type = J.At("type").String(), cs = J.String("colorspace", "rgb");
+    const std::string fmt = J.String("format", "jpg");
+    if (fmt != "jpg")
+        J.At("format").Fail("'" + fmt + "' is not supported (jpg)");
+    const int nplanes = J.At("nplanes").Int(1, 1000);
+    auto r = std::make_unique<QuantizedReader>();
+    r->name = info;
+    RexrHeader H = LegacyHeader("relight-web", W, Hh);
+    int terms = 0;
+    if (type == "hsh" && cs == "rgb") {
+        terms = nplanes / 3;
+        if (nplanes % 3 || (terms != 4 && terms != 9 && terms != 16))
+            J.At("nplanes").Fail(std::to_string(nplanes) + " planes is not 3 x (4, 9 or 16) HSH terms");
+        H.order = terms == 4 ? 1 : terms == 9 ? 2 : 3;
+    } else if (type == "ptm" && (cs == "rgb" || cs == "lrgb")) {
+        if (nplanes != (cs == "rgb" ? 18 : 9))
+            J.At("nplanes").Fail(std::to_string(nplanes) + " planes is not what a " + cs + " PTM has (" +
+                                 (cs == "rgb" ? "18" : "9") + ")");
+        H.basis = "ptm";
+        terms = 6;
+    } else {
+        J.At("type").Fail("type '" + type + "' with colorspace '" + cs +
+                          "' is not supported (hsh/rgb, ptm/rgb, ptm/lrgb)");
+    }
+    const JsonReader mat = J.At("materials").At(size_t(0));
+    if (mat.At("scale").Size() != size_t(nplanes) || mat.At("bias").Size() != size_t(nplanes))
+        mat.Fail("scale and bias must have nplanes (" + std::to_string(nplanes) + ") values");
+    std::vector<float> scale(static_cast<size_t>(nplanes)), bias(static_cast<size_t>(nplanes));
+    for (int p = 0; p < nplanes; ++p) {
+        scale[size_t(p)] = float(mat.At("scale").At(size_t(p)).Number(-1e6, 1e6));
+        bias[size_t(p)] = float(mat.At("bias").At(size_t(p)).Number(-1e6, 1e6));
+    }
+    const int files = (nplanes + 2) / 3;
+    r->decoded.resize(size_t(files));
+    for (int f = 0; f < files; ++f) {
+        const std::string plane = (dir / ("plane_" + std::to_string(f) + ".jpg")).string();
+        const std::vector<uint8_t> jpg = ReadWholeFile(plane, 1ull << 32);
+        r->decoded[size_t(f)] = DecodeJpeg(jpg.data(), jpg.size(), W, Hh, 3, plane);
+    }
+    // coefficient (0..1 units) = (texel/255 − bias)·scale; plane f channel c is quantity 3f+c.
+    auto ref = [&](int q) {
+        PlaneRef p;
+        p.origin = r->decoded[size_t(q / 3)].data() + q % 3;
+        p.px_stride = 3;
+        p.row_stride = ptrdiff_t(W) * 3;
+        p.mul = scale[size_t(q)] / 255.0f;
+        p.add = -bias[size_t(q)] * scale[size_t(q)];
+        return p;
+    };
+    if (H.basis != "ptm") {
+        for (int k = 0; k < terms; ++k)
+            for (int c = 0; c < 3; ++c)
+                r->coeff.push_back(ref(3 * k + c));
+    } else if (cs == "rgb") {
+        // relight's PTM order is 1, u, v, u², uv, v²; ours (the .ptm one) u², v², uv, u, v, 1.
+        const int ours[6] = {5, 3, 4, 0, 2, 1};
+        r->coeff.resize(18);
+        for (int j = 0; j < 6; ++j)
+            for (int c = 0; c < 3; ++c)
+                r->coeff[size_t(ours[j]) * 3 + c] = ref(3 * j + c);
+    } else {
+        // lrgb: plane_0 = chroma (0..255), plane_1 = L(1, u, v), plane_2 = L(u², uv, v²).
+        r->lrgb = true;
+        const int ours[6] = {5, 3, 4, 0, 2, 1};
+        r->coeff.resize(6);
+        for (int j = 0; j < 6; ++j)
+            r->coeff[size_t(ours[j])] = ref(3 + j);
+        for (int c = 0; c < 3; ++c) {
+            PlaneRef p = ref(c);
+            p.mul /= 255.0f;  // chroma in 0..255 → ÷255
+            p.add /= 255.0f;
+            r->rgb.push_back(p);
+        }
+    }
+    if (auto it = j.find("lights"); it != j.end() && it->is_array() && it->size() % 3 == 0 && it->size() <= 3 * 100000)
+        for (size_t i = 0; i + 2 < it->size(); i += 3)
+            if ((*it)[i].is_number() && (*it)[i + 1].is_number() && (*it)[i + 2].is_number()) {
+                const Vec3 l((*it)[i].get<double>(), (*it)[i + 1].get<double>(), (*it)[i + 2].get<double>());
+                if (IsFinite(l) && Length(l) > 1e-6)
+                    H.light_directions.push_back(Normalize(l));
+            }
+    r->header = H;
+    return r;
+}
+
+}  // namespace
+
+// ---- detection and opening ----------------------------------------------------------------
+
+RelightableFormat DetectRelightableFormat(const std::string& path) {
+    std::error_code ec;
+    if (fs::is_directory(path, ec))
+        return fs::exists(fs::path(path) / "info.json", ec) ? RelightableFormat::RelightWeb : RelightableFormat::Unknown;
+    if (fs::path(path).filename() == "info.json")
+        return RelightableFormat::RelightWeb;
+    char head[8] = {};
+    std::ifstream in(path, std::ios::binary);
+    in.read(head, 8);
+    const auto got = in.gcount();
+    if (got >= 4 && (unsigned char)head[0] == 0x76 && (unsigned char)head[1] == 0x2f && (unsigned char)head[2] == 0x31 &&
+        (unsigned char)head[3] == 0x01)
+        return RelightableFormat::Rexr;
+    if (got >= 7 && std::memcmp(head, "#HSH1.2", 7) == 0)
+        return RelightableFormat::Rti;
+    if (got >= 6 && std::memcmp(head, "PTM_1.", 6) == 0)
+        return RelightableFormat::Ptm;
+    return RelightableFormat::Unknown;
+}
+
+const char* RelightableFormatName(RelightableFormat f) {
+    switch (f) {
+    case RelightableFormat::Rexr: return "rexr";
+    case RelightableFormat::Rti: return "rti";
+    case RelightableFormat::Ptm: return "ptm";
+    case RelightableFormat::RelightWeb: return "relight-web";
+    case RelightableFormat::Unknown: break;
+    }
+    return "unknown";
+}
+
+std::unique_ptr<RelightableReader> OpenRelightable(const std::string& path) {
+    switch (DetectRelightableFormat(path)) {
+    case RelightableFormat::Rexr: return std::make_unique<RexrReader>(path);
+    case RelightableFormat::Rti: return ParseRtiBytes(ReadWholeFile(path, kRtiMaxFileBytes), path);
+    case RelightableFormat::Ptm: return ParsePtmBytes(ReadWholeFile(path, kRtiMaxFileBytes), path);
+    case RelightableFormat::RelightWeb: return OpenRelightWeb(path);
+    case RelightableFormat::Unknown: break;
+    }
+    std::error_code ec;
+    if (!fs::exists(path, ec))
+        throw Error(path + ": cannot open file");
+    throw Error(path + ": not a relightable image (.rexr, .rti HSH, .ptm, or a relight web folder)");
+}
+
+// ---- the model's Lambertian part ------------------------------------------------------------
+
+void DeriveLambertian(const RexrHeader& h, RexrBand& b) {
+    // M = (LᵀL)⁻¹Lᵀ·B maps coefficients to ρ·n: a least-squares Lambertian fit of the
+    // model over the zenith, 12 azimuths at 20° and 24 at 40° and 60°... (37 directions).
+    const int T = b.terms;
+    std::vector<Vec3> dirs{Vec3(0, 0, 1)};
+    const int counts[3] = {6, 12, 18};
+    const double zen[3] = {20, 40, 60};
+    for (int ring = 0; ring < 3; ++ring)
+        for (int a = 0; a < counts[ring]; ++a) {
+            const double t = zen[ring] * kPi / 180, p = 2 * kPi * (a + 0.5 * ring) / counts[ring];
+            dirs.push_back(Vec3(std::sin(t) * std::cos(p), std::sin(t) * std::sin(p), std::cos(t)));
+        }
+    Eigen::MatrixXd L(dirs.size(), 3), B(dirs.size(), T);
+    std::vector<double> w(static_cast<size_t>(T));
+    for (size_t i = 0; i < dirs.size(); ++i) {
+        L.row(Eigen::Index(i)) << dirs[i].x, dirs[i].y, dirs[i].z;
+        ModelBasis(h, dirs[i], w.data());
+        for (int k = 0; k < T; ++k)
+            B(Eigen::Index(i), k) = w[size_t(k)];
+    }
+    const Eigen::MatrixXd M = (L.transpose() * L).ldlt().solve(L.transpose() * B);  // 3 × T
+    std::vector<double> wd(static_cast<size_t>(T));
+    ModelBasis(h, h.default_light, wd.data());
+    const size_t px = b.Pixels();
+    ParallelFor(0, b.rows, [&](int64_t r) {
+        for (int x = 0; x < b.width; ++x) {
+            const size_t p = size_t(r) * b.width + x;
+            Vec3 g[3], sum;
+            for (int c = 0; c < 3; ++c) {
+                double v[3] = {0, 0, 0}, pv = 0;
+                for (int k = 0; k < T; ++k) {
+                    const double ck = b.coeff[(size_t(k) * 3 + c) * px + p];
+                    v[0] += M(0, k) * ck;
+                    v[1] += M(1, k) * ck;
+                    v[2] += M(2, k) * ck;
+                    pv += wd[size_t(k)] * ck;
+                }
+                g[c] = Vec3(v[0], v[1], v[2]);
+                sum += g[c];
+                b.preview[size_t(c) * px + p] = float(pv);
+            }
+            const Vec3 n = Length(sum) > 1e-12 && sum.z > 0 ? Normalize(sum) : Vec3(0, 0, 1);
+            b.normal[p] = float(n.x);
+            b.normal[px + p] = float(n.y);
+            b.normal[2 * px + p] = float(n.z);
+            for (int c = 0; c < 3; ++c)
+                b.albedo[size_t(c) * px + p] = float(std::max(0.0, Dot(n, g[c])));
+        }
+    });
+}
+
+// ---- writers ----------------------------------------------------------------------------
+
+namespace {
+
+constexpr int kWriteBand = 64;
+
+// Per-term [min, max] over all pixels and channels (.rti, .ptm), or per term and channel (web).
+std::vector<std::pair<float, float>> Ranges(const LegacyWriteInfo& info, const CoeffBandFn& band, bool per_channel) {
+    const int T = info.terms, C = per_channel ? 3 : 1;
+    std::vector<std::pair<float, float>> r(size_t(T) * C, {INFINITY, -INFINITY});
+    std::vector<float> coeff;
+    for (int y0 = 0; y0 < info.height; y0 += kWriteBand) {
+        const int rows = std::min(kWriteBand, info.height - y0);
+        band(y0, rows, coeff);
+        const size_t px = size_t(rows) * info.width;
+        for (int k = 0; k < T; ++k)
+            for (int c = 0; c < 3; ++c) {
+                auto& mm = r[size_t(k) * C + (per_channel ? c : 0)];
+                const float* v = &coeff[(size_t(k) * 3 + c) * px];
+                for (size_t p = 0; p < px; ++p) {
+                    if (!std::isfinite(v[p]))
+                        throw Error("a coefficient is not finite (term " + std::to_string(k) + ")");
+                    mm.first = std::min(mm.first, v[p]);
+                    mm.second = std::max(mm.second, v[p]);
+                }
+            }
+    }
+    return r;
+}
+
+uint8_t Quantize(double v, QuantReport& q) {
+    const double r = std::round(v);
+    ++q.values;
+    if (r < 0 || r > 255) {
+        ++q.clipped;
+        return r < 0 ? 0 : 255;
+    }
+    return uint8_t(r);
+}
+
+std::string ScreenlitComment(const LegacyWriteInfo& info) {
+    char buf[256];
+    std::snprintf(buf, sizeof buf, "#screenlit colorSpace=%s defaultLight=%.6f,%.6f,%.6f sampledConeDeg=%.4f blendWidthDeg=%.4f",
+                  info.color_space.c_str(), info.default_light.x, info.default_light.y, info.default_light.z,
+                  info.sampled_cone_deg, info.blend_width_deg);
+    std::string s = buf;
+    if (!info.sampled_hull.empty()) {
+        s += " sampledHull=";
+        for (size_t i = 0; i < info.sampled_hull.size(); ++i) {
+            std::snprintf(buf, sizeof buf, "%s%.6f,%.6f,%.6f", i ? ";" : "", info.sampled_hull[i].x,
+                          info.sampled_hull[i].y, info.sampled_hull[i].z);
+            s += buf;
+        }
+    }
+    return s + "\n";
+}
+
+void PutFloat(std::ostream& out, float f) {
+    uint32_t u;
+    std::memcpy(&u, &f, 4);
+    const char b[4] = {char(u & 0xff), char(u >> 8 & 0xff), char(u >> 16 & 0xff), char(u >> 24 & 0xff)};
+    out.write(b, 4);
+}
+
+}  // namespace
+
+QuantReport WriteRti(const std::string& path, const LegacyWriteInfo& info, const CoeffBandFn& band, bool force) {
+    const int T = info.terms;
+    if (T != 4 && T != 9 && T != 16)
+        throw Error(path + ": .rti holds 4, 9 or 16 HSH terms, not " + std::to_string(T));
+    const auto range = Ranges(info, band, false);
+    std::vector<float> scale(static_cast<size_t>(T)), bias(static_cast<size_t>(T));
+    QuantReport q;
+    for (int k = 0; k < T; ++k) {
+        bias[size_t(k)] = range[size_t(k)].first;
+        scale[size_t(k)] = std::max(range[size_t(k)].second - range[size_t(k)].first, 1e-12f);
+        q.max_step = std::max(q.max_step, double(scale[size_t(k)]) / 255.0);
+    }
+    StagedFile staged(path, force);
+    {
+        std::ofstream out(staged.Path(), std::ios::binary);
+        out << "#HSH1.2\n" << ScreenlitComment(info) << "3\n"
+            << info.width << " " << info.height << " 3\n"
+            << T << " 2 1\n";
+        for (float s : scale)
+            PutFloat(out, s);
+        for (float b : bias)
+            PutFloat(out, b);
+        std::vector<float> coeff;
+        std::vector<uint8_t> row;
+        for (int y0 = 0; y0 < info.height; y0 += kWriteBand) {
+            const int rows = std::min(kWriteBand, info.height - y0);
+            band(y0, rows, coeff);
+            const size_t px = size_t(rows) * info.width;
+            row.resize(size_t(info.width) * 3 * T);
+            for (int r = 0; r < rows; ++r) {
+                for (int x = 0; x < info.width; ++x)
+                    for (int c = 0; c < 3; ++c)
+                        for (int k = 0; k < T; ++k) {
+                            const size_t p = size_t(r) * info.width + x;
+                            const float v = coeff[(size_t(k) * 3 + c) * px + p];
+                            row[(size_t(x) * 3 + c) * T + k] =
+                                Quantize((v - bias[size_t(k)]) / scale[size_t(k)] * 255.0, q);
+                        }
+                out.write(reinterpret_cast<const char*>(row.data()), std::streamsize(row.size()));
+            }
+        }
+        out.close();
+        if (!out)
+            throw Error(path + ": cannot write (disk full?)");
+    }
+    staged.Commit();
+    return q;
+}
+
+QuantReport WritePtm(const std::string& path, const LegacyWriteInfo& info, const CoeffBandFn& band, bool force) {
+    if (info.terms != 6)
+        throw Error(path + ": internal error: a PTM has 6 terms");
+    const auto range = Ranges(info, band, false);
+    // a_i = (byte − bias_i)·scale_i in 0..255 units, bias an integer 0..255: the bias puts
+    // zero where the range needs it, the scale makes both ends fit (nothing clips).
+    float scale[6];
+    int bias[6];
+    QuantReport q;
+    for (int i = 0; i < 6; ++i) {
+        const double mn = 255.0 * range[size_t(i)].first, mx = 255.0 * range[size_t(i)].second;
+        int b = mx - mn > 0 ? int(std::lround(255.0 * std::max(0.0, -mn) / (mx - mn))) : 0;
+        b = std::clamp(b, mn < 0 ? 1 : 0, mx > 0 ? 254 : 255);
+        double s = 1e-9;
+        if (mx > 0) s = std::max(s, mx / (255 - b));
+        if (mn < 0) s = std::max(s, -mn / b);
+        bias[i] = b;
+        scale[i] = float(s * (1 + 1e-6));  // float rounding must not push an end out
+        q.max_step = std::max(q.max_step, s / 255.0);
+    }
+    StagedFile staged(path, force);
+    {
+        std::ofstream out(staged.Path(), std::ios::binary);
+        out << "PTM_1.2\nPTM_FORMAT_RGB\n" << info.width << "\n" << info.height << "\n";
+        char buf[64];
+        for (int i = 0; i < 6; ++i) {
+            std::snprintf(buf, sizeof buf, "%s%.9g", i ? " " : "", double(scale[i]));
+            out << buf;
+        }
+        out << "\n";
+        for (int i = 0; i < 6; ++i)
+            out << (i ? " " : "") << bias[i];
+        out << "\n";
+        // Three blocks R, G, B, rows bottom-up: hold each block's bytes (W·H·6) in memory.
+        const size_t WH = size_t(info.width) * info.height;
+        std::vector<uint8_t> blocks(WH * 18);
+        std::vector<float> coeff;
+        for (int y0 = 0; y0 < info.height; y0 += kWriteBand) {
+            const int rows = std::min(kWriteBand, info.height - y0);
+            band(y0, rows, coeff);
+            const size_t px = size_t(rows) * info.width;
+            for (int r = 0; r < rows; ++r)
+                for (int x = 0; x < info.width; ++x)
+                    for (int c = 0; c < 3; ++c)
+                        for (int i = 0; i < 6; ++i) {
+                            const size_t stored = size_t(info.height - 1 - (y0 + r)) * info.width + x;
+                            const double a = 255.0 * coeff[(size_t(i) * 3 + c) * px + size_t(r) * info.width + x];
+                            blocks[size_t(c) * WH * 6 + stored * 6 + i] = Quantize(a / scale[i] + bias[i], q);
+                        }
+        }
+        out.write(reinterpret_cast<const char*>(blocks.data()), std::streamsize(blocks.size()));
+        out.close();
+        if (!out)
+            throw Error(path + ": cannot write (disk full?)");
+    }
+    staged.Commit();
+    return q;
+}
+
+QuantReport WriteRelightWeb(const std::string& dir, const LegacyWriteInfo& info, const CoeffBandFn& band, bool force) {
+    const int T = info.terms;
+    if (T != 4 && T != 9)
+        throw Error(dir + ": relight's web format holds 4 or 9 HSH terms, not " + std::to_string(T));
+    const auto range = Ranges(info, band, true);  // [term·3 + c]
+    // relight: coefficient = (texel/255 − bias)·scale  →  scale = max − min, bias = −min/scale.
+    const int nplanes = 3 * T;
+    std::vector<double> scale(static_cast<size_t>(nplanes)), bias(static_cast<size_t>(nplanes));
+    QuantReport q;
+    for (int p = 0; p < nplanes; ++p) {
+        scale[size_t(p)] = std::max(double(range[size_t(p)].second) - range[size_t(p)].first, 1e-9);
+        bias[size_t(p)] = -range[size_t(p)].first / scale[size_t(p)];
+        q.max_step = std::max(q.max_step, scale[size_t(p)] / 255.0);
+    }
+    const size_t WH = size_t(info.width) * info.height;
+    std::vector<std::vector<uint8_t>> planes(size_t(T), std::vector<uint8_t>(WH * 3));
+    std::vector<float> coeff;
+    for (int y0 = 0; y0 < info.height; y0 += kWriteBand) {
+        const int rows = std::min(kWriteBand, info.height - y0);
+        band(y0, rows, coeff);
+        const size_t px = size_t(rows) * info.width;
+        for (int k = 0; k < T; ++k)
+            for (int c = 0; c < 3; ++c) {
+                const size_t p = size_t(k) * 3 + c;
+                for (size_t i = 0; i < px; ++i)
+                    planes[size_t(k)][(size_t(y0) * info.width + i) * 3 + c] =
+                        Quantize((coeff[p * px + i] / scale[p] + bias[p]) * 255.0, q);
+            }
+    }
+    StagedDir staged(dir, force);
+    for (int k = 0; k < T; ++k) {
+        const std::vector<uint8_t> jpg = EncodeJpeg(planes[size_t(k)].data(), info.width, info.height, 3, info.jpeg_quality);
+        std::ofstream out(fs::path(staged.Path()) / ("plane_" + std::to_string(k) + ".jpg"), std::ios::binary);
+        out.write(reinterpret_cast<const char*>(jpg.data()), std::streamsize(jpg.size()));
+        if (!out)
+            throw Error(dir + ": cannot write plane_" + std::to_string(k) + ".jpg (disk full?)");
+    }
+    nlohmann::json j;
+    j["width"] = info.width;
+    j["height"] = info.height;
+    j["format"] = "jpg";
+    j["type"] = "hsh";
+    j["colorspace"] = "rgb";
+    j["nplanes"] = nplanes;
+    j["quality"] = info.jpeg_quality;
+    std::vector<double> lights;
+    for (const Vec3& l : info.lights)
+        for (double v : {l.x, l.y, l.z})
+            lights.push_back(std::round(v * 1000) / 1000);
+    j["lights"] = lights;
+    nlohmann::json material;
+    material["scale"] = scale;
+    material["bias"] = bias;
+    j["materials"] = nlohmann::json::array({material});
+    std::ofstream out(fs::path(staged.Path()) / "info.json");
+    out << j.dump(1) << "\n";
+    out.close();
+    if (!out)
+        throw Error(dir + ": cannot write info.json (disk full?)");
+    staged.Commit();
+    return q;
+}
+
+}  // namespace screenlit
