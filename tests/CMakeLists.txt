@@ -43,6 +43,13 @@ if(SCREENLIT_BUILD_TOOLS)
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_adapt.py
                      $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
   endforeach()
+  # .rti / .ptm / relight web: read as RTIViewer renders, convert, bad files.
+  foreach(case viewer roundtrip errors)
+    add_test(NAME rti.${case}
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_rti.py
+                     $<TARGET_FILE:screenlit> $<TARGET_FILE_DIR:rexr_imageio>
+                     ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
+  endforeach()
   # Gray card → OCIO config → calibrated fit, through ociocheck and oiiotool.
   foreach(case card fit sim errors)
     add_test(NAME color.${case}

@@ -528,12 +528,8 @@ std::unique_ptr<RelightableReader> OpenRelightWeb(const std::string& path) {
         r->coeff.resize(6);
         for (int j = 0; j < 6; ++j)
             r->coeff[size_t(ours[j])] = ref(3 + j);
-        for (int c = 0; c < 3; ++c) {
-            PlaneRef p = ref(c);
-            p.mul /= 255.0f;  // chroma in 0..255 → ÷255
-            p.add /= 255.0f;
-            r->rgb.push_back(p);
-        }
+        for (int c = 0; c < 3; ++c)
+            r->rgb.push_back(ref(c));  // chroma: (texel/255 − 0)·1, already ÷255
     }
     if (auto it = j.find("lights"); it != j.end() && it->is_array() && it->size() % 3 == 0 && it->size() <= 3 * 100000)
         for (size_t i = 0; i + 2 < it->size(); i += 3)
