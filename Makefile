@@ -2,7 +2,9 @@
 #   make            install missing Debian packages, configure, build into build/, install into dist/
 #   make test       the same, then run every test through ctest   (TEST=regex to select)
 #   make demo       the same, then run the whole pipeline on a simulated monitor capture
-#   make clean      remove build/ and dist/
+#   make fuzz       build the libFuzzer targets (clang, ASan+UBSan) into build-fuzz/ and run each
+#                   for FUZZ_SECONDS (60) or FUZZ_RUNS iterations; crashes land in build-fuzz/crashes/
+#   make clean      remove build/, build-fuzz/ and dist/
 # Variables: BUILD_TYPE (Release), JOBS (nproc), TEST (ctest -R regex), CMAKE_ARGS.
 
 BUILD_TYPE ?= Release
@@ -19,7 +21,12 @@ ifneq ($(CCACHE),)
   LAUNCHER := -DCMAKE_CXX_COMPILER_LAUNCHER=$(CCACHE)
 endif
 
-.PHONY: all deps configure build install test demo clean
+FUZZ_DIR     ?= build-fuzz
+FUZZ_SECONDS ?= 60
+FUZZ_RUNS    ?=
+FUZZ_TARGETS ?= rti ptm web
+
+.PHONY: all deps configure build install test demo fuzz clean
 
 all: install
 
@@ -42,5 +49,22 @@ test: install
 demo: install
 	@bash cli/demo.sh $(abspath $(DIST_DIR)) $(abspath $(DEMO_DIR))
 
+fuzz:
+	@bash cmake/install-deps.sh --fuzz
+	@cmake -S . -B $(FUZZ_DIR) -DCMAKE_CXX_COMPILER=clang++ -DSCREENLIT_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	    $(LAUNCHER) --log-level=WARNING
+	@cmake --build $(FUZZ_DIR) -j $(JOBS)
+	@/usr/bin/python3 tests/fuzz/make_seeds.py $(FUZZ_DIR)/seeds
+	@mkdir -p $(FUZZ_DIR)/crashes
+	@set -e; for t in $(FUZZ_TARGETS); do \
+	  mkdir -p $(FUZZ_DIR)/corpus/$$t; \
+	  echo "== fuzz_$$t: $(if $(FUZZ_RUNS),$(FUZZ_RUNS) runs,$(FUZZ_SECONDS) s)"; \
+	  SCREENLIT_FUZZ_WEB_PLANES=$(abspath $(FUZZ_DIR))/seeds/planes ASAN_OPTIONS=detect_leaks=1 \
+	  $(FUZZ_DIR)/tests/fuzz/fuzz_$$t $(FUZZ_DIR)/corpus/$$t $(FUZZ_DIR)/seeds/$$t tests/fuzz/regressions/$$t \
+	    -artifact_prefix=$(FUZZ_DIR)/crashes/$$t- -print_final_stats=1 -max_len=65536 \
+	    $(if $(FUZZ_RUNS),-runs=$(FUZZ_RUNS),-max_total_time=$(FUZZ_SECONDS)) 2>&1 | \
+	    grep -E '^(stat::number_of_executed_units|stat::peak_rss_mb|==[0-9]+==ERROR|SUMMARY)|Done' ; \
+	done
+
 clean:
-	rm -rf $(BUILD_DIR) $(DIST_DIR)
+	rm -rf $(BUILD_DIR) $(FUZZ_DIR) $(DIST_DIR)

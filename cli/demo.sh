@@ -39,10 +39,18 @@ shots=("$OUT"/capture/images/0{00,02,05,09,14,18,20,23}.exr)
 oiiotool "${shots[@]}" --mosaic:pad=4 4x2 --colorconvert linear sRGB -o "$OUT/capture_sheet.png"
 oiiotool "${sweep[@]}" --mosaic:pad=4 8x2 -o "$OUT/relit_sheet.png"
 oiiotool "$OUT/capture/truth/normal.exr" --addc 1 --mulc 0.5 -d uint8 -o "$OUT/true_normals.png"
+
+echo "== convert: the same image for RTIViewer (.rti) and relight's web viewer, opened back relit"
+"$SL" convert "$OUT/coin.rexr" -o "$OUT/coin.rti"
+"$SL" convert "$OUT/coin.rexr" -o "$OUT/coin_web"
+"$SL" relight "$OUT/coin.rti" --light 0.4,0.3,0.866 -o "$OUT/rti_relit.png" > /dev/null
+"$SL" relight "$OUT/coin.rexr" --light 0.4,0.3,0.866 -o "$OUT/rexr_relit.png" > /dev/null
+oiiotool "$OUT/rexr_relit.png" "$OUT/rti_relit.png" --mosaic:pad=4 2x1 -o "$OUT/rexr_vs_rti.png"
 echo
 echo "demo: patterns       $OUT/plan/patterns/ (show them full screen, one per photo)"
 echo "demo: capture        $OUT/capture/ (images/*.exr, capture.json, lights.lp, truth/)"
 echo "demo: relightable    $OUT/coin.rexr"
 echo "demo: look at        $OUT/relit_sheet.png (8 azimuths x zenith 25/60 deg; top row 25 deg)"
 echo "demo:                $OUT/normals.png (fitted) vs $OUT/true_normals.png, and $OUT/capture_sheet.png"
+echo "demo: RTI tools     $OUT/coin.rti (RTIViewer), $OUT/coin_web/ (relight); $OUT/rexr_vs_rti.png compares them"
 echo "demo: in any OIIO app: OIIO_LIBRARY_PATH=$DIST/lib/screenlit/oiio-plugins iv \"$OUT/coin.rexr?light=0.5,0.3,0.8\""

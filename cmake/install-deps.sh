@@ -12,6 +12,10 @@ PACKAGES=(
   libeigen3-dev libjpeg-dev catch2 nlohmann-json3-dev libcli11-dev
   xvfb x11-apps xdotool netpbm fonts-dejavu-core
 )
+# `make fuzz` only: clang with libFuzzer and the sanitizer runtimes.
+if [ "${1:-}" = "--fuzz" ]; then
+  PACKAGES+=(clang libclang-rt-14-dev)
+fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do

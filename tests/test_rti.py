@@ -379,6 +379,23 @@ try:
                   "%s: one-line error naming the file (%s) in %.2f s" % (name, lines[0] if lines else "", dt))
             inp = oiio.ImageInput.open(path)
             check(inp is None and path in oiio.geterror(), "%s: the plugin refuses it cleanly" % name)
+        # Inputs a fuzzer once crashed on (tests/fuzz/regressions): a clean answer each.
+        reg = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fuzz", "regressions")
+        for sub in ("rti", "ptm"):
+            folder = os.path.join(reg, sub)
+            for name in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
+                r = run([SL, "info", os.path.join(folder, name)], ok=False)
+                check(r.returncode in (0, 1) and len(r.stderr.strip().splitlines()) <= 1,
+                      "fuzz regression %s/%s: exit %d, %s" % (sub, name, r.returncode, r.stderr.strip()[:80]))
+        folder = os.path.join(reg, "web")
+        for i, name in enumerate(sorted(os.listdir(folder)) if os.path.isdir(folder) else []):
+            web = os.path.join(tmp, "webreg%d" % i)
+            os.makedirs(web)
+            shutil.copy(os.path.join(folder, name), os.path.join(web, "info.json"))
+            r = run([SL, "info", web], ok=False)
+            lines = r.stderr.strip().splitlines()
+            check(r.returncode == 1 and len(lines) == 1 and "info.json" in lines[0],
+                  "fuzz regression web/%s: one-line error naming info.json (%s)" % (name, lines[0][:90] if lines else ""))
         # convert: never onto the input, never over an existing output without --force.
         r = run([SL, "convert", good, "-o", good], ok=False)
         check(r.returncode != 0 and open(good, "rb").read() == blob, "convert onto its input is refused, input intact")

@@ -10,8 +10,9 @@ namespace screenlit {
 nlohmann::json JsonReader::ParseText(const std::string& text, const std::string& source) {
     try {
         return nlohmann::json::parse(text);
-    } catch (const nlohmann::json::parse_error& e) {
-        // e.what() is "[json.exception.parse_error.101] parse error at line 3, column 5: ..."
+    } catch (const nlohmann::json::exception& e) {
+        // e.what() is "[json.exception.parse_error.101] parse error at line 3, column 5: ...";
+        // a number too large for a double ("1e7777") is out_of_range.406, found by fuzzing.
         std::string w = e.what();
         auto p = w.find("] ");
         throw Error(source + ": not valid JSON: " + (p == std::string::npos ? w : w.substr(p + 2)));

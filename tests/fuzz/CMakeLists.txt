@@ -1,0 +1,16 @@
+# libFuzzer targets (`make fuzz`): one per reader. Only configured with
+# -DSCREENLIT_FUZZ=ON and clang (the top-level CMakeLists then adds the sanitizer flags).
+foreach(reader rti ptm web)
+  if(reader STREQUAL "rti")
+    set(id 1)
+  elseif(reader STREQUAL "ptm")
+    set(id 2)
+  else()
+    set(id 3)
+  endif()
+  add_executable(fuzz_${reader} fuzz_rti_readers.cpp)
+  target_compile_definitions(fuzz_${reader} PRIVATE SCREENLIT_FUZZ_READER=${id})
+  target_compile_options(fuzz_${reader} PRIVATE -fsanitize=fuzzer)
+  target_link_options(fuzz_${reader} PRIVATE -fsanitize=fuzzer)
+  target_link_libraries(fuzz_${reader} PRIVATE screenlit::core OpenImageIO::OpenImageIO)
+endforeach()
