@@ -35,9 +35,11 @@ RunFn SetupConvert(CLI::App& cmd) {
             std::printf("  coefficients copied exactly from %s (%d terms, %s)\n", RelightableFormatName(r.from),
                         r.in_terms, r.in_encoding.c_str());
         else
-            std::printf("  refitted from %s (%d terms, %s) over %d light directions: rmse %.3f (0-255)\n",
+            std::printf("  refitted from %s (%d terms, %s) over %d light directions: rmse %.3f inside the sampled "
+                        "region (%d directions), %.3f over all (0-255%s)\n",
                         RelightableFormatName(r.from), r.in_terms, r.in_encoding.c_str(), r.refit_directions,
-                        r.refit_rmse);
+                        r.refit_rmse_inside, r.refit_inside_directions, r.refit_rmse,
+                        r.out_encoding == "srgb" ? ", as displayed" : "");
         if (r.quant.values)
             std::printf("  quantised to 8 bits: %llu of %llu coefficients clipped, largest step %.5f\n",
                         (unsigned long long)r.quant.clipped, (unsigned long long)r.quant.values, r.quant.max_step);

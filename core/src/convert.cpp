@@ -35,6 +35,11 @@ namespace {
 
 using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
+// The sRGB curve continued beyond [0, 1] (linear below 0, the power law above 1): the refit
+// follows a smooth function and the viewer's own clamp to 0..255 does the clipping, instead
+// of 16 terms chasing the kink of a clipped highlight.
+double SrgbEncodeExtended(double v) { return v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1 / 2.4) - 0.055; }
+
 // Maps source bands to target coefficients: exact copy (zero-padded) or a weighted
 // least-squares refit of the target basis to the relit, re-encoded source.
 class ModelMap {
@@ -74,8 +79,11 @@ public:
         m_B = B;
     }
     int Directions() const { return int(m_dirs.size()); }
+    int InsideDirections() const { return int(std::count(m_alpha.begin(), m_alpha.end(), 0.0)); }
 
     // coeff_out [Tt][3][px] from the source band.
+    // sq_err (optional): squared errors summed over [0] the directions inside the sampled
+    // region and [1] all directions.
     void Map(const RexrBand& b, std::vector<float>& out, double* sq_err) const {
         const int Ts = b.terms, Tt = m_dst.Terms();
         const size_t px = b.Pixels();
@@ -87,7 +95,7 @@ public:
         const bool src_disp = m_src.DisplayEncoded(), dst_disp = m_dst.DisplayEncoded();
         const int D = Directions();
         const int64_t chunks = int64_t((px + 255) / 256);
-        std::vector<double> err(size_t(chunks), 0.0);
+        std::vector<double> err(size_t(chunks) * 2, 0.0);
         ParallelFor(0, chunks, [&](int64_t ch) {
             const size_t p0 = size_t(ch) * 256, n = std::min<size_t>(256, px - p0);
             RowMat C(Ts, 3 * n);
@@ -111,20 +119,25 @@ public:
                         if (src_disp)
                             v = std::clamp(v, 0.0, 1.0);  // what the viewers show
                         if (src_disp != dst_disp)
-                            v = dst_disp ? LinearToSrgb(float(std::max(v, 0.0))) : SrgbToLinear(float(std::clamp(v, 0.0, 1.0)));
+                            v = dst_disp ? SrgbEncodeExtended(v) : SrgbToLinear(float(std::clamp(v, 0.0, 1.0)));
                     }
             }
             const RowMat Ct = m_P * V;
-            const RowMat R = m_B * Ct - V;
-            err[size_t(ch)] = R.squaredNorm();
+            // The error as displayed: a display-encoded target is clamped by its viewers.
+            const RowMat R = dst_disp ? RowMat((m_B * Ct).cwiseMax(0.0).cwiseMin(1.0) - V.cwiseMax(0.0).cwiseMin(1.0))
+                                      : RowMat(m_B * Ct - V);
+            err[size_t(ch) * 2 + 1] = R.squaredNorm();
+            for (int d = 0; d < D; ++d)
+                if (m_alpha[size_t(d)] == 0.0)
+                    err[size_t(ch) * 2] += R.row(d).squaredNorm();
             for (int k = 0; k < Tt; ++k)
                 for (int c = 0; c < 3; ++c)
                     for (size_t i = 0; i < n; ++i)
                         out[(size_t(k) * 3 + c) * px + p0 + i] = float(Ct(k, Eigen::Index(c * n + i)));
         });
         if (sq_err)
-            for (double e : err)
-                *sq_err += e;
+            for (size_t i = 0; i < err.size(); ++i)
+                sq_err[i % 2] += err[i];
     }
 
 private:
@@ -180,8 +193,8 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
     rep.out_terms = dst.Terms();
     const ModelMap map(src, dst, rep.exact);
     rep.refit_directions = rep.exact ? 0 : map.Directions();
-    double sq = 0.0;
-    uint64_t samples = 0;
+    double sq[2] = {0.0, 0.0};
+    uint64_t samples = 0;  // pixel-channels
 
     if (rep.to == RelightableFormat::Rexr) {
         // Keep the fitted normal and albedo where the values keep their meaning; otherwise
@@ -196,8 +209,8 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
             const int rows = std::min(64, src.height - y0);
             reader->ReadBand(y0, rows, sb);
             tb.Resize(y0, rows, src.width, dst.Terms());
-            map.Map(sb, tb.coeff, &sq);
-            samples += uint64_t(sb.Pixels()) * 3 * map.Directions();
+            map.Map(sb, tb.coeff, sq);
+            samples += uint64_t(sb.Pixels()) * 3;
             if (keep_lambert) {
                 tb.normal = sb.normal;
                 tb.albedo = sb.albedo;
@@ -233,9 +246,9 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
             if (y0 == 0 && samples)
                 counting = false;
             reader->ReadBand(y0, rows, sb);
-            map.Map(sb, coeff, counting ? &sq : nullptr);
+            map.Map(sb, coeff, counting ? sq : nullptr);
             if (counting)
-                samples += uint64_t(sb.Pixels()) * 3 * map.Directions();
+                samples += uint64_t(sb.Pixels()) * 3;
         };
         if (rep.to == RelightableFormat::Rti)
             rep.quant = WriteRti(out, info, band, opt.force);
@@ -244,8 +257,12 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
         else
             rep.quant = WriteRelightWeb(out, info, band, opt.force);
     }
-    if (!rep.exact && samples)
-        rep.refit_rmse = 255.0 * std::sqrt(sq / double(samples));
+    if (!rep.exact && samples) {
+        rep.refit_rmse = 255.0 * std::sqrt(sq[1] / double(samples * map.Directions()));
+        rep.refit_inside_directions = map.InsideDirections();
+        if (rep.refit_inside_directions)
+            rep.refit_rmse_inside = 255.0 * std::sqrt(sq[0] / double(samples * rep.refit_inside_directions));
+    }
     return rep;
 }
 

@@ -2,6 +2,7 @@
 #include "json_reader.h"
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 
@@ -76,9 +77,13 @@ int JsonReader::Int(int lo, int hi) const {
     if (!m_j.is_number_integer() && !(m_j.is_number() && std::floor(m_j.get<double>()) == m_j.get<double>()))
         Fail("expected an integer");
     double v = m_j.get<double>();
-    if (v < lo || v > hi)
-        Fail("value " + std::to_string(int64_t(v)) + " out of range [" + std::to_string(lo) + ", " +
-             std::to_string(hi) + "]");
+    if (v < lo || v > hi) {
+        // Printed as a double, not int64_t(v): a value beyond int64 (1e300) converts with undefined
+        // behaviour (found by fuzzing).
+        char buf[64];
+        std::snprintf(buf, sizeof buf, "%.17g", v);
+        Fail(std::string("value ") + buf + " out of range [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    }
     return int(v);
 }
 

@@ -26,7 +26,8 @@ struct ConvertReport {
     std::string in_encoding, out_encoding;
     int in_terms = 0, out_terms = 0;
     double refit_rmse = 0.0;          ///< 0–255: target model vs the relit source over the fit directions
-    int refit_directions = 0;
+    double refit_rmse_inside = 0.0;   ///< the same over the directions inside the sampled region
+    int refit_directions = 0, refit_inside_directions = 0;
     QuantReport quant;                ///< for .rti/.ptm/web
 };
 
