@@ -346,6 +346,18 @@ try:
             srgb = np.clip(np.where(ref <= 0.0031308, 12.92 * ref, 1.055 * np.power(np.clip(ref, 0, 1), 1 / 2.4) - 0.055), 0, 1)
             e = np.sqrt(((oiio.ImageBuf(got).get_pixels(oiio.FLOAT) - srgb) ** 2).mean()) * 255
             check(e <= 6.0, "%s relit like the source (rms %.3f <= 6)" % (os.path.basename(out), e))
+        # PTM -> HSH: a refit (the bases differ); the .rexr relights like the .ptm it came from.
+        r = run([SL, "convert", tmp + "/s.ptm", "-o", tmp + "/from_ptm.rexr"])
+        check("refitted from ptm" in r.stdout, "ptm -> rexr is a refit")
+        worst = 0.0
+        for i, l in enumerate(ls):
+            a, b = tmp + "/p%d.exr" % i, tmp + "/h%d.exr" % i
+            run([SL, "relight", tmp + "/s.ptm", "--light", ",".join(map(str, l)), "-o", a])
+            run([SL, "relight", tmp + "/from_ptm.rexr", "--light", ",".join(map(str, l)), "-o", b])
+            d = (oiio.ImageBuf(a).get_pixels(oiio.FLOAT) - oiio.ImageBuf(b).get_pixels(oiio.FLOAT)) * 255
+            worst = max(worst, np.sqrt((d ** 2).mean()))
+        print("ptm -> rexr: relit rms %.3f (0-255)" % worst)
+        check(worst <= 2.0, "the HSH refit of a PTM relights like it (rms %.3f <= 2)" % worst)
 
     elif CASE == "errors":
         good = os.path.join(tmp, "good.rti")
