@@ -9,11 +9,26 @@ add_executable(screenlit
   cmd_eval.cpp
   cmd_info.cpp
   cmd_convert.cpp
+  cmd_capture.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp
   cmd_bench.cpp
   cmd_study.cpp
   cmd_adapt.cpp
   cmd_graycard.cpp
 )
+# The capture page (web/) embedded into the executable: regenerated when a file changes.
+set(SCREENLIT_WEB_FILES ${PROJECT_SOURCE_DIR}/web/index.html ${PROJECT_SOURCE_DIR}/web/capture.js
+    ${PROJECT_SOURCE_DIR}/web/style.css)
+string(REPLACE ";" "|" _web_files "${SCREENLIT_WEB_FILES}")  # a list does not survive COMMAND
+add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp
+  COMMAND ${CMAKE_COMMAND} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp "-DFILES=${_web_files}"
+          -DNAMESPACE=screenlit::cli -P ${PROJECT_SOURCE_DIR}/cmake/EmbedFiles.cmake
+  DEPENDS ${SCREENLIT_WEB_FILES} ${PROJECT_SOURCE_DIR}/cmake/EmbedFiles.cmake
+  COMMENT "Embedding the capture page (web/)" VERBATIM)
+target_include_directories(screenlit PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+target_link_libraries(screenlit PRIVATE PkgConfig::HTTPLIB)
 target_compile_definitions(screenlit PRIVATE SCREENLIT_VERSION="${PROJECT_VERSION}")
 target_link_libraries(screenlit PRIVATE screenlit::core screenlit::ocio CLI11::CLI11 nlohmann_json::nlohmann_json
                       screenlit_warnings)

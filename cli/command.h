@@ -26,5 +26,6 @@ RunFn SetupStudy(CLI::App& cmd);
 RunFn SetupGraycard(CLI::App& cmd);
 RunFn SetupAdapt(CLI::App& cmd);
 RunFn SetupConvert(CLI::App& cmd);
+RunFn SetupCapture(CLI::App& cmd);
 
 }  // namespace screenlit::cli

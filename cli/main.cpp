@@ -32,6 +32,8 @@ const CommandEntry kCommands[] = {
     {"study", "the extrapolation study: fit within a cone, RMSE per zenith bin per model", screenlit::cli::SetupStudy},
     {"graycard", "white balance from a gray card: an OCIO config with a calibrated capture colour space",
      screenlit::cli::SetupGraycard},
+    {"capture", "capture from a web page: patterns on this screen, a webcam (or a tethered camera), then the fit",
+     screenlit::cli::SetupCapture},
     {"adapt", "adaptive capture: fit, measure, add smaller patches and a higher order until good enough",
      screenlit::cli::SetupAdapt},
     {"bench", "time fit against merely decoding the same photos; peak memory", screenlit::cli::SetupBench},

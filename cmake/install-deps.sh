@@ -9,9 +9,15 @@ PACKAGES=(
   libopenimageio-dev openimageio-tools python3-openimageio
   libopenexr-dev openexr python3-imath
   libopencolorio-dev opencolorio-tools
-  libeigen3-dev libjpeg-dev catch2 nlohmann-json3-dev libcli11-dev
+  libeigen3-dev libjpeg-dev libcpp-httplib-dev catch2 nlohmann-json3-dev libcli11-dev
   xvfb x11-apps xdotool netpbm fonts-dejavu-core
+  chromium
 )
+# The web capture test drives Chromium from Node (puppeteer-core, fetched by npm into the
+# build tree): Debian's nodejs and npm unless a Node is already there.
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  PACKAGES+=(nodejs npm)
+fi
 # `make fuzz` only: clang with libFuzzer and the sanitizer runtimes.
 if [ "${1:-}" = "--fuzz" ]; then
   PACKAGES+=(clang libclang-rt-14-dev)

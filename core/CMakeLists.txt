@@ -11,6 +11,7 @@ add_library(screenlit_core STATIC
   src/relight.cpp
   src/rti_formats.cpp
   src/sampled_region.cpp
+  src/shoot.cpp
   src/rexr.cpp
   src/image_io.cpp
   src/jpeg_codec.cpp

@@ -50,6 +50,11 @@ if(SCREENLIT_BUILD_TOOLS)
                      $<TARGET_FILE:screenlit> $<TARGET_FILE_DIR:rexr_imageio>
                      ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
   endforeach()
+  # The web capture page in headless Chromium (skipped, exit 77, without chromium/node/npm).
+  add_test(NAME web.capture
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/web/run.sh $<TARGET_FILE:screenlit>
+                   ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${CMAKE_BINARY_DIR}/web-test)
+  set_tests_properties(web.capture PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE TIMEOUT 900)
   # Gray card → OCIO config → calibrated fit, through ociocheck and oiiotool.
   foreach(case card fit sim errors)
     add_test(NAME color.${case}

@@ -1,0 +1,249 @@
+// SPDX-License-Identifier: MIT
+// End to end: `screenlit capture` + its page in headless Chromium with the fake camera.
+// A whole shoot (auto=1), the files it leaves, the relit preview and the download, the
+// security rules (token, one browser, upload checks, a finished shoot), a denied camera,
+// and a tethered-camera shoot driven by a command. Screenshots of the pattern and result
+// steps are written to WORKDIR for a person to look at.
+//   node capture_test.cjs SCREENLIT_EXE CONFIG WORKDIR CHROMIUM
+"use strict";
+const { spawn, execFileSync } = require("child_process");
+const fs = require("fs");
+const path = require("path");
+const puppeteer = require("puppeteer-core");
+
+const [SL, CONFIG, WORK, CHROMIUM] = process.argv.slice(2);
+const failures = [];
+function check(cond, what) {
+  console.log((cond ? "ok   " : "FAIL ") + what);
+  if (!cond) failures.push(what);
+}
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+function startServer(out, extra = []) {
+  return new Promise((resolve, reject) => {
+    const settle = extra.includes("--settle-ms") ? [] : ["--settle-ms", "30"];
+    const p = spawn(SL, ["capture", "--config", CONFIG, "--out", out, "--port", "0", ...settle, ...extra],
+      { stdio: ["ignore", "pipe", "pipe"] });
+    let text = "", err = "";
+    p.stdout.on("data", (d) => {
+      text += d;
+      const m = text.match(/screenlit: open (http:\/\/[^\s]+)/);
+      if (m && !p.url) { p.url = m[1]; resolve(p); }
+    });
+    p.stderr.on("data", (d) => { err += d; });
+    p.on("exit", (code) => { p.code = code; p.stderrText = err; if (!p.url) reject(new Error("server exited " + code + ": " + err)); });
+  });
+}
+const base = (url) => url.split("/?")[0];
+const tokenOf = (url) => new URL(url).searchParams.get("token");
+async function get(url, opts) { const r = await fetch(url, opts); return { status: r.status, body: Buffer.from(await r.arrayBuffer()) }; }
+async function status(srv) { return JSON.parse((await get(base(srv.url) + "/status?token=" + tokenOf(srv.url))).body); }
+async function waitFor(fn, ms, what) {
+  const until = Date.now() + ms;
+  for (;;) {
+    const v = await fn();
+    if (v) return v;
+    if (Date.now() > until) throw new Error("timed out waiting for " + what);
+    await sleep(200);
+  }
+}
+function stop(srv) {
+  return new Promise((resolve) => {
+    if (srv.code !== undefined) return resolve(srv.code);
+    srv.on("exit", (code) => resolve(code));
+    srv.kill("SIGTERM");
+  });
+}
+
+async function launch(userDir, fakeUi = true) {
+  return puppeteer.launch({
+    executablePath: CHROMIUM,
+    headless: true,
+    args: ["--headless", "--no-sandbox", "--disable-gpu", "--use-fake-device-for-media-stream",
+      ...(fakeUi ? ["--use-fake-ui-for-media-stream"] : []), "--disable-background-networking",
+      "--disable-component-update", "--disable-sync", "--no-first-run", "--user-data-dir=" + userDir,
+      "--window-size=1280,800"],
+    defaultViewport: { width: 1280, height: 800 },
+  });
+}
+
+(async () => {
+  fs.rmSync(path.join(WORK, "run"), { recursive: true, force: true });
+  const run = path.join(WORK, "run");
+  fs.mkdirSync(run, { recursive: true });
+
+  // ---- a denied camera: the page says so, the server keeps going ------------------------
+  {
+    const srv = await startServer(path.join(run, "denied"));
+    const browser = await launch(path.join(run, "chrome-denied"), false);
+    const page = await browser.newPage();
+    await page.browserContext().overridePermissions(base(srv.url), []);
+    await page.goto(srv.url + "&auto=1");
+    await waitFor(async () => (await page.$eval("#setup-message", (e) => e.textContent)).includes("No camera"), 20000, "the denial message");
+    const msg = await page.$eval("#setup-message", (e) => e.textContent);
+    await page.screenshot({ path: path.join(WORK, "capture_setup_denied.png") });
+    check(msg.includes("No camera"), "denied camera: the page says '" + msg.slice(0, 70) + "'");
+    const st = await status(srv);
+    check(st.state === "waiting" && /camera unavailable/.test(st.message), "denied camera: /status " + st.state + ", '" + st.message + "'");
+    await browser.close();
+    check((await stop(srv)) === 3, "denied camera: the server stops cleanly, shoot unfinished (exit 3)");
+  }
+
+  // ---- the whole shoot with the fake camera ----------------------------------------------
+  const out = path.join(run, "shoot");
+  const srv = await startServer(out);
+  const B = base(srv.url), T = tokenOf(srv.url);
+  check((await get(B + "/status")).status === 403, "no token: 403");
+  check((await get(B + "/status?token=" + "0".repeat(32))).status === 403, "wrong token: 403");
+  check((await get(B + "/api/plan?token=" + T)).status === 200, "the token opens the plan");
+
+  const browser = await launch(path.join(run, "chrome"));
+  const page = await browser.newPage();
+  const consoleErrors = [];
+  page.on("pageerror", (e) => consoleErrors.push(String(e)));
+  const t0 = Date.now();
+  await page.goto(srv.url + "&auto=1");
+  await waitFor(async () => (await status(srv)).captured >= 4, 60000, "4 photos");
+  await page.screenshot({ path: path.join(WORK, "capture_pattern.png") });
+  const session = await page.evaluate("session");
+
+  // Security while the shoot runs.
+  const claim = await get(B + "/api/claim?token=" + T, { method: "POST", body: "" });
+  check(claim.status === 409, "a second browser is refused while the first shoots (HTTP " + claim.status + ": " + claim.body.toString().slice(0, 60) + ")");
+  const post = (i, body, type, sess = session) => get(B + "/api/shot/" + i + "?token=" + T,
+    { method: "POST", body, headers: { "Content-Type": type, "X-Screenlit-Session": sess } });
+  check((await post(1, "x", "image/png", "not-the-session")).status === 409, "an upload without the session: 409");
+  check((await post(1, "hello", "text/plain")).status === 415, "an upload that is not an image type: 415");
+  const bad = await post(1, Buffer.from("not a png at all"), "image/png");
+  check(bad.status === 400 && /not a PNG/.test(bad.body), "bytes that are not an image: 400 (" + bad.body.toString().slice(0, 60) + ")");
+  const tiny = Buffer.from("iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mNk+M9QDwADhgGAWjR9awAAAABJRU5ErkJggg==", "base64");
+  const wrong = await post(1, tiny, "image/png");
+  check(wrong.status === 400 && /did the camera change/.test(wrong.body), "a photo of the wrong size: 400 (" + wrong.body.toString().slice(0, 70) + ")");
+  const huge = await post(2, Buffer.alloc(80 << 20, 1), "image/png");
+  check(huge.status === 413 || huge.status === 400, "an 80 MiB upload is refused (HTTP " + huge.status + ")");
+  check((await get(B + "/api/shot/99999?token=" + T, { method: "POST", body: tiny,
+    headers: { "Content-Type": "image/png", "X-Screenlit-Session": session } })).status === 400, "an index outside the plan: 400");
+
+  const done = await waitFor(async () => { const s = await status(srv); return s.state === "done" || s.state === "error" ? s : null; }, 240000, "the fit");
+  check(done.state === "done", "the shoot is fitted: " + done.state + " (" + done.message + ") in " + ((Date.now() - t0) / 1000).toFixed(1) + " s");
+  await page.waitForFunction(() => { const i = document.getElementById("relit"); return i && i.naturalWidth > 0; }, { timeout: 60000 });
+  // Drag the light on the hemisphere: the preview follows.
+  const box = await (await page.$("#hemisphere")).boundingBox();
+  await page.mouse.move(box.x + box.width * 0.5, box.y + box.height * 0.5);
+  await page.mouse.down();
+  await page.mouse.move(box.x + box.width * 0.25, box.y + box.height * 0.3, { steps: 4 });
+  await page.mouse.up();
+  // Dragged to (-0.5, +0.4): left and up in the image.
+  const readout = await waitFor(async () => {
+    const t = await page.$eval("#light-readout", (e) => e.textContent);
+    const v = t.replace("light ", "").split(",").map(Number);
+    return Math.abs(v[0] + 0.5) < 0.05 && Math.abs(v[1] - 0.4) < 0.05 ? t : null;
+  }, 20000, "the dragged light");
+  check(true, "the hemisphere widget follows the drag: " + readout);
+  await sleep(1500);
+  await page.screenshot({ path: path.join(WORK, "capture_result.png") });
+  check(consoleErrors.length === 0, "no script errors on the page (" + consoleErrors.join("; ") + ")");
+
+  // What the shoot left: capture.json and every photo it names.
+  const manifest = JSON.parse(fs.readFileSync(path.join(out, "capture.json")));
+  const files = manifest.shots.map((s) => s.file).concat(manifest.black_frame ? [manifest.black_frame.file] : []);
+  const missing = files.filter((f) => !fs.existsSync(path.join(out, f)));
+  check(files.length === 25 && missing.length === 0, files.length + " photos named in capture.json, " + missing.length + " missing");
+  const relit = await get(B + "/api/relit.png?light=0.3,0.2,0.93&token=" + T);
+  check(relit.status === 200 && relit.body.slice(1, 4).toString() === "PNG", "the relit preview is served (" + relit.body.length + " bytes)");
+  const rexr = await get(B + "/api/result.rexr?token=" + T);
+  check(rexr.status === 200 && rexr.body.readUInt32LE(0) === 20000630, "the .rexr downloads (" + rexr.body.length + " bytes, EXR magic)");
+  const late = await post(1, tiny, "image/png");
+  check(late.status === 409 && /finished/.test(late.body), "a finished shoot takes no more photos: 409");
+  await browser.close();
+  check((await stop(srv)) === 0, "the server stops with exit 0 after a finished shoot");
+  try {
+    execFileSync(SL, ["capture", "--config", CONFIG, "--out", out, "--port", "0"], { stdio: "pipe" });
+    check(false, "a finished shoot is not restarted");
+  } catch (e) {
+    check(e.status === 1 && /finished/.test(e.stderr.toString()), "a finished shoot is not restarted: " + e.stderr.toString().trim());
+  }
+
+  // ---- a tethered camera: the server runs the command per pattern ---------------------------
+  {
+    const photo = path.join(out, files[1]);
+    const out2 = path.join(run, "tethered");
+    const cmd = "oiiotool " + photo + " --ch R,G,B -o {file}";
+    const s2 = await startServer(out2, ["--camera-command", cmd]);
+    const B2 = base(s2.url), T2 = tokenOf(s2.url);
+    const sess = JSON.parse((await get(B2 + "/api/claim?token=" + T2, { method: "POST", body: "" })).body).session;
+    const plan = JSON.parse((await get(B2 + "/api/plan?token=" + T2)).body);
+    check(plan.mode === "camera", "with --camera-command the page is told to trigger, not upload");
+    let ok = true;
+    for (const it of plan.items) {
+      const r = await get(B2 + "/api/trigger/" + it.index + "?token=" + T2, { method: "POST", body: "", headers: { "X-Screenlit-Session": sess } });
+      ok = ok && r.status === 200;
+    }
+    check(ok, "every trigger ran the command and stored its photo");
+    await get(B2 + "/api/finish?token=" + T2, { method: "POST", body: "", headers: { "X-Screenlit-Session": sess } });
+    const st = await waitFor(async () => { const s = await status(s2); return s.state === "done" || s.state === "error" ? s : null; }, 120000, "the tethered fit");
+    check(st.state === "done", "the tethered shoot is fitted: " + st.message);
+    const m2 = JSON.parse(fs.readFileSync(path.join(out2, "capture.json")));
+    check(m2.shots.every((s) => s.file.endsWith(".jpg") && fs.existsSync(path.join(out2, s.file))), "the camera's photos are stored under the plan's names (.jpg)");
+    await stop(s2);
+  }
+
+  // ---- a camera that sees what the screen shows: the simulator's photos -----------------
+  // The page's getUserMedia is replaced by a canvas stream that shows, for the pattern on
+  // screen, the simulator's photo of a glossy relief under that pattern (the same plan). The
+  // shoot's fit must then match a direct `screenlit fit` of those photos.
+  {
+    const sim = path.join(run, "sim");
+    execFileSync(SL, ["simulate", "--config", CONFIG, "--scene", "relief", "--material", "glossy",
+      "--photo-format", "png", "--out", sim], { stdio: "pipe" });
+    execFileSync(SL, ["fit", path.join(sim, "capture.json"), "-o", path.join(run, "direct.rexr")], { stdio: "pipe" });
+    const simManifest = JSON.parse(fs.readFileSync(path.join(sim, "capture.json")));
+    const photos = [simManifest.black_frame.file].concat(simManifest.shots.map((s) => s.file))
+      .map((f) => "data:image/png;base64," + fs.readFileSync(path.join(sim, f)).toString("base64"));
+    const out3 = path.join(run, "simshoot");
+    const s3 = await startServer(out3, ["--settle-ms", "400"]);
+    const b3 = await launch(path.join(run, "chrome-sim"));
+    const p3 = await b3.newPage();
+    await p3.evaluateOnNewDocument((photos) => {
+      const imgs = photos.map((src) => { const i = new Image(); i.src = src; return i; });
+      navigator.mediaDevices.getUserMedia = async () => {
+        const c = document.createElement("canvas");
+        c.width = 256; c.height = 192;
+        const g = c.getContext("2d");
+        const draw = () => {
+          const p = document.getElementById("pattern");
+          const m = p && (p.getAttribute("src") || "").match(/pattern\/(\d+)/);
+          if (m && imgs[+m[1]].complete) g.drawImage(imgs[+m[1]], 0, 0);
+          requestAnimationFrame(draw);
+        };
+        draw();
+        return c.captureStream(30);
+      };
+    }, photos);
+    await p3.goto(s3.url + "&auto=1");
+    const st = await waitFor(async () => { const s = await status(s3); return s.state === "done" || s.state === "error" ? s : null; }, 240000, "the simulated shoot");
+    check(st.state === "done", "the shoot through a simulated camera is fitted: " + st.message);
+    await p3.waitForFunction(() => { const i = document.getElementById("relit"); return i && i.naturalWidth > 0; }, { timeout: 60000 });
+    await sleep(1000);
+    await p3.screenshot({ path: path.join(WORK, "capture_result_sim.png") });
+    await b3.close();
+    await stop(s3);
+    // Relit by both, compared (0-255 of linear values).
+    const L = "0.3,0.2,0.93";
+    execFileSync(SL, ["relight", path.join(out3, "result.rexr"), "--light", L, "-o", path.join(run, "web.exr")]);
+    execFileSync(SL, ["relight", path.join(run, "direct.rexr"), "--light", L, "-o", path.join(run, "direct.exr")]);
+    const rms = Number(execFileSync("/usr/bin/python3", ["-c",
+      "import sys, numpy as np, OpenImageIO as o\n" +
+      "a, b = (o.ImageBuf(f).get_pixels(o.FLOAT) for f in sys.argv[1:3])\n" +
+      "print(255 * float(np.sqrt(((a - b) ** 2).mean())))", path.join(run, "web.exr"), path.join(run, "direct.exr")],
+      { encoding: "utf8" }));
+    // Same photos, same fit: only what the browser does to a frame (canvas → stream →
+    // ImageCapture → PNG) can differ; in Chromium that path is lossless.
+    console.log("web shoot vs direct fit, relit at " + L + ": RMS " + rms.toFixed(3) + " (0-255)");
+    check(rms < 3.0, "the web shoot's fit matches a direct fit of the same photos (RMS " + rms.toFixed(3) + " < 3)");
+  }
+
+  console.log("screenshots: " + path.join(WORK, "capture_pattern.png") + " " + path.join(WORK, "capture_result.png") +
+    " " + path.join(WORK, "capture_result_sim.png"));
+  if (failures.length) { console.log(failures.length + " check(s) failed"); process.exit(1); }
+})().catch((e) => { console.log("FAIL " + e.stack); process.exit(1); });
