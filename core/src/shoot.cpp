@@ -119,7 +119,7 @@ void Shoot::LoadItems() {
         it.done = fs::exists(m_round_dir + "/" + it.file);
         m_items.push_back(it);
     };
-    if (J.Has("black_frame"))
+    if (J.Has("black_frame") && !J.At("black_frame").Raw().is_null())  // later adaptive rounds: null
         add(J.At("black_frame"), "black frame", 1.0, 0.0);
     const JsonReader shots = J.At("shots");
     const size_t n = shots.Size();

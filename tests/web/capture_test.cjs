@@ -243,6 +243,38 @@ async function launch(userDir, fakeUi = true) {
     check(rms < 3.0, "the web shoot's fit matches a direct fit of the same photos (RMS " + rms.toFixed(3) + " < 3)");
   }
 
+  // ---- adaptive: the page asks for the next round after each fit ------------------------
+  // Driven over HTTP as the page does; the "camera" gives a different noise image per shot,
+  // so the cross-validated error stays high and the loop asks for a second round.
+  {
+    const out4 = path.join(run, "adaptive");
+    const s4 = await startServer(out4, ["--adaptive", "--threshold", "1", "--max-samples", "18"]);
+    const B4 = base(s4.url), T4 = tokenOf(s4.url);
+    const sess = JSON.parse((await get(B4 + "/api/claim?token=" + T4, { method: "POST", body: "" })).body).session;
+    const hdr = { "X-Screenlit-Session": sess };
+    const noise = (i) => {
+      const f = path.join(run, "noise" + i + ".png");
+      execFileSync("oiiotool", ["--pattern", "noise:type=uniform:min=0.1:max=0.9:seed=" + (i + 1), "64x48", "3", "-d", "uint8", "-o", f]);
+      return fs.readFileSync(f);
+    };
+    const shootRound = async () => {
+      const plan = JSON.parse((await get(B4 + "/api/plan?token=" + T4)).body);
+      for (const it of plan.items)
+        await get(B4 + "/api/shot/" + it.index + "?token=" + T4,
+          { method: "POST", body: noise(plan.round * 100 + it.index), headers: Object.assign({ "Content-Type": "image/png" }, hdr) });
+      await get(B4 + "/api/finish?token=" + T4, { method: "POST", body: "", headers: hdr });
+      return waitFor(async () => { const s = await status(s4); return s.state !== "fitting" ? s : null; }, 120000, "an adaptive round");
+    };
+    const r1 = await shootRound();
+    check(["waiting", "capturing"].includes(r1.state) && r1.round === 2 && r1.captured === 0 && r1.total === 10,
+      "adaptive: after round 1 the server asks for round 2 (" + r1.total + " new photos: " + r1.message + ")");
+    check(fs.existsSync(path.join(out4, "round_2", "capture.json")), "adaptive: round_2/ holds the next round's plan");
+    const r2 = await shootRound();
+    check(r2.state === "done", "adaptive: stops at --max-samples 18 after round 2 and writes the best round (" + r2.message + ")");
+    check(fs.existsSync(path.join(out4, "result.rexr")), "adaptive: result.rexr written");
+    await stop(s4);
+  }
+
   console.log("screenshots: " + path.join(WORK, "capture_pattern.png") + " " + path.join(WORK, "capture_result.png") +
     " " + path.join(WORK, "capture_result_sim.png"));
   if (failures.length) { console.log(failures.length + " check(s) failed"); process.exit(1); }
