@@ -145,7 +145,7 @@ bool RexrInput::open(const std::string& name, ImageSpec& newspec, const ImageSpe
     const auto format = screenlit::DetectRelightableFormat(filename);
     if (format != screenlit::RelightableFormat::Rexr && format != screenlit::RelightableFormat::Rti &&
         format != screenlit::RelightableFormat::Ptm) {
-        errorfmt("{}: not a relightable image (no .rexr/EXR, #HSH1.2 or PTM_1.x magic)", filename);
+        errorfmt("{}: not a relightable image (no EXR magic number, nor #HSH1.2 or PTM_1.x)", filename);
         return false;
     }
     try {

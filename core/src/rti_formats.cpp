@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -588,6 +589,16 @@ std::unique_ptr<RelightableReader> OpenRelightable(const std::string& path) {
     std::error_code ec;
     if (!fs::exists(path, ec))
         throw Error(path + ": cannot open file");
+    // Named for one of them: say what that one needs.
+    std::string ext = fs::path(path).extension().string();
+    for (char& c : ext)
+        c = char(std::tolower((unsigned char)c));
+    if (ext == ".rexr" || ext == ".exr")
+        throw Error(path + ": not an OpenEXR file (no EXR magic number)");
+    if (ext == ".rti")
+        throw Error(path + ": not an HSH .rti file (it must start with #HSH1.2)");
+    if (ext == ".ptm")
+        throw Error(path + ": not a .ptm file (it must start with PTM_1.1 or PTM_1.2)");
     throw Error(path + ": not a relightable image (.rexr, .rti HSH, .ptm, or a relight web folder)");
 }
 
