@@ -107,8 +107,8 @@ std::vector<std::string> SetupSteps(const CaptureConfig& cfg, bool webcam) {
                   m.width_mm, m.height_mm, m.width_px, m.height_px);
     s.push_back(buf);
     std::snprintf(buf, sizeof buf,
-                  "Lay the object flat, its centre %.0f mm in front of the screen's centre and facing it (the plan's "
-                  "object point).",
+                  "Put the object %.0f mm from the screen's centre, facing the screen (the configuration's object point; "
+                  "the screen's plane as in the configuration).",
                   Length(m.center_mm));
     s.push_back(buf);
     std::snprintf(buf, sizeof buf, "%s at (%.0f, %.0f, %.0f) mm from the object, looking at it, %.0f mm of the object across the frame.",
@@ -243,6 +243,7 @@ int RunCapture(const CaptureArgs& a) {
                    {"settle_ms", a.settle_ms},
                    {"round", shoot.Status().round},
                    {"brightest", brightest},
+                   {"monitor_px", {shoot.Config().monitors[0].width_px, shoot.Config().monitors[0].height_px}},
                    {"setup", SetupSteps(shoot.Config(), webcam)},
                    {"items", list}});
     });
@@ -372,6 +373,8 @@ int RunCapture(const CaptureArgs& a) {
     g_server = &svr;
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
+    // A file-size limit (ulimit -f) must fail a write with EFBIG, not kill the server.
+    std::signal(SIGXFSZ, SIG_IGN);
     svr.listen_after_bind();
     g_server = nullptr;
     if (worker.joinable())

@@ -76,6 +76,15 @@ async function setup() {
     li.textContent = s;
     steps.appendChild(li);
   }
+  // The patterns are stretched to this screen: its shape must be the monitor's.
+  const sw = Math.round(screen.width * devicePixelRatio), sh = Math.round(screen.height * devicePixelRatio);
+  const li = document.createElement("li");
+  const want = plan.monitor_px[0] / plan.monitor_px[1], have = sw / sh;
+  li.textContent = "This screen is " + sw + " x " + sh + " pixels" + (Math.abs(have / want - 1) > 0.02
+    ? ": not the shape of the configured monitor, so the patches would land elsewhere than planned. Use the monitor of the configuration."
+    : ".");
+  if (Math.abs(have / want - 1) > 0.02) li.className = "warn";
+  steps.appendChild(li);
   if (plan.mode === "webcam") {
     try {
       stream = await navigator.mediaDevices.getUserMedia({

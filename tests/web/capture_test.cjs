@@ -124,24 +124,44 @@ async function launch(userDir, fakeUi = true) {
   check((await get(B + "/api/shot/99999?token=" + T, { method: "POST", body: tiny,
     headers: { "Content-Type": "image/png", "X-Screenlit-Session": session } })).status === 400, "an index outside the plan: 400");
 
+  // A closed tab: the photos taken stay; after 10 s another browser takes the shoot over
+  // and resumes at the first missing photo.
+  await browser.close();
+  const mid = await status(srv);
+  check(mid.state === "capturing" && mid.captured > 0 && mid.captured < 25, "tab closed mid-shoot: " + mid.captured + " of 25 kept");
+  const early = await launch(path.join(run, "chrome-early"));
+  const earlyPage = await early.newPage();
+  await earlyPage.goto(srv.url + "&auto=1");
+  await waitFor(async () => (await earlyPage.$eval("#setup-message", (e) => e.textContent)).length > 0, 20000, "the early page");
+  const refused = await earlyPage.$eval("#setup-message", (e) => e.textContent);
+  check(/cannot start here/.test(refused), "a new tab within 10 s of the old one is refused: '" + refused.slice(0, 80) + "'");
+  await early.close();
+  await sleep(10500);
+  const browser2 = await launch(path.join(run, "chrome2"));
+  const page2 = await browser2.newPage();
+  page2.on("pageerror", (e) => consoleErrors.push(String(e)));
+  await page2.goto(srv.url + "&auto=1");
   const done = await waitFor(async () => { const s = await status(srv); return s.state === "done" || s.state === "error" ? s : null; }, 240000, "the fit");
+  const resumed = await page2.$eval("#setup-message", (e) => e.textContent);
+  const session2 = await page2.evaluate("session");
+  check(/^Resuming: \d+ of 25/.test(resumed), "the new tab resumes: '" + resumed + "'");
   check(done.state === "done", "the shoot is fitted: " + done.state + " (" + done.message + ") in " + ((Date.now() - t0) / 1000).toFixed(1) + " s");
-  await page.waitForFunction(() => { const i = document.getElementById("relit"); return i && i.naturalWidth > 0; }, { timeout: 60000 });
+  await page2.waitForFunction(() => { const i = document.getElementById("relit"); return i && i.naturalWidth > 0; }, { timeout: 60000 });
   // Drag the light on the hemisphere: the preview follows.
-  const box = await (await page.$("#hemisphere")).boundingBox();
-  await page.mouse.move(box.x + box.width * 0.5, box.y + box.height * 0.5);
-  await page.mouse.down();
-  await page.mouse.move(box.x + box.width * 0.25, box.y + box.height * 0.3, { steps: 4 });
-  await page.mouse.up();
+  const box = await (await page2.$("#hemisphere")).boundingBox();
+  await page2.mouse.move(box.x + box.width * 0.5, box.y + box.height * 0.5);
+  await page2.mouse.down();
+  await page2.mouse.move(box.x + box.width * 0.25, box.y + box.height * 0.3, { steps: 4 });
+  await page2.mouse.up();
   // Dragged to (-0.5, +0.4): left and up in the image.
   const readout = await waitFor(async () => {
-    const t = await page.$eval("#light-readout", (e) => e.textContent);
+    const t = await page2.$eval("#light-readout", (e) => e.textContent);
     const v = t.replace("light ", "").split(",").map(Number);
     return Math.abs(v[0] + 0.5) < 0.05 && Math.abs(v[1] - 0.4) < 0.05 ? t : null;
   }, 20000, "the dragged light");
   check(true, "the hemisphere widget follows the drag: " + readout);
   await sleep(1500);
-  await page.screenshot({ path: path.join(WORK, "capture_result.png") });
+  await page2.screenshot({ path: path.join(WORK, "capture_result.png") });
   check(consoleErrors.length === 0, "no script errors on the page (" + consoleErrors.join("; ") + ")");
 
   // What the shoot left: capture.json and every photo it names.
@@ -153,9 +173,9 @@ async function launch(userDir, fakeUi = true) {
   check(relit.status === 200 && relit.body.slice(1, 4).toString() === "PNG", "the relit preview is served (" + relit.body.length + " bytes)");
   const rexr = await get(B + "/api/result.rexr?token=" + T);
   check(rexr.status === 200 && rexr.body.readUInt32LE(0) === 20000630, "the .rexr downloads (" + rexr.body.length + " bytes, EXR magic)");
-  const late = await post(1, tiny, "image/png");
+  const late = await post(1, tiny, "image/png", session2);
   check(late.status === 409 && /finished/.test(late.body), "a finished shoot takes no more photos: 409");
-  await browser.close();
+  await browser2.close();
   check((await stop(srv)) === 0, "the server stops with exit 0 after a finished shoot");
   try {
     execFileSync(SL, ["capture", "--config", CONFIG, "--out", out, "--port", "0"], { stdio: "pipe" });
@@ -241,6 +261,30 @@ async function launch(userDir, fakeUi = true) {
     // ImageCapture → PNG) can differ; in Chromium that path is lossless.
     console.log("web shoot vs direct fit, relit at " + L + ": RMS " + rms.toFixed(3) + " (0-255)");
     check(rms < 3.0, "the web shoot's fit matches a direct fit of the same photos (RMS " + rms.toFixed(3) + " < 3)");
+  }
+
+  // ---- a full disk (a 300 KiB file-size limit): the photo is refused with 507, nothing half-written
+  {
+    const out5 = path.join(run, "fulldisk");
+    const s5 = await new Promise((resolve, reject) => {
+      const p = spawn("bash", ["-c", "ulimit -f 300; exec \"$0\" capture --config \"$1\" --out \"$2\" --port 0", SL, CONFIG, out5],
+        { stdio: ["ignore", "pipe", "pipe"] });
+      let text = "";
+      p.stdout.on("data", (d) => { text += d; const m = text.match(/screenlit: open (http:\/\/[^\s]+)/); if (m && !p.url) { p.url = m[1]; resolve(p); } });
+      p.on("exit", (code) => { p.code = code; if (!p.url) reject(new Error("server exited " + code)); });
+    });
+    const B5 = base(s5.url), T5 = tokenOf(s5.url);
+    const sess = JSON.parse((await get(B5 + "/api/claim?token=" + T5, { method: "POST", body: "" })).body).session;
+    const big = path.join(run, "big.png");
+    execFileSync("oiiotool", ["--pattern", "noise:type=uniform:min=0:max=1:seed=3", "640x480", "3", "-d", "uint8", "-o", big]);
+    const r = await get(B5 + "/api/shot/0?token=" + T5, { method: "POST", body: fs.readFileSync(big),
+      headers: { "Content-Type": "image/png", "X-Screenlit-Session": sess } });
+    check(r.status === 507 && /disk full/.test(r.body), "a full disk: HTTP " + r.status + " " + r.body.toString().slice(0, 90));
+    const left = fs.readdirSync(path.join(out5, "images"));
+    check(left.length === 0, "a full disk leaves no file in images/ (" + left.join(",") + ")");
+    const st = await status(s5);
+    check(st.captured === 0 && st.state === "waiting", "a full disk: the shoot is unchanged (" + st.state + ", " + st.captured + ")");
+    await stop(s5);
   }
 
   // ---- adaptive: the page asks for the next round after each fit ------------------------
