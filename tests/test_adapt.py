@@ -18,18 +18,13 @@ import subprocess
 import sys
 import tempfile
 
-import numpy as np
 import OpenImageIO as oiio
+
+import checks
+from checks import check
 
 SL, CONFIG, CASE = sys.argv[1:4]
 ENV = dict(os.environ, SCREENLIT_NO_PROGRESS="1")
-failures = []
-
-
-def check(cond, what):
-    print(("ok   " if cond else "FAIL ") + what)
-    if not cond:
-        failures.append(what)
 
 
 def run(args):
@@ -185,5 +180,4 @@ try:
         raise SystemExit("unknown case " + CASE)
 finally:
     shutil.rmtree(tmp, ignore_errors=True)
-if failures:
-    raise SystemExit("%d check(s) failed" % len(failures))
+checks.finish()

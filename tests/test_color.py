@@ -19,29 +19,14 @@ import tempfile
 import numpy as np
 import OpenImageIO as oiio
 
+import checks
+from checks import check, run, srgb_encode
+
 SL, CONFIG, CASE = sys.argv[1:4]
 ENV = dict(os.environ, SCREENLIT_NO_PROGRESS="1")
 ENV.pop("OCIO", None)
+checks.ENV = ENV
 TINT = np.array([1.3, 1.0, 0.62], np.float32)  # a warm webcam white balance under a bluish monitor
-failures = []
-
-
-def check(cond, what):
-    print(("ok   " if cond else "FAIL ") + what)
-    if not cond:
-        failures.append(what)
-
-
-def run(args, ok=True):
-    r = subprocess.run(args, env=ENV, capture_output=True, text=True)
-    if ok and r.returncode != 0:
-        raise SystemExit("command failed: %s\n%s%s" % (" ".join(args), r.stdout, r.stderr))
-    return r
-
-
-def srgb_encode(a):
-    a = np.clip(a, 0, 1)
-    return np.where(a <= 0.0031308, 12.92 * a, 1.055 * np.power(a, 1 / 2.4) - 0.055)
 
 
 def write_png8(path, linear):
@@ -244,5 +229,4 @@ try:
         raise SystemExit("unknown case " + CASE)
 finally:
     shutil.rmtree(tmp, ignore_errors=True)
-if failures:
-    raise SystemExit("%d check(s) failed" % len(failures))
+checks.finish()

@@ -15,24 +15,14 @@ import threading
 import numpy as np
 import OpenImageIO as oiio
 
+import checks
+from checks import check, run
+
 SL, PLUGIN_DIR, CONFIG, CASE = sys.argv[1:5]
 ENV = dict(os.environ, OIIO_LIBRARY_PATH=PLUGIN_DIR, SCREENLIT_NO_PROGRESS="1")
 ENV.pop("SCREENLIT_LIGHT", None)
 oiio.attribute("plugin_searchpath", PLUGIN_DIR)
-failures = []
-
-
-def check(cond, what):
-    print(("ok   " if cond else "FAIL ") + what)
-    if not cond:
-        failures.append(what)
-
-
-def run(args, env=ENV, ok=True):
-    r = subprocess.run(args, env=env, capture_output=True, text=True)
-    if ok and r.returncode != 0:
-        raise SystemExit("command failed: %s\n%s%s" % (" ".join(args), r.stdout, r.stderr))
-    return r
+checks.ENV = ENV
 
 
 def pixels(path, config=None, subimage=0):
@@ -211,5 +201,5 @@ try:
 finally:
     shutil.rmtree(tmp, ignore_errors=True)
 
-print("%d passed, %d failed" % (0, len(failures)) if failures else "all checks passed")
-sys.exit(1 if failures else 0)
+checks.finish()
+print("all checks passed")

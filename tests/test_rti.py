@@ -12,7 +12,6 @@ import json
 import os
 import shutil
 import struct
-import subprocess
 import sys
 import tempfile
 import time
@@ -20,26 +19,16 @@ import time
 import numpy as np
 import OpenImageIO as oiio
 
+import checks
+from checks import check, run, srgb_encode
+
 SL, PLUGIN_DIR, CONFIG, CASE = sys.argv[1:5]
 ENV = dict(os.environ, OIIO_LIBRARY_PATH=PLUGIN_DIR, SCREENLIT_NO_PROGRESS="1")
 ENV.pop("SCREENLIT_LIGHT", None)
 oiio.attribute("plugin_searchpath", PLUGIN_DIR)
-failures = []
+checks.ENV = ENV
 rng = np.random.default_rng(7)
 W, H = 40, 24  # W % 8 == 0, as RTIViewer wants for JPEG PTMs
-
-
-def check(cond, what):
-    print(("ok   " if cond else "FAIL ") + what)
-    if not cond:
-        failures.append(what)
-
-
-def run(args, ok=True):
-    r = subprocess.run(args, env=ENV, capture_output=True, text=True)
-    if ok and r.returncode != 0:
-        raise SystemExit("command failed: %s\n%s%s" % (" ".join(args), r.stdout, r.stderr))
-    return r
 
 
 def plugin_read(path, light, mode="relit"):
@@ -151,7 +140,6 @@ def write_ptm(path, fmt, version="PTM_1.2"):
     jpeg = "JPEG" in fmt
     a_bytes = smooth_bytes((H, W, 6)) if lrgb else smooth_bytes((3, H, W, 6))
     rgb = smooth_bytes((H, W, 3)) if lrgb else None
-    flip = lambda img: img[::-1] if img.ndim == 3 or lrgb else img[:, ::-1]  # stored bottom row first
     with open(path, "wb") as f:
         f.write(ptm_header(fmt, scale, bias, version))
         if not jpeg:
@@ -331,8 +319,7 @@ try:
         worst = 0.0
         for i, l in enumerate(ls):
             ref = oiio.ImageBuf(tmp + "/ref%d.exr" % i).get_pixels(oiio.FLOAT)
-            srgb = np.where(ref <= 0.0031308, 12.92 * ref, 1.055 * np.power(np.clip(ref, 0, 1), 1 / 2.4) - 0.055)
-            srgb = np.clip(srgb, 0, 1)
+            srgb = srgb_encode(ref)
             _, got = plugin_read(tmp + "/d.rti", l, "hsh")
             worst = max(worst, np.sqrt(((got - srgb) ** 2).mean()) * 255)
         print("display .rti vs sRGB of the relit .rexr: worst rms %.3f (0-255)" % worst)
@@ -343,7 +330,7 @@ try:
             got = tmp + "/%s.exr" % os.path.basename(out)
             run([SL, "relight", out, "--light", "0.25,0.15,0.956", "-o", got])
             ref = oiio.ImageBuf(tmp + "/ref1.exr").get_pixels(oiio.FLOAT)
-            srgb = np.clip(np.where(ref <= 0.0031308, 12.92 * ref, 1.055 * np.power(np.clip(ref, 0, 1), 1 / 2.4) - 0.055), 0, 1)
+            srgb = srgb_encode(ref)
             e = np.sqrt(((oiio.ImageBuf(got).get_pixels(oiio.FLOAT) - srgb) ** 2).mean()) * 255
             check(e <= 6.0, "%s relit like the source (rms %.3f <= 6)" % (os.path.basename(out), e))
         # PTM -> HSH: a refit (the bases differ); the .rexr relights like the .ptm it came from.
@@ -425,6 +412,4 @@ try:
 finally:
     shutil.rmtree(tmp, ignore_errors=True)
 
-if failures:
-    print("%d check(s) failed" % len(failures))
-    sys.exit(1)
+checks.finish()

@@ -661,15 +661,22 @@ namespace {
 
 constexpr int kWriteBand = 64;
 
-// Per-term [min, max] over all pixels and channels (.rti, .ptm), or per term and channel (web).
-std::vector<std::pair<float, float>> Ranges(const LegacyWriteInfo& info, const CoeffBandFn& band, bool per_channel) {
-    const int T = info.terms, C = per_channel ? 3 : 1;
-    std::vector<std::pair<float, float>> r(size_t(T) * C, {INFINITY, -INFINITY});
+// The writers' one walk over the coefficient bands: f(y0, rows, pixels, coeff).
+template <class F>
+void ForEachBand(const LegacyWriteInfo& info, const CoeffBandFn& band, F&& f) {
     std::vector<float> coeff;
     for (int y0 = 0; y0 < info.height; y0 += kWriteBand) {
         const int rows = std::min(kWriteBand, info.height - y0);
         band(y0, rows, coeff);
-        const size_t px = size_t(rows) * info.width;
+        f(y0, rows, size_t(rows) * info.width, coeff);
+    }
+}
+
+// Per-term [min, max] over all pixels and channels (.rti, .ptm), or per term and channel (web).
+std::vector<std::pair<float, float>> Ranges(const LegacyWriteInfo& info, const CoeffBandFn& band, bool per_channel) {
+    const int T = info.terms, C = per_channel ? 3 : 1;
+    std::vector<std::pair<float, float>> r(size_t(T) * C, {INFINITY, -INFINITY});
+    ForEachBand(info, band, [&](int, int, size_t px, const std::vector<float>& coeff) {
         for (int k = 0; k < T; ++k)
             for (int c = 0; c < 3; ++c) {
                 auto& mm = r[size_t(k) * C + (per_channel ? c : 0)];
@@ -681,7 +688,7 @@ std::vector<std::pair<float, float>> Ranges(const LegacyWriteInfo& info, const C
                     mm.second = std::max(mm.second, v[p]);
                 }
             }
-    }
+    });
     return r;
 }
 
@@ -719,6 +726,19 @@ void PutFloat(std::ostream& out, float f) {
     out.write(b, 4);
 }
 
+// A file written through a staged (temporary) name: `body` streams into it; renamed at the end.
+void WriteStagedFile(const std::string& path, bool force, const std::function<void(std::ostream&)>& body) {
+    StagedFile staged(path, force);
+    {
+        std::ofstream out(staged.Path(), std::ios::binary);
+        body(out);
+        out.close();
+        if (!out)
+            throw Error(path + ": cannot write (disk full?)");
+    }
+    staged.Commit();
+}
+
 }  // namespace
 
 QuantReport WriteRti(const std::string& path, const LegacyWriteInfo& info, const CoeffBandFn& band, bool force) {
@@ -733,40 +753,26 @@ QuantReport WriteRti(const std::string& path, const LegacyWriteInfo& info, const
         scale[size_t(k)] = std::max(range[size_t(k)].second - range[size_t(k)].first, 1e-12f);
         q.max_step = std::max(q.max_step, double(scale[size_t(k)]) / 255.0);
     }
-    StagedFile staged(path, force);
-    {
-        std::ofstream out(staged.Path(), std::ios::binary);
-        out << "#HSH1.2\n" << ScreenlitComment(info) << "3\n"
-            << info.width << " " << info.height << " 3\n"
-            << T << " 2 1\n";
-        for (float s : scale)
-            PutFloat(out, s);
-        for (float b : bias)
-            PutFloat(out, b);
-        std::vector<float> coeff;
-        std::vector<uint8_t> row;
-        for (int y0 = 0; y0 < info.height; y0 += kWriteBand) {
-            const int rows = std::min(kWriteBand, info.height - y0);
-            band(y0, rows, coeff);
-            const size_t px = size_t(rows) * info.width;
-            row.resize(size_t(info.width) * 3 * T);
+    WriteStagedFile(path, force, [&](std::ostream& out) {
+        out << "#HSH1.2\n" << ScreenlitComment(info) << "3\n" << info.width << " " << info.height << " 3\n" << T << " 2 1\n";
+        for (float v : scale)
+            PutFloat(out, v);
+        for (float v : bias)
+            PutFloat(out, v);
+        // Rows top-down; per pixel T bytes of R, then G, then B.
+        std::vector<uint8_t> row(size_t(info.width) * 3 * T);
+        ForEachBand(info, band, [&](int, int rows, size_t px, const std::vector<float>& coeff) {
             for (int r = 0; r < rows; ++r) {
                 for (int x = 0; x < info.width; ++x)
                     for (int c = 0; c < 3; ++c)
                         for (int k = 0; k < T; ++k) {
-                            const size_t p = size_t(r) * info.width + x;
-                            const float v = coeff[(size_t(k) * 3 + c) * px + p];
-                            row[(size_t(x) * 3 + c) * T + k] =
-                                Quantize((v - bias[size_t(k)]) / scale[size_t(k)] * 255.0, q);
+                            const float v = coeff[(size_t(k) * 3 + c) * px + size_t(r) * info.width + x];
+                            row[(size_t(x) * 3 + c) * T + k] = Quantize((v - bias[size_t(k)]) / scale[size_t(k)] * 255.0, q);
                         }
                 out.write(reinterpret_cast<const char*>(row.data()), std::streamsize(row.size()));
             }
-        }
-        out.close();
-        if (!out)
-            throw Error(path + ": cannot write (disk full?)");
-    }
-    staged.Commit();
+        });
+    });
     return q;
 }
 
@@ -783,16 +789,27 @@ QuantReport WritePtm(const std::string& path, const LegacyWriteInfo& info, const
         const double mn = 255.0 * range[size_t(i)].first, mx = 255.0 * range[size_t(i)].second;
         int b = mx - mn > 0 ? int(std::lround(255.0 * std::max(0.0, -mn) / (mx - mn))) : 0;
         b = std::clamp(b, mn < 0 ? 1 : 0, mx > 0 ? 254 : 255);
-        double s = 1e-9;
-        if (mx > 0) s = std::max(s, mx / (255 - b));
-        if (mn < 0) s = std::max(s, -mn / b);
+        double sc = 1e-9;
+        if (mx > 0) sc = std::max(sc, mx / (255 - b));
+        if (mn < 0) sc = std::max(sc, -mn / b);
         bias[i] = b;
-        scale[i] = float(s * (1 + 1e-6));  // float rounding must not push an end out
-        q.max_step = std::max(q.max_step, s / 255.0);
+        scale[i] = float(sc * (1 + 1e-6));  // float rounding must not push an end out
+        q.max_step = std::max(q.max_step, sc / 255.0);
     }
-    StagedFile staged(path, force);
-    {
-        std::ofstream out(staged.Path(), std::ios::binary);
+    // Three blocks R, G, B of a0..a5 per pixel, rows bottom-up: held whole (W·H·18 bytes).
+    const size_t WH = size_t(info.width) * info.height;
+    std::vector<uint8_t> blocks(WH * 18);
+    ForEachBand(info, band, [&](int y0, int rows, size_t px, const std::vector<float>& coeff) {
+        for (int r = 0; r < rows; ++r)
+            for (int x = 0; x < info.width; ++x)
+                for (int c = 0; c < 3; ++c)
+                    for (int i = 0; i < 6; ++i) {
+                        const size_t stored = size_t(info.height - 1 - (y0 + r)) * info.width + x;
+                        const double a = 255.0 * coeff[(size_t(i) * 3 + c) * px + size_t(r) * info.width + x];
+                        blocks[size_t(c) * WH * 6 + stored * 6 + i] = Quantize(a / scale[i] + bias[i], q);
+                    }
+    });
+    WriteStagedFile(path, force, [&](std::ostream& out) {
         out << "PTM_1.2\nPTM_FORMAT_RGB\n" << info.width << "\n" << info.height << "\n";
         char buf[64];
         for (int i = 0; i < 6; ++i) {
@@ -803,29 +820,8 @@ QuantReport WritePtm(const std::string& path, const LegacyWriteInfo& info, const
         for (int i = 0; i < 6; ++i)
             out << (i ? " " : "") << bias[i];
         out << "\n";
-        // Three blocks R, G, B, rows bottom-up: hold each block's bytes (W·H·6) in memory.
-        const size_t WH = size_t(info.width) * info.height;
-        std::vector<uint8_t> blocks(WH * 18);
-        std::vector<float> coeff;
-        for (int y0 = 0; y0 < info.height; y0 += kWriteBand) {
-            const int rows = std::min(kWriteBand, info.height - y0);
-            band(y0, rows, coeff);
-            const size_t px = size_t(rows) * info.width;
-            for (int r = 0; r < rows; ++r)
-                for (int x = 0; x < info.width; ++x)
-                    for (int c = 0; c < 3; ++c)
-                        for (int i = 0; i < 6; ++i) {
-                            const size_t stored = size_t(info.height - 1 - (y0 + r)) * info.width + x;
-                            const double a = 255.0 * coeff[(size_t(i) * 3 + c) * px + size_t(r) * info.width + x];
-                            blocks[size_t(c) * WH * 6 + stored * 6 + i] = Quantize(a / scale[i] + bias[i], q);
-                        }
-        }
         out.write(reinterpret_cast<const char*>(blocks.data()), std::streamsize(blocks.size()));
-        out.close();
-        if (!out)
-            throw Error(path + ": cannot write (disk full?)");
-    }
-    staged.Commit();
+    });
     return q;
 }
 
@@ -845,11 +841,7 @@ QuantReport WriteRelightWeb(const std::string& dir, const LegacyWriteInfo& info,
     }
     const size_t WH = size_t(info.width) * info.height;
     std::vector<std::vector<uint8_t>> planes(size_t(T), std::vector<uint8_t>(WH * 3));
-    std::vector<float> coeff;
-    for (int y0 = 0; y0 < info.height; y0 += kWriteBand) {
-        const int rows = std::min(kWriteBand, info.height - y0);
-        band(y0, rows, coeff);
-        const size_t px = size_t(rows) * info.width;
+    ForEachBand(info, band, [&](int y0, int, size_t px, const std::vector<float>& coeff) {
         for (int k = 0; k < T; ++k)
             for (int c = 0; c < 3; ++c) {
                 const size_t p = size_t(k) * 3 + c;
@@ -857,7 +849,7 @@ QuantReport WriteRelightWeb(const std::string& dir, const LegacyWriteInfo& info,
                     planes[size_t(k)][(size_t(y0) * info.width + i) * 3 + c] =
                         Quantize((coeff[p * px + i] / scale[p] + bias[p]) * 255.0, q);
             }
-    }
+    });
     StagedDir staged(dir, force);
     for (int k = 0; k < T; ++k) {
         const std::vector<uint8_t> jpg = EncodeJpeg(planes[size_t(k)].data(), info.width, info.height, 3, info.jpeg_quality);
