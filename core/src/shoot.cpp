@@ -163,20 +163,24 @@ std::string Shoot::CameraTarget(int index) const {
 }
 
 // Opens the photo (OIIO reads it whole: what the fit will read) and checks its size
-// against the photos already stored. Lock held.
-void Shoot::CheckPhoto(int index, const std::string& path, int& w, int& h) const {
-    const Image img = ReadImage(path);
-    w = img.width;
-    h = img.height;
-    for (const ShootItem& it : m_items)
-        if (it.done && it.index != index) {
-            const Image other = ReadImage(m_round_dir + "/" + it.file);
-            if (other.width != w || other.height != h)
-                throw Error("photo " + std::to_string(index) + " is " + std::to_string(w) + "x" + std::to_string(h) +
-                            ", the photos already taken are " + std::to_string(other.width) + "x" +
-                            std::to_string(other.height) + " (did the camera change?)");
-            break;
-        }
+// against the photos already stored (the first one stored sets it). Lock held.
+Image Shoot::CheckPhoto(int index, const std::string& path) {
+    Image img = ReadImage(path);
+    if (m_photo_w == 0)
+        for (const ShootItem& it : m_items)
+            if (it.done && it.index != index) {
+                const Image other = ReadImage(m_round_dir + "/" + it.file);  // once, on resume
+                m_photo_w = other.width;
+                m_photo_h = other.height;
+                break;
+            }
+    if (m_photo_w && (img.width != m_photo_w || img.height != m_photo_h))
+        throw Error("photo " + std::to_string(index) + " is " + std::to_string(img.width) + "x" +
+                    std::to_string(img.height) + ", the photos already taken are " + std::to_string(m_photo_w) + "x" +
+                    std::to_string(m_photo_h) + " (did the camera change?)");
+    m_photo_w = img.width;
+    m_photo_h = img.height;
+    return img;
 }
 
 void Shoot::StoreBytes(int index, const std::string& bytes) {
@@ -210,17 +214,15 @@ void Shoot::StoreBytes(int index, const std::string& bytes) {
         if (!out)
             throw Error(upload + ": cannot write the photo (disk full?)");
     }
-    int w = 0, h = 0;
-    CheckPhoto(index, upload, w, h);
+    const Image in = CheckPhoto(index, upload);
     // Stored as 8-bit RGB under the plan's name (the browser's PNGs are RGBA).
-    const Image in = ReadImage(upload);
     Image rgb(in.width, in.height, 3);
     for (size_t p = 0; p < size_t(in.width) * in.height; ++p)
         for (int c = 0; c < 3; ++c)
             rgb.pixels[p * 3 + c] = in.pixels[p * in.channels + std::min(c, in.channels - 1)];
     WriteImage(m_round_dir + "/" + it.file, rgb, PixelType::UInt8);  // atomic (temporary + rename)
     m_items[size_t(index)].done = true;
-    Commit(index, "");
+    Recount();
 }
 
 void Shoot::StoreFile(int index, const std::string& path) {
@@ -236,16 +238,15 @@ void Shoot::StoreFile(int index, const std::string& path) {
     if (size > m_opt.max_upload_bytes)
         throw Error(path + ": " + std::to_string(size >> 20) + " MiB is over the limit of " +
                     std::to_string(m_opt.max_upload_bytes >> 20) + " MiB");
-    int w = 0, h = 0;
-    CheckPhoto(index, path, w, h);
+    CheckPhoto(index, path);
     fs::rename(path, m_round_dir + "/" + m_items[size_t(index)].file, ec);
     if (ec)
         throw Error(path + ": cannot move the photo into place: " + ec.message());
     m_items[size_t(index)].done = true;
-    Commit(index, "");
+    Recount();
 }
 
-void Shoot::Commit(int, const std::string&) {
+void Shoot::Recount() {
     m_status.captured = 0;
     for (const ShootItem& it : m_items)
         m_status.captured += it.done ? 1 : 0;

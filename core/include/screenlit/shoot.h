@@ -17,6 +17,7 @@
 #include "screenlit/adapt.h"
 #include "screenlit/capture_config.h"
 #include "screenlit/fit.h"
+#include "screenlit/image_io.h"
 #include "screenlit/light_set.h"
 #include "screenlit/vec3.h"
 
@@ -90,8 +91,8 @@ public:
 
 private:
     void LoadItems();                 // from the round's capture.json (lock held)
-    void CheckPhoto(int index, const std::string& path, int& w, int& h) const;
-    void Commit(int index, const std::string& tmp);
+    Image CheckPhoto(int index, const std::string& path);  // decoded, or Error (lock held)
+    void Recount();                   // captured/state after a photo is stored (lock held)
 
     CaptureConfig m_cfg;
     std::string m_dir;
@@ -100,6 +101,7 @@ private:
     ShootStatus m_status;
     std::string m_round_dir;
     std::vector<ShootItem> m_items;
+    int m_photo_w = 0, m_photo_h = 0;         // the size of the photos stored so far
     std::unique_ptr<CaptureSource> m_source;  // adaptive: the capture-folder source
 };
 
