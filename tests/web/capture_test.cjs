@@ -91,7 +91,7 @@ async function launch(userDir, fakeUi = true) {
 
   // ---- the whole shoot with the fake camera ----------------------------------------------
   const out = path.join(run, "shoot");
-  const srv = await startServer(out);
+  const srv = await startServer(out, ["--settle-ms", "300"]);  // slow enough to close the tab mid-shoot
   const B = base(srv.url), T = tokenOf(srv.url);
   check((await get(B + "/status")).status === 403, "no token: 403");
   check((await get(B + "/status?token=" + "0".repeat(32))).status === 403, "wrong token: 403");
@@ -129,13 +129,8 @@ async function launch(userDir, fakeUi = true) {
   await browser.close();
   const mid = await status(srv);
   check(mid.state === "capturing" && mid.captured > 0 && mid.captured < 25, "tab closed mid-shoot: " + mid.captured + " of 25 kept");
-  const early = await launch(path.join(run, "chrome-early"));
-  const earlyPage = await early.newPage();
-  await earlyPage.goto(srv.url + "&auto=1");
-  await waitFor(async () => (await earlyPage.$eval("#setup-message", (e) => e.textContent)).length > 0, 20000, "the early page");
-  const refused = await earlyPage.$eval("#setup-message", (e) => e.textContent);
-  check(/cannot start here/.test(refused), "a new tab within 10 s of the old one is refused: '" + refused.slice(0, 80) + "'");
-  await early.close();
+  const early = await get(B + "/api/claim?token=" + T, { method: "POST", body: "" });
+  check(early.status === 409, "a new tab within 10 s of the closed one is refused (HTTP " + early.status + ")");
   await sleep(10500);
   const browser2 = await launch(path.join(run, "chrome2"));
   const page2 = await browser2.newPage();
