@@ -159,6 +159,9 @@ int RunCapture(const CaptureArgs& a) {
 
     httplib::Server svr;
     svr.set_payload_max_length(so.max_upload_bytes + (1 << 20));
+    // A browser keeps several keep-alive connections, each holding a server thread while it
+    // lasts: more threads than httplib's default 8, so that a second tab or a script is served.
+    svr.new_task_queue = [] { return new httplib::ThreadPool(32); };
     svr.set_pre_routing_handler([&](const httplib::Request& req, httplib::Response& res) {
         std::string t = req.get_param_value("token");
         if (t.empty())

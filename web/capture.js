@@ -14,11 +14,23 @@ let session = "";
 let plan = null;
 let stream = null;
 let cameraLost = false;
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
-function api(path, opts = {}) {
+// Every request carries the token and the session. A network error (not an HTTP answer) is
+// retried: the server closes idle keep-alive connections, and a POST sent on one just as it
+// closes fails in the browser without reaching the server. Every request here may be
+// repeated safely (a photo sent twice is stored once, under its plan name).
+async function api(path, opts = {}) {
   const sep = path.includes("?") ? "&" : "?";
   const headers = Object.assign({ "X-Screenlit-Session": session }, opts.headers || {});
-  return fetch(path + sep + "token=" + encodeURIComponent(TOKEN), Object.assign({}, opts, { headers }));
+  for (let attempt = 1; ; ++attempt) {
+    try {
+      return await fetch(path + sep + "token=" + encodeURIComponent(TOKEN), Object.assign({}, opts, { headers }));
+    } catch (e) {
+      if (attempt >= 4) throw new Error("the server does not answer (" + e.message + ")");
+      await sleep(300 * attempt);
+    }
+  }
 }
 
 async function apiJson(path, opts) {
@@ -51,7 +63,6 @@ function report(message) {  // tell the server what happened here (kept in /stat
   api("/api/event", { method: "POST", body: message }).catch(() => {});
 }
 
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
 async function heartbeat() {
   for (;;) {

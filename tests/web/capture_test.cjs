@@ -30,7 +30,7 @@ function startServer(out, extra = []) {
       const m = text.match(/screenlit: open (http:\/\/[^\s]+)/);
       if (m && !p.url) { p.url = m[1]; resolve(p); }
     });
-    p.stderr.on("data", (d) => { err += d; });
+    p.stderr.on("data", (d) => { err += d; p.stderrSoFar = err; });
     p.on("exit", (code) => { p.code = code; p.stderrText = err; if (!p.url) reject(new Error("server exited " + code + ": " + err)); });
   });
 }
@@ -135,8 +135,19 @@ async function launch(userDir, fakeUi = true) {
   const browser2 = await launch(path.join(run, "chrome2"));
   const page2 = await browser2.newPage();
   page2.on("pageerror", (e) => consoleErrors.push(String(e)));
+  const page2Log = [];
+  page2.on("console", (m) => page2Log.push(m.text()));
+  page2.on("requestfailed", (r) => page2Log.push("request failed: " + r.url().replace(/token=[0-9a-f]+/, "token=…") + " " + (r.failure() || {}).errorText));
   await page2.goto(srv.url + "&auto=1");
-  const done = await waitFor(async () => { const s = await status(srv); return s.state === "done" || s.state === "error" ? s : null; }, 240000, "the fit");
+  let done;
+  try {
+    done = await waitFor(async () => { const s = await status(srv); return s.state === "done" || s.state === "error" ? s : null; }, 240000, "the fit");
+  } catch (e) {  // say where the page stands before failing
+    console.log("page: setup '" + await page2.$eval("#setup-message", (x) => x.textContent) + "', progress '" +
+      await page2.$eval("#progress", (x) => x.textContent) + "', status " + JSON.stringify(await status(srv)) +
+      ", log " + JSON.stringify(page2Log.slice(-10)) + ", server stderr " + JSON.stringify((srv.stderrSoFar || "").slice(-600)));
+    throw e;
+  }
   const resumed = await page2.$eval("#setup-message", (e) => e.textContent);
   const session2 = await page2.evaluate("session");
   check(/^Resuming: \d+ of 25/.test(resumed), "the new tab resumes: '" + resumed + "'");
