@@ -21,7 +21,6 @@
 #include <memory>
 #include <mutex>
 #include <random>
-#include <sstream>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -30,6 +29,7 @@
 #include "screenlit/error.h"
 #include "screenlit/ocio.h"
 #include "screenlit/shoot.h"
+#include "screenlit/staged_output.h"
 #include "web_assets.h"
 
 namespace screenlit::cli {
@@ -251,14 +251,9 @@ int RunCapture(const CaptureArgs& a) {
                    {"items", list}});
     });
     svr.Get(R"(/pattern/(\d{1,6}))", [&](const httplib::Request& req, httplib::Response& res) {
-        const std::string path = shoot.PatternPath(std::stoi(req.matches[1]));
-        std::ifstream in(path, std::ios::binary);
-        std::ostringstream ss;
-        ss << in.rdbuf();
-        if (!in)
-            return Fail(res, 500, path + ": cannot read the pattern");
+        const std::vector<uint8_t> png = ReadFileBytes(shoot.PatternPath(std::stoi(req.matches[1])), 64 << 20);
         res.set_header("Cache-Control", "no-store");
-        res.set_content(ss.str(), "image/png");
+        res.set_content(reinterpret_cast<const char*>(png.data()), png.size(), "image/png");
     });
     svr.Post(R"(/api/shot/(\d{1,6}))", [&](const httplib::Request& req, httplib::Response& res) {
         if (!holds(req, res))

@@ -35,9 +35,7 @@ int RunRelight(const RelightArgs& a) {
     l = Normalize(l);
     RefuseToOverwriteInput(a.output, {a.input});
     Image img = RelightFile(reader, l, mode, a.intensity);
-    std::string ext = std::filesystem::path(a.output).extension().string();
-    for (char& c : ext)
-        c = char(std::tolower((unsigned char)c));
+    const std::string ext = LowercaseExtension(a.output);
     PixelType type = PixelType::Float;
     if (ext != ".exr") {
         // Display files: normals as (n+1)/2, everything else display-encoded: through the

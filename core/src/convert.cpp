@@ -4,7 +4,6 @@
 #include <Eigen/Dense>
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <filesystem>
 
@@ -21,9 +20,7 @@ namespace screenlit {
 namespace fs = std::filesystem;
 
 RelightableFormat OutputFormatFor(const std::string& path) {
-    std::string ext = fs::path(path).extension().string();
-    for (char& c : ext)
-        c = char(std::tolower((unsigned char)c));
+    const std::string ext = LowercaseExtension(path);
     if (ext == ".rexr") return RelightableFormat::Rexr;
     if (ext == ".rti") return RelightableFormat::Rti;
     if (ext == ".ptm") return RelightableFormat::Ptm;
@@ -203,8 +200,6 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
         dst.float_coefficients = src.float_coefficients;
         RexrWriter writer(out, dst, opt.force);
         RexrBand sb, tb;
-        std::vector<double> wd(size_t(dst.Terms()));
-        ModelBasis(dst, dst.default_light, wd.data());
         for (int y0 = 0; y0 < src.height; y0 += 64) {
             const int rows = std::min(64, src.height - y0);
             reader->ReadBand(y0, rows, sb);
@@ -214,14 +209,7 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
             if (keep_lambert) {
                 tb.normal = sb.normal;
                 tb.albedo = sb.albedo;
-                const size_t px = tb.Pixels();
-                for (int c = 0; c < 3; ++c)
-                    for (size_t p = 0; p < px; ++p) {
-                        double v = 0;
-                        for (int k = 0; k < dst.Terms(); ++k)
-                            v += wd[size_t(k)] * tb.coeff[(size_t(k) * 3 + c) * px + p];
-                        tb.preview[size_t(c) * px + p] = float(v);
-                    }
+                FillPreview(dst, tb);
             } else {
                 DeriveLambertian(dst, tb);
             }

@@ -7,7 +7,6 @@
 
 #include <algorithm>
 #include <array>
-#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -31,21 +30,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::vector<uint8_t> ReadWholeFile(const std::string& path, uint64_t limit) {
-    std::error_code ec;
-    const auto size = fs::file_size(path, ec);
-    if (ec)
-        throw Error(path + ": cannot open file");
-    if (size > limit)
-        throw Error(path + ": file is larger than " + std::to_string(limit >> 30) + " GiB");
-    std::ifstream in(path, std::ios::binary);
-    if (!in)
-        throw Error(path + ": cannot open file");
-    std::vector<uint8_t> bytes(static_cast<size_t>(size));
-    if (size && !in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size)))
-        throw Error(path + ": cannot read file");
-    return bytes;
-}
 
 // One quantised coefficient plane in the file's bytes, addressed top row first:
 // value(x, y) = byte(origin + y·row_stride + x·px_stride) · mul + add.
@@ -458,7 +442,7 @@ std::unique_ptr<RelightableReader> OpenRelightWeb(const std::string& path) {
     const std::string info = (dir / "info.json").string();
     if (!fs::exists(info))
         throw Error(path + ": not a relight web folder (no info.json)");
-    const std::vector<uint8_t> text = ReadWholeFile(info, 1 << 24);
+    const std::vector<uint8_t> text = ReadFileBytes(info, 1 << 24);
     const nlohmann::json j = JsonReader::ParseText(std::string(text.begin(), text.end()), info);
     const JsonReader J(j, info);
     const int W = J.At("width").Int(1, kRtiMaxDimension), Hh = J.At("height").Int(1, kRtiMaxDimension);
@@ -498,7 +482,7 @@ std::unique_ptr<RelightableReader> OpenRelightWeb(const std::string& path) {
     r->decoded.resize(size_t(files));
     for (int f = 0; f < files; ++f) {
         const std::string plane = (dir / ("plane_" + std::to_string(f) + ".jpg")).string();
-        const std::vector<uint8_t> jpg = ReadWholeFile(plane, 1ull << 32);
+        const std::vector<uint8_t> jpg = ReadFileBytes(plane, 1ull << 32);
         r->decoded[size_t(f)] = DecodeJpeg(jpg.data(), jpg.size(), W, Hh, 3, plane);
     }
     // coefficient (0..1 units) = (texel/255 − bias)·scale; plane f channel c is quantity 3f+c.
@@ -581,8 +565,8 @@ const char* RelightableFormatName(RelightableFormat f) {
 std::unique_ptr<RelightableReader> OpenRelightable(const std::string& path) {
     switch (DetectRelightableFormat(path)) {
     case RelightableFormat::Rexr: return std::make_unique<RexrReader>(path);
-    case RelightableFormat::Rti: return ParseRtiBytes(ReadWholeFile(path, kRtiMaxFileBytes), path);
-    case RelightableFormat::Ptm: return ParsePtmBytes(ReadWholeFile(path, kRtiMaxFileBytes), path);
+    case RelightableFormat::Rti: return ParseRtiBytes(ReadFileBytes(path, kRtiMaxFileBytes), path);
+    case RelightableFormat::Ptm: return ParsePtmBytes(ReadFileBytes(path, kRtiMaxFileBytes), path);
     case RelightableFormat::RelightWeb: return OpenRelightWeb(path);
     case RelightableFormat::Unknown: break;
     }
@@ -590,9 +574,7 @@ std::unique_ptr<RelightableReader> OpenRelightable(const std::string& path) {
     if (!fs::exists(path, ec))
         throw Error(path + ": cannot open file");
     // Named for one of them: say what that one needs.
-    std::string ext = fs::path(path).extension().string();
-    for (char& c : ext)
-        c = char(std::tolower((unsigned char)c));
+    const std::string ext = LowercaseExtension(path);
     if (ext == ".rexr" || ext == ".exr")
         throw Error(path + ": not an OpenEXR file (no EXR magic number)");
     if (ext == ".rti")
@@ -625,25 +607,21 @@ void DeriveLambertian(const RexrHeader& h, RexrBand& b) {
             B(Eigen::Index(i), k) = w[size_t(k)];
     }
     const Eigen::MatrixXd M = (L.transpose() * L).ldlt().solve(L.transpose() * B);  // 3 × T
-    std::vector<double> wd(static_cast<size_t>(T));
-    ModelBasis(h, h.default_light, wd.data());
     const size_t px = b.Pixels();
     ParallelFor(0, b.rows, [&](int64_t r) {
         for (int x = 0; x < b.width; ++x) {
             const size_t p = size_t(r) * b.width + x;
             Vec3 g[3], sum;
             for (int c = 0; c < 3; ++c) {
-                double v[3] = {0, 0, 0}, pv = 0;
+                double v[3] = {0, 0, 0};
                 for (int k = 0; k < T; ++k) {
                     const double ck = b.coeff[(size_t(k) * 3 + c) * px + p];
                     v[0] += M(0, k) * ck;
                     v[1] += M(1, k) * ck;
                     v[2] += M(2, k) * ck;
-                    pv += wd[size_t(k)] * ck;
                 }
                 g[c] = Vec3(v[0], v[1], v[2]);
                 sum += g[c];
-                b.preview[size_t(c) * px + p] = float(pv);
             }
             const Vec3 n = Length(sum) > 1e-12 && sum.z > 0 ? Normalize(sum) : Vec3(0, 0, 1);
             b.normal[p] = float(n.x);
@@ -653,6 +631,20 @@ void DeriveLambertian(const RexrHeader& h, RexrBand& b) {
                 b.albedo[size_t(c) * px + p] = float(std::max(0.0, Dot(n, g[c])));
         }
     });
+    FillPreview(h, b);
+}
+
+void FillPreview(const RexrHeader& h, RexrBand& b) {
+    std::vector<double> w(static_cast<size_t>(b.terms));
+    ModelBasis(h, h.default_light, w.data());
+    const size_t px = b.Pixels();
+    for (int c = 0; c < 3; ++c)
+        for (size_t p = 0; p < px; ++p) {
+            double v = 0;
+            for (int k = 0; k < b.terms; ++k)
+                v += w[size_t(k)] * b.coeff[(size_t(k) * 3 + c) * px + p];
+            b.preview[size_t(c) * px + p] = float(v);
+        }
 }
 
 // ---- writers ----------------------------------------------------------------------------

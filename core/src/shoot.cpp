@@ -6,7 +6,6 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 
 #include "json_reader.h"
 #include "screenlit/error.h"
@@ -14,6 +13,7 @@
 #include "screenlit/plan.h"
 #include "screenlit/relight.h"
 #include "screenlit/rexr.h"
+#include "screenlit/staged_output.h"
 
 namespace screenlit {
 
@@ -32,11 +32,10 @@ const char* ShootStateName(ShootState s) {
 
 namespace {
 
+// A text or binary file as a string (capture.json, a relit PNG): small by construction.
 std::string ReadText(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
+    const std::vector<uint8_t> b = ReadFileBytes(path, uint64_t(1) << 30);
+    return std::string(b.begin(), b.end());
 }
 
 // What kind of image file the bytes are, from their magic number ("" = none we take).

@@ -3,6 +3,7 @@
 
 #include <unistd.h>
 
+#include <cctype>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -130,6 +131,35 @@ void RefuseToOverwriteInput(const std::string& output, const std::vector<std::st
         if (mis.first == out.end())
             throw Error(output + ": refusing to overwrite the input " + in);
     }
+}
+
+}  // namespace screenlit
+
+namespace screenlit {
+
+std::vector<uint8_t> ReadFileBytes(const std::string& path, uint64_t limit) {
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(path, ec);
+    if (ec)
+        throw Error(path + ": cannot open file");
+    if (size > limit)
+        throw Error(path + ": file is larger than " +
+                    (limit >= (uint64_t(1) << 30) ? std::to_string(limit >> 30) + " GiB"
+                                                  : std::to_string(limit >> 20) + " MiB"));
+    std::ifstream in(path, std::ios::binary);
+    if (!in)
+        throw Error(path + ": cannot open file");
+    std::vector<uint8_t> bytes(static_cast<size_t>(size));
+    if (size && !in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size)))
+        throw Error(path + ": cannot read file");
+    return bytes;
+}
+
+std::string LowercaseExtension(const std::string& path) {
+    std::string ext = std::filesystem::path(path).extension().string();
+    for (char& c : ext)
+        c = char(std::tolower(static_cast<unsigned char>(c)));
+    return ext;
 }
 
 }  // namespace screenlit

@@ -41,6 +41,8 @@ std::unique_ptr<RelightableReader> ParsePtmBytes(std::vector<uint8_t> bytes, con
 /// Fills band.normal and band.albedo from its coefficients (Lambertian fit of the model)
 /// and band.preview with the model under the header's default light.
 void DeriveLambertian(const RexrHeader& h, RexrBand& band);
+/// Fills band.preview: the model (pure, no blend) under the header's default light.
+void FillPreview(const RexrHeader& h, RexrBand& band);
 
 /// A source of coefficient bands in a target basis: fills coeff [term][channel][pixel]
 /// (band.coeff of RexrBand layout) for rows [y0, y0+rows). Writers call it twice, once to

@@ -4,6 +4,7 @@
 // Commit() is never reached (an error, an exception) the temporary is removed.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -47,6 +48,13 @@ private:
 /// Writes a text file atomically (temporary name, renamed at the end); replaces an
 /// existing file. Throws Error naming the file.
 void WriteTextFile(const std::string& path, const std::string& text);
+
+/// Reads a whole file, refusing files larger than `limit` bytes before allocating; Error
+/// "PATH: cannot open file" / "… is larger than …".
+std::vector<uint8_t> ReadFileBytes(const std::string& path, uint64_t limit);
+
+/// The file name's extension, lower case, with its dot (".rexr"; "" when there is none).
+std::string LowercaseExtension(const std::string& path);
 
 /// Throws Error if `output` is, or lies inside, any of `inputs` — or is one of them.
 void RefuseToOverwriteInput(const std::string& output, const std::vector<std::string>& inputs);
