@@ -22,6 +22,24 @@ if(SCREENLIT_FUZZ)
   set(SCREENLIT_BUILD_TESTS OFF)
 endif()
 
+# `make asan` / `make tsan`: the whole tree with sanitizers (gcc or clang).
+#   address: AddressSanitizer + UndefinedBehaviorSanitizer, any report fails the test
+#   thread:  ThreadSanitizer (make tsan builds the core, the plugin and the thread test)
+set(SCREENLIT_SANITIZE "" CACHE STRING "Sanitizers: address (ASan+UBSan), thread (TSan), or empty")
+if(SCREENLIT_SANITIZE STREQUAL "address")
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g1)
+  add_link_options(-fsanitize=address,undefined)
+elseif(SCREENLIT_SANITIZE STREQUAL "thread")
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer -g1)
+  add_link_options(-fsanitize=thread)
+elseif(NOT SCREENLIT_SANITIZE STREQUAL "")
+  message(FATAL_ERROR "SCREENLIT_SANITIZE: expected address, thread or empty, got '${SCREENLIT_SANITIZE}'")
+endif()
+if(SCREENLIT_SANITIZE AND SCREENLIT_FUZZ)
+  message(FATAL_ERROR "SCREENLIT_FUZZ already builds with ASan+UBSan; leave SCREENLIT_SANITIZE empty")
+endif()
+
 include(GNUInstallDirs)
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(ScreenlitDependencies)   # find_package calls + Debian 12 config fixes
@@ -32,6 +50,7 @@ target_compile_options(screenlit_warnings INTERFACE -Wall -Wextra -Wno-unused-pa
 
 add_subdirectory(core)
 if(SCREENLIT_FUZZ)
+  add_subdirectory(ocio)
   add_subdirectory(tests/fuzz)
   return()
 endif()

@@ -4,7 +4,11 @@
 #   make demo       the same, then run the whole pipeline on a simulated monitor capture
 #   make fuzz       build the libFuzzer targets (clang, ASan+UBSan) into build-fuzz/ and run each
 #                   for FUZZ_SECONDS (60) or FUZZ_RUNS iterations; crashes land in build-fuzz/crashes/
-#   make clean      remove build/, build-fuzz/ and dist/
+#                   (FUZZ_TARGETS to choose: rti ptm web rexr plugin lp capture config ocio)
+#   make asan       the whole tree with AddressSanitizer + UndefinedBehaviorSanitizer in build-asan/,
+#                   then every test through ctest (any report fails the test)
+#   make tsan       the core, the plugin and the ImageCache thread test with ThreadSanitizer in build-tsan/
+#   make clean      remove build/, build-asan/, build-tsan/, build-fuzz/ and dist/
 # Variables: BUILD_TYPE (Release), JOBS (nproc), TEST (ctest -R regex), CMAKE_ARGS.
 
 BUILD_TYPE ?= Release
@@ -21,12 +25,21 @@ ifneq ($(CCACHE),)
   LAUNCHER := -DCMAKE_CXX_COMPILER_LAUNCHER=$(CCACHE)
 endif
 
+ASAN_DIR     ?= build-asan
+TSAN_DIR     ?= build-tsan
+# Sanitized builds keep assertions (no NDEBUG) at -O2.
+SAN_CMAKE    := -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O2 $(LAUNCHER) --log-level=WARNING
+SAN_ENV      := ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:abort_on_error=0:detect_stack_use_after_return=0 \
+                UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+                LSAN_OPTIONS=suppressions=$(abspath tests/sanitizers/lsan.supp):print_suppressions=0 \
+                TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:suppressions=$(abspath tests/sanitizers/tsan.supp)
+
 FUZZ_DIR     ?= build-fuzz
 FUZZ_SECONDS ?= 60
 FUZZ_RUNS    ?=
-FUZZ_TARGETS ?= rti ptm web
+FUZZ_TARGETS ?= rti ptm web rexr plugin lp capture config ocio
 
-.PHONY: all deps configure build install test demo fuzz clean
+.PHONY: all deps configure build install test demo asan tsan fuzz clean
 
 all: install
 
@@ -49,17 +62,29 @@ test: install
 demo: install
 	@bash cli/demo.sh $(abspath $(DIST_DIR)) $(abspath $(DEMO_DIR))
 
-fuzz:
+asan: deps
+	@cmake -S . -B $(ASAN_DIR) -DSCREENLIT_SANITIZE=address $(SAN_CMAKE)
+	@cmake --build $(ASAN_DIR) -j $(JOBS)
+	@cd $(ASAN_DIR) && $(SAN_ENV) ctest --output-on-failure -j $(JOBS) $(if $(TEST),-R $(TEST),)
+
+tsan: deps
+	@cmake -S . -B $(TSAN_DIR) -DSCREENLIT_SANITIZE=thread -DSCREENLIT_BUILD_TOOLS=OFF $(SAN_CMAKE)
+	@cmake --build $(TSAN_DIR) -j $(JOBS) --target rexr_imageio test_threads
+	@cd $(TSAN_DIR) && $(SAN_ENV) ctest --output-on-failure -R '^threads\.'
+
+fuzz: install
 	@bash cmake/install-deps.sh --fuzz
 	@cmake -S . -B $(FUZZ_DIR) -DCMAKE_CXX_COMPILER=clang++ -DSCREENLIT_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 	    $(LAUNCHER) --log-level=WARNING
 	@cmake --build $(FUZZ_DIR) -j $(JOBS)
-	@/usr/bin/python3 tests/fuzz/make_seeds.py $(FUZZ_DIR)/seeds
+	@/usr/bin/python3 tests/fuzz/make_seeds.py $(FUZZ_DIR)/seeds $(abspath $(DIST_DIR))/bin/screenlit
 	@mkdir -p $(FUZZ_DIR)/crashes
 	@set -e; for t in $(FUZZ_TARGETS); do \
 	  mkdir -p $(FUZZ_DIR)/corpus/$$t; \
 	  echo "== fuzz_$$t: $(if $(FUZZ_RUNS),$(FUZZ_RUNS) runs,$(FUZZ_SECONDS) s)"; \
+	  mkdir -p tests/fuzz/regressions/$$t; \
 	  SCREENLIT_FUZZ_WEB_PLANES=$(abspath $(FUZZ_DIR))/seeds/planes ASAN_OPTIONS=detect_leaks=1 \
+	  SCREENLIT_FUZZ_OCIO=$(abspath sample_configs/ocio-graycard) \
 	  $(FUZZ_DIR)/tests/fuzz/fuzz_$$t $(FUZZ_DIR)/corpus/$$t $(FUZZ_DIR)/seeds/$$t tests/fuzz/regressions/$$t \
 	    -artifact_prefix=$(FUZZ_DIR)/crashes/$$t- -print_final_stats=1 -max_len=65536 \
 	    $(if $(FUZZ_RUNS),-runs=$(FUZZ_RUNS),-max_total_time=$(FUZZ_SECONDS)) 2>&1 | \
@@ -67,4 +92,4 @@ fuzz:
 	done
 
 clean:
-	rm -rf $(BUILD_DIR) $(FUZZ_DIR) $(DIST_DIR)
+	rm -rf $(BUILD_DIR) $(ASAN_DIR) $(TSAN_DIR) $(FUZZ_DIR) $(DIST_DIR)

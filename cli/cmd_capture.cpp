@@ -369,10 +369,10 @@ int RunCapture(const CaptureArgs& a) {
     if (a.open)
         std::system(("xdg-open " + ShellQuote(url) + " >/dev/null 2>&1 &").c_str());
     g_server = &svr;
+    // Stop serving and finish cleanly (main's handlers would end the process at once;
+    // SIGXFSZ is already ignored there: a file-size limit fails a write with EFBIG).
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
-    // A file-size limit (ulimit -f) must fail a write with EFBIG, not kill the server.
-    std::signal(SIGXFSZ, SIG_IGN);
     svr.listen_after_bind();
     g_server = nullptr;
     if (worker.joinable())

@@ -52,9 +52,7 @@ int RunRelight(const RelightArgs& a) {
         }
         type = (ext == ".tif" || ext == ".tiff" || ext == ".png16") ? PixelType::UInt16 : PixelType::UInt8;
     }
-    StagedFile f(a.output, a.force);
-    WriteImage(f.Path(), img, type);
-    f.Commit();
+    WriteImage(a.output, img, type, a.force);
     std::printf("wrote %s (%s, light %.4f,%.4f,%.4f, blend alpha %.2f)\n", a.output.c_str(), RelightModeName(mode), l.x,
                 l.y, l.z, mode == RelightMode::Relit ? BlendAlpha(reader.Header(), l) : 0.0);
     return 0;

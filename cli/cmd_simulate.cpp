@@ -57,9 +57,7 @@ int RunSimulate(const SimulateArgs& a) {
             throw Error("--light: zero vector");
         RefuseToOverwriteInput(a.output, {a.config});
         Simulator sim(plan, scene, mat, opt);
-        StagedFile f(a.output, a.force);
-        WriteImage(f.Path(), sim.RenderDistant(l), PixelType::Float);
-        f.Commit();
+        WriteImage(a.output, sim.RenderDistant(l), PixelType::Float, a.force);
         std::printf("wrote %s (%s %s under light %.4f,%.4f,%.4f)\n", a.output.c_str(), a.material.c_str(),
                     a.scene.c_str(), Normalize(l).x, Normalize(l).y, Normalize(l).z);
         return 0;

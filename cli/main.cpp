@@ -6,6 +6,7 @@
 
 #include "command.h"
 #include "screenlit/error.h"
+#include "screenlit/staged_output.h"
 
 #ifndef SCREENLIT_VERSION
 #define SCREENLIT_VERSION "0.0.0"
@@ -42,6 +43,8 @@ const CommandEntry kCommands[] = {
 }  // namespace
 
 int main(int argc, char** argv) {
+    // An interrupted run removes its temporaries; a file-size limit is an error, not a kill.
+    screenlit::InstallTemporaryCleanup();
     CLI::App app{"screenlit — relightable images captured with computer monitors"};
     app.name("screenlit");
     app.set_version_flag("--version", std::string("screenlit ") + SCREENLIT_VERSION);
@@ -70,10 +73,11 @@ int main(int argc, char** argv) {
         try {
             return run();
         } catch (const screenlit::Error& e) {
-            std::cerr << "screenlit: error: " << e.what() << std::endl;
+            std::cerr << "screenlit: error: " << screenlit::WithFinalNames(e.what()) << std::endl;
             return 1;
         } catch (const std::exception& e) {
-            std::cerr << "screenlit: error: " << sub->get_name() << ": " << e.what() << std::endl;
+            std::cerr << "screenlit: error: " << sub->get_name() << ": " << screenlit::WithFinalNames(e.what())
+                      << std::endl;
             return 1;
         }
     }

@@ -28,6 +28,29 @@ if(SCREENLIT_BUILD_TOOLS)
   catch_discover_tests(test_cli TEST_PREFIX "cli: ")
 endif()
 
+# The plugin read by 8 threads through one small ImageCache == single-threaded reads
+# (`make tsan` runs this one under ThreadSanitizer).
+add_executable(test_threads test_threads.cpp)
+target_link_libraries(test_threads PRIVATE screenlit::core OpenImageIO::OpenImageIO screenlit_warnings)
+add_dependencies(test_threads rexr_imageio)
+add_test(NAME threads.imagecache
+         COMMAND test_threads $<TARGET_FILE_DIR:rexr_imageio> ${CMAKE_CURRENT_BINARY_DIR}/threads-test)
+
+# Every input that ever crashed a parser under `make fuzz` (tests/fuzz/regressions/TARGET/),
+# replayed through the same target code (tests/fuzz/fuzz_targets.cpp) in this build — under
+# `make asan` too. Each must end in a clean error or a clean read.
+add_executable(fuzz_replay fuzz/fuzz_targets.cpp ${PROJECT_SOURCE_DIR}/plugin/rexrinput.cpp)
+target_link_libraries(fuzz_replay PRIVATE screenlit::core screenlit::ocio OpenImageIO::OpenImageIO)
+foreach(t rti ptm web rexr plugin lp capture config ocio)
+  file(GLOB regressions ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions/${t}/*)
+  list(FILTER regressions EXCLUDE REGEX "README")
+  if(regressions)
+    add_test(NAME fuzz.replay_${t} COMMAND fuzz_replay ${t} ${regressions})
+    set_tests_properties(fuzz.replay_${t} PROPERTIES ENVIRONMENT
+                         "SCREENLIT_FUZZ_OCIO=${PROJECT_SOURCE_DIR}/sample_configs/ocio-graycard")
+  endif()
+endforeach()
+
 # The OIIO plugin through the real oiiotool / iinfo / iconvert / iv and Debian's Python.
 if(SCREENLIT_BUILD_TOOLS)
   foreach(case doors subimages errors iv)
@@ -55,10 +78,33 @@ if(SCREENLIT_BUILD_TOOLS)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/web/run.sh $<TARGET_FILE:screenlit>
                    ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${CMAKE_BINARY_DIR}/web-test)
   set_tests_properties(web.capture PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE TIMEOUT 900)
+  # Fault injection: SIGKILL during fit, a full disk, broken and changing inputs.
+  foreach(case kill disk inputs)
+    add_test(NAME faults.${case}
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_faults.py
+                     $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
+  endforeach()
+  set_tests_properties(faults.kill PROPERTIES TIMEOUT 1200)
   # Gray card → OCIO config → calibrated fit, through ociocheck and oiiotool.
   foreach(case card fit sim errors)
     add_test(NAME color.${case}
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_color.py
                      $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
+  endforeach()
+endif()
+
+# `make asan`: the Python and shell tests run Debian's (uninstrumented) python3, oiiotool and
+# iv, which load the instrumented plugin; ASan's runtime must then be loaded first. Leaks are
+# not checked in those hosts (Python and OIIO keep caches until exit); the core and CLI tests
+# check them.
+if(SCREENLIT_SANITIZE STREQUAL "address" AND SCREENLIT_BUILD_TOOLS)
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so
+                  OUTPUT_VARIABLE screenlit_libasan OUTPUT_STRIP_TRAILING_WHITESPACE)
+  get_property(screenlit_tests DIRECTORY PROPERTY TESTS)
+  foreach(t ${screenlit_tests})
+    if(t MATCHES "^(plugin|adapt|rti|color|faults)\\.")
+      set_property(TEST ${t} APPEND PROPERTY ENVIRONMENT
+                   "LD_PRELOAD=${screenlit_libasan}" "ASAN_OPTIONS=detect_leaks=0:halt_on_error=1")
+    endif()
   endforeach()
 endif()

@@ -5,7 +5,10 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <atomic>
+#include <cstdlib>
 #include <limits>
+#include <new>
 
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
@@ -20,7 +23,53 @@
 
 using namespace screenlit;
 
+// The largest single allocation while g_track_allocations is set: this binary's operator new
+// records it (every other test is unaffected: it allocates as before).
+static std::atomic<bool> g_track_allocations{false};
+static std::atomic<size_t> g_largest_allocation{0};
+
+void* operator new(size_t n) {
+    if (g_track_allocations.load(std::memory_order_relaxed)) {
+        size_t prev = g_largest_allocation.load();
+        while (n > prev && !g_largest_allocation.compare_exchange_weak(prev, n)) {
+        }
+    }
+    if (void* p = std::malloc(n ? n : 1))
+        return p;
+    throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, size_t) noexcept { std::free(p); }
+
 namespace {
+
+// An EXR header written byte by byte (the layout of the OpenEXR file format spec): one half
+// channel R, the given data window, screenlit:version 1, optional tiles; no pixel data.
+std::string TinyExrHeader(int64_t w, int64_t h, int version_flags = 0, uint32_t tile = 0, int32_t lie = -1) {
+    std::string out = std::string("\x76\x2f\x31\x01", 4);
+    auto i32 = [](int64_t v) {
+        const uint32_t u = uint32_t(v);
+        return std::string{char(u & 0xff), char(u >> 8 & 0xff), char(u >> 16 & 0xff), char(u >> 24 & 0xff)};
+    };
+    out += std::string(1, char(2)) + std::string(1, char(version_flags & 0xff)) + std::string(1, char(version_flags >> 8 & 0xff)) +
+           std::string(1, char(0));
+    auto attr = [&](const std::string& name, const std::string& type, const std::string& data) {
+        out += name + std::string(1, '\0') + type + std::string(1, '\0') + i32(int64_t(data.size())) + data;
+    };
+    attr("channels", "chlist", std::string("R\0", 2) + i32(1) + std::string(4, '\0') + i32(1) + i32(1) + std::string(1, '\0'));
+    attr("compression", "compression", std::string(1, '\0'));
+    const std::string box = i32(0) + i32(0) + i32(w - 1) + i32(h - 1);
+    attr("dataWindow", "box2i", box);
+    attr("displayWindow", "box2i", box);
+    attr("lineOrder", "lineOrder", std::string(1, '\0'));
+    if (tile)
+        attr("tiles", "tiledesc", i32(tile) + i32(tile) + std::string(1, '\0'));
+    if (lie >= 0)  // an attribute whose size claims more than the file holds
+        out += std::string("screenlit:basis\0string\0", 23) + i32(lie);
+    attr("screenlit:version", "int", i32(1));
+    return out + std::string(1, '\0');
+}
+
 
 RexrHeader SmallHeader(bool fl) {
     RexrHeader h;
@@ -237,5 +286,39 @@ TEST_CASE("Fitting in many row bands (pipelined, sparse model choice) equals fit
         std::filesystem::remove(dir / "one.rexr");
         std::filesystem::remove(dir / "many.rexr");
         std::filesystem::remove(dir / "auto.rexr");
+    }
+}
+
+TEST_CASE("Headers claiming huge sizes fail at once, before anything large is allocated", "[rexr][errors][limits]") {
+    test::ScratchDir d;
+    struct Case {
+        std::string name, bytes, message;
+    } cases[] = {
+        {"huge.rexr", TinyExrHeader(1000000, 1000000), "image size 1000000x1000000 out of range (1..65536 per side)"},
+        {"tall.rexr", TinyExrHeader(1, 2147483647), "image size 1x2147483647 out of range"},
+        {"wide.rexr", TinyExrHeader(2147483647, 1), "image size 2147483647x1 out of range"},
+        {"tiles.rexr", TinyExrHeader(64, 64, 0x02, 1u << 30), "tile size 1073741824x1073741824 out of range"},
+        {"lie.rexr", TinyExrHeader(64, 64, 0, 0, 1 << 30), "attribute screenlit:basis claims 1073741824 bytes, more than the file holds"},
+        {"multipart.rexr", TinyExrHeader(64, 64, 0x10), "a multi-part or deep EXR"},
+        {"cut.rexr", TinyExrHeader(64, 64).substr(0, 20), "the header is cut short"},
+    };
+    for (const Case& c : cases) {
+        {
+            std::ofstream f(d / c.name, std::ios::binary);
+            f << c.bytes;
+        }
+        INFO(c.name << ": " << c.bytes.size() << " bytes");
+        g_largest_allocation = 0;
+        g_track_allocations = true;
+        std::string what;
+        try {
+            RexrReader r(d / c.name);
+        } catch (const Error& e) {
+            what = e.what();
+        }
+        g_track_allocations = false;
+        CHECK_THAT(what, Catch::Contains(c.message));
+        CHECK_THAT(what, Catch::StartsWith(d / c.name));
+        CHECK(g_largest_allocation < 64 * 1024);  // file names and messages; no pixel, offset or tile buffers
     }
 }

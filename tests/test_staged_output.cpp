@@ -3,6 +3,9 @@
 #include <catch2/catch.hpp>
 
 #include <sys/stat.h>
+#include <sys/wait.h>
+
+#include <csignal>
 #include <unistd.h>
 
 #include <filesystem>
@@ -68,4 +71,65 @@ TEST_CASE("Unwritable output folders and inputs as outputs are refused", "[stage
     CHECK_THROWS_WITH(RefuseToOverwriteInput(d / "in.json", {d / "in.json"}), Catch::Contains("refusing to overwrite"));
     CHECK_THROWS_WITH(RefuseToOverwriteInput(d.Path(), {d / "in.json"}), Catch::Contains("refusing to overwrite"));
     CHECK_NOTHROW(RefuseToOverwriteInput(d / "other", {d / "in.json"}));
+}
+
+namespace {
+
+// A PID that has just exited (forked and reaped): no process has it.
+pid_t DeadPid() {
+    const pid_t p = ::fork();
+    if (p == 0)
+        ::_exit(0);
+    int st = 0;
+    ::waitpid(p, &st, 0);
+    return p;
+}
+
+}  // namespace
+
+TEST_CASE("Temporaries of killed runs are removed by the next run, a live run's kept", "[staged][faults]") {
+    test::ScratchDir d;
+    const std::string dead = std::to_string(DeadPid()), live = std::to_string(::getppid());
+    std::ofstream(d / ("." + std::string("out.tmp-") + dead + "-0badf00d.rexr")) << "half a file";
+    std::ofstream(d / ("." + std::string("out.tmp-") + live + "-0badf00d.rexr")) << "another run, still going";
+    std::ofstream(d / ".other.tmp-1-00000000.rexr") << "not this output's";
+    fs::create_directory(d / (".shoot.tmp-" + dead + "-12345678"));
+    std::ofstream(d / (".shoot.tmp-" + dead + "-12345678") + "/a.png") << "x";
+    {
+        StagedFile f(d / "out.rexr", false);
+        CHECK(!fs::exists(d / (".out.tmp-" + dead + "-0badf00d.rexr")));
+        CHECK(fs::exists(d / (".out.tmp-" + live + "-0badf00d.rexr")));
+        CHECK(fs::exists(d / ".other.tmp-1-00000000.rexr"));
+    }
+    {
+        StagedDir s(d / "shoot", false);
+        CHECK(!fs::exists(d / (".shoot.tmp-" + dead + "-12345678")));
+    }
+    // Killed between moving the previous folder aside and moving the new one in: the
+    // previous output is put back, not deleted.
+    fs::create_directory(d / (".prev.old-" + dead + "-abcdef01"));
+    std::ofstream(d / (".prev.old-" + dead + "-abcdef01") + "/keep.txt") << "the user's earlier result";
+    CHECK(RemoveStaleTemporaries(d / "prev") == 0);
+    CHECK(fs::exists(d / "prev/keep.txt"));
+}
+
+TEST_CASE("SIGTERM and SIGINT remove the temporaries of a running output", "[staged][faults]") {
+    for (int sig : {SIGTERM, SIGINT}) {
+        test::ScratchDir d;
+        const pid_t p = ::fork();
+        if (p == 0) {
+            InstallTemporaryCleanup();
+            StagedFile f(d / "out.exr", false);
+            StagedDir s(d / "folder", false);
+            std::ofstream(f.Path()) << "partial";
+            std::ofstream(s.Path() + "/photo.png") << "partial";
+            ::raise(sig);
+            ::_exit(0);  // not reached
+        }
+        int st = 0;
+        ::waitpid(p, &st, 0);
+        CHECK(WIFSIGNALED(st));  // the process still ends as the signal says
+        CHECK(WTERMSIG(st) == sig);
+        CHECK(fs::is_empty(d.Path()));
+    }
 }

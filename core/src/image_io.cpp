@@ -2,6 +2,7 @@
 #include "screenlit/image_io.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 
 #include <OpenImageIO/imageio.h>
@@ -34,33 +35,34 @@ OIIO::TypeDesc ToTypeDesc(PixelType t) {
 }
 
 void Write(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc buftype,
-           const void* data) {
-    StagedFile staged(path, true);
+           const void* data, bool force) {
+    StagedFile staged(path, force);
     auto out = OIIO::ImageOutput::create(path);
     if (!out)
         throw Error(path + ": no image writer for this file type (" + OIIO::geterror() + ")");
+    errno = 0;
     if (!out->open(staged.Path(), spec))
-        throw Error(path + ": cannot write image: " + out->geterror());
+        throw Error(path + ": cannot write image: " + out->geterror() + WriteFailureReason());
     bool ok = out->write_image(buftype, data);
     ok = out->close() && ok;
     if (!ok)
-        throw Error(path + ": cannot write image: " + out->geterror());
+        throw Error(path + ": cannot write image: " + out->geterror() + WriteFailureReason(staged.Path()));
     staged.Commit();
 }
 
 }  // namespace
 
-void WriteImage(const std::string& path, const Image& img, PixelType type) {
+void WriteImage(const std::string& path, const Image& img, PixelType type, bool force) {
     OIIO::ImageSpec spec(img.width, img.height, img.channels, ToTypeDesc(type));
     if (type == PixelType::Float || type == PixelType::Half)
         spec.attribute("compression", "zip");
-    Write(path, spec, OIIO::TypeDesc::FLOAT, img.pixels.data());
+    Write(path, spec, OIIO::TypeDesc::FLOAT, img.pixels.data(), force);
 }
 
 void WriteImageU8(const std::string& path, int width, int height, int channels,
                   const std::vector<uint8_t>& pixels) {
     OIIO::ImageSpec spec(width, height, channels, OIIO::TypeDesc::UINT8);
-    Write(path, spec, OIIO::TypeDesc::UINT8, pixels.data());
+    Write(path, spec, OIIO::TypeDesc::UINT8, pixels.data(), true);
 }
 
 Image ReadImage(const std::string& path) {

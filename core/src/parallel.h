@@ -8,13 +8,40 @@
 
 #include <OpenImageIO/parallel.h>
 
+#include <atomic>
 #include <cstdint>
+#include <exception>
 #include <functional>
+#include <mutex>
 
 namespace screenlit {
 
+/// fn(i) for i in [begin, end) on the pool. An exception thrown by fn (a photo that fails to
+/// read) is rethrown here, on the caller's thread, after the loop: OIIO 2.4's pool waits on
+/// its futures without get(), so an exception inside a task would otherwise vanish and the
+/// caller would go on with a buffer never filled (found by the fault tests: a truncated EXR
+/// photo gave a "successful" fit).
 inline void ParallelFor(int64_t begin, int64_t end, const std::function<void(int64_t)>& fn) {
-    OIIO::parallel_for(begin, end, fn, OIIO::paropt(0, OIIO::paropt::SplitDir::Y, 1));
+    std::mutex mutex;
+    std::exception_ptr first;
+    std::atomic<bool> failed{false};
+    OIIO::parallel_for(
+        begin, end,
+        [&](int64_t i) {
+            if (failed.load(std::memory_order_relaxed))
+                return;  // the loop is failing: skip the rest
+            try {
+                fn(i);
+            } catch (...) {
+                std::lock_guard<std::mutex> lock(mutex);
+                if (!first)
+                    first = std::current_exception();
+                failed = true;
+            }
+        },
+        OIIO::paropt(0, OIIO::paropt::SplitDir::Y, 1));
+    if (first)
+        std::rethrow_exception(first);
 }
 
 }  // namespace screenlit

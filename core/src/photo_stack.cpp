@@ -141,7 +141,9 @@ void PhotoStack::ReadRows(size_t i, int y0, int rows, float* dest) {
         for (int c = 0; c < 3; ++c) {
             float v = f[p * nch + std::min(c, nch - 1)];
             if (!std::isfinite(v))
-                throw Error(m->files[i] + ": NaN or infinite pixel value at row " + std::to_string(y0 + p / W));
+                throw Error(m->files[i] + ": " + (std::isnan(v) ? "NaN" : "infinite") + " pixel value at x=" +
+                            std::to_string(p % size_t(W)) + ", y=" + std::to_string(y0 + p / W) +
+                            " (the fit needs finite values: repair or mask the photo)");
             dest[p * 3 + c] = srgb ? SrgbToLinear(v) : v;
         }
     if (dec)

@@ -244,6 +244,80 @@ double CheckRange(double v, double lo, double hi, const std::string& path, const
     return v;
 }
 
+// Reads the first header's attribute list with nothing but bounded reads and seeks, and
+// checks the data window before OpenEXR sees the file: OpenEXR sizes its chunk-offset table
+// from it while opening (8 MB for a 307-byte file claiming 10^6 x 10^6 pixels, more for
+// taller claims), and that must not happen for a size this reader will refuse anyway.
+void CheckExrHeaderBeforeOpening(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    in.seekg(0, std::ios::end);
+    const int64_t file_size = int64_t(in.tellg());
+    in.seekg(0);
+    unsigned char v[8];
+    if (!in.read(reinterpret_cast<char*>(v), 8))
+        throw Error(path + ": corrupt EXR: the header is cut short");
+    // The version field: the format version in the low byte, flags above (bit 9 tiled,
+    // 10 long names, 11 deep data, 12 multi-part).
+    const uint32_t flags = uint32_t(v[5]) << 8 | uint32_t(v[6]) << 16 | uint32_t(v[7]) << 24;
+    if (v[4] != 2)
+        throw Error(path + ": corrupt EXR: file format version " + std::to_string(v[4]) + " (OpenEXR writes 2)");
+    if (flags & 0x1800)  // bit 11 deep data, bit 12 multi-part
+        throw Error(path + ": a multi-part or deep EXR, not a .rexr (one scanline or tiled part)");
+    const size_t max_name = (flags & 0x400) ? 255 : 31;
+    auto read_string = [&](const char* what) {
+        std::string str;
+        for (char c; in.get(c) && c != 0;) {
+            if (str.size() >= max_name)
+                throw Error(path + ": corrupt EXR: an attribute " + what + " longer than " +
+                            std::to_string(max_name) + " characters");
+            str.push_back(c);
+        }
+        if (!in)
+            throw Error(path + ": corrupt EXR: the header is cut short");
+        return str;
+    };
+    for (int count = 0;; ++count) {
+        if (count > 100000)
+            throw Error(path + ": corrupt EXR: more than 100000 header attributes");
+        const std::string name = read_string("name");
+        if (name.empty())
+            return;  // end of the header: a missing data window is OpenEXR's error to report
+        const std::string type = read_string("type");
+        unsigned char sz[4];
+        if (!in.read(reinterpret_cast<char*>(sz), 4))
+            throw Error(path + ": corrupt EXR: the header is cut short");
+        const int64_t size = int32_t(uint32_t(sz[0]) | uint32_t(sz[1]) << 8 | uint32_t(sz[2]) << 16 | uint32_t(sz[3]) << 24);
+        if (size < 0 || size > file_size - int64_t(in.tellg()))
+            throw Error(path + ": corrupt EXR: attribute " + name + " claims " + std::to_string(size) +
+                        " bytes, more than the file holds");
+        if (name == "dataWindow" && type == "box2i" && size == 16) {
+            int32_t b[4];
+            unsigned char raw[16];
+            in.read(reinterpret_cast<char*>(raw), 16);
+            for (int k = 0; k < 4; ++k)
+                b[k] = int32_t(uint32_t(raw[4 * k]) | uint32_t(raw[4 * k + 1]) << 8 | uint32_t(raw[4 * k + 2]) << 16 |
+                               uint32_t(raw[4 * k + 3]) << 24);
+            const int64_t w = int64_t(b[2]) - b[0] + 1, h = int64_t(b[3]) - b[1] + 1;
+            if (w < 1 || h < 1 || w > kRexrMaxDimension || h > kRexrMaxDimension)
+                throw Error(path + ": image size " + std::to_string(w) + "x" + std::to_string(h) +
+                            " out of range (1.." + std::to_string(kRexrMaxDimension) + " per side)");
+            continue;
+        }
+        if (name == "tiles" && type == "tiledesc" && size == 9) {
+            unsigned char raw[9];
+            in.read(reinterpret_cast<char*>(raw), 9);
+            const uint32_t tx = uint32_t(raw[0]) | uint32_t(raw[1]) << 8 | uint32_t(raw[2]) << 16 | uint32_t(raw[3]) << 24;
+            const uint32_t ty = uint32_t(raw[4]) | uint32_t(raw[5]) << 8 | uint32_t(raw[6]) << 16 | uint32_t(raw[7]) << 24;
+            if (tx < 1 || ty < 1 || tx > uint32_t(kRexrMaxDimension) || ty > uint32_t(kRexrMaxDimension) ||
+                uint64_t(tx) * ty > (uint64_t(1) << 24))
+                throw Error(path + ": tile size " + std::to_string(tx) + "x" + std::to_string(ty) +
+                            " out of range (at most " + std::to_string(kRexrMaxDimension) + " per side, 2^24 pixels)");
+            continue;
+        }
+        in.seekg(size, std::ios::cur);
+    }
+}
+
 }  // namespace
 
 RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
@@ -252,6 +326,7 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
         std::ifstream in(path, std::ios::binary);
         throw Error(path + (in ? ": not an OpenEXR file (no EXR magic number)" : ": cannot open file"));
     }
+    CheckExrHeaderBeforeOpening(path);
     try {
         // Decompress on all cores, unless the host program (e.g. OIIO) has set a count.
         if (Imf::globalThreadCount() == 0)

@@ -722,11 +722,12 @@ void PutFloat(std::ostream& out, float f) {
 void WriteStagedFile(const std::string& path, bool force, const std::function<void(std::ostream&)>& body) {
     StagedFile staged(path, force);
     {
+        errno = 0;
         std::ofstream out(staged.Path(), std::ios::binary);
         body(out);
         out.close();
         if (!out)
-            throw Error(path + ": cannot write (disk full?)");
+            throw Error(path + ": cannot write" + WriteFailureReason(staged.Path()));
     }
     staged.Commit();
 }

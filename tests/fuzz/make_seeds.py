@@ -1,7 +1,9 @@
 #!/usr/bin/python3
 # SPDX-License-Identifier: MIT
-"""Seed corpora for the fuzz targets: small valid files of every layout the readers know
-(8x4 pixels), written from the rti-math notes' layouts. usage: make_seeds.py OUT_DIR"""
+"""Seed corpora for the fuzz targets: small valid files of every layout the RTI readers know
+(8x4 pixels), written from the rti-math notes' layouts; with the screenlit executable, also
+the tools' own files (configs, capture.json, .lp, .rexr, the gray-card calibration).
+usage: make_seeds.py OUT_DIR [SCREENLIT]"""
 import json
 import os
 import struct
@@ -61,3 +63,51 @@ for kind, cs, n in (("hsh", "rgb", 27), ("ptm", "rgb", 18), ("ptm", "lrgb", 9), 
             "quality": 95, "lights": [0, 0, 1, 0.5, 0, 0.866],
             "materials": [{"scale": [1.0] * n, "bias": [0.2] * n}]}
     put("web", "%s_%s_%d.json" % (kind, cs, n), json.dumps(info).encode())
+
+# The parsers of the tools' own files: seeds are files the tools write (a tiny simulated
+# capture, fitted), when the screenlit executable is given.
+if len(sys.argv) > 2:
+    import shutil
+    import subprocess
+    sl = sys.argv[2]
+    here = os.path.dirname(os.path.abspath(__file__))
+    root = os.path.dirname(os.path.dirname(here))
+    for d in ("rexr", "plugin", "lp", "capture", "config", "ocio"):
+        os.makedirs(os.path.join(out, d), exist_ok=True)
+    work = os.path.join(out, "work")
+    shutil.rmtree(work, ignore_errors=True)
+    os.makedirs(work)
+
+    def sh(*args):
+        subprocess.run([sl] + list(args), check=True, stdout=subprocess.DEVNULL)
+
+    for name in ("single_monitor.json", "dual_monitor.json", "single_monitor_graycard.json"):
+        src = os.path.join(root, "sample_configs", name)
+        put("config", name, open(src, "rb").read())
+        cfg = json.load(open(src))
+        cfg["camera"]["resolution_px"] = [12, 8]
+        cfg.pop("gray_card", None)
+        cfg.pop("color", None)
+        small = os.path.join(work, "small_" + name)
+        json.dump(cfg, open(small, "w"))
+        cap = os.path.join(work, "cap_" + name[:-5])
+        sh("simulate", "--config", small, "--out", cap, "--photo-format", "png")
+        put("capture", name, open(os.path.join(cap, "capture.json"), "rb").read())
+        put("lp", name[:-5] + ".lp", open(os.path.join(cap, "lights.lp"), "rb").read())
+        for order, extra in (("1", []), ("2", ["--float"]), ("3", [])):
+            rexr = os.path.join(work, "%s_o%s.rexr" % (name[:-5], order))
+            sh("fit", os.path.join(cap, "capture.json"), "-o", rexr, "--order", order, *extra)
+            data = open(rexr, "rb").read()
+            put("rexr", os.path.basename(rexr), data)
+            put("plugin", os.path.basename(rexr), data)
+            put("plugin", "rest_" + os.path.basename(rexr), b"?light=0.3,0.2,0.93&intensity=1.5\n" + data)
+    lion = os.path.join(root, "..", "shared", "data", "lion-real-rti", "lights.lp")
+    if os.path.exists(lion):
+        put("lp", "lion.lp", open(lion, "rb").read())
+    for f in os.listdir(os.path.join(out, "rti"))[:2] + os.listdir(os.path.join(out, "ptm"))[:2]:
+        kind = "rti" if f.endswith(".rti") else "ptm"
+        put("plugin", "mode_" + f, b"?mode=normal\n" + open(os.path.join(out, kind, f), "rb").read())
+    calib = os.path.join(root, "sample_configs", "ocio-graycard")
+    put("ocio", "config.ocio", b"\0" + open(os.path.join(calib, "config.ocio"), "rb").read())
+    put("ocio", "graycard.clf", b"\1" + open(os.path.join(calib, "graycard.clf"), "rb").read())
+    shutil.rmtree(work)

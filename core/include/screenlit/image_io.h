@@ -28,7 +28,7 @@ float LinearToSrgb(float linear);
 /// Writes an image atomically: to a temporary name beside `path`, renamed at the end.
 /// The format follows the extension. Float data is written as-is (no colour
 /// transform): callers encode for display first where the file is 8-bit.
-void WriteImage(const std::string& path, const Image& img, PixelType type);
+void WriteImage(const std::string& path, const Image& img, PixelType type, bool force = true);
 void WriteImageU8(const std::string& path, int width, int height, int channels,
                   const std::vector<uint8_t>& pixels);
 /// A linear image as a camera writes it: sRGB-encoded, clamped, rounded to 8 bits.

@@ -1,0 +1,162 @@
+// SPDX-License-Identifier: MIT
+// The plugin inside a multi-threaded host: 8 threads read relit, normal and sweep subimages of
+// several REST-named views of one .rexr through a shared OIIO ImageCache small enough to evict
+// tiles while others read them; every pixel must equal a single-threaded ImageInput read.
+// Built into the normal suite and, by `make tsan`, under ThreadSanitizer.
+//   usage: test_threads PLUGIN_DIR SCRATCH_DIR
+#include <OpenImageIO/imagecache.h>
+#include <OpenImageIO/imageio.h>
+
+#include <atomic>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "screenlit/rexr.h"
+
+namespace {
+
+using namespace screenlit;
+
+int g_failures = 0;
+
+void Check(bool ok, const std::string& what) {
+    std::printf("%s: %s\n", ok ? "ok" : "FAIL", what.c_str());
+    if (!ok)
+        ++g_failures;
+}
+
+// A .rexr with smooth, spatially varying coefficients (order 3, half), 320 x 256: 5 x 4
+// ImageCache tiles of 64 x 64, with partial edge tiles.
+void WriteRexr(const std::string& path) {
+    RexrHeader h;
+    h.width = 320;
+    h.height = 256;
+    h.order = 3;
+    h.light_directions = {Vec3(0, 0, 1), Normalize(Vec3(0.4, 0.1, 0.9)), Normalize(Vec3(-0.3, 0.4, 0.85))};
+    h.sampled_cone_deg = 35;
+    h.blend_width_deg = 15;
+    h.default_light = Normalize(Vec3(0.1, 0.2, 1));
+    RexrBand b;
+    b.Resize(0, h.height, h.width, h.Terms());
+    const size_t n = b.Pixels();
+    for (int q = 0; q < h.Terms() * 3; ++q)
+        for (size_t p = 0; p < n; ++p) {
+            const double x = double(p % size_t(h.width)) / h.width, y = double(p / size_t(h.width)) / h.height;
+            b.coeff[size_t(q) * n + p] = float((q == 0 ? 0.5 : 0.08) * std::sin(3.1 * x * (q + 1) + 2.3 * y) + (q == 0 ? 0.6 : 0.0));
+        }
+    for (size_t p = 0; p < n; ++p) {
+        const double x = double(p % size_t(h.width)) / h.width - 0.5, y = double(p / size_t(h.width)) / h.height - 0.5;
+        const Vec3 nn = Normalize(Vec3(x, -y, 1.0));
+        b.normal[p] = float(nn.x);
+        b.normal[n + p] = float(nn.y);
+        b.normal[2 * n + p] = float(nn.z);
+        for (int c = 0; c < 3; ++c) {
+            b.albedo[c * n + p] = float(0.3 + 0.2 * c + 0.1 * x);
+            b.preview[c * n + p] = float(0.4 + 0.1 * y);
+        }
+    }
+    RexrWriter w(path, h, true);
+    w.WriteBand(b);
+    w.Finish();
+}
+
+struct View {
+    std::string name;
+    int subimage;
+    std::vector<float> pixels;  // single-threaded truth, all channels
+    int width = 0, height = 0, channels = 0;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    if (argc != 3) {
+        std::fprintf(stderr, "usage: test_threads PLUGIN_DIR SCRATCH_DIR\n");
+        return 2;
+    }
+    OIIO::attribute("plugin_searchpath", std::string(argv[1]));
+    const std::string dir = argv[2];
+    std::filesystem::create_directories(dir);
+    const std::string file = dir + "/threads.rexr";
+    WriteRexr(file);
+
+    // Views: the default light, three REST lights (one outside the sampled cone: the blend),
+    // and subimages 1 (sweep), 17 (normal), 18 (albedo) of the default.
+    std::vector<View> views = {{file, 0, {}},
+                               {file + "?light=0.3,0.2,0.93", 0, {}},
+                               {file + "?light=-0.8,0.1,0.4&intensity=1.5", 0, {}},
+                               {file + "?light=0,0,1&mode=normal", 0, {}},
+                               {file, 1, {}},
+                               {file, 17, {}},
+                               {file, 18, {}}};
+    for (View& v : views) {
+        auto in = OIIO::ImageInput::open(v.name);
+        if (!in) {
+            std::fprintf(stderr, "FAIL: %s: %s\n", v.name.c_str(), OIIO::geterror().c_str());
+            return 1;
+        }
+        if (!in->seek_subimage(v.subimage, 0)) {
+            std::fprintf(stderr, "FAIL: %s: no subimage %d: %s\n", v.name.c_str(), v.subimage, in->geterror().c_str());
+            return 1;
+        }
+        const OIIO::ImageSpec& s = in->spec();
+        v.width = s.width;
+        v.height = s.height;
+        v.channels = s.nchannels;
+        v.pixels.resize(size_t(s.width) * s.height * s.nchannels);
+        if (!in->read_image(v.subimage, 0, 0, s.nchannels, OIIO::TypeDesc::FLOAT, v.pixels.data())) {
+            std::fprintf(stderr, "FAIL: %s: %s\n", v.name.c_str(), in->geterror().c_str());
+            return 1;
+        }
+    }
+    Check(views[0].width == 320 && views[0].height == 256 && views[0].channels == 3, "views read serially, 320x256 RGB");
+
+    // One shared cache, 64x64 autotiles, 2 MB: far less than the 7 views' 6.9 MB, so tiles
+    // are evicted and re-read (the plugin's band cache re-seeks) while other threads read.
+    OIIO::ImageCache* cache = OIIO::ImageCache::create(false);
+    cache->attribute("max_memory_MB", 2.0f);
+    cache->attribute("autotile", 64);
+    cache->attribute("autoscanline", 0);
+    std::atomic<int> mismatches{0}, errors{0};
+    std::atomic<long> pixels_read{0};
+    constexpr int kThreads = 8, kRegions = 30;
+    std::vector<std::thread> threads;
+    for (int t = 0; t < kThreads; ++t)
+        threads.emplace_back([&, t] {
+            std::mt19937 rng(1234u + unsigned(t));
+            std::vector<float> buf;
+            for (int k = 0; k < kRegions; ++k) {
+                const View& v = views[rng() % views.size()];
+                const int x0 = int(rng() % unsigned(v.width)), y0 = int(rng() % unsigned(v.height));
+                const int x1 = std::min(v.width, x0 + 1 + int(rng() % 200u));
+                const int y1 = std::min(v.height, y0 + 1 + int(rng() % 200u));
+                buf.assign(size_t(x1 - x0) * (y1 - y0) * v.channels, -1.0f);
+                if (!cache->get_pixels(OIIO::ustring(v.name), v.subimage, 0, x0, x1, y0, y1, 0, 1, 0, v.channels,
+                                       OIIO::TypeDesc::FLOAT, buf.data())) {
+                    ++errors;
+                    std::fprintf(stderr, "get_pixels %s: %s\n", v.name.c_str(), cache->geterror().c_str());
+                    continue;
+                }
+                for (int y = y0; y < y1; ++y)
+                    if (std::memcmp(&buf[size_t(y - y0) * (x1 - x0) * v.channels],
+                                    &v.pixels[(size_t(y) * v.width + x0) * v.channels],
+                                    sizeof(float) * size_t(x1 - x0) * v.channels) != 0)
+                        ++mismatches;
+                pixels_read += long(x1 - x0) * (y1 - y0);
+            }
+        });
+    for (auto& th : threads)
+        th.join();
+    OIIO::ImageCache::destroy(cache);
+    std::printf("%d threads x %d regions: %ld pixels read from %zu views\n", kThreads, kRegions,
+                long(pixels_read), views.size());
+    Check(errors == 0, "no read failed (" + std::to_string(errors) + " errors)");
+    Check(mismatches == 0, "every row equals the serial read (" + std::to_string(mismatches) + " rows differ)");
+    std::filesystem::remove_all(dir);
+    return g_failures == 0 ? 0 : 1;
+}
