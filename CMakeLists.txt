@@ -16,8 +16,12 @@ if(SCREENLIT_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
     message(FATAL_ERROR "SCREENLIT_FUZZ needs clang (make fuzz sets CXX=clang++)")
   endif()
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -g -O1)
-  add_link_options(-fsanitize=address,undefined)
+  # address,undefined by default; `make fuzz FUZZ_SANITIZE=undefined` trades ASan for speed
+  # (OpenEXR's per-file compressor buffers cost ASan ~30 ms a file), and the corpus it
+  # grows is then replayed under ASan (`make fuzz-replay`).
+  set(SCREENLIT_FUZZ_SANITIZE "address,undefined" CACHE STRING "sanitizers of the fuzz build")
+  add_compile_options(-fsanitize=fuzzer-no-link,${SCREENLIT_FUZZ_SANITIZE} -fno-sanitize-recover=undefined -g -O1)
+  add_link_options(-fsanitize=${SCREENLIT_FUZZ_SANITIZE})
   set(SCREENLIT_BUILD_TOOLS OFF)
   set(SCREENLIT_BUILD_TESTS OFF)
 endif()

@@ -4,11 +4,13 @@
 #   make demo       the same, then run the whole pipeline on a simulated monitor capture
 #   make fuzz       build the libFuzzer targets (clang, ASan+UBSan) into build-fuzz/ and run each
 #                   for FUZZ_SECONDS (60) or FUZZ_RUNS iterations; crashes land in build-fuzz/crashes/
-#                   (FUZZ_TARGETS to choose: rti ptm web rexr plugin lp capture config ocio)
+#                   (FUZZ_TARGETS to choose: rti ptm web rexr plugin lp capture config ocio;
+#                   FUZZ_SANITIZE=undefined for speed, into build-fuzz-ub/, corpus shared)
+#   make fuzz-replay every corpus/seed/regression input once under ASan+UBSan
 #   make asan       the whole tree with AddressSanitizer + UndefinedBehaviorSanitizer in build-asan/,
 #                   then every test through ctest (any report fails the test)
 #   make tsan       the core, the plugin and the ImageCache thread test with ThreadSanitizer in build-tsan/
-#   make clean      remove build/, build-asan/, build-tsan/, build-fuzz/ and dist/
+#   make clean      remove build/, build-asan/, build-tsan/, build-fuzz*/ and dist/
 # Variables: BUILD_TYPE (Release), JOBS (nproc), TEST (ctest -R regex), CMAKE_ARGS.
 
 BUILD_TYPE ?= Release
@@ -34,12 +36,18 @@ SAN_ENV      := ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:abort_on_error=0:det
                 LSAN_OPTIONS=suppressions=$(abspath tests/sanitizers/lsan.supp):print_suppressions=0 \
                 TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:suppressions=$(abspath tests/sanitizers/tsan.supp)
 
-FUZZ_DIR     ?= build-fuzz
+# FUZZ_SANITIZE=undefined: UBSan only, ~100x faster on the .rexr/plugin targets; then
+# `make fuzz-replay` runs everything the campaign found under ASan+UBSan.
+FUZZ_SANITIZE ?= address,undefined
+FUZZ_DIR     ?= $(if $(filter address%,$(FUZZ_SANITIZE)),build-fuzz,build-fuzz-ub)
+FUZZ_DATA    := build-fuzz
+FUZZ_ENV     := SCREENLIT_FUZZ_WEB_PLANES=$(abspath build-fuzz)/seeds/planes ASAN_OPTIONS=detect_leaks=1 \
+                SCREENLIT_FUZZ_OCIO=$(abspath sample_configs/ocio-graycard)
 FUZZ_SECONDS ?= 60
 FUZZ_RUNS    ?=
 FUZZ_TARGETS ?= rti ptm web rexr plugin lp capture config ocio
 
-.PHONY: all deps configure build install test demo asan tsan fuzz clean
+.PHONY: all deps configure build install test demo asan tsan fuzz fuzz-replay clean
 
 all: install
 
@@ -75,21 +83,31 @@ tsan: deps
 fuzz: install
 	@bash cmake/install-deps.sh --fuzz
 	@cmake -S . -B $(FUZZ_DIR) -DCMAKE_CXX_COMPILER=clang++ -DSCREENLIT_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-	    $(LAUNCHER) --log-level=WARNING
+	    -DSCREENLIT_FUZZ_SANITIZE=$(FUZZ_SANITIZE) $(LAUNCHER) --log-level=WARNING
 	@cmake --build $(FUZZ_DIR) -j $(JOBS)
-	@/usr/bin/python3 tests/fuzz/make_seeds.py $(FUZZ_DIR)/seeds $(abspath $(DIST_DIR))/bin/screenlit
-	@mkdir -p $(FUZZ_DIR)/crashes
+	@/usr/bin/python3 tests/fuzz/make_seeds.py $(FUZZ_DATA)/seeds $(abspath $(DIST_DIR))/bin/screenlit
+	@mkdir -p $(FUZZ_DATA)/crashes
 	@set -e; for t in $(FUZZ_TARGETS); do \
-	  mkdir -p $(FUZZ_DIR)/corpus/$$t; \
+	  mkdir -p $(FUZZ_DATA)/corpus/$$t; \
 	  echo "== fuzz_$$t: $(if $(FUZZ_RUNS),$(FUZZ_RUNS) runs,$(FUZZ_SECONDS) s)"; \
 	  mkdir -p tests/fuzz/regressions/$$t; \
-	  SCREENLIT_FUZZ_WEB_PLANES=$(abspath $(FUZZ_DIR))/seeds/planes ASAN_OPTIONS=detect_leaks=1 \
-	  SCREENLIT_FUZZ_OCIO=$(abspath sample_configs/ocio-graycard) \
-	  $(FUZZ_DIR)/tests/fuzz/fuzz_$$t $(FUZZ_DIR)/corpus/$$t $(FUZZ_DIR)/seeds/$$t tests/fuzz/regressions/$$t \
-	    -artifact_prefix=$(FUZZ_DIR)/crashes/$$t- -print_final_stats=1 -max_len=65536 \
+	  $(FUZZ_ENV) $(FUZZ_DIR)/tests/fuzz/fuzz_$$t $(FUZZ_DATA)/corpus/$$t $(FUZZ_DATA)/seeds/$$t tests/fuzz/regressions/$$t \
+	    -artifact_prefix=$(FUZZ_DATA)/crashes/$$t- -print_final_stats=1 -max_len=65536 \
 	    $(if $(FUZZ_RUNS),-runs=$(FUZZ_RUNS),-max_total_time=$(FUZZ_SECONDS)) 2>&1 | \
-	    grep -E '^(stat::number_of_executed_units|stat::peak_rss_mb|==[0-9]+==ERROR|SUMMARY)|Done' ; \
+	    grep -E '^(stat::number_of_executed_units|stat::average_exec_per_sec|stat::peak_rss_mb|==[0-9]+==ERROR|SUMMARY)|Done' ; \
+	done
+	@ls $(FUZZ_DATA)/crashes | sed 's/^/crash: /'
+
+# Every corpus, seed and regression input once, through the ASan+UBSan fuzz build.
+fuzz-replay:
+	@$(MAKE) fuzz FUZZ_SANITIZE=address,undefined FUZZ_RUNS=1 FUZZ_TARGETS= > /dev/null
+	@set -e; for t in $(FUZZ_TARGETS); do \
+	  n=$$(find $(FUZZ_DATA)/corpus/$$t $(FUZZ_DATA)/seeds/$$t tests/fuzz/regressions/$$t -type f 2>/dev/null | wc -l); \
+	  echo "== fuzz_$$t: replaying $$n inputs under ASan+UBSan"; \
+	  find $(FUZZ_DATA)/corpus/$$t $(FUZZ_DATA)/seeds/$$t tests/fuzz/regressions/$$t -type f 2>/dev/null | \
+	    xargs -r -n 500 env $(FUZZ_ENV) build-fuzz/tests/fuzz/fuzz_$$t -rss_limit_mb=2048 2>&1 | \
+	    { if grep -E '==[0-9]+==ERROR|SUMMARY|out-of-memory|timeout'; then exit 1; fi; }; \
 	done
 
 clean:
-	rm -rf $(BUILD_DIR) $(ASAN_DIR) $(TSAN_DIR) $(FUZZ_DIR) $(DIST_DIR)
+	rm -rf $(BUILD_DIR) $(ASAN_DIR) $(TSAN_DIR) build-fuzz build-fuzz-ub $(DIST_DIR)

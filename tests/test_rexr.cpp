@@ -297,6 +297,7 @@ TEST_CASE("Headers claiming huge sizes fail at once, before anything large is al
         {"huge.rexr", TinyExrHeader(1000000, 1000000), "image size 1000000x1000000 out of range (1..65536 per side)"},
         {"tall.rexr", TinyExrHeader(1, 2147483647), "image size 1x2147483647 out of range"},
         {"wide.rexr", TinyExrHeader(2147483647, 1), "image size 2147483647x1 out of range"},
+        {"within.rexr", TinyExrHeader(65536, 65536), "claims 65536x65536 pixels of 2 bytes, more than a file of"},
         {"tiles.rexr", TinyExrHeader(64, 64, 0x02, 1u << 30), "tile size 1073741824x1073741824 out of range"},
         {"lie.rexr", TinyExrHeader(64, 64, 0, 0, 1 << 30), "attribute screenlit:basis claims 1073741824 bytes, more than the file holds"},
         {"multipart.rexr", TinyExrHeader(64, 64, 0x10), "a multi-part or deep EXR"},

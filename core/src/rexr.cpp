@@ -246,8 +246,13 @@ double CheckRange(double v, double lo, double hi, const std::string& path, const
 
 // Reads the first header's attribute list with nothing but bounded reads and seeks, and
 // checks the data window before OpenEXR sees the file: OpenEXR sizes its chunk-offset table
-// from it while opening (8 MB for a 307-byte file claiming 10^6 x 10^6 pixels, more for
-// taller claims), and that must not happen for a size this reader will refuse anyway.
+// and line buffers from it while opening (8 MB for a 307-byte file claiming 10^6 x 10^6
+// pixels; hundreds of MB for a tiny file claiming 65536 pixels wide), and that must not
+// happen for a file that cannot hold what it claims. The bound: no EXR compression stores
+// more than 4096 bytes of pixels per byte of file (zlib's deflate, under ZIP, PIZ's Huffman
+// stage and DWA, stops near 1032:1; RLE at 64:1), plus 1 MiB of slack.
+constexpr int64_t kMaxExrExpansion = 4096;
+
 void CheckExrHeaderBeforeOpening(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     in.seekg(0, std::ios::end);
@@ -276,12 +281,23 @@ void CheckExrHeaderBeforeOpening(const std::string& path) {
             throw Error(path + ": corrupt EXR: the header is cut short");
         return str;
     };
+    int64_t width = 0, height = 0, bytes_per_pixel = 0;
+    auto u32 = [](const unsigned char* r) {
+        return uint32_t(r[0]) | uint32_t(r[1]) << 8 | uint32_t(r[2]) << 16 | uint32_t(r[3]) << 24;
+    };
     for (int count = 0;; ++count) {
         if (count > 100000)
             throw Error(path + ": corrupt EXR: more than 100000 header attributes");
         const std::string name = read_string("name");
-        if (name.empty())
-            return;  // end of the header: a missing data window is OpenEXR's error to report
+        if (name.empty()) {
+            // End of the header (a missing data window is OpenEXR's error to report).
+            const int64_t pixel_bytes = width * height * bytes_per_pixel;  // ≤ 2^16 · 2^16 · 4 · 4097
+            if (pixel_bytes > kMaxExrExpansion * file_size + (int64_t(1) << 20))
+                throw Error(path + ": corrupt EXR: claims " + std::to_string(width) + "x" + std::to_string(height) +
+                            " pixels of " + std::to_string(bytes_per_pixel) + " bytes, more than a file of " +
+                            std::to_string(file_size) + " bytes can hold");
+            return;
+        }
         const std::string type = read_string("type");
         unsigned char sz[4];
         if (!in.read(reinterpret_cast<char*>(sz), 4))
@@ -290,24 +306,75 @@ void CheckExrHeaderBeforeOpening(const std::string& path) {
         if (size < 0 || size > file_size - int64_t(in.tellg()))
             throw Error(path + ": corrupt EXR: attribute " + name + " claims " + std::to_string(size) +
                         " bytes, more than the file holds");
-        if (name == "dataWindow" && type == "box2i" && size == 16) {
+        // OpenEXR reads a value of a fixed-size type by its type, whatever the size field
+        // says, and a channel list or preview by its contents: a size that disagrees puts
+        // OpenEXR's parse out of step with the file (the fuzzer found a 5 KB file whose
+        // misread header made it allocate 2 GB). Sizes must agree, as OpenEXR writes them.
+        static const std::pair<const char*, int> kFixedSizes[] = {
+            {"box2i", 16}, {"box2f", 16}, {"int", 4},   {"float", 4},      {"double", 8},    {"v2i", 8},
+            {"v2f", 8},    {"v2d", 16},   {"v3i", 12},  {"v3f", 12},       {"v3d", 24},      {"compression", 1},
+            {"lineOrder", 1}, {"envmap", 1}, {"deepImageState", 1}, {"chromaticities", 32}, {"tiledesc", 9},
+            {"rational", 8},  {"timecode", 8}, {"keycode", 28}, {"m33f", 36}, {"m33d", 72}, {"m44f", 64}, {"m44d", 128}};
+        for (const auto& [t, n] : kFixedSizes)
+            if (type == t && size != n)
+                throw Error(path + ": corrupt EXR: attribute " + name + " (" + type + ") has " + std::to_string(size) +
+                            " bytes, not " + std::to_string(n));
+        if (type == "idmanifest")  // zlib-compressed, sized by its own field: never in a .rexr
+            throw Error(path + ": corrupt EXR: unexpected attribute " + name + " of type idmanifest");
+        if (type == "preview") {
+            unsigned char raw[8];
+            if (size < 8 || !in.read(reinterpret_cast<char*>(raw), 8) ||
+                uint64_t(size) != 8 + 4 * uint64_t(u32(raw)) * u32(raw + 4))
+                throw Error(path + ": corrupt EXR: preview image size disagrees with its attribute's " +
+                            std::to_string(size) + " bytes");
+            in.seekg(size - 8, std::ios::cur);
+            continue;
+        }
+        if (type == "chlist") {
+            // name\0 (1..max_name), int32 pixel type (0 uint, 1 half, 2 float), uint8 pLinear,
+            // 3 reserved, int32 x and y sampling; then an empty name, the attribute's last byte.
+            if (size > 64 * 1024)
+                throw Error(path + ": corrupt EXR: a channel list of " + std::to_string(size) + " bytes");
+            std::vector<unsigned char> list(size_t(size), 0);
+            in.read(reinterpret_cast<char*>(list.data()), size);
+            size_t at = 0;
+            int64_t bpp = 0;
+            bool ok = size > 0;
+            while (ok && at < list.size() && list[at] != 0) {
+                const size_t start = at;
+                while (at < list.size() && list[at] != 0)
+                    ++at;
+                if (at - start > max_name || at + 17 > list.size() || u32(&list[at + 1]) > 2) {
+                    ok = false;
+                    break;
+                }
+                bpp += u32(&list[at + 1]) == 1 ? 2 : 4;
+                at += 17;
+            }
+            if (!ok || at != list.size() - 1)
+                throw Error(path + ": corrupt EXR: malformed channel list " + name);
+            if (name == "channels")
+                bytes_per_pixel = bpp;
+            continue;
+        }
+        if (name == "dataWindow" && type == "box2i") {
             int32_t b[4];
             unsigned char raw[16];
             in.read(reinterpret_cast<char*>(raw), 16);
             for (int k = 0; k < 4; ++k)
-                b[k] = int32_t(uint32_t(raw[4 * k]) | uint32_t(raw[4 * k + 1]) << 8 | uint32_t(raw[4 * k + 2]) << 16 |
-                               uint32_t(raw[4 * k + 3]) << 24);
+                b[k] = int32_t(u32(raw + 4 * k));
             const int64_t w = int64_t(b[2]) - b[0] + 1, h = int64_t(b[3]) - b[1] + 1;
             if (w < 1 || h < 1 || w > kRexrMaxDimension || h > kRexrMaxDimension)
                 throw Error(path + ": image size " + std::to_string(w) + "x" + std::to_string(h) +
                             " out of range (1.." + std::to_string(kRexrMaxDimension) + " per side)");
+            width = w;
+            height = h;
             continue;
         }
-        if (name == "tiles" && type == "tiledesc" && size == 9) {
+        if (name == "tiles" && type == "tiledesc") {
             unsigned char raw[9];
             in.read(reinterpret_cast<char*>(raw), 9);
-            const uint32_t tx = uint32_t(raw[0]) | uint32_t(raw[1]) << 8 | uint32_t(raw[2]) << 16 | uint32_t(raw[3]) << 24;
-            const uint32_t ty = uint32_t(raw[4]) | uint32_t(raw[5]) << 8 | uint32_t(raw[6]) << 16 | uint32_t(raw[7]) << 24;
+            const uint32_t tx = u32(raw), ty = u32(raw + 4);
             if (tx < 1 || ty < 1 || tx > uint32_t(kRexrMaxDimension) || ty > uint32_t(kRexrMaxDimension) ||
                 uint64_t(tx) * ty > (uint64_t(1) << 24))
                 throw Error(path + ": tile size " + std::to_string(tx) + "x" + std::to_string(ty) +

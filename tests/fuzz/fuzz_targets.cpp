@@ -130,13 +130,18 @@ void RunOne(const std::string& target, const uint8_t* data, size_t size) {
             std::unique_ptr<OIIO::ImageInput> in(rexr_input_imageio_create());
             OIIO::ImageSpec spec;
             if (in->valid_file(file) && in->open(file + rest, spec)) {
+                // The plugin's own reads (read_native_scanlines, what OIIO's read_image and
+                // ImageCache call), all rows of each subimage in uneven runs. (Through
+                // read_image, OIIO's conversion buffers made ASan 50x slower here.)
                 std::vector<float> pixels;
                 for (int s : {0, 1, 17, 18, 19}) {
                     if (!in->seek_subimage(s, 0))
                         continue;
-                    const OIIO::ImageSpec& si = in->spec();
-                    pixels.resize(size_t(si.width) * si.height * si.nchannels);
-                    in->read_image(s, 0, 0, si.nchannels, OIIO::TypeDesc::FLOAT, pixels.data());
+                    const OIIO::ImageSpec si = in->spec();
+                    pixels.resize(size_t(si.width) * 70 * size_t(si.nchannels));
+                    for (int y = si.y; y < si.y + si.height; y += 70)
+                        in->read_native_scanlines(s, 0, y, std::min(y + 70, si.y + si.height), 0, pixels.data());
+                    in->read_native_scanline(s, 0, si.y + si.height - 1, 0, pixels.data());
                 }
                 in->close();
             }
