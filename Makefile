@@ -65,7 +65,7 @@ install: build
 	@cmake --install $(BUILD_DIR) > /dev/null
 
 test: install
-	@cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS) $(if $(TEST),-R $(TEST),)
+	@cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS) $(if $(TEST),-R '$(TEST)',)
 
 demo: install
 	@bash cli/demo.sh $(abspath $(DIST_DIR)) $(abspath $(DEMO_DIR))
@@ -73,7 +73,7 @@ demo: install
 asan: deps
 	@cmake -S . -B $(ASAN_DIR) -DSCREENLIT_SANITIZE=address $(SAN_CMAKE)
 	@cmake --build $(ASAN_DIR) -j $(JOBS)
-	@cd $(ASAN_DIR) && $(SAN_ENV) ctest --output-on-failure -j $(JOBS) $(if $(TEST),-R $(TEST),)
+	@cd $(ASAN_DIR) && $(SAN_ENV) ctest --output-on-failure -j $(JOBS) $(if $(TEST),-R '$(TEST)',)
 
 tsan: deps
 	@cmake -S . -B $(TSAN_DIR) -DSCREENLIT_SANITIZE=thread -DSCREENLIT_BUILD_TOOLS=OFF $(SAN_CMAKE)

@@ -98,13 +98,17 @@ endif()
 # not checked in those hosts (Python and OIIO keep caches until exit); the core and CLI tests
 # check them.
 if(SCREENLIT_SANITIZE STREQUAL "address" AND SCREENLIT_BUILD_TOOLS)
+  # libstdc++ is preloaded too: Python does not link it, and ASan's __cxa_throw interceptor
+  # must find the real one when it starts (else the plugin's first throw aborts ASan).
   execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so
                   OUTPUT_VARIABLE screenlit_libasan OUTPUT_STRIP_TRAILING_WHITESPACE)
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libstdc++.so
+                  OUTPUT_VARIABLE screenlit_libstdcxx OUTPUT_STRIP_TRAILING_WHITESPACE)
   get_property(screenlit_tests DIRECTORY PROPERTY TESTS)
   foreach(t ${screenlit_tests})
     if(t MATCHES "^(plugin|adapt|rti|color|faults)\\.")
       set_property(TEST ${t} APPEND PROPERTY ENVIRONMENT
-                   "LD_PRELOAD=${screenlit_libasan}" "ASAN_OPTIONS=detect_leaks=0:halt_on_error=1")
+                   "LD_PRELOAD=${screenlit_libasan}:${screenlit_libstdcxx}" "ASAN_OPTIONS=detect_leaks=0:halt_on_error=1")
     endif()
   endforeach()
 endif()

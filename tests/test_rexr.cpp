@@ -24,10 +24,14 @@
 using namespace screenlit;
 
 // The largest single allocation while g_track_allocations is set: this binary's operator new
-// records it (every other test is unaffected: it allocates as before).
+// records it (every other test is unaffected: it allocates as before). Not under ASan, whose
+// own operator new must pair with its delete (it checks allocation sizes itself).
 static std::atomic<bool> g_track_allocations{false};
 static std::atomic<size_t> g_largest_allocation{0};
-
+#if defined(__SANITIZE_ADDRESS__)
+#define SCREENLIT_COUNTS_ALLOCATIONS 0
+#else
+#define SCREENLIT_COUNTS_ALLOCATIONS 1
 void* operator new(size_t n) {
     if (g_track_allocations.load(std::memory_order_relaxed)) {
         size_t prev = g_largest_allocation.load();
@@ -40,6 +44,7 @@ void* operator new(size_t n) {
 }
 void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, size_t) noexcept { std::free(p); }
+#endif
 
 namespace {
 
@@ -320,6 +325,7 @@ TEST_CASE("Headers claiming huge sizes fail at once, before anything large is al
         g_track_allocations = false;
         CHECK_THAT(what, Catch::Contains(c.message));
         CHECK_THAT(what, Catch::StartsWith(d / c.name));
-        CHECK(g_largest_allocation < 64 * 1024);  // file names and messages; no pixel, offset or tile buffers
+        if (SCREENLIT_COUNTS_ALLOCATIONS)
+            CHECK(g_largest_allocation < 64 * 1024);  // file names and messages; no pixel, offset or tile buffers
     }
 }

@@ -21,25 +21,36 @@ namespace screenlit {
 /// its futures without get(), so an exception inside a task would otherwise vanish and the
 /// caller would go on with a buffer never filled (found by the fault tests: a truncated EXR
 /// photo gave a "successful" fit).
+///
+/// The caller's writes before the loop happen-before every fn(i), and every fn(i) happens-
+/// before the return, through atomics here and not only through the pool's own (uncompiled
+/// here, so invisible to ThreadSanitizer) synchronisation: `make tsan` then sees our code's
+/// ordering as it is, and reports only real races.
 inline void ParallelFor(int64_t begin, int64_t end, const std::function<void(int64_t)>& fn) {
     std::mutex mutex;
     std::exception_ptr first;
     std::atomic<bool> failed{false};
+    std::atomic<int> published{0};
+    std::atomic<int64_t> finished{0};
+    published.store(1, std::memory_order_release);
     OIIO::parallel_for(
         begin, end,
         [&](int64_t i) {
-            if (failed.load(std::memory_order_relaxed))
-                return;  // the loop is failing: skip the rest
-            try {
-                fn(i);
-            } catch (...) {
-                std::lock_guard<std::mutex> lock(mutex);
-                if (!first)
-                    first = std::current_exception();
-                failed = true;
+            (void)published.load(std::memory_order_acquire);
+            if (!failed.load(std::memory_order_relaxed)) {  // a failing loop skips the rest
+                try {
+                    fn(i);
+                } catch (...) {
+                    std::lock_guard<std::mutex> lock(mutex);
+                    if (!first)
+                        first = std::current_exception();
+                    failed = true;
+                }
             }
+            finished.fetch_add(1, std::memory_order_release);
         },
         OIIO::paropt(0, OIIO::paropt::SplitDir::Y, 1));
+    (void)finished.load(std::memory_order_acquire);
     if (first)
         std::rethrow_exception(first);
 }
