@@ -89,7 +89,8 @@ void ExerciseLights(const screenlit::LightSet& set) {
 
 const char* const kTargets[] = {"rti", "ptm", "web", "rexr", "plugin", "lp", "capture", "config", "ocio"};
 
-void RunOne(const std::string& target, const uint8_t* data, size_t size) {
+// "read" when the input was read whole, else "error: " and the one-line message.
+std::string RunOne(const std::string& target, const uint8_t* data, size_t size) {
     try {
         if (target == "rti") {
             auto r = screenlit::ParseRtiBytes(std::vector<uint8_t>(data, data + size), "fuzz.rti");
@@ -145,7 +146,9 @@ void RunOne(const std::string& target, const uint8_t* data, size_t size) {
                 }
                 in->close();
             }
-            (void)in->geterror();
+            const std::string err = in->geterror();
+            if (!err.empty())
+                return "error: " + err;
         } else if (target == "lp") {
             ExerciseLights(screenlit::ReadLp(WriteScratch("lights.lp", data, size)));
         } else if (target == "capture") {
@@ -157,7 +160,7 @@ void RunOne(const std::string& target, const uint8_t* data, size_t size) {
             // first byte picks the file the rest replaces (even: config.ocio, odd: graycard.clf);
             // the other is the sample calibration's ($SCREENLIT_FUZZ_OCIO).
             if (size < 1)
-                return;
+                return "error: empty input";
             CopyFromEnv("SCREENLIT_FUZZ_OCIO", {(data[0] & 1) ? "config.ocio" : "graycard.clf"});
             WriteScratch((data[0] & 1) ? "graycard.clf" : "config.ocio", data + 1, size - 1);
             screenlit::OcioDecoder dec(Scratch() + "/config.ocio", "capture");
@@ -166,9 +169,10 @@ void RunOne(const std::string& target, const uint8_t* data, size_t size) {
             for (int c = 0; c < 3; ++c)
                 (void)dec.Table8(c);
         }
-    } catch (const screenlit::Error&) {
-        // the expected outcome for bad input
+    } catch (const screenlit::Error& e) {
+        return std::string("error: ") + e.what();  // the expected outcome for bad input
     }
+    return "read";
 }
 
 }  // namespace
@@ -191,7 +195,7 @@ extern "C" int LLVMFuzzerInitialize(int* argc, char*** argv) {
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-    RunOne(g_target, data, size);
+    (void)RunOne(g_target, data, size);
     return 0;
 }
 #else
@@ -211,8 +215,8 @@ int main(int argc, char** argv) {
             return 2;
         }
         const std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-        RunOne(target, bytes.data(), bytes.size());
-        std::printf("%s %s: %zu bytes, no crash\n", target.c_str(), argv[i], bytes.size());
+        const std::string outcome = RunOne(target, bytes.data(), bytes.size());
+        std::printf("%s %s: %zu bytes, no crash: %s\n", target.c_str(), argv[i], bytes.size(), outcome.c_str());
     }
     std::filesystem::remove_all(Scratch());
     return 0;
