@@ -15,11 +15,14 @@ namespace fs = std::filesystem;
 namespace screenlit {
 
 std::string LightSet::Resolve(const std::string& file) const {
+    // The non-throwing exists(): a photo name from a manifest may be longer than the system
+    // allows (ENAMETOOLONG threw filesystem_error out of every reader; found by fuzz_lp).
+    std::error_code ec;
     fs::path p(file);
-    if (p.is_absolute() && fs::exists(p))
+    if (p.is_absolute() && fs::exists(p, ec))
         return file;
     fs::path rel = fs::path(base_dir) / p;
-    if (fs::exists(rel) || file.find('\\') == std::string::npos)
+    if (fs::exists(rel, ec) || file.find('\\') == std::string::npos)
         return p.is_absolute() ? file : rel.string();
     // RTIBuilder writes Windows paths (C:\...\jpeg-exports\img_0001.jpg): fall back to
     // the file name beside the manifest, as relight does.
