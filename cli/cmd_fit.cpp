@@ -17,7 +17,7 @@ namespace screenlit::cli {
 namespace {
 
 struct FitArgs {
-    std::string input, output, order = "auto", colorspace, ocio_config;
+    std::string input, output, order = "auto", colorspace, ocio_config, layout = "compact";
     int threads = 0;
     double blend_width = 15.0, lambda = -1.0, lambert_prior = -1.0;
     bool float_coeffs = false, force = false, no_depth = false;
@@ -55,6 +55,7 @@ int RunFit(const FitArgs& a) {
     opt.depth = !a.no_depth;
     opt.blend_width_deg = a.blend_width;
     opt.force = a.force;
+    opt.layout = a.layout;
     if (a.threads > 0)
         OIIO::attribute("threads", a.threads);
     const auto t0 = std::chrono::steady_clock::now();
@@ -69,6 +70,11 @@ int RunFit(const FitArgs& a) {
                 rep.lambda, rep.lambert_prior);
     std::printf("fit RMSE %.3f, leave-one-out RMSE %.3f (0-255 of linear values), %.2f s\n", rep.rmse,
                 rep.loocv_rmse, secs);
+    if (rep.layout == "compact")
+        std::printf("compact layout: %d components (leaving out %.3f of signal above the photo noise %.3f), "
+                    "planes to %.3g; relit RMSE added at the sampled lights %.3f (the full model's fit RMSE %.3f)\n",
+                    rep.components, rep.signal_tail, rep.noise_sigma, rep.compact_step, rep.compact_rmse_added,
+                    rep.full_rmse);
     if (rep.depth_min_mm != rep.depth_max_mm)
         std::printf("near field: the light evaluated on the estimated surface, %.1f to %.1f mm about the object point\n",
                     rep.depth_min_mm, rep.depth_max_mm);
@@ -95,7 +101,12 @@ RunFn SetupFit(CLI::App& cmd) {
     cmd.add_option("--threads", a->threads, "worker threads (default: all cores)")->check(CLI::Range(0, 256));
     cmd.add_option("--blend-width", a->blend_width, "degrees over which relit blends HSH into Lambert")
         ->check(CLI::Range(0.0, 90.0))->capture_default_str();
-    cmd.add_flag("--float", a->float_coeffs, "store coefficients as float (default half)");
+    cmd.add_option("--layout", a->layout,
+                   "compact: a per-image basis of quantised planes (small; the default); full: every coefficient, "
+                   "lossless (archival, research)")
+        ->check(CLI::IsMember({"compact", "full"}))
+        ->capture_default_str();
+    cmd.add_flag("--float", a->float_coeffs, "store coefficients as float (default half; full layout)");
     cmd.add_flag("--no-depth", a->no_depth,
                  "near field: evaluate the light on the plane z = 0, not on the surface estimated from the normals");
     cmd.add_flag("--force", a->force, "replace an existing output");

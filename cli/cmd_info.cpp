@@ -2,6 +2,7 @@
 // screenlit info F.rexr
 #include <algorithm>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 
 #include "command.h"
@@ -44,9 +45,23 @@ RunFn SetupInfo(CLI::App& cmd) {
         }
         std::printf("%s: screenlit relightable EXR\n", file->c_str());
         std::printf("  size            %d x %d\n", h.width, h.height);
-        std::printf("  model           HSH (%s) order %d, %d coefficients per channel, %s\n", h.basis.c_str(), h.order,
-                    h.Terms(), h.float_coefficients ? "float" : "half");
-        std::printf("  layers          R,G,B preview; hsh.c00..c%02d.{R,G,B}; N.{X,Y,Z}; albedo.{R,G,B}\n", h.Terms() - 1);
+        std::error_code ec;
+        const double bytes = double(std::filesystem::file_size(*file, ec));
+        std::printf("  model           HSH (%s) order %d, %d coefficients per channel\n", h.basis.c_str(), h.order,
+                    h.Terms());
+        if (h.Compact()) {
+            const CompactModel& cm = h.compact;
+            std::printf("  layout          compact (version %d): %d planes pca.c00..c%02d x a per-image basis, the albedo's "
+                        "colour factored out; planes to %.3g, albedo to %.3g, normals to %.3g; the encoding added a "
+                        "relit RMSE of %.3f at the sampled lights (0-255)\n",
+                        h.version, cm.components, cm.components - 1, cm.step, cm.albedo_step, cm.normal_step,
+                        cm.rmse_added);
+        } else {
+            std::printf("  layout          full (version %d): hsh.c00..c%02d.{R,G,B} in %s\n", h.version, h.Terms() - 1,
+                        h.float_coefficients ? "float" : "half");
+        }
+        std::printf("  layers          %s R,G,B preview; N.{X,Y,Z}; albedo.{R,G,B}; coefficients; %.2f bytes per pixel\n",
+                    h.version >= 2 ? "one part each:" : "one part:", ec ? 0.0 : bytes / (double(h.width) * h.height));
         std::printf("  sampled lights  %zu, zenith %.1f-%.1f deg\n", h.light_directions.size(), zmin, zmax);
         if (h.sampled_hull.empty())
             std::printf("  sampled region  cone of %.1f deg; blend width %.1f deg\n", h.sampled_cone_deg, h.blend_width_deg);

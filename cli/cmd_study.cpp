@@ -20,7 +20,7 @@ namespace screenlit::cli {
 namespace {
 
 struct StudyArgs {
-    std::string input, csv, plot, colorspace, ocio_config;
+    std::string input, csv, plot, colorspace, ocio_config, layout = "compact";
     double fit_below = 45.0, blend_width = 15.0, lambert_prior = -1.0;
     int max_order = 4;
     bool force = false;
@@ -42,6 +42,7 @@ int RunStudyCmd(const StudyArgs& a) {
         opt.encoding = ParseInputEncoding(a.colorspace);
     opt.blend_width_deg = a.blend_width;
     opt.lambert_prior = a.lambert_prior;
+    opt.layout = a.layout;
     StudyResult r;
     {
         ProgressBar bar("study");
@@ -135,6 +136,9 @@ RunFn SetupStudy(CLI::App& cmd) {
     cmd.add_option("--input-colorspace", a->colorspace,
                    "decode the photos as sRGB, linear, or a colour space of --ocio-config");
     cmd.add_option("--ocio-config", a->ocio_config, "an OCIO config (e.g. from screenlit graycard)");
+    cmd.add_option("--layout", a->layout, "layout of the fitted models' files (as fit --layout)")
+        ->check(CLI::IsMember({"compact", "full"}))
+        ->capture_default_str();
     cmd.add_option("--csv", a->csv, "write model,zenith_min,zenith_max,count,rmse");
     cmd.add_option("--plot", a->plot, "draw RMSE against zenith angle per model (PNG)");
     cmd.add_flag("--force", a->force, "replace existing CSV/plot files");

@@ -5,6 +5,11 @@ add_library(screenlit_core STATIC
   src/convert.cpp
   src/evaluate.cpp
   src/fit.cpp
+  src/compact_basis.cpp
+  src/height_grid.cpp
+  src/hsh_fit.cpp
+  src/model_choice.cpp
+  src/photometric_stereo.cpp
   src/graycard.cpp
   src/hsh.cpp
   src/photo_stack.cpp
@@ -13,6 +18,7 @@ add_library(screenlit_core STATIC
   src/sampled_region.cpp
   src/shoot.cpp
   src/rexr.cpp
+  src/compact.cpp
   src/image_io.cpp
   src/jpeg_codec.cpp
   src/json_reader.cpp

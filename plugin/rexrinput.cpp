@@ -160,8 +160,13 @@ bool RexrInput::open(const std::string& name, ImageSpec& newspec, const ImageSpe
     const screenlit::RexrHeader& h = m_reader->Header();
     // The file's own metadata, passed through.
     ImageSpec& a = m_header_attrs;
-    a.attribute("screenlit:version", screenlit::kRexrVersion);
+    a.attribute("screenlit:version", h.format == "rexr" ? h.version : screenlit::kRexrVersion);
     a.attribute("screenlit:format", h.format);
+    a.attribute("screenlit:layout", h.layout);
+    if (h.Compact()) {
+        a.attribute("screenlit:compactComponents", h.compact.components);
+        a.attribute("screenlit:compactRMSE", h.compact.rmse_added);
+    }
     a.attribute("screenlit:basis", h.basis);
     a.attribute("screenlit:order", h.order);
     a.attribute("screenlit:sampledRegion", h.sampled_hull.empty() ? "cone" : "hull");
@@ -217,7 +222,9 @@ bool RexrInput::FillBand(int y0) {
     const int rows = std::min(kBandRows, h.height - y0);
     const screenlit::RelightView& v = m_views[size_t(m_subimage)];
     try {
-        m_reader->ReadBand(y0, rows, m_band);
+        // Only the parts this view needs: a compact file's planes (and albedo) inside the sampled
+        // region, the normal and albedo where the Lambertian model contributes, one map for a map.
+        m_reader->ReadBand(y0, rows, m_band, screenlit::RelightParts(h, v.light, v.mode));
         m_pixels.resize(size_t(rows) * h.width * 3);
         screenlit::RelightBand(h, m_band, v.light, v.mode, m_subimage == 0 ? m_request.intensity : 1.0,
                                m_pixels.data());

@@ -75,6 +75,32 @@ std::string TinyExrHeader(int64_t w, int64_t h, int version_flags = 0, uint32_t 
     return out + std::string(1, '\0');
 }
 
+// A multi-part header list (the version-2 layout): `parts` headers of one half channel each,
+// with the given part type and chunk count, then the empty header that ends the list.
+std::string TinyMultiPartHeader(int parts, int64_t w, int64_t h, const std::string& type, int32_t chunks) {
+    std::string out = std::string("\x76\x2f\x31\x01", 4) + std::string("\x02\x10\x00\x00", 4);
+    auto i32 = [](int64_t v) {
+        const uint32_t u = uint32_t(v);
+        return std::string{char(u & 0xff), char(u >> 8 & 0xff), char(u >> 16 & 0xff), char(u >> 24 & 0xff)};
+    };
+    auto attr = [&](const std::string& name, const std::string& atype, const std::string& data) {
+        out += name + std::string(1, '\0') + atype + std::string(1, '\0') + i32(int64_t(data.size())) + data;
+    };
+    for (int p = 0; p < parts; ++p) {
+        attr("channels", "chlist", std::string("R\0", 2) + i32(1) + std::string(4, '\0') + i32(1) + i32(1) + std::string(1, '\0'));
+        attr("chunkCount", "int", i32(chunks));
+        attr("compression", "compression", std::string(1, '\0'));
+        const std::string box = i32(0) + i32(0) + i32(w - 1) + i32(h - 1);
+        attr("dataWindow", "box2i", box);
+        attr("displayWindow", "box2i", box);
+        attr("lineOrder", "lineOrder", std::string(1, '\0'));
+        attr("name", "string", "part" + std::to_string(p));
+        attr("type", "string", type);
+        out += std::string(1, '\0');
+    }
+    return out + std::string(1, '\0');
+}
+
 
 RexrHeader SmallHeader(bool fl) {
     RexrHeader h;
@@ -305,7 +331,14 @@ TEST_CASE("Headers claiming huge sizes fail at once, before anything large is al
         {"within.rexr", TinyExrHeader(65536, 65536), "claims 65536x65536 pixels of 2 bytes, more than a file of"},
         {"tiles.rexr", TinyExrHeader(64, 64, 0x02, 1u << 30), "tile size 1073741824x1073741824 out of range"},
         {"lie.rexr", TinyExrHeader(64, 64, 0, 0, 1 << 30), "attribute screenlit:basis claims 1073741824 bytes, more than the file holds"},
-        {"multipart.rexr", TinyExrHeader(64, 64, 0x10), "a multi-part or deep EXR"},
+        {"deep.rexr", TinyExrHeader(64, 64, 0x08), "a deep EXR, not a .rexr"},
+        {"untyped.rexr", TinyExrHeader(64, 64, 0x10), "part 0 is of type '', not a scanline image"},
+        {"deeppart.rexr", TinyMultiPartHeader(2, 64, 64, "deepscanline", 64), "part 0 is of type 'deepscanline'"},
+        {"chunks.rexr", TinyMultiPartHeader(4, 64, 64, "scanlineimage", 1 << 30),
+         "part 0 claims 1073741824 chunks, its 64 rows make 64"},
+        {"parts.rexr", TinyMultiPartHeader(17, 8, 8, "scanlineimage", 8), "more than 16 parts"},
+        {"tables.rexr", TinyMultiPartHeader(4, 65536, 65536, "scanlineimage", 65536),
+         "chunks of 4 parts, more than a file of"},
         {"cut.rexr", TinyExrHeader(64, 64).substr(0, 20), "the header is cut short"},
     };
     for (const Case& c : cases) {

@@ -7,7 +7,9 @@
 #include <cmath>
 #include <filesystem>
 
+#include "compact_basis.h"
 #include "parallel.h"
+#include "screenlit/compact.h"
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
 #include "screenlit/image_io.h"
@@ -197,15 +199,17 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
         // Keep the fitted normal and albedo where the values keep their meaning; otherwise
         // derive them (and the preview) from the new model.
         const bool keep_lambert = src.format == "rexr" && rep.in_encoding == rep.out_encoding;
+        if (opt.layout != "compact" && opt.layout != "full")
+            throw Error("--layout: expected compact or full, got '" + opt.layout + "'");
         dst.float_coefficients = src.float_coefficients;
-        RexrWriter writer(out, dst, opt.force);
-        RexrBand sb, tb;
-        for (int y0 = 0; y0 < src.height; y0 += 64) {
-            const int rows = std::min(64, src.height - y0);
+        dst.layout = opt.layout;
+        rep.layout = opt.layout;
+        // One band of the target model: coefficients, normal, albedo (and preview).
+        RexrBand sb;
+        auto target_band = [&](int y0, int rows, RexrBand& tb, int components, double* err) {
             reader->ReadBand(y0, rows, sb);
-            tb.Resize(y0, rows, src.width, dst.Terms());
-            map.Map(sb, tb.coeff, sq);
-            samples += uint64_t(sb.Pixels()) * 3;
+            tb.Resize(y0, rows, src.width, dst.Terms(), components, kPartAll | kPartPlanes);
+            map.Map(sb, tb.coeff, err);
             if (keep_lambert) {
                 tb.normal = sb.normal;
                 tb.albedo = sb.albedo;
@@ -213,9 +217,58 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
             } else {
                 DeriveLambertian(dst, tb);
             }
+        };
+        std::unique_ptr<CompactEncoder> enc;
+        Eigen::MatrixXd metric;
+        if (dst.Compact()) {
+            // Pass 1: the basis from up to 16384 pixels spread over the image (as fit does).
+            const int T = dst.Terms(), Dm = 3 * T;
+            const size_t total = size_t(src.width) * src.height, n = std::min<size_t>(total, 16384);
+            const float eps = CompactModel().chroma_epsilon;
+            std::vector<float> z(n * size_t(Dm));
+            size_t j = 0;
+            RexrBand tb;
+            for (int y0 = 0; y0 < src.height && j < n; y0 += 64) {
+                const int rows = std::min(64, src.height - y0);
+                target_band(y0, rows, tb, 0, nullptr);
+                const size_t px = tb.Pixels(), first = size_t(y0) * src.width;
+                for (; j < n; ++j) {
+                    const size_t p = size_t((j + 0.5) * double(total) / double(n));
+                    if (p >= first + px)
+                        break;
+                    const size_t q = p - first;
+                    float chi[3];
+                    ChromaFactors(tb.albedo[q], tb.albedo[px + q], tb.albedo[2 * px + q], eps, chi);
+                    for (int t = 0; t < T; ++t)
+                        for (int c = 0; c < 3; ++c)
+                            z[j * Dm + size_t(t) * 3 + c] = tb.coeff[(size_t(t) * 3 + c) * px + q] / chi[c];
+                }
+            }
+            metric = RelitMetric(dst);
+            const CompactPca pca = ComputeCompactPca(metric, z, j, T);
+            // No photos here: the source's own fit error (or 1 on the 0–255 scale) sets the
+            // tolerances, and the whole tail counts as signal.
+            const double e = src.fit_rmse > 0.0 ? src.fit_rmse : 1.0;
+            const int K = ChooseComponents(TruncationTail(pca, nullptr), e, std::min(Dm, kDefaultMaxComponents));
+            enc = std::make_unique<CompactEncoder>(MakeCompactEncoder(pca, K, QuantizationError(e), eps, z, j));
+            dst.compact = enc->model;
+            rep.components = K;
+        }
+        RexrWriter writer(out, dst, opt.force);
+        RexrBand tb;
+        double added = 0.0;
+        for (int y0 = 0; y0 < src.height; y0 += 64) {
+            const int rows = std::min(64, src.height - y0);
+            target_band(y0, rows, tb, enc ? enc->model.components : 0, sq);
+            samples += uint64_t(tb.Pixels()) * 3;
+            if (enc)
+                added += EncodeCompactBand(*enc, dst, metric, tb);
             writer.WriteBand(tb);
         }
+        if (enc)
+            rep.compact_rmse_added = 255.0 * std::sqrt(added / double(samples));
         writer.SetFitRmse(dst.fit_rmse);
+        writer.SetCompactRmse(rep.compact_rmse_added);
         writer.Finish();
     } else {
         LegacyWriteInfo info;

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "parallel.h"
+#include "screenlit/compact.h"
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
 #include "screenlit/sampled_region.h"
@@ -59,6 +60,20 @@ double BlendAlpha(const RexrHeader& h, Vec3 l) {
     return std::min(1.0, beyond / h.blend_width_deg);
 }
 
+unsigned RelightParts(const RexrHeader& h, Vec3 l, RelightMode mode) {
+    switch (mode) {
+    case RelightMode::Normal: return kPartNormal;
+    case RelightMode::Albedo: return kPartAlbedo;
+    case RelightMode::Lambert: return kPartNormal | kPartAlbedo;
+    case RelightMode::Hsh: return kPartPlanes;
+    case RelightMode::Relit: break;
+    }
+    const double alpha = BlendAlpha(h, l);
+    if (alpha >= 1.0)
+        return kPartNormal | kPartAlbedo;
+    return alpha > 0.0 ? kPartPlanes | kPartNormal | kPartAlbedo : kPartPlanes;
+}
+
 void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mode, double intensity, float* rgb) {
     if (!IsFinite(l) || Length(l) < 1e-9)
         throw Error("light direction must be a non-zero vector");
@@ -68,27 +83,84 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
     std::vector<double> w(static_cast<size_t>(T));
     ModelBasis(h, l, w.data());
     const bool clamp = h.DisplayEncoded() && mode != RelightMode::Normal;
-    double alpha = mode == RelightMode::Lambert ? 1.0 : mode == RelightMode::Hsh ? 0.0 : BlendAlpha(h, l);
-    const float fi = float(intensity);
+    const double alpha = mode == RelightMode::Lambert ? 1.0 : mode == RelightMode::Hsh ? 0.0 : BlendAlpha(h, l);
+    const bool maps = mode == RelightMode::Normal || mode == RelightMode::Albedo;
+    // A compact band is relit from its planes: HSH_c = χ_c·(m_c + Σ_k p_k·b_kc), 3K
+    // multiply-adds per pixel instead of expanding 3T coefficients.
+    const bool planes = h.Compact() && b.components > 0 && !b.planes.empty();
+    const int K = planes ? b.components : 0;
+    std::vector<float> bw(size_t(K) * 3);
+    float m[3] = {0, 0, 0};
+    if (planes) {
+        std::vector<double> bd(bw.size());
+        double md[3];
+        CompactLightWeights(h.compact, T, w.data(), bd.data(), md);
+        std::copy(bd.begin(), bd.end(), bw.begin());
+        for (int c = 0; c < 3; ++c)
+            m[c] = float(md[c]);
+    }
+    const bool need_lambert = !maps && alpha > 0.0, need_hsh = !maps && alpha < 1.0;
+    if ((need_lambert || mode == RelightMode::Albedo) && b.albedo.size() != 3 * px)
+        throw Error("internal error: relighting a band without its albedo");
+    if ((need_lambert || mode == RelightMode::Normal) && b.normal.size() != 3 * px)
+        throw Error("internal error: relighting a band without its normal");
+    if (need_hsh && !planes && b.coeff.size() != size_t(T) * 3 * px)
+        throw Error("internal error: relighting a band without its coefficients");
+    const float fi = float(intensity), fa = float(alpha);
     ParallelFor(0, b.rows, [&](int64_t r) {
-        for (int x = 0; x < b.width; ++x) {
-            const size_t p = size_t(r) * b.width + x;
-            float* out = rgb + p * 3;
-            if (mode == RelightMode::Normal) {
-                for (int a = 0; a < 3; ++a)
-                    out[a] = b.normal[size_t(a) * px + p];
-                continue;
-            }
-            if (mode == RelightMode::Albedo) {
+        const size_t row = size_t(r) * b.width;
+        float* out = rgb + row * 3;
+        if (mode == RelightMode::Normal || mode == RelightMode::Albedo) {
+            const std::vector<float>& src = mode == RelightMode::Normal ? b.normal : b.albedo;
+            for (int x = 0; x < b.width; ++x)
+                for (int c = 0; c < 3; ++c) {
+                    const float v = src[size_t(c) * px + row + x];
+                    out[x * 3 + c] = clamp ? std::clamp(v, 0.0f, 1.0f) : v;
+                }
+            return;
+        }
+        if (planes) {
+            // Row-wise accumulation (vectorises over x), then the colour and the blend.
+            static thread_local std::vector<float> acc;
+            acc.resize(size_t(b.width) * 3);
+            if (need_hsh) {
                 for (int c = 0; c < 3; ++c)
-                    out[c] = clamp ? std::clamp(b.albedo[size_t(c) * px + p], 0.0f, 1.0f) : b.albedo[size_t(c) * px + p];
-                continue;
+                    std::fill_n(&acc[size_t(c) * b.width], b.width, m[c]);
+                for (int k = 0; k < K; ++k) {
+                    const float* pk = &b.planes[size_t(k) * px + row];
+                    for (int c = 0; c < 3; ++c) {
+                        const float wk = bw[size_t(k) * 3 + c];
+                        float* a = &acc[size_t(c) * b.width];
+                        for (int x = 0; x < b.width; ++x)
+                            a[x] += pk[x] * wk;
+                    }
+                }
             }
-            const double ndl = std::max(0.0, b.normal[p] * l.x + b.normal[px + p] * l.y + b.normal[2 * px + p] * l.z);
-            RelitPixel(b, p, w.data(), ndl, alpha, fi, out);
+            for (int x = 0; x < b.width; ++x) {
+                const size_t p = row + x;
+                float chi[3];
+                ChromaFactors(b.albedo[p], b.albedo[px + p], b.albedo[2 * px + p], h.compact.chroma_epsilon, chi);
+                const float ndl = need_lambert ? std::max(0.0f, float(b.normal[p] * l.x + b.normal[px + p] * l.y +
+                                                                      b.normal[2 * px + p] * l.z))
+                                               : 0.0f;
+                for (int c = 0; c < 3; ++c) {
+                    const float hsh = need_hsh ? chi[c] * acc[size_t(c) * b.width + x] : 0.0f;
+                    const float lam = need_lambert ? b.albedo[size_t(c) * px + p] * ndl : 0.0f;
+                    float v = fi * (fa * lam + (1.0f - fa) * hsh);
+                    out[x * 3 + c] = clamp ? std::clamp(v, 0.0f, 1.0f) : v;
+                }
+            }
+            return;
+        }
+        for (int x = 0; x < b.width; ++x) {
+            const size_t p = row + x;
+            const double ndl = need_lambert ? std::max(0.0, b.normal[p] * l.x + b.normal[px + p] * l.y +
+                                                                b.normal[2 * px + p] * l.z)
+                                            : 0.0;
+            RelitPixel(b, p, w.data(), ndl, alpha, fi, out + x * 3);
             if (clamp)
                 for (int c = 0; c < 3; ++c)
-                    out[c] = std::clamp(out[c], 0.0f, 1.0f);
+                    out[x * 3 + c] = std::clamp(out[x * 3 + c], 0.0f, 1.0f);
         }
     });
 }
@@ -113,9 +185,10 @@ Image RelightFile(RelightableReader& reader, Vec3 l, RelightMode mode, double in
     Image img(h.width, h.height, 3);
     const int band_rows = 64;
     RexrBand band;
+    const unsigned parts = RelightParts(h, l, mode);
     for (int y0 = 0; y0 < h.height; y0 += band_rows) {
         const int rows = std::min(band_rows, h.height - y0);
-        reader.ReadBand(y0, rows, band);
+        reader.ReadBand(y0, rows, band, parts);
         RelightBand(h, band, l, mode, intensity, &img.pixels[size_t(y0) * h.width * 3]);
     }
     return img;

@@ -3,27 +3,30 @@
 
 #include <ImfChannelList.h>
 #include <ImfChromaticities.h>
-#include <ImfFrameBuffer.h>
-#include <ImfHeader.h>
-#include <ImfInputFile.h>
-#include <ImfIntAttribute.h>
 #include <ImfFloatAttribute.h>
 #include <ImfFloatVectorAttribute.h>
-#include <ImfOutputFile.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfInputPart.h>
+#include <ImfIntAttribute.h>
+#include <ImfMultiPartInputFile.h>
+#include <ImfMultiPartOutputFile.h>
+#include <ImfOutputPart.h>
+#include <ImfPartType.h>
 #include <ImfStandardAttributes.h>
 #include <ImfStringAttribute.h>
+#include <ImfThreading.h>
 #include <ImfVecAttribute.h>
 #include <Imath/half.h>
 
-#include <ImfThreading.h>
-
 #include <algorithm>
 #include <cmath>
-#include <thread>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <thread>
 
+#include "screenlit/compact.h"
 #include "screenlit/error.h"
 #include "screenlit/light_set.h"
 #include "screenlit/staged_output.h"
@@ -35,54 +38,103 @@ namespace {
 const char* const kRGB[3] = {"R", "G", "B"};
 const char* const kXYZ[3] = {"X", "Y", "Z"};
 
+// The parts of a version-2 file, in file order (docs/format.md). Part 0 is what a plain EXR
+// viewer shows first, and carries the screenlit:* header.
+enum PartIndex { kPreview = 0, kNormal = 1, kAlbedo = 2, kCoefficients = 3, kParts = 4 };
+const char* const kPartNames[kParts] = {"preview", "normal", "albedo", "coefficients"};
+
 std::string CoeffChannel(int k, int c) {
     char buf[32];
     std::snprintf(buf, sizeof buf, "hsh.c%02d.%s", k, kRGB[c]);
     return buf;
 }
 
-// Slice for rows [y0, ...) of a planar float array covering those rows.
-Imf::Slice PlaneSlice(const float* plane, int y0, int width) {
-    char* base = (char*)(plane) - (ptrdiff_t(y0) * width) * ptrdiff_t(sizeof(float));
-    return Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(width));
+std::string PlaneChannel(int k) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "pca.c%02d", k);
+    return buf;
 }
 
-template <class F>
-void ForEachChannel(int terms, F&& f) {
-    // f(name, plane kind, index): kind 0 coeff (index = k*3+c), 1 normal, 2 albedo, 3 preview.
+// One channel of the layout: its name, the part it lives in and where its values are in a band.
+struct ChannelRef {
+    std::string name;
+    PartIndex part;
+    int kind;   // 0 coeff (index = k*3+c), 1 normal, 2 albedo, 3 preview, 4 plane (index = k)
+    int index;
+};
+
+std::vector<ChannelRef> LayoutChannels(const RexrHeader& h) {
+    std::vector<ChannelRef> v;
     for (int c = 0; c < 3; ++c)
-        f(std::string(kRGB[c]), 3, c);
-    for (int k = 0; k < terms; ++k)
-        for (int c = 0; c < 3; ++c)
-            f(CoeffChannel(k, c), 0, k * 3 + c);
+        v.push_back({kRGB[c], kPreview, 3, c});
     for (int a = 0; a < 3; ++a)
-        f(std::string("N.") + kXYZ[a], 1, a);
+        v.push_back({std::string("N.") + kXYZ[a], kNormal, 1, a});
     for (int c = 0; c < 3; ++c)
-        f(std::string("albedo.") + kRGB[c], 2, c);
+        v.push_back({std::string("albedo.") + kRGB[c], kAlbedo, 2, c});
+    if (h.Compact()) {
+        for (int k = 0; k < h.compact.components; ++k)
+            v.push_back({PlaneChannel(k), kCoefficients, 4, k});
+    } else {
+        for (int k = 0; k < h.Terms(); ++k)
+            for (int c = 0; c < 3; ++c)
+                v.push_back({CoeffChannel(k, c), kCoefficients, 0, k * 3 + c});
+    }
+    return v;
 }
 
-const float* PlaneOf(const RexrBand& b, int kind, int index) {
+float* PlaneOf(RexrBand& b, const ChannelRef& ch) {
     const size_t n = b.Pixels();
-    switch (kind) {
-    case 0: return &b.coeff[size_t(index) * n];
-    case 1: return &b.normal[size_t(index) * n];
-    case 2: return &b.albedo[size_t(index) * n];
-    default: return &b.preview[size_t(index) * n];
+    switch (ch.kind) {
+    case 0: return &b.coeff[size_t(ch.index) * n];
+    case 1: return &b.normal[size_t(ch.index) * n];
+    case 2: return &b.albedo[size_t(ch.index) * n];
+    case 3: return &b.preview[size_t(ch.index) * n];
+    default: return &b.planes[size_t(ch.index) * n];
     }
+}
+
+// Slice for rows [y0, ...) of a planar array of `T` covering those rows.
+template <class T>
+Imf::Slice PlaneSlice(Imf::PixelType type, T* plane, int y0, int width) {
+    char* base = reinterpret_cast<char*>(plane) - (ptrdiff_t(y0) * width) * ptrdiff_t(sizeof(T));
+    return Imf::Slice(type, base, sizeof(T), sizeof(T) * size_t(width));
+}
+
+Imf::FloatVectorAttribute Flat(const std::vector<Vec3>& v) {  // x0 y0 z0 x1 …
+    std::vector<float> f;
+    for (const Vec3& d : v)
+        f.insert(f.end(), {float(d.x), float(d.y), float(d.z)});
+    return Imf::FloatVectorAttribute(f);
+}
+
+void SetThreadsIfUnset() {
+    // Compress and decompress on all cores (OpenEXR's own pool), unless the host program
+    // (e.g. OIIO) has set a count.
+    if (Imf::globalThreadCount() == 0)
+        Imf::setGlobalThreadCount(int(std::max(1u, std::thread::hardware_concurrency())));
 }
 
 }  // namespace
 
-void RexrBand::Resize(int y0_, int rows_, int width_, int terms_) {
+void RexrBand::Resize(int y0_, int rows_, int width_, int terms_, int components_, unsigned parts) {
     y0 = y0_;
     rows = rows_;
     width = width_;
     terms = terms_;
+    components = components_;
     const size_t n = Pixels();
-    coeff.resize(n * 3 * size_t(terms));
-    normal.resize(n * 3);
-    albedo.resize(n * 3);
-    preview.resize(n * 3);
+    auto size = [](std::vector<float>& v, bool on, size_t count) {
+        if (on)
+            v.resize(count);
+        else
+            v.clear();  // keeps its capacity for the next band
+    };
+    const bool planes_on = (parts & kPartPlanes) && components > 0;
+    size(coeff, parts & kPartCoefficients, n * 3 * size_t(terms));
+    size(planes, planes_on, n * size_t(components));
+    size(normal, parts & kPartNormal, n * 3);
+    size(albedo, (parts & kPartAlbedo) || planes_on, n * 3);
+    size(preview, parts & kPartPreview, n * 3);
 }
 
 bool IsExrFile(const std::string& path) {
@@ -98,37 +150,44 @@ struct RexrWriter::Impl {
     std::string path;
     RexrHeader header;
     StagedFile staged;
-    std::unique_ptr<Imf::OutputFile> file;
+    std::vector<ChannelRef> channels;
+    std::unique_ptr<Imf::MultiPartOutputFile> file;
+    std::vector<std::unique_ptr<Imf::OutputPart>> parts;
     int next_row = 0;
-    double rmse = 0.0;
-    std::vector<std::vector<Imath::half>> halves;
+    double fit_rmse = 0.0, compact_rmse = 0.0;
+    std::vector<std::vector<Imath::half>> halves;  // reused across bands
     Impl(const std::string& p, const RexrHeader& h, bool force) : path(p), header(h), staged(p, force) {}
 };
 
 RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     : m(std::make_unique<Impl>(path, h, force)) {
-    Imf::Header hdr(h.width, h.height);
-    // PIZ (wavelet + Huffman, lossless): on a 12 MP order-2 fit it writes 1.4x faster than
-    // ZIP at deflate level 1 (25.6 s vs 36.0 s for the whole fit), reads as fast (6.5 s vs
-    // 6.2 s to relight), and is 6 % larger (676 vs 639 MB). Measured in docs/format.md.
-    hdr.compression() = Imf::PIZ_COMPRESSION;
-    const Imf::PixelType ct = h.float_coefficients ? Imf::FLOAT : Imf::HALF;
-    ForEachChannel(h.Terms(), [&](const std::string& name, int kind, int) {
-        hdr.channels().insert(name, Imf::Channel(kind == 0 ? ct : Imf::HALF));
-    });
+    if (h.Compact())
+        ValidateCompactModel(h, path + ": internal error");
+    m->channels = LayoutChannels(h);
+    std::vector<Imf::Header> hdrs(kParts, Imf::Header(h.width, h.height));
+    for (int p = 0; p < kParts; ++p) {
+        Imf::Header& hd = hdrs[size_t(p)];
+        hd.setName(kPartNames[p]);
+        hd.setType(Imf::SCANLINEIMAGE);
+        // PIZ (wavelet + Huffman, lossless) everywhere: on a 12 MP order-2 fit it wrote 1.4x faster
+        // than ZIP at deflate level 1 and read as fast (docs/format.md); on the compact layout's
+        // quantised planes it is 40 % smaller than ZIP, its value table collapsing to the lattice.
+        // The compact preview is only a picture for plain viewers: DWAB (lossy, 256-row blocks).
+        hd.compression() = (p == kPreview && h.Compact()) ? Imf::DWAB_COMPRESSION : Imf::PIZ_COMPRESSION;
+        Imf::addChromaticities(hd, Imf::Chromaticities());  // Rec.709 primaries, D65 (shared by all parts)
+    }
+    const Imf::PixelType coeff_type = (h.float_coefficients && !h.Compact()) ? Imf::FLOAT : Imf::HALF;
+    for (const ChannelRef& ch : m->channels)
+        hdrs[ch.part].channels().insert(ch.name, Imf::Channel(ch.kind == 0 ? coeff_type : Imf::HALF));
+    Imf::Header& hdr = hdrs[kPreview];
     hdr.insert("screenlit:version", Imf::IntAttribute(kRexrVersion));
+    hdr.insert("screenlit:layout", Imf::StringAttribute(h.Compact() ? "compact" : "full"));
     hdr.insert("screenlit:basis", Imf::StringAttribute(h.basis));
     hdr.insert("screenlit:order", Imf::IntAttribute(h.order));
-    auto flat = [](const std::vector<Vec3>& v) {  // x0 y0 z0 x1 …, as the header stores vectors
-        std::vector<float> f;
-        for (const Vec3& d : v)
-            f.insert(f.end(), {float(d.x), float(d.y), float(d.z)});
-        return Imf::FloatVectorAttribute(f);
-    };
-    hdr.insert("screenlit:lightDirections", flat(h.light_directions));
+    hdr.insert("screenlit:lightDirections", Flat(h.light_directions));
     hdr.insert("screenlit:sampledRegion", Imf::StringAttribute(h.sampled_hull.empty() ? "cone" : "hull"));
     if (!h.sampled_hull.empty())
-        hdr.insert("screenlit:sampledHull", flat(h.sampled_hull));
+        hdr.insert("screenlit:sampledHull", Flat(h.sampled_hull));
     hdr.insert("screenlit:sampledConeDeg", Imf::FloatAttribute(float(h.sampled_cone_deg)));
     hdr.insert("screenlit:blendWidthDeg", Imf::FloatAttribute(float(h.blend_width_deg)));
     hdr.insert("screenlit:defaultLight",
@@ -140,16 +199,27 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
         hdr.insert("screenlit:heightGridSize", Imf::V2iAttribute(Imath::V2i(h.height_grid_w, h.height_grid_h)));
         hdr.insert("screenlit:heightGridMm", Imf::FloatVectorAttribute(h.height_grid_mm));
     }
+    if (h.Compact()) {
+        const CompactModel& cm = h.compact;
+        hdr.insert("screenlit:compactComponents", Imf::IntAttribute(cm.components));
+        hdr.insert("screenlit:compactMean", Imf::FloatVectorAttribute(cm.mean));
+        hdr.insert("screenlit:compactBasis", Imf::FloatVectorAttribute(cm.basis));
+        hdr.insert("screenlit:compactStep", Imf::FloatAttribute(cm.step));
+        hdr.insert("screenlit:albedoStep", Imf::FloatAttribute(cm.albedo_step));
+        hdr.insert("screenlit:normalStep", Imf::FloatAttribute(cm.normal_step));
+        hdr.insert("screenlit:chromaEpsilon", Imf::FloatAttribute(cm.chroma_epsilon));
+        hdr.insert("screenlit:compactRMSE", Imf::FloatAttribute(cm.rmse_added));
+    }
     hdr.insert("screenlit:colorSpace", Imf::StringAttribute(h.color_space));
-    hdr.insert("oiio:ColorSpace", Imf::StringAttribute(h.color_space));
     if (!h.input_colorspace.empty())
         hdr.insert("screenlit:inputColorSpace", Imf::StringAttribute(h.input_colorspace));
-    Imf::addChromaticities(hdr, Imf::Chromaticities());  // Rec.709 primaries, D65
+    for (int p : {int(kPreview), int(kAlbedo)})
+        hdrs[size_t(p)].insert("oiio:ColorSpace", Imf::StringAttribute(h.color_space));
     try {
-        // Compress on all cores (OpenEXR's own thread pool).
-        if (Imf::globalThreadCount() == 0)
-            Imf::setGlobalThreadCount(int(std::max(1u, std::thread::hardware_concurrency())));
-        m->file = std::make_unique<Imf::OutputFile>(m->staged.Path().c_str(), hdr);
+        SetThreadsIfUnset();
+        m->file = std::make_unique<Imf::MultiPartOutputFile>(m->staged.Path().c_str(), hdrs.data(), kParts);
+        for (int p = 0; p < kParts; ++p)
+            m->parts.push_back(std::make_unique<Imf::OutputPart>(*m->file, p));
     } catch (const std::exception& e) {
         throw Error(path + ": cannot write: " + e.what());
     }
@@ -158,68 +228,82 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
 RexrWriter::~RexrWriter() = default;
 
 void RexrWriter::WriteBand(const RexrBand& b) {
-    if (b.y0 != m->next_row || b.width != m->header.width || b.terms != m->header.Terms())
+    const RexrHeader& H = m->header;
+    if (b.y0 != m->next_row || b.width != H.width || (H.Compact() ? b.components != H.compact.components : b.terms != H.Terms()))
         throw Error(m->path + ": internal error: bands out of order");
-    // OpenEXR does not convert float → half on write: convert the half planes here.
-    Imf::FrameBuffer fb;
     const size_t n = b.Pixels();
-    std::vector<std::vector<Imath::half>>& halves = m->halves;  // reused across bands
-    halves.resize(size_t(b.terms) * 3 + 9);
+    if (b.normal.size() != 3 * n || b.albedo.size() != 3 * n || b.preview.size() != 3 * n ||
+        (H.Compact() ? b.planes.size() != size_t(b.components) * n : b.coeff.size() != size_t(b.terms) * 3 * n))
+        throw Error(m->path + ": internal error: an incomplete band");
+    // OpenEXR converts float to half one value at a time inside its line buffers; the half
+    // planes are converted here instead, in one pass each.
+    std::vector<std::vector<Imath::half>>& halves = m->halves;
+    halves.resize(m->channels.size());
+    Imf::FrameBuffer fb[kParts];
     size_t nh = 0;
-    ForEachChannel(b.terms, [&](const std::string& name, int kind, int index) {
-        const float* plane = PlaneOf(b, kind, index);
-        if (kind == 0 && m->header.float_coefficients) {
-            fb.insert(name, PlaneSlice(plane, b.y0, b.width));
-            return;
+    for (const ChannelRef& ch : m->channels) {
+        const float* plane = PlaneOf(const_cast<RexrBand&>(b), ch);
+        if (ch.kind == 0 && H.float_coefficients) {
+            fb[ch.part].insert(ch.name, PlaneSlice(Imf::FLOAT, const_cast<float*>(plane), b.y0, b.width));
+            continue;
         }
         std::vector<Imath::half>& hv = halves[nh++];
-        hv.assign(plane, plane + n);  // float → half per element
-        char* base = (char*)(hv.data()) - (ptrdiff_t(b.y0) * b.width) * ptrdiff_t(sizeof(Imath::half));
-        fb.insert(name, Imf::Slice(Imf::HALF, base, sizeof(Imath::half), sizeof(Imath::half) * size_t(b.width)));
-    });
+        hv.assign(plane, plane + n);
+        fb[ch.part].insert(ch.name, PlaneSlice(Imf::HALF, hv.data(), b.y0, b.width));
+    }
     try {
-        m->file->setFrameBuffer(fb);
-        m->file->writePixels(b.rows);
+        for (int p = 0; p < kParts; ++p) {
+            m->parts[size_t(p)]->setFrameBuffer(fb[p]);
+            m->parts[size_t(p)]->writePixels(b.rows);
+        }
     } catch (const std::exception& e) {
         throw Error(m->path + ": cannot write: " + e.what());
     }
     m->next_row += b.rows;
 }
 
+void RexrWriter::SetFitRmse(double rmse) { m->fit_rmse = rmse; }
+void RexrWriter::SetCompactRmse(double rmse) { m->compact_rmse = rmse; }
+
 void RexrWriter::Finish() {
     if (m->next_row != m->header.height)
         throw Error(m->path + ": internal error: not all rows written");
+    m->parts.clear();
     m->file.reset();  // flushes and closes
-    // Patch the 4-byte value of "screenlit:fitRMSE\0float\0<int32 4><float>" in place.
-    {
-        std::fstream f(m->staged.Path(), std::ios::in | std::ios::out | std::ios::binary);
-        std::string head(size_t(1) << 20, '\0');
-        f.read(&head[0], std::streamsize(head.size()));
-        head.resize(size_t(f.gcount()));
-        const std::string key = std::string("screenlit:fitRMSE") + '\0' + "float" + '\0' + std::string("\x04\0\0\0", 4);
+    // Patch the 4-byte values of "NAME\0float\0<int32 4><float>" in place: the header (sorted
+    // by name, so these come before the large light list) is at the start of the file.
+    std::fstream f(m->staged.Path(), std::ios::in | std::ios::out | std::ios::binary);
+    std::string head(size_t(4) << 20, '\0');
+    f.read(&head[0], std::streamsize(head.size()));
+    head.resize(size_t(f.gcount()));
+    auto patch = [&](const char* name, double value) {
+        const std::string key = std::string(name) + '\0' + "float" + '\0' + std::string("\x04\0\0\0", 4);
         const size_t at = head.find(key);
         if (at == std::string::npos)
-            throw Error(m->path + ": internal error: fitRMSE attribute not found");
-        const float v = float(m->rmse);
+            throw Error(m->path + ": internal error: " + name + " attribute not found");
+        const float v = float(value);
         f.clear();
         f.seekp(std::streamoff(at + key.size()));
         f.write(reinterpret_cast<const char*>(&v), 4);  // EXR is little-endian, as is x86
-        f.close();
-        if (!f)
-            throw Error(m->path + ": cannot write");
-    }
+    };
+    patch("screenlit:fitRMSE", m->fit_rmse);
+    if (m->header.Compact())
+        patch("screenlit:compactRMSE", m->compact_rmse);
+    f.close();
+    if (!f)
+        throw Error(m->path + ": cannot write");
     m->staged.Commit();
 }
-
-void RexrWriter::SetFitRmse(double rmse) { m->rmse = rmse; }
-
 
 // ---------------------------------------------------------------------------------
 
 struct RexrReader::Impl {
     std::string path;
     RexrHeader header;
-    std::unique_ptr<Imf::InputFile> file;
+    std::unique_ptr<Imf::MultiPartInputFile> file;
+    std::unique_ptr<Imf::InputPart> parts[kParts];  // version 1: every entry reads part 0
+    std::vector<ChannelRef> channels;
+    bool one_part = false;
 };
 
 namespace {
@@ -244,14 +328,21 @@ double CheckRange(double v, double lo, double hi, const std::string& path, const
     return v;
 }
 
-// Reads the first header's attribute list with nothing but bounded reads and seeks, and
-// checks the data window before OpenEXR sees the file: OpenEXR sizes its chunk-offset table
-// and line buffers from it while opening (8 MB for a 307-byte file claiming 10^6 x 10^6
-// pixels; hundreds of MB for a tiny file claiming 65536 pixels wide), and that must not
-// happen for a file that cannot hold what it claims. The bound: no EXR compression stores
-// more than 4096 bytes of pixels per byte of file (zlib's deflate, under ZIP, PIZ's Huffman
-// stage and DWA, stops near 1032:1; RLE at 64:1), plus 1 MiB of slack.
+// Reads every part's header with nothing but bounded reads and seeks, and checks them
+// before OpenEXR sees the file: OpenEXR sizes its chunk-offset tables and line buffers from
+// the headers while opening (8 MB for a 307-byte file claiming 10^6 x 10^6 pixels; hundreds
+// of MB for a tiny file claiming 65536 pixels wide), and that must not happen for a file
+// that cannot hold what it claims. The bound: no EXR compression stores more than 4096
+// bytes of pixels per byte of file (zlib's deflate, under ZIP, PIZ's Huffman stage and DWA,
+// stops near 1032:1; RLE at 64:1), plus 1 MiB of slack.
 constexpr int64_t kMaxExrExpansion = 4096;
+constexpr int kMaxParts = 16;
+
+// Scanlines per chunk of each compression (OpenEXR's numLinesInBuffer); 0 = unknown.
+int LinesPerChunk(int compression) {
+    static const int kLines[] = {1, 1, 1, 16, 32, 16, 32, 32, 32, 256};  // NONE … DWAB
+    return compression >= 0 && compression < int(sizeof kLines / sizeof kLines[0]) ? kLines[compression] : 0;
+}
 
 void CheckExrHeaderBeforeOpening(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
@@ -266,8 +357,9 @@ void CheckExrHeaderBeforeOpening(const std::string& path) {
     const uint32_t flags = uint32_t(v[5]) << 8 | uint32_t(v[6]) << 16 | uint32_t(v[7]) << 24;
     if (v[4] != 2)
         throw Error(path + ": corrupt EXR: file format version " + std::to_string(v[4]) + " (OpenEXR writes 2)");
-    if (flags & 0x1800)  // bit 11 deep data, bit 12 multi-part
-        throw Error(path + ": a multi-part or deep EXR, not a .rexr (one scanline or tiled part)");
+    if (flags & 0x800)  // bit 11: deep data
+        throw Error(path + ": a deep EXR, not a .rexr");
+    const bool multi = flags & 0x1000;
     const size_t max_name = (flags & 0x400) ? 255 : 31;
     auto read_string = [&](const char* what) {
         std::string str;
@@ -281,165 +373,201 @@ void CheckExrHeaderBeforeOpening(const std::string& path) {
             throw Error(path + ": corrupt EXR: the header is cut short");
         return str;
     };
-    int64_t width = 0, height = 0, bytes_per_pixel = 0;
     auto u32 = [](const unsigned char* r) {
         return uint32_t(r[0]) | uint32_t(r[1]) << 8 | uint32_t(r[2]) << 16 | uint32_t(r[3]) << 24;
     };
-    for (int count = 0;; ++count) {
-        if (count > 100000)
-            throw Error(path + ": corrupt EXR: more than 100000 header attributes");
-        const std::string name = read_string("name");
-        if (name.empty()) {
-            // End of the header (a missing data window is OpenEXR's error to report).
-            const int64_t pixel_bytes = width * height * bytes_per_pixel;  // ≤ 2^16 · 2^16 · 4 · 4097
-            if (pixel_bytes > kMaxExrExpansion * file_size + (int64_t(1) << 20))
-                throw Error(path + ": corrupt EXR: claims " + std::to_string(width) + "x" + std::to_string(height) +
-                            " pixels of " + std::to_string(bytes_per_pixel) + " bytes, more than a file of " +
-                            std::to_string(file_size) + " bytes can hold");
-            return;
-        }
-        const std::string type = read_string("type");
-        unsigned char sz[4];
-        if (!in.read(reinterpret_cast<char*>(sz), 4))
-            throw Error(path + ": corrupt EXR: the header is cut short");
-        const int64_t size = int32_t(uint32_t(sz[0]) | uint32_t(sz[1]) << 8 | uint32_t(sz[2]) << 16 | uint32_t(sz[3]) << 24);
-        if (size < 0 || size > file_size - int64_t(in.tellg()))
-            throw Error(path + ": corrupt EXR: attribute " + name + " claims " + std::to_string(size) +
-                        " bytes, more than the file holds");
-        // OpenEXR reads a value of a fixed-size type by its type, whatever the size field
-        // says, and a channel list or preview by its contents: a size that disagrees puts
-        // OpenEXR's parse out of step with the file (the fuzzer found a 5 KB file whose
-        // misread header made it allocate 2 GB). Sizes must agree, as OpenEXR writes them.
-        static const std::pair<const char*, int> kFixedSizes[] = {
-            {"box2i", 16}, {"box2f", 16}, {"int", 4},   {"float", 4},      {"double", 8},    {"v2i", 8},
-            {"v2f", 8},    {"v2d", 16},   {"v3i", 12},  {"v3f", 12},       {"v3d", 24},      {"compression", 1},
-            {"lineOrder", 1}, {"envmap", 1}, {"deepImageState", 1}, {"chromaticities", 32}, {"tiledesc", 9},
-            {"rational", 8},  {"timecode", 8}, {"keycode", 28}, {"m33f", 36}, {"m33d", 72}, {"m44f", 64}, {"m44d", 128}};
-        for (const auto& [t, n] : kFixedSizes)
-            if (type == t && size != n)
-                throw Error(path + ": corrupt EXR: attribute " + name + " (" + type + ") has " + std::to_string(size) +
-                            " bytes, not " + std::to_string(n));
-        if (type == "idmanifest")  // zlib-compressed, sized by its own field: never in a .rexr
-            throw Error(path + ": corrupt EXR: unexpected attribute " + name + " of type idmanifest");
-        if (type == "preview") {
-            unsigned char raw[8];
-            if (size < 8 || !in.read(reinterpret_cast<char*>(raw), 8) ||
-                uint64_t(size) != 8 + 4 * uint64_t(u32(raw)) * u32(raw + 4))
-                throw Error(path + ": corrupt EXR: preview image size disagrees with its attribute's " +
-                            std::to_string(size) + " bytes");
-            in.seekg(size - 8, std::ios::cur);
-            continue;
-        }
-        if (type == "chlist") {
-            // name\0 (1..max_name), int32 pixel type (0 uint, 1 half, 2 float), uint8 pLinear,
-            // 3 reserved, int32 x and y sampling; then an empty name, the attribute's last byte.
-            if (size > 64 * 1024)
-                throw Error(path + ": corrupt EXR: a channel list of " + std::to_string(size) + " bytes");
-            std::vector<unsigned char> list(size_t(size), 0);
-            in.read(reinterpret_cast<char*>(list.data()), size);
-            size_t at = 0;
-            int64_t bpp = 0;
-            bool ok = size > 0;
-            while (ok && at < list.size() && list[at] != 0) {
-                const size_t start = at;
-                while (at < list.size() && list[at] != 0)
-                    ++at;
-                if (at - start > max_name || at + 17 > list.size() || u32(&list[at + 1]) > 2) {
-                    ok = false;
-                    break;
-                }
-                bpp += u32(&list[at + 1]) == 1 ? 2 : 4;
-                at += 17;
+    int64_t claimed = 0, chunks = 0;
+    std::string first_claim;  // the first part's claim, as the error names it for one-part files
+    int parts = 0;
+    for (int part = 0;; ++part) {
+        int64_t width = 0, height = 0, bytes_per_pixel = 0, chunk_count = -1;
+        int compression = -1;
+        std::string type;
+        for (int count = 0;; ++count) {
+            if (count > 100000)
+                throw Error(path + ": corrupt EXR: more than 100000 header attributes");
+            const std::string name = read_string("name");
+            if (name.empty()) {
+                if (count == 0 && multi && part > 0)
+                    goto headers_done;  // the empty header that ends a multi-part file's list
+                break;
             }
-            if (!ok || at != list.size() - 1)
-                throw Error(path + ": corrupt EXR: malformed channel list " + name);
-            if (name == "channels")
-                bytes_per_pixel = bpp;
-            continue;
+            const std::string atype = read_string("type");
+            unsigned char sz[4];
+            if (!in.read(reinterpret_cast<char*>(sz), 4))
+                throw Error(path + ": corrupt EXR: the header is cut short");
+            const int64_t size = int32_t(u32(sz));
+            if (size < 0 || size > file_size - int64_t(in.tellg()))
+                throw Error(path + ": corrupt EXR: attribute " + name + " claims " + std::to_string(size) +
+                            " bytes, more than the file holds");
+            // OpenEXR reads a value of a fixed-size type by its type, whatever the size field
+            // says, and a channel list or preview by its contents: a size that disagrees puts
+            // OpenEXR's parse out of step with the file (the fuzzer found a 5 KB file whose
+            // misread header made it allocate 2 GB). Sizes must agree, as OpenEXR writes them.
+            static const std::pair<const char*, int> kFixedSizes[] = {
+                {"box2i", 16}, {"box2f", 16}, {"int", 4},   {"float", 4},      {"double", 8},    {"v2i", 8},
+                {"v2f", 8},    {"v2d", 16},   {"v3i", 12},  {"v3f", 12},       {"v3d", 24},      {"compression", 1},
+                {"lineOrder", 1}, {"envmap", 1}, {"deepImageState", 1}, {"chromaticities", 32}, {"tiledesc", 9},
+                {"rational", 8},  {"timecode", 8}, {"keycode", 28}, {"m33f", 36}, {"m33d", 72}, {"m44f", 64}, {"m44d", 128}};
+            for (const auto& [t, n] : kFixedSizes)
+                if (atype == t && size != n)
+                    throw Error(path + ": corrupt EXR: attribute " + name + " (" + atype + ") has " + std::to_string(size) +
+                                " bytes, not " + std::to_string(n));
+            if (atype == "idmanifest")  // zlib-compressed, sized by its own field: never in a .rexr
+                throw Error(path + ": corrupt EXR: unexpected attribute " + name + " of type idmanifest");
+            if (atype == "preview") {
+                unsigned char raw[8];
+                if (size < 8 || !in.read(reinterpret_cast<char*>(raw), 8) ||
+                    uint64_t(size) != 8 + 4 * uint64_t(u32(raw)) * u32(raw + 4))
+                    throw Error(path + ": corrupt EXR: preview image size disagrees with its attribute's " +
+                                std::to_string(size) + " bytes");
+                in.seekg(size - 8, std::ios::cur);
+                continue;
+            }
+            if (atype == "chlist") {
+                // name\0 (1..max_name), int32 pixel type (0 uint, 1 half, 2 float), uint8 pLinear,
+                // 3 reserved, int32 x and y sampling; then an empty name, the attribute's last byte.
+                if (size > 64 * 1024)
+                    throw Error(path + ": corrupt EXR: a channel list of " + std::to_string(size) + " bytes");
+                std::vector<unsigned char> list(size_t(size), 0);
+                in.read(reinterpret_cast<char*>(list.data()), size);
+                size_t at = 0;
+                int64_t bpp = 0;
+                bool ok = size > 0;
+                while (ok && at < list.size() && list[at] != 0) {
+                    const size_t start = at;
+                    while (at < list.size() && list[at] != 0)
+                        ++at;
+                    if (at - start > max_name || at + 17 > list.size() || u32(&list[at + 1]) > 2) {
+                        ok = false;
+                        break;
+                    }
+                    bpp += u32(&list[at + 1]) == 1 ? 2 : 4;
+                    at += 17;
+                }
+                if (!ok || at != list.size() - 1)
+                    throw Error(path + ": corrupt EXR: malformed channel list " + name);
+                if (name == "channels")
+                    bytes_per_pixel = bpp;
+                continue;
+            }
+            if (name == "dataWindow" && atype == "box2i") {
+                int32_t b[4];
+                unsigned char raw[16];
+                in.read(reinterpret_cast<char*>(raw), 16);
+                for (int k = 0; k < 4; ++k)
+                    b[k] = int32_t(u32(raw + 4 * k));
+                const int64_t w = int64_t(b[2]) - b[0] + 1, h = int64_t(b[3]) - b[1] + 1;
+                if (w < 1 || h < 1 || w > kRexrMaxDimension || h > kRexrMaxDimension)
+                    throw Error(path + ": image size " + std::to_string(w) + "x" + std::to_string(h) +
+                                " out of range (1.." + std::to_string(kRexrMaxDimension) + " per side)");
+                width = w;
+                height = h;
+                continue;
+            }
+            if (name == "tiles" && atype == "tiledesc") {
+                unsigned char raw[9];
+                in.read(reinterpret_cast<char*>(raw), 9);
+                const uint32_t tx = u32(raw), ty = u32(raw + 4);
+                if (tx < 1 || ty < 1 || tx > uint32_t(kRexrMaxDimension) || ty > uint32_t(kRexrMaxDimension) ||
+                    uint64_t(tx) * ty > (uint64_t(1) << 24))
+                    throw Error(path + ": tile size " + std::to_string(tx) + "x" + std::to_string(ty) +
+                                " out of range (at most " + std::to_string(kRexrMaxDimension) + " per side, 2^24 pixels)");
+                continue;
+            }
+            if (name == "compression" && atype == "compression") {
+                compression = in.get();
+                continue;
+            }
+            if (name == "chunkCount" && atype == "int") {
+                unsigned char raw[4];
+                in.read(reinterpret_cast<char*>(raw), 4);
+                chunk_count = int32_t(u32(raw));
+                continue;
+            }
+            if (name == "type" && atype == "string" && size <= 64) {
+                type.resize(size_t(size));
+                in.read(&type[0], size);
+                continue;
+            }
+            in.seekg(size, std::ios::cur);
         }
-        if (name == "dataWindow" && type == "box2i") {
-            int32_t b[4];
-            unsigned char raw[16];
-            in.read(reinterpret_cast<char*>(raw), 16);
-            for (int k = 0; k < 4; ++k)
-                b[k] = int32_t(u32(raw + 4 * k));
-            const int64_t w = int64_t(b[2]) - b[0] + 1, h = int64_t(b[3]) - b[1] + 1;
-            if (w < 1 || h < 1 || w > kRexrMaxDimension || h > kRexrMaxDimension)
-                throw Error(path + ": image size " + std::to_string(w) + "x" + std::to_string(h) +
-                            " out of range (1.." + std::to_string(kRexrMaxDimension) + " per side)");
-            width = w;
-            height = h;
-            continue;
+        // The end of one part's header (a missing data window is OpenEXR's error to report).
+        claimed += width * height * bytes_per_pixel;  // ≤ 16 parts · 2^16 · 2^16 · 4 · 4097
+        if (part == 0)
+            first_claim = std::to_string(width) + "x" + std::to_string(height) + " pixels of " +
+                          std::to_string(bytes_per_pixel) + " bytes";
+        parts = part + 1;
+        if (multi) {
+            // Every part of a multi-part file names its type and chunk count, and OpenEXR sizes
+            // the part's offset table from that count: it must be the one the data window and
+            // compression give (only scanline parts: a .rexr has no tiled or deep parts).
+            if (part + 1 > kMaxParts)
+                throw Error(path + ": corrupt EXR: more than " + std::to_string(kMaxParts) + " parts");
+            if (type != "scanlineimage")
+                throw Error(path + ": part " + std::to_string(part) + " is of type '" + type +
+                            "', not a scanline image (a .rexr has no tiled or deep parts)");
+            const int lines = LinesPerChunk(compression);
+            if (lines == 0)
+                throw Error(path + ": part " + std::to_string(part) + ": unknown compression " + std::to_string(compression));
+            const int64_t expect = (height + lines - 1) / lines;
+            if (chunk_count != expect)
+                throw Error(path + ": corrupt EXR: part " + std::to_string(part) + " claims " +
+                            std::to_string(chunk_count) + " chunks, its " + std::to_string(height) + " rows make " +
+                            std::to_string(expect));
+            chunks += chunk_count;
+        } else {
+            break;
         }
-        if (name == "tiles" && type == "tiledesc") {
-            unsigned char raw[9];
-            in.read(reinterpret_cast<char*>(raw), 9);
-            const uint32_t tx = u32(raw), ty = u32(raw + 4);
-            if (tx < 1 || ty < 1 || tx > uint32_t(kRexrMaxDimension) || ty > uint32_t(kRexrMaxDimension) ||
-                uint64_t(tx) * ty > (uint64_t(1) << 24))
-                throw Error(path + ": tile size " + std::to_string(tx) + "x" + std::to_string(ty) +
-                            " out of range (at most " + std::to_string(kRexrMaxDimension) + " per side, 2^24 pixels)");
-            continue;
-        }
-        in.seekg(size, std::ios::cur);
     }
+headers_done:
+    if (claimed > kMaxExrExpansion * file_size + (int64_t(1) << 20) || 8 * chunks > file_size)
+        throw Error(path + ": corrupt EXR: claims " +
+                    (parts == 1 ? first_claim
+                                : std::to_string(claimed) + " bytes of pixels in " + std::to_string(chunks) +
+                                      " chunks of " + std::to_string(parts) + " parts") +
+                    ", more than a file of " + std::to_string(file_size) + " bytes can hold");
 }
 
-}  // namespace
+// A vector of directions (unit: a hull's vertices, at least one; else the sampled lights,
+// which a file converted from an .rti does not know).
+std::vector<Vec3> ReadDirections(const Imf::Header& h, const char* name, const std::string& path, bool unit) {
+    const auto& f = Find<Imf::FloatVectorAttribute>(h, name, path)->value();
+    if ((unit && f.empty()) || f.size() % 3 != 0 || f.size() / 3 > kMaxLights)
+        throw Error(path + ": " + name + ": length " + std::to_string(f.size()) + " is not 3 x (" +
+                    (unit ? "1" : "0") + ".." + std::to_string(kMaxLights) + ")");
+    std::vector<Vec3> out;
+    for (size_t i = 0; i + 2 < f.size(); i += 3) {
+        const Vec3 v(f[i], f[i + 1], f[i + 2]);
+        if (unit && (!IsFinite(v) || std::fabs(Length(v) - 1.0) > 1e-3))
+            throw Error(path + ": " + name + ": vertex " + std::to_string(i / 3) + " is not a unit vector");
+        out.push_back(unit ? Normalize(v) : v);
+    }
+    return out;
+}
 
-RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
-    m->path = path;
-    if (!IsExrFile(path)) {
-        std::ifstream in(path, std::ios::binary);
-        throw Error(path + (in ? ": not an OpenEXR file (no EXR magic number)" : ": cannot open file"));
-    }
-    CheckExrHeaderBeforeOpening(path);
-    try {
-        // Decompress on all cores, unless the host program (e.g. OIIO) has set a count.
-        if (Imf::globalThreadCount() == 0)
-            Imf::setGlobalThreadCount(int(std::max(1u, std::thread::hardware_concurrency())));
-        m->file = std::make_unique<Imf::InputFile>(path.c_str());
-    } catch (const std::exception& e) {
-        throw Error(path + ": corrupt EXR: " + e.what());
-    }
-    const Imf::Header& h = m->file->header();
-    RexrHeader& H = m->header;
-    const Imath::Box2i dw = h.dataWindow();
-    const int64_t w = int64_t(dw.max.x) - dw.min.x + 1, hh = int64_t(dw.max.y) - dw.min.y + 1;
-    if (w < 1 || hh < 1 || w > kRexrMaxDimension || hh > kRexrMaxDimension)
-        throw Error(path + ": image size " + std::to_string(w) + "x" + std::to_string(hh) + " out of range");
-    if (dw.min.x != 0 || dw.min.y != 0)
-        throw Error(path + ": data window must start at 0,0");
-    H.width = int(w);
-    H.height = int(hh);
-    const int version = Find<Imf::IntAttribute>(h, "screenlit:version", path)->value();
-    if (version < 1 || version > kRexrVersion)
-        throw Error(path + ": screenlit:version " + std::to_string(version) + " is not supported (this reader knows 1)");
+// The screenlit:* header (part 0's) into H; the layout's channels are checked by the caller.
+void ReadScreenlitHeader(const Imf::Header& h, const std::string& path, RexrHeader& H) {
+    H.version = Find<Imf::IntAttribute>(h, "screenlit:version", path)->value();
+    if (H.version < 1 || H.version > kRexrVersion)
+        throw Error(path + ": screenlit:version " + std::to_string(H.version) +
+                    " is not supported (this reader knows 1 and 2)");
     H.basis = Find<Imf::StringAttribute>(h, "screenlit:basis", path)->value();
     if (H.basis != "hsh-rti")
         throw Error(path + ": screenlit:basis '" + H.basis + "' is not supported (hsh-rti)");
     H.order = int(CheckRange(Find<Imf::IntAttribute>(h, "screenlit:order", path)->value(), 1, 5, path, "screenlit:order"));
-    const auto& dirs = Find<Imf::FloatVectorAttribute>(h, "screenlit:lightDirections", path)->value();
-    if (dirs.size() % 3 != 0 || dirs.size() / 3 > kMaxLights)
-        throw Error(path + ": screenlit:lightDirections: length " + std::to_string(dirs.size()) +
-                    " is not 3 x (1.." + std::to_string(kMaxLights) + ")");
-    for (size_t i = 0; i + 2 < dirs.size(); i += 3)
-        H.light_directions.push_back(Vec3(dirs[i], dirs[i + 1], dirs[i + 2]));
-    const std::string region = Find<Imf::StringAttribute>(h, "screenlit:sampledRegion", path)->value();
-    if (region == "hull") {
-        const auto& hull = Find<Imf::FloatVectorAttribute>(h, "screenlit:sampledHull", path)->value();
-        if (hull.empty() || hull.size() % 3 != 0 || hull.size() / 3 > kMaxLights)
-            throw Error(path + ": screenlit:sampledHull: length " + std::to_string(hull.size()) +
-                        " is not 3 x (1.." + std::to_string(kMaxLights) + ")");
-        for (size_t i = 0; i + 2 < hull.size(); i += 3) {
-            const Vec3 v(hull[i], hull[i + 1], hull[i + 2]);
-            if (!IsFinite(v) || std::fabs(Length(v) - 1.0) > 1e-3)
-                throw Error(path + ": screenlit:sampledHull: vertex " + std::to_string(i / 3) + " is not a unit vector");
-            H.sampled_hull.push_back(Normalize(v));
-        }
-    } else if (region != "cone") {
-        throw Error(path + ": screenlit:sampledRegion '" + region + "' is not supported (cone, hull)");
+    H.layout = "full";
+    if (H.version >= 2) {
+        H.layout = Find<Imf::StringAttribute>(h, "screenlit:layout", path)->value();
+        if (H.layout != "full" && H.layout != "compact")
+            throw Error(path + ": screenlit:layout '" + H.layout.substr(0, 64) + "' is not supported (full, compact)");
     }
+    H.light_directions = ReadDirections(h, "screenlit:lightDirections", path, false);
+    const std::string region = Find<Imf::StringAttribute>(h, "screenlit:sampledRegion", path)->value();
+    if (region == "hull")
+        H.sampled_hull = ReadDirections(h, "screenlit:sampledHull", path, true);
+    else if (region != "cone")
+        throw Error(path + ": screenlit:sampledRegion '" + region.substr(0, 64) + "' is not supported (cone, hull)");
     H.sampled_cone_deg = CheckRange(Find<Imf::FloatAttribute>(h, "screenlit:sampledConeDeg", path)->value(), 0, 90, path,
                                     "screenlit:sampledConeDeg");
     H.blend_width_deg = CheckRange(Find<Imf::FloatAttribute>(h, "screenlit:blendWidthDeg", path)->value(), 0, 90, path,
@@ -471,41 +599,136 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
         H.height_grid_h = g.y;
         H.height_grid_mm = v;
     }
+    if (H.Compact()) {
+        CompactModel& cm = H.compact;
+        cm.components = Find<Imf::IntAttribute>(h, "screenlit:compactComponents", path)->value();
+        cm.mean = Find<Imf::FloatVectorAttribute>(h, "screenlit:compactMean", path)->value();
+        cm.basis = Find<Imf::FloatVectorAttribute>(h, "screenlit:compactBasis", path)->value();
+        cm.step = Find<Imf::FloatAttribute>(h, "screenlit:compactStep", path)->value();
+        cm.albedo_step = Find<Imf::FloatAttribute>(h, "screenlit:albedoStep", path)->value();
+        cm.normal_step = Find<Imf::FloatAttribute>(h, "screenlit:normalStep", path)->value();
+        cm.chroma_epsilon = Find<Imf::FloatAttribute>(h, "screenlit:chromaEpsilon", path)->value();
+        if (auto a = Find<Imf::FloatAttribute>(h, "screenlit:compactRMSE", path, false))
+            cm.rmse_added = a->value();
+        ValidateCompactModel(H, path);
+    }
     if (auto a = Find<Imf::StringAttribute>(h, "screenlit:colorSpace", path, false))
-        H.color_space = a->value();
+        H.color_space = a->value().substr(0, 256);
     if (auto a = Find<Imf::StringAttribute>(h, "screenlit:inputColorSpace", path, false))
         H.input_colorspace = a->value().substr(0, 4096);
-    // Every channel the layout needs must be present.
+}
+
+}  // namespace
+
+RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
+    m->path = path;
+    if (!IsExrFile(path)) {
+        std::ifstream in(path, std::ios::binary);
+        throw Error(path + (in ? ": not an OpenEXR file (no EXR magic number)" : ": cannot open file"));
+    }
+    CheckExrHeaderBeforeOpening(path);
+    try {
+        SetThreadsIfUnset();
+        m->file = std::make_unique<Imf::MultiPartInputFile>(path.c_str());
+    } catch (const std::exception& e) {
+        throw Error(path + ": corrupt EXR: " + e.what());
+    }
+    Imf::MultiPartInputFile& file = *m->file;
+    const Imf::Header& h0 = file.header(0);
+    RexrHeader& H = m->header;
+    ReadScreenlitHeader(h0, path, H);
+    m->one_part = H.version == 1;
+    int index[kParts] = {0, 0, 0, 0};
+    if (m->one_part) {
+        if (file.parts() != 1)
+            throw Error(path + ": a version-1 .rexr has one part, this file has " + std::to_string(file.parts()));
+    } else {
+        // Version 2: the parts by name; every one must be there, with the header's data window.
+        for (int p = 0; p < kParts; ++p) {
+            index[p] = -1;
+            for (int q = 0; q < file.parts(); ++q)
+                if (file.header(q).hasName() && file.header(q).name() == kPartNames[p])
+                    index[p] = q;
+            if (index[p] < 0)
+                throw Error(path + ": missing part '" + kPartNames[p] + "' (a version-2 .rexr has preview, normal, "
+                            "albedo and coefficients)");
+            if (file.header(index[p]).dataWindow() != h0.dataWindow())
+                throw Error(path + ": part '" + kPartNames[p] + "' has another data window than the preview's");
+        }
+    }
+    const Imath::Box2i dw = h0.dataWindow();
+    const int64_t w = int64_t(dw.max.x) - dw.min.x + 1, hh = int64_t(dw.max.y) - dw.min.y + 1;
+    if (w < 1 || hh < 1 || w > kRexrMaxDimension || hh > kRexrMaxDimension)
+        throw Error(path + ": image size " + std::to_string(w) + "x" + std::to_string(hh) + " out of range");
+    if (dw.min.x != 0 || dw.min.y != 0)
+        throw Error(path + ": data window must start at 0,0");
+    H.width = int(w);
+    H.height = int(hh);
+    // Every channel the layout needs must be present, in its part.
+    m->channels = LayoutChannels(H);
     bool all_float = true;
-    ForEachChannel(H.Terms(), [&](const std::string& name, int kind, int) {
-        const Imf::Channel* ch = h.channels().findChannel(name);
-        if (!ch)
-            throw Error(path + ": missing channel " + name);
-        if (kind == 0 && ch->type != Imf::FLOAT)
+    for (const ChannelRef& ch : m->channels) {
+        const Imf::Channel* c = file.header(index[ch.part]).channels().findChannel(ch.name);
+        if (!c)
+            throw Error(path + ": missing channel " + ch.name + (m->one_part ? "" : std::string(" in part ") + kPartNames[ch.part]));
+        if (c->type == Imf::UINT)
+            throw Error(path + ": channel " + ch.name + " holds integers, not half or float values");
+        if (c->xSampling != 1 || c->ySampling != 1)
+            throw Error(path + ": channel " + ch.name + " is subsampled");
+        if (ch.kind == 0 && c->type != Imf::FLOAT)
             all_float = false;
-    });
-    H.float_coefficients = all_float;
+    }
+    H.float_coefficients = all_float && !H.Compact();
+    try {
+        for (int p = 0; p < kParts; ++p)
+            m->parts[p] = std::make_unique<Imf::InputPart>(file, index[p]);
+    } catch (const std::exception& e) {
+        throw Error(path + ": corrupt EXR: " + e.what());
+    }
 }
 
 RexrReader::~RexrReader() = default;
 
 const RexrHeader& RexrReader::Header() const { return m->header; }
 
-void RexrReader::ReadBand(int y0, int rows, RexrBand& b) {
+void RexrReader::ReadBand(int y0, int rows, RexrBand& b, unsigned parts) {
     const RexrHeader& H = m->header;
-    if (y0 < 0 || rows < 1 || y0 + rows > H.height)
+    if (y0 < 0 || rows < 1 || int64_t(y0) + rows > H.height)
         throw Error(m->path + ": rows out of range");
-    b.Resize(y0, rows, H.width, H.Terms());
-    Imf::FrameBuffer fb;
-    ForEachChannel(H.Terms(), [&](const std::string& name, int kind, int index) {
-        fb.insert(name, PlaneSlice(PlaneOf(b, kind, index), y0, H.width));
-    });
+    const bool compact = H.Compact();
+    // What the file must give for what was asked: a compact file's coefficients come from its
+    // planes and albedo; a full file has no planes, its coefficients stand in for them.
+    unsigned read = parts;
+    if (compact && (parts & kPartCoefficients))
+        read = (read & ~kPartCoefficients) | kPartPlanes;
+    if (!compact && (parts & kPartPlanes))
+        read = (read & ~kPartPlanes) | kPartCoefficients;
+    b.Resize(y0, rows, H.width, H.Terms(), compact ? H.compact.components : 0, read);
+    Imf::FrameBuffer fb[kParts];
+    bool want[kParts] = {false, false, false, false};
+    for (const ChannelRef& ch : m->channels) {
+        const bool on = ch.kind == 0 ? (read & kPartCoefficients) != 0
+                        : ch.kind == 1 ? (read & kPartNormal) != 0
+                        : ch.kind == 2 ? !b.albedo.empty()
+                        : ch.kind == 3 ? (read & kPartPreview) != 0
+                                       : (read & kPartPlanes) != 0;
+        if (!on)
+            continue;
+        const int part = m->one_part ? 0 : ch.part;
+        fb[part].insert(ch.name, PlaneSlice(Imf::FLOAT, PlaneOf(b, ch), y0, H.width));
+        want[part] = true;
+    }
     try {
-        m->file->setFrameBuffer(fb);
-        m->file->readPixels(y0, y0 + rows - 1);
+        for (int p = 0; p < kParts; ++p)
+            if (want[p]) {
+                m->parts[p]->setFrameBuffer(fb[p]);
+                m->parts[p]->readPixels(y0, y0 + rows - 1);
+            }
     } catch (const std::exception& e) {
         throw Error(m->path + ": corrupt or truncated pixel data: " + e.what());
     }
+    if (compact && (parts & kPartCoefficients))
+        ExpandCompactBand(H, b);
 }
 
 }  // namespace screenlit

@@ -52,7 +52,7 @@ public:
     std::vector<PlaneRef> rgb;    // LRGB chroma, ÷255
 
     const RexrHeader& Header() const override { return header; }
-    void ReadBand(int y0, int rows, RexrBand& b) override {
+    void ReadBand(int y0, int rows, RexrBand& b, unsigned /*parts: every part is derived*/) override {
         const RexrHeader& H = header;
         if (y0 < 0 || rows < 1 || int64_t(y0) + rows > H.height)
             throw Error(name + ": rows out of range");

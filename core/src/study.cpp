@@ -85,6 +85,7 @@ StudyResult RunStudy(const LightSet& set, const StudyOptions& opt, const Progres
         fo.decode = opt.decode;
         fo.blend_width_deg = opt.blend_width_deg;
         fo.force = true;
+        fo.layout = opt.layout;
         if (m.order == 0 && opt.lambert_prior >= 0.0)
             fo.lambert_prior = opt.lambert_prior;
         if (m.order != 0)

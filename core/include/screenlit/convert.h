@@ -18,6 +18,7 @@ struct ConvertOptions {
     std::string encoding;
     int order = 0;  ///< output HSH order, 0 = the source's (capped by the format: .rti 3, web 2)
     bool force = false;
+    std::string layout = "compact";  ///< of a .rexr output: compact (the default) or full
 };
 
 struct ConvertReport {
@@ -29,6 +30,9 @@ struct ConvertReport {
     double refit_rmse_inside = 0.0;   ///< the same over the directions inside the sampled region
     int refit_directions = 0, refit_inside_directions = 0;
     QuantReport quant;                ///< for .rti/.ptm/web
+    std::string layout;               ///< of a .rexr output
+    int components = 0;               ///< compact .rexr: K
+    double compact_rmse_added = 0.0;  ///< compact .rexr: relit RMSE (0–255) the encoding adds, over the sampled region
 };
 
 /// Output format from the path: .rexr, .rti, .ptm, or a folder (no extension) for

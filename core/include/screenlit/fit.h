@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: MIT
 // screenlit — fitting a capture: per-pixel HSH coefficients (regularised least squares,
 // one shared projection matrix) and Lambertian photometric stereo (normal, albedo, with
-// shadow/highlight rejection), streamed in row bands into a .rexr.
+// shadow/highlight rejection), streamed in row bands into a .rexr (compact or full layout).
 #pragma once
 
 #include <memory>
@@ -10,6 +10,7 @@
 
 #include "screenlit/light_set.h"
 #include "screenlit/photo_stack.h"
+#include "screenlit/photometric_stereo.h"
 #include "screenlit/progress.h"
 
 namespace screenlit {
@@ -31,6 +32,9 @@ struct FitOptions {
     /// Near field: estimate the object's height from a first photometric stereo on a coarse
     /// grid and evaluate the light field on that surface instead of the plane z = 0.
     bool depth = true;
+    /// "compact" (the default: a per-image basis of quantised planes, docs/format.md) or
+    /// "full" (every coefficient, lossless: archival and research).
+    std::string layout = "compact";
 };
 
 struct FitReport {
@@ -39,6 +43,16 @@ struct FitReport {
     double lambda = 0.0, lambert_prior = 0.0, rmse = 0.0, loocv_rmse = 0.0;
     double depth_min_mm = 0.0, depth_max_mm = 0.0;  ///< estimated height range (near field with depth)
     std::string encoding;
+    std::string layout;
+    /// The file's model against its photos is `rmse`; the full model's (for a compact file,
+    /// its coefficients before encoding) `full_rmse`; the relit RMS difference between the
+    /// two at the sampled lights `compact_rmse_added` (all 0–255, on every 4th row).
+    double full_rmse = 0.0, compact_rmse_added = 0.0;
+    /// Compact layout: K, the planes' step; the photo noise estimated from the fit's residuals,
+    /// the signal (above that noise) the K components leave out, and the quantisation error
+    /// allowed for (0–255 relit RMS).
+    int components = 0;
+    double compact_step = 0.0, noise_sigma = 0.0, signal_tail = 0.0, quant_error = 0.0;
 };
 
 /// The T×N projection P = (AᵀA + λ·s·R)⁻¹Aᵀ (row-major) for lights `dirs`, where A is
@@ -51,25 +65,6 @@ std::vector<double> HshProjection(const std::vector<Vec3>& dirs, int order, doub
 /// `prior` (T rows × `cols`, row-major) the penalty pulls towards those coefficients.
 double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, const float* samples, size_t cols,
                     double mu = 0.0, const float* prior = nullptr);
-
-struct LambertPixel {
-    Vec3 normal{0, 0, 1};
-    float albedo[3] = {0, 0, 0};
-    bool ok = false;
-};
-
-/// Woodham photometric stereo for one pixel: least squares I = ρ n·l on the luminance.
-/// A plain fit on all samples is kept when every sample faces the light and no residual
-/// exceeds 3.5× the RMS residual (noise-like). Otherwise the fit restarts from rank trimming (the darkest 20 % and brightest 10 % dropped when N ≥ 10),
-/// then re-selected up to 4 times from all samples: attached shadows (n·l̂ ≤ 0.05) and
-/// samples whose residual exceeds 3 sigmas (σ = 1.2533·mean |residual| of the inliers) — the
-/// highlights and cast shadows — are left out. Per-channel albedo
-/// ρ_c = Σ I_c (n·l) / Σ (n·l)² over the inliers. A coloured pixel whose luminance fit leaves
-/// more than 3 % relative RMS is refitted on the specular-free S = Σ_c I_c − 3·min_c I_c (white
-/// highlights cancel); when that explains the samples five times better its normal is kept
-/// and ρ_c is the mean of I_c/(n·l) over S's inliers ranked 5–25 % by Y/(n·l).
-/// `lights` are light vectors (direction × relative intensity), `rgb` is N×3.
-LambertPixel PhotometricStereo(const std::vector<Vec3>& lights, const float* rgb);
 
 /// The whole fit, streamed into `out` (.rexr). Throws Error on bad input.
 FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::string& out,

@@ -41,7 +41,13 @@ inline void RelitPixel(const RexrBand& b, size_t p, const double* w, double ndl,
     }
 }
 
-/// Relights one band into interleaved RGB (band.rows × width × 3), times `intensity`.
+/// The parts of a band (rexr.h) that RelightBand needs for light `l` and `mode`: the
+/// coefficients (a compact file's planes) unless the mode is pure Lambert or a map, the normal
+/// and albedo where the Lambertian model contributes (α > 0), only the map of a map mode.
+unsigned RelightParts(const RexrHeader& h, Vec3 l, RelightMode mode);
+
+/// Relights one band into interleaved RGB (band.rows × width × 3), times `intensity`; the band
+/// holds at least RelightParts (a compact band's planes are used as they are, never expanded).
 /// Normal mode returns the unit normal XYZ; albedo mode the Lambertian albedo.
 /// Display-encoded files (RexrHeader::DisplayEncoded) are clamped to [0, 1], as the RTI
 /// viewers clamp to 0..255.

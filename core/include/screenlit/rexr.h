@@ -1,8 +1,8 @@
 // SPDX-License-Identifier: MIT
 // screenlit — the relightable EXR (.rexr): a valid OpenEXR file holding per-pixel HSH
-// coefficients, the Lambertian normal and albedo, and an RGB preview. The layout is
-// specified in docs/format.md; the reader validates every header value before it
-// allocates anything.
+// coefficients (in full, or as the compact layout's quantised planes), the Lambertian normal
+// and albedo, and an RGB preview. The layout is specified in docs/format.md; the reader
+// validates every header value before it allocates anything.
 #pragma once
 
 #include <memory>
@@ -13,15 +13,36 @@
 
 namespace screenlit {
 
-constexpr int kRexrVersion = 1;
+constexpr int kRexrVersion = 2;            ///< written; version 1 (one part, full) is still read
 constexpr int kRexrMaxDimension = 65536;
-constexpr int kRexrMaxHeightGrid = 1024;  ///< per side, of screenlit:heightGridSize
+constexpr int kRexrMaxHeightGrid = 1024;   ///< per side, of screenlit:heightGridSize
+constexpr int kRexrMaxComponents = 64;     ///< K of the compact layout
+
+/// The compact layout's coefficient model (docs/format.md, "The compact layout"): for a pixel
+/// with stored albedo ρ and planes p_1..p_K, the HSH coefficients of channel c are
+///   c_{t,c} = χ_c · (mean_{t,c} + Σ_k p_k · basis_{k,t,c}),
+///   χ_c = (ρ⁺_c + ε) / (sqrt(mean_c ρ⁺_c²) + ε),  ρ⁺ = max(ρ, 0), ε = chroma_epsilon:
+/// a per-image principal-component basis of the coefficient vectors with the pixel's colour
+/// (from its albedo) factored out. Every stored value is quantised to a power-of-two step.
+struct CompactModel {
+    int components = 0;              ///< K, 1..kRexrMaxComponents
+    std::vector<float> mean;         ///< 3T values, [t·3 + c]
+    std::vector<float> basis;        ///< K·3T values, [k][t·3 + c]
+    float step = 0.0f;               ///< the planes' quantisation step (a power of two)
+    float albedo_step = 0.0f;        ///< the albedo's (a power of two; 0 = not quantised)
+    float normal_step = 0.0f;        ///< the normal's (a power of two; 0 = not quantised)
+    float chroma_epsilon = 1.0f / 64.0f;
+    float rmse_added = 0.0f;         ///< measured by the writer: relit RMSE (0–255) the layout adds at the sampled lights
+};
 
 struct RexrHeader {
     int width = 0, height = 0;
     int order = 2;                     ///< HSH order n: (n+1)² coefficients per channel
     std::string basis = "hsh-rti";     ///< the RTI tools' HSH convention; "ptm" (read from .ptm only)
     std::string format = "rexr";       ///< the file it came from: rexr, rti, ptm, relight-web
+    int version = kRexrVersion;        ///< of a .rexr read (1: one part, full layout)
+    std::string layout = "full";       ///< "full" (every coefficient) or "compact" (CompactModel)
+    CompactModel compact;              ///< with layout "compact"
     std::vector<Vec3> light_directions;///< the sampled lights
     double sampled_cone_deg = 45.0;    ///< the largest sampled zenith angle
     std::vector<Vec3> sampled_hull;    ///< the sampled region: spherical convex hull (empty = the cone)
@@ -34,7 +55,7 @@ struct RexrHeader {
     /// the RTI tools fit them from JPEGs; such files relight clamped to [0, 1] as RTIViewer does.
     std::string color_space = "lin_rec709";
     std::string input_colorspace;      ///< how the photos were decoded (e.g. "capture (OCIO …)")
-    bool float_coefficients = false;   ///< half by default
+    bool float_coefficients = false;   ///< half by default (full layout)
     /// Near-field fits: the surface the light was evaluated on, heights in mm above the
     /// plane z = 0 on a grid of height_grid_w × height_grid_h pixel positions (empty = the plane).
     int height_grid_w = 0, height_grid_h = 0;
@@ -42,31 +63,50 @@ struct RexrHeader {
 
     int Terms() const { return basis == "ptm" ? 6 : (order + 1) * (order + 1); }
     bool DisplayEncoded() const { return color_space == "sRGB"; }
+    bool Compact() const { return layout == "compact"; }
 };
 
-/// Per-pixel data of a band of rows [y0, y0+rows), planar per quantity, row-major.
+/// What a band read fills (RelightableReader::ReadBand); combine with |.
+enum RexrPart : unsigned {
+    kPartCoefficients = 1u,  ///< band.coeff, every term (a compact file's are expanded from its planes)
+    kPartPlanes = 2u,        ///< band.planes as a compact file stores them, with the albedo they need
+    kPartNormal = 4u,
+    kPartAlbedo = 8u,
+    kPartPreview = 16u,
+    kPartAll = kPartCoefficients | kPartNormal | kPartAlbedo | kPartPreview,
+};
+
+/// Per-pixel data of a band of rows [y0, y0+rows), planar per quantity, row-major. Only the
+/// vectors of the parts asked for are sized.
 struct RexrBand {
     int y0 = 0, rows = 0, width = 0, terms = 0;
+    int components = 0;          ///< K of `planes` (compact layout), else 0
     std::vector<float> coeff;    ///< [term][channel][pixel]: terms·3·rows·width
+    std::vector<float> planes;   ///< [component][pixel] (compact layout)
     std::vector<float> normal;   ///< [axis][pixel]
     std::vector<float> albedo;   ///< [channel][pixel]
     std::vector<float> preview;  ///< [channel][pixel]
-    void Resize(int y0_, int rows_, int width_, int terms_);
+    /// Sizes the vectors of `parts` (kPartPlanes needs components > 0) and empties the others.
+    void Resize(int y0_, int rows_, int width_, int terms_, int components_ = 0, unsigned parts = kPartAll);
     size_t Pixels() const { return size_t(rows) * width; }
 };
 
-/// Streams a .rexr to disk band by band (scanline EXR, ZIP). Writes to a temporary
-/// name; Finish() renames it into place. Destroying an unfinished writer removes it.
+/// Streams a .rexr to disk band by band: a multi-part scanline EXR whose parts are the preview
+/// (part 0, what a plain EXR viewer shows), the normal, the albedo and the coefficients
+/// (docs/format.md). Writes to a temporary name; Finish() renames it into place. Destroying an
+/// unfinished writer removes it.
 class RexrWriter {
 public:
     RexrWriter(const std::string& path, const RexrHeader& header, bool force);
     ~RexrWriter();
-    /// Bands must arrive in order, top to bottom.
+    /// Bands must arrive in order, top to bottom, holding what the layout stores: coeff (full)
+    /// or planes (compact; quantised with FinishCompactBand), normal, albedo and preview.
     void WriteBand(const RexrBand& band);
-    /// The fit RMSE is known only after the last band: it is patched into the (fixed
-    /// size) float attribute screenlit:fitRMSE when the file is finished.
+    /// Values known only after the last band, patched into their (fixed size) float
+    /// attributes when the file is finished: screenlit:fitRMSE and screenlit:compactRMSE.
     void SetFitRmse(double rmse);
-    /// Closes the file, patches the RMSE and renames it into place.
+    void SetCompactRmse(double rmse);
+    /// Closes the file, patches the statistics and renames it into place.
     void Finish();
 
 private:
@@ -81,17 +121,19 @@ class RelightableReader {
 public:
     virtual ~RelightableReader() = default;
     virtual const RexrHeader& Header() const = 0;
-    /// Reads rows [y0, y0+rows) (all planes) into `band`.
-    virtual void ReadBand(int y0, int rows, RexrBand& band) = 0;
+    /// Reads rows [y0, y0+rows) into `band`: the parts asked for (readers of files without
+    /// parts fill everything).
+    virtual void ReadBand(int y0, int rows, RexrBand& band, unsigned parts = kPartAll) = 0;
 };
 
-/// Opens a .rexr (or any EXR with screenlit:* attributes) and reads bands.
+/// Opens a .rexr (or any EXR with screenlit:* attributes) and reads bands; each part of the
+/// file is read only when asked for.
 class RexrReader final : public RelightableReader {
 public:
     explicit RexrReader(const std::string& path);
     ~RexrReader() override;
     const RexrHeader& Header() const override;
-    void ReadBand(int y0, int rows, RexrBand& band) override;
+    void ReadBand(int y0, int rows, RexrBand& band, unsigned parts = kPartAll) override;
 
 private:
     struct Impl;

@@ -1,0 +1,42 @@
+// SPDX-License-Identifier: MIT
+// screenlit — Lambertian photometric stereo for one pixel, robust to shadows and highlights,
+// with a specular-free refit for shiny (dielectric) pixels.
+#pragma once
+
+#include <cstddef>
+#include <utility>
+#include <vector>
+
+#include "screenlit/vec3.h"
+
+namespace screenlit {
+
+struct LambertPixel {
+    Vec3 normal{0, 0, 1};
+    float albedo[3] = {0, 0, 0};
+    bool ok = false;
+};
+
+/// Scratch space of one thread, so that the per-pixel solve allocates nothing.
+struct PsWorkspace {
+    std::vector<double> y, res, s;
+    std::vector<std::pair<double, size_t>> q;
+    std::vector<size_t> keep, next, keep_l;
+};
+
+/// Woodham photometric stereo for one pixel: least squares I = ρ n·l on the luminance.
+/// A plain fit on all samples is kept when every sample faces the light and no residual
+/// exceeds 3.5× the RMS residual (noise-like). Otherwise the fit restarts from rank trimming (the darkest 20 % and brightest 10 % dropped when N ≥ 10),
+/// then re-selected up to 4 times from all samples: attached shadows (n·l̂ ≤ 0.05) and
+/// samples whose residual exceeds 3 sigmas (σ = 1.2533·mean |residual| of the inliers) — the
+/// highlights and cast shadows — are left out. Per-channel albedo
+/// ρ_c = Σ I_c (n·l) / Σ (n·l)² over the inliers. A coloured pixel whose luminance fit leaves
+/// more than 3 % relative RMS is refitted on the specular-free S = Σ_c I_c − 3·min_c I_c (white
+/// highlights cancel); when that explains the samples five times better its normal is kept
+/// and ρ_c is the mean of I_c/(n·l) over S's inliers ranked 5–25 % by Y/(n·l).
+/// `lights` are light vectors (direction × relative intensity), `rgb` is N×3.
+LambertPixel PhotometricStereo(const std::vector<Vec3>& lights, const float* rgb);
+/// The same with a caller's workspace (no allocation once it has grown).
+LambertPixel PhotometricStereo(const std::vector<Vec3>& lights, const float* rgb, PsWorkspace& ws);
+
+}  // namespace screenlit

@@ -1,0 +1,89 @@
+// SPDX-License-Identifier: MIT
+#include "model_choice.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "hsh_fit.h"
+#include "screenlit/fit.h"
+#include "screenlit/hsh.h"
+
+namespace screenlit {
+
+ModelChoice ChooseModel(const std::vector<Vec3>& dirs, const PixelSamples& sub, int order, double lambda, double mu) {
+    const size_t N = dirs.size(), n = sub.n, want = n * 3;
+    const bool auto_mu = mu < 0.0;
+    ModelChoice ch;
+    // Each pixel's Lambertian lobe from photometric stereo under the declared lights: the prior
+    // the penalty pulls towards (and the colour the compact basis factors out).
+    ch.lambert.resize(n);
+    {
+        PsWorkspace ws;
+        std::vector<float> rgb(N * 3);
+        for (size_t j = 0; j < n; ++j) {
+            for (size_t i = 0; i < N; ++i)
+                for (int c = 0; c < 3; ++c)
+                    rgb[i * 3 + c] = sub.Pixel(i, j)[c];
+            ch.lambert[j] = PhotometricStereo(dirs, rgb.data(), ws);
+        }
+    }
+    std::vector<int> orders;
+    if (order != 0)
+        orders.push_back(order);
+    else
+        for (int o = 1; o <= BestFeasibleOrder(N); ++o)
+            if (size_t(HshTerms(o)) + 2 <= N)  // leave-one-out needs spare lights
+                orders.push_back(o);
+    if (orders.empty())
+        orders.push_back(1);
+    const std::vector<double> lambdas = lambda >= 0 ? std::vector<double>{lambda}
+                                                    : std::vector<double>{0.0, 1e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0};
+    const std::vector<double> mus = auto_mu ? std::vector<double>{0.0, 0.01, 0.03, 0.1, 0.3, 1.0} : std::vector<double>{mu};
+    struct Choice {
+        int order = 0;
+        double lambda = 0.0, loocv = 1e300, edge = -1.0;
+    };
+    std::map<double, Choice> per_mu;
+    std::vector<float> prior;
+    for (int o : orders) {
+        if (auto_mu || mu > 0.0) {  // the prior coefficients ρ_c·G·n of every subsample column
+            const Eigen::MatrixXd G = LambertLobe(o);
+            const int T = HshTerms(o);
+            prior.assign(size_t(T) * want, 0.0f);
+            for (size_t j = 0; j < n; ++j) {
+                const Vec3 nn = ch.lambert[j].normal;
+                const Eigen::VectorXd g = G * Eigen::Vector3d(nn.x, nn.y, nn.z);
+                for (int k = 0; k < T; ++k)
+                    for (int c = 0; c < 3; ++c)
+                        prior[size_t(k) * want + j * 3 + c] = float(g(k) * ch.lambert[j].albedo[c]);
+            }
+        }
+        for (double m : mus)
+            for (double lam : lambdas) {
+                const double e = HshLoocvRmse(dirs, o, lam, sub.values.data(), want, m, m > 0.0 ? prior.data() : nullptr);
+                Choice& c = per_mu[m];
+                if (e < c.loocv * (1.0 - 1e-3)) {  // prefer the simpler model on ties
+                    c = {o, lam, e, 0.0};
+                    if (auto_mu)  // what the prior is for: the edge of the sampled region
+                        c.edge = EdgeHoldoutRmse(dirs, o, lam, sub.values.data(), want, m, m > 0.0 ? prior.data() : nullptr);
+                }
+            }
+    }
+    // For each μ the (order, λ) of least leave-one-out error; among those, the μ of least
+    // combined interpolation (leave-one-out) and edge (extrapolation) error.
+    double best = 1e300;
+    for (const auto& [m, c] : per_mu) {
+        const double score = c.edge >= 0.0 ? std::hypot(c.loocv, c.edge) : c.loocv;
+        if (score < best * (1.0 - 1e-3)) {
+            best = score;
+            ch.order = c.order;
+            ch.lambda = c.lambda;
+            ch.mu = m;
+            ch.loocv = c.loocv;
+        }
+    }
+    return ch;
+}
+
+}  // namespace screenlit

@@ -1,0 +1,229 @@
+// SPDX-License-Identifier: MIT
+// Lambertian photometric stereo with shadow/highlight rejection and the specular-free
+// refit for shiny pixels (photometric_stereo.h).
+#include "screenlit/photometric_stereo.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+namespace screenlit {
+
+namespace {
+
+// Least squares g = argmin Σ (Y_i − g·l_i)² over `keep`; false if degenerate.
+bool SolveG(const std::vector<Vec3>& L, const std::vector<double>& Y, const std::vector<size_t>& keep, Vec3& n,
+            double& rho) {
+    double g00 = 0, g01 = 0, g02 = 0, g11 = 0, g12 = 0, g22 = 0, b0 = 0, b1 = 0, b2 = 0;
+    for (size_t i : keep) {
+        const Vec3& l = L[i];
+        g00 += l.x * l.x; g01 += l.x * l.y; g02 += l.x * l.z;
+        g11 += l.y * l.y; g12 += l.y * l.z; g22 += l.z * l.z;
+        b0 += l.x * Y[i]; b1 += l.y * Y[i]; b2 += l.z * Y[i];
+    }
+    // Symmetric 3×3 solve by cofactors (Cramer), in double precision.
+    const double c00 = g11 * g22 - g12 * g12, c01 = g02 * g12 - g01 * g22, c02 = g01 * g12 - g02 * g11;
+    const double det = g00 * c00 + g01 * c01 + g02 * c02;
+    const double scale = g00 * g11 * g22;
+    if (keep.size() < 3 || !(std::fabs(det) > 1e-10 * std::max(scale, 1e-300)))
+        return false;
+    const double c11 = g00 * g22 - g02 * g02, c12 = g01 * g02 - g00 * g12, c22 = g00 * g11 - g01 * g01;
+    const Vec3 g((c00 * b0 + c01 * b1 + c02 * b2) / det, (c01 * b0 + c11 * b1 + c12 * b2) / det,
+                 (c02 * b0 + c12 * b1 + c22 * b2) / det);
+    rho = Length(g);
+    if (!(rho > 1e-12))
+        return false;
+    n = g / rho;
+    return true;
+}
+
+// The robust path: rank trimming, then iterated re-selection (see fit.h). Leaves the
+// inliers in ws.keep; false if the system is degenerate.
+bool RobustLambert(const std::vector<Vec3>& lights, const std::vector<double>& Y, double mean_y, PsWorkspace& ws,
+                   Vec3& n, double& rho) {
+    const size_t N = lights.size();
+    std::vector<size_t>& keep = ws.keep;
+    // Rank trimming: drop the darkest 20 % (shadows) and brightest 10 % (highlights),
+    // keeping the samples between those two order statistics.
+    keep.clear();
+    if (N >= 10) {
+        ws.res.assign(Y.begin(), Y.end());
+        const size_t lo = size_t(std::floor(0.2 * N)), hi = N - size_t(std::floor(0.1 * N));
+        std::nth_element(ws.res.begin(), ws.res.begin() + long(lo), ws.res.end());
+        const double ylo = ws.res[lo];
+        // The upper order statistic lies in [lo, N): select within that part only.
+        std::nth_element(ws.res.begin() + long(lo), ws.res.begin() + long(hi - 1), ws.res.end());
+        const double yhi = ws.res[hi - 1];
+        for (size_t i = 0; i < N; ++i)
+            if (Y[i] >= ylo && Y[i] <= yhi)
+                keep.push_back(i);
+    } else {
+        for (size_t i = 0; i < N; ++i)
+            keep.push_back(i);
+    }
+    const size_t min_keep = std::min<size_t>(N, 5);
+    if (!SolveG(lights, Y, keep, n, rho))
+        return false;
+    for (int pass = 0; pass < 4; ++pass) {
+        // Re-select from all samples: attached shadows (n·l ≤ 0.05) carry no information;
+        // samples far from the Lambertian prediction (highlights above, cast shadows
+        // below) are outliers. Robust scale of the inliers' residuals: σ ≈ 1.2533·mean|r|
+        // (Gaussian), which needs no selection; the trimming removed the gross outliers.
+        double abs_sum = 0.0;
+        for (size_t i : keep)
+            abs_sum += std::fabs(Y[i] - rho * Dot(n, lights[i]));
+        const double tol = 3.0 * 1.2533 * abs_sum / double(keep.size()) + 1e-3 * mean_y + 1e-9;
+        ws.next.clear();
+        for (size_t i = 0; i < N; ++i) {
+            const double nl = Dot(n, lights[i]);
+            if (nl > 0.05 * Length(lights[i]) && std::fabs(Y[i] - rho * nl) <= tol)
+                ws.next.push_back(i);
+        }
+        if (ws.next.size() < min_keep || ws.next == keep)
+            break;
+        Vec3 n2;
+        double rho2;
+        if (!SolveG(lights, Y, ws.next, n2, rho2))
+            break;
+        keep.swap(ws.next);
+        n = n2;
+        rho = rho2;
+    }
+    return true;
+}
+
+LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* rgb, PsWorkspace& ws) {
+    const size_t N = lights.size();
+    LambertPixel out;
+    std::vector<double>& Y = ws.y;
+    Y.resize(N);
+    double mean_y = 0.0;
+    for (size_t i = 0; i < N; ++i) {
+        Y[i] = (double(rgb[i * 3]) + rgb[i * 3 + 1] + rgb[i * 3 + 2]) / 3.0;
+        mean_y += Y[i] / double(N);
+    }
+    // Fast path: a plain fit on every sample is accepted when all samples face the light
+    // and none stands out (max |residual| ≤ 3.5 × RMS residual, as for pure noise) —
+    // the common matte, unshadowed pixel needs no trimming or iteration.
+    std::vector<size_t>& keep = ws.keep;
+    keep.resize(N);
+    std::iota(keep.begin(), keep.end(), size_t(0));
+    Vec3 n;
+    double rho = 0.0;
+    bool accepted = false;
+    if (SolveG(lights, Y, keep, n, rho)) {
+        double sq = 0.0, worst = 0.0;
+        bool facing = true;
+        for (size_t i = 0; i < N && facing; ++i) {
+            const double nl = Dot(n, lights[i]);
+            facing = nl > 0.05 * Length(lights[i]);
+            const double r = std::fabs(Y[i] - rho * nl);
+            sq += r * r;
+            worst = std::max(worst, r);
+        }
+        accepted = facing && worst <= 3.5 * std::sqrt(sq / double(N)) + 1e-4 * mean_y;
+    }
+    if (!accepted && !RobustLambert(lights, Y, mean_y, ws, n, rho))
+        return out;
+    // Highlights of dielectrics (varnish, glaze, plastic) have the light's colour — white
+    // once white-balanced — so the specular-free signal S_i = Σ_c I_ic − 3·min_c I_ic keeps
+    // only the diffuse chroma, which is Lambertian even where a broad lobe covers most of
+    // the lights (a shiny, near-flat object under a monitor). On a coloured pixel, when S
+    // explains its samples much better than the luminance fit does (under a fifth of its
+    // relative RMS, over all samples facing the normal), its normal is taken and the
+    // albedo comes from the lower envelope. Gray pixels (S at the noise) keep the luminance fit.
+    {
+        auto rel_rms = [&](const std::vector<double>& v, Vec3 nn, double rr, double mean) {
+            double sq = 0.0;
+            size_t k = 0;
+            for (size_t i = 0; i < N; ++i) {
+                const double d = Dot(nn, lights[i]);
+                if (d <= 0.05 * Length(lights[i]))
+                    continue;
+                const double r = v[i] - rr * d;
+                sq += r * r;
+                ++k;
+            }
+            return k ? std::sqrt(sq / double(k)) / mean : 1e30;
+        };
+        // Only a luminance fit that leaves more than 3 % (relative RMS) unexplained is
+        // questioned: matte pixels, the common case, skip the second fit.
+        const double rel_y = mean_y > 0.0 ? rel_rms(Y, n, rho, mean_y) : 0.0;
+        std::vector<double>& S = ws.s;
+        double mean_s = 0.0;
+        if (rel_y > 0.03) {
+            S.resize(N);
+            for (size_t i = 0; i < N; ++i) {
+                const float* p = &rgb[i * 3];
+                S[i] = double(p[0]) + p[1] + p[2] - 3.0 * std::min({p[0], p[1], p[2]});
+                mean_s += S[i] / double(N);
+            }
+        }
+        Vec3 ns;
+        double rhos = 0.0;
+        const bool try_s = rel_y > 0.03 && mean_s > 0.05 * 3.0 * mean_y + 3e-3;
+        if (try_s)
+            ws.keep_l.assign(keep.begin(), keep.end());  // RobustLambert reuses ws.keep
+        if (try_s && RobustLambert(lights, S, mean_s, ws, ns, rhos)) {
+            if (rel_rms(S, ns, rhos, mean_s) < 0.2 * rel_y) {
+                // Albedo: per channel the mean of I_c/(n·l) over the S fit's inliers (cast shadows
+                // left out) ranked 5–25 % by Y/(n·l), below the highlights (positive). A
+                // lobe broad enough to reach every light still biases it up (+4–8 % on the
+                // simulated glossy relief, from ×4–7 with the luminance fit).
+                std::vector<std::pair<double, size_t>>& q = ws.q;
+                q.clear();
+                for (size_t i : ws.keep) {  // the S fit's inliers: no cast shadows
+                    const double d = Dot(ns, lights[i]);
+                    if (d > 0.1 * Length(lights[i]))
+                        q.push_back({Y[i] / d, i});
+                }
+                if (q.size() >= 3) {
+                    std::sort(q.begin(), q.end());
+                    const size_t a = size_t(std::floor(0.05 * double(q.size())));
+                    const size_t b = std::max(a + 1, size_t(std::ceil(0.25 * double(q.size()))));
+                    double acc[3] = {0, 0, 0};
+                    for (size_t k = a; k < b; ++k) {
+                        const size_t i = q[k].second;
+                        const double d = Dot(ns, lights[i]);
+                        for (int ch = 0; ch < 3; ++ch)
+                            acc[ch] += rgb[i * 3 + ch] / d;
+                    }
+                    out.normal = ns;
+                    for (int ch = 0; ch < 3; ++ch)
+                        out.albedo[ch] = float(acc[ch] / double(b - a));
+                    out.ok = true;
+                    return out;
+                }
+            }
+        }
+        if (try_s)
+            keep.swap(ws.keep_l);
+    }
+    double den = 0.0, num[3] = {0, 0, 0};
+    for (size_t i : keep) {
+        const double c = std::max(0.0, Dot(n, lights[i]));
+        den += c * c;
+        for (int ch = 0; ch < 3; ++ch)
+            num[ch] += rgb[i * 3 + ch] * c;
+    }
+    if (!(den > 0.0))
+        return out;
+    out.normal = n;
+    for (int ch = 0; ch < 3; ++ch)
+        out.albedo[ch] = float(num[ch] / den);
+    out.ok = true;
+    return out;
+}
+
+}  // namespace
+
+LambertPixel PhotometricStereo(const std::vector<Vec3>& lights, const float* rgb, PsWorkspace& ws) {
+    return PhotometricStereoWs(lights, rgb, ws);
+}
+
+LambertPixel PhotometricStereo(const std::vector<Vec3>& lights, const float* rgb) {
+    PsWorkspace ws;
+    return PhotometricStereoWs(lights, rgb, ws);
+}
+
+}  // namespace screenlit
