@@ -10,6 +10,7 @@ add_executable(test_core
   test_staged_output.cpp
   test_hsh_fit.cpp
   test_rexr.cpp
+  test_photo_stack.cpp
 )
 target_link_libraries(test_core PRIVATE screenlit::core Catch2::Catch2WithMain screenlit_warnings)
 target_compile_definitions(test_core PRIVATE

@@ -9,6 +9,7 @@
 #include <ImfHeader.h>
 #include <ImfInputPart.h>
 #include <ImfIntAttribute.h>
+#include <ImfMatrixAttribute.h>
 #include <ImfMultiPartInputFile.h>
 #include <ImfMultiPartOutputFile.h>
 #include <ImfOutputPart.h>
@@ -344,6 +345,42 @@ int LinesPerChunk(int compression) {
     return compression >= 0 && compression < int(sizeof kLines / sizeof kLines[0]) ? kLines[compression] : 0;
 }
 
+// The chunks (tiles) of a tiled part: every level of its level mode (the tiledesc's low nibble:
+// one level, mip-map, rip-map; the high nibble rounds level sizes down or up); -1 if unknown.
+int64_t TileCount(int64_t w, int64_t h, uint32_t tx, uint32_t ty, int mode) {
+    const int levels_mode = mode & 0x0f, round_up = (mode >> 4) & 1;
+    auto levels = [&](int64_t size) {
+        int n = 0;
+        for (int64_t s = size; s > 1; s = round_up ? (s + 1) / 2 : s / 2)
+            ++n;
+        return n + 1;
+    };
+    auto level_size = [&](int64_t size, int l) {
+        int64_t s = size;
+        for (int k = 0; k < l; ++k)
+            s = round_up ? (s + 1) / 2 : s / 2;
+        return std::max<int64_t>(1, s);
+    };
+    auto tiles = [&](int64_t lw, int64_t lh) { return ((lw + tx - 1) / tx) * ((lh + ty - 1) / ty); };
+    switch (levels_mode) {
+    case 0: return tiles(w, h);
+    case 1: {
+        int64_t n = 0;
+        for (int l = 0, L = levels(std::max(w, h)); l < L; ++l)
+            n += tiles(level_size(w, l), level_size(h, l));
+        return n;
+    }
+    case 2: {
+        int64_t n = 0;
+        for (int lx = 0, Lx = levels(w); lx < Lx; ++lx)
+            for (int ly = 0, Ly = levels(h); ly < Ly; ++ly)
+                n += tiles(level_size(w, lx), level_size(h, ly));
+        return n;
+    }
+    default: return -1;
+    }
+}
+
 void CheckExrHeaderBeforeOpening(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     in.seekg(0, std::ios::end);
@@ -383,6 +420,8 @@ void CheckExrHeaderBeforeOpening(const std::string& path) {
         int64_t width = 0, height = 0, bytes_per_pixel = 0, chunk_count = -1;
         int compression = -1;
         std::string type;
+        uint32_t tile_x = 0, tile_y = 0;
+        int tile_mode = 0;
         for (int count = 0;; ++count) {
             if (count > 100000)
                 throw Error(path + ": corrupt EXR: more than 100000 header attributes");
@@ -473,6 +512,9 @@ void CheckExrHeaderBeforeOpening(const std::string& path) {
                     uint64_t(tx) * ty > (uint64_t(1) << 24))
                     throw Error(path + ": tile size " + std::to_string(tx) + "x" + std::to_string(ty) +
                                 " out of range (at most " + std::to_string(kRexrMaxDimension) + " per side, 2^24 pixels)");
+                tile_x = tx;
+                tile_y = ty;
+                tile_mode = raw[8];
                 continue;
             }
             if (name == "compression" && atype == "compression") {
@@ -501,20 +543,32 @@ void CheckExrHeaderBeforeOpening(const std::string& path) {
         if (multi) {
             // Every part of a multi-part file names its type and chunk count, and OpenEXR sizes
             // the part's offset table from that count: it must be the one the data window and
-            // compression give (only scanline parts: a .rexr has no tiled or deep parts).
+            // compression (or tiling) give. Scanline parts, as screenlit writes them, or tiled
+            // ones, as a file retiled by iconvert has; never deep.
             if (part + 1 > kMaxParts)
                 throw Error(path + ": corrupt EXR: more than " + std::to_string(kMaxParts) + " parts");
-            if (type != "scanlineimage")
-                throw Error(path + ": part " + std::to_string(part) + " is of type '" + type +
-                            "', not a scanline image (a .rexr has no tiled or deep parts)");
-            const int lines = LinesPerChunk(compression);
-            if (lines == 0)
-                throw Error(path + ": part " + std::to_string(part) + ": unknown compression " + std::to_string(compression));
-            const int64_t expect = (height + lines - 1) / lines;
+            int64_t expect = 0;
+            if (type == "scanlineimage") {
+                const int lines = LinesPerChunk(compression);
+                if (lines == 0)
+                    throw Error(path + ": part " + std::to_string(part) + ": unknown compression " +
+                                std::to_string(compression));
+                expect = (height + lines - 1) / lines;
+            } else if (type == "tiledimage" && tile_x > 0) {
+                expect = TileCount(width, height, tile_x, tile_y, tile_mode);
+                if (expect < 0)
+                    throw Error(path + ": part " + std::to_string(part) + ": unknown tile level mode " +
+                                std::to_string(tile_mode));
+            } else if (type == "tiledimage") {
+                throw Error(path + ": corrupt EXR: tiled part " + std::to_string(part) + " without its tile description");
+            } else {
+                throw Error(path + ": part " + std::to_string(part) + " is of type '" + type.substr(0, 64) +
+                            "', not a scanline or tiled image (a .rexr has no deep parts)");
+            }
             if (chunk_count != expect)
                 throw Error(path + ": corrupt EXR: part " + std::to_string(part) + " claims " +
-                            std::to_string(chunk_count) + " chunks, its " + std::to_string(height) + " rows make " +
-                            std::to_string(expect));
+                            std::to_string(chunk_count) + " chunks, its " + std::to_string(width) + "x" +
+                            std::to_string(height) + " pixels make " + std::to_string(expect));
             chunks += chunk_count;
         } else {
             break;
@@ -529,10 +583,20 @@ headers_done:
                     ", more than a file of " + std::to_string(file_size) + " bytes can hold");
 }
 
+// A float-vector attribute; also as OpenImageIO rewrites one of 9 or 16 values (iconvert,
+// oiiotool: as a 3×3 or 4×4 matrix).
+std::vector<float> FloatVector(const Imf::Header& h, const char* name, const std::string& path) {
+    if (auto m3 = h.findTypedAttribute<Imf::M33fAttribute>(name))
+        return std::vector<float>(&m3->value()[0][0], &m3->value()[0][0] + 9);
+    if (auto m4 = h.findTypedAttribute<Imf::M44fAttribute>(name))
+        return std::vector<float>(&m4->value()[0][0], &m4->value()[0][0] + 16);
+    return Find<Imf::FloatVectorAttribute>(h, name, path)->value();
+}
+
 // A vector of directions (unit: a hull's vertices, at least one; else the sampled lights,
 // which a file converted from an .rti does not know).
 std::vector<Vec3> ReadDirections(const Imf::Header& h, const char* name, const std::string& path, bool unit) {
-    const auto& f = Find<Imf::FloatVectorAttribute>(h, name, path)->value();
+    const std::vector<float> f = FloatVector(h, name, path);
     if ((unit && f.empty()) || f.size() % 3 != 0 || f.size() / 3 > kMaxLights)
         throw Error(path + ": " + name + ": length " + std::to_string(f.size()) + " is not 3 x (" +
                     (unit ? "1" : "0") + ".." + std::to_string(kMaxLights) + ")");
@@ -588,7 +652,7 @@ void ReadScreenlitHeader(const Imf::Header& h, const std::string& path, RexrHead
         if (g.x < 1 || g.y < 1 || g.x > kRexrMaxHeightGrid || g.y > kRexrMaxHeightGrid)
             throw Error(path + ": screenlit:heightGridSize " + std::to_string(g.x) + "x" + std::to_string(g.y) +
                         " is outside 1.." + std::to_string(kRexrMaxHeightGrid));
-        const auto& v = Find<Imf::FloatVectorAttribute>(h, "screenlit:heightGridMm", path)->value();
+        const std::vector<float> v = FloatVector(h, "screenlit:heightGridMm", path);
         if (v.size() != size_t(g.x) * size_t(g.y))
             throw Error(path + ": screenlit:heightGridMm: " + std::to_string(v.size()) + " values for a " +
                         std::to_string(g.x) + "x" + std::to_string(g.y) + " grid");
@@ -602,8 +666,8 @@ void ReadScreenlitHeader(const Imf::Header& h, const std::string& path, RexrHead
     if (H.Compact()) {
         CompactModel& cm = H.compact;
         cm.components = Find<Imf::IntAttribute>(h, "screenlit:compactComponents", path)->value();
-        cm.mean = Find<Imf::FloatVectorAttribute>(h, "screenlit:compactMean", path)->value();
-        cm.basis = Find<Imf::FloatVectorAttribute>(h, "screenlit:compactBasis", path)->value();
+        cm.mean = FloatVector(h, "screenlit:compactMean", path);
+        cm.basis = FloatVector(h, "screenlit:compactBasis", path);
         cm.step = Find<Imf::FloatAttribute>(h, "screenlit:compactStep", path)->value();
         cm.albedo_step = Find<Imf::FloatAttribute>(h, "screenlit:albedoStep", path)->value();
         cm.normal_step = Find<Imf::FloatAttribute>(h, "screenlit:normalStep", path)->value();
