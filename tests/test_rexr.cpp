@@ -332,7 +332,7 @@ TEST_CASE("Headers claiming huge sizes fail at once, before anything large is al
         {"tiles.rexr", TinyExrHeader(64, 64, 0x02, 1u << 30), "tile size 1073741824x1073741824 out of range"},
         {"lie.rexr", TinyExrHeader(64, 64, 0, 0, 1 << 30), "attribute screenlit:basis claims 1073741824 bytes, more than the file holds"},
         {"deep.rexr", TinyExrHeader(64, 64, 0x08), "a deep EXR, not a .rexr"},
-        {"untyped.rexr", TinyExrHeader(64, 64, 0x10), "part 0 is of type '', not a scanline image"},
+        {"untyped.rexr", TinyExrHeader(64, 64, 0x10), "part 0 is of type '', not a scanline or tiled image"},
         {"deeppart.rexr", TinyMultiPartHeader(2, 64, 64, "deepscanline", 64), "part 0 is of type 'deepscanline'"},
         {"tiledpart.rexr", TinyMultiPartHeader(2, 64, 64, "tiledimage", 64), "tiled part 0 without its tile description"},
         {"chunks.rexr", TinyMultiPartHeader(4, 64, 64, "scanlineimage", 1 << 30),
