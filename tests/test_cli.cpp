@@ -186,6 +186,54 @@ TEST_CASE("fit, info, relight and eval on a simulated matte sphere", "[cli][fit]
     CHECK(header == "model,zenith_min,zenith_max,count,rmse");
 }
 
+TEST_CASE("The compact layout (the default) keeps the full layout's accuracy at a fraction of its size",
+          "[cli][fit][compact]") {
+    // Held out: five directions between pairs of the monitor's lights (inside the sampled hull),
+    // each rendered by the simulator as ground truth (clipped to 1 as the 8-bit photos are).
+    const char* held[] = {"-0.125249,-0.232062,0.964603", "0.343875,0.113539,0.932126", "-0.120304,-0.119927,0.985467",
+                          "0.127926,0.113929,0.985218", "-0.121178,-0.003633,0.992624"};
+    test::ScratchDir d;
+    const std::string cfg = test::SampleConfig("single_monitor.json");
+    struct Scene {
+        std::string name, args;
+    } scenes[] = {{"matte", "--scene sphere --material matte"},
+                  {"glossy", "--scene relief --material glossy --noise 0.003 --photo-format png"}};
+    for (const Scene& sc : scenes) {
+        INFO(sc.name);
+        const std::string s = d / sc.name;
+        REQUIRE(Run("simulate --config " + cfg + " " + sc.args + " --out " + s).code == 0);
+        Result c = Run("fit " + s + "/capture.json -o " + s + "/c.rexr");
+        INFO(c.out);
+        REQUIRE(c.code == 0);
+        CHECK_THAT(c.out, Catch::Contains("compact layout: "));
+        REQUIRE(Run("fit " + s + "/capture.json --layout full -o " + s + "/f.rexr").code == 0);
+        CHECK_THAT(Run("info " + s + "/c.rexr").out, Catch::Contains("layout          compact"));
+        double sq_c = 0, sq_f = 0;
+        for (const char* l : held) {
+            const std::string scene = sc.args.substr(0, sc.args.find(" --noise"));
+            REQUIRE(Run("simulate --config " + cfg + " " + scene + " --light " + l + " -o " + s + "/t.exr").code == 0);
+            REQUIRE(Run("relight " + s + "/c.rexr --light " + l + " -o " + s + "/rc.exr --force").code == 0);
+            REQUIRE(Run("relight " + s + "/f.rexr --light " + l + " -o " + s + "/rf.exr --force").code == 0);
+            Image t = ReadImage(s + "/t.exr");
+            for (float& v : t.pixels)
+                v = std::min(v, 1.0f);
+            const double ec = RegionRmse(ReadImage(s + "/rc.exr"), t, 0, 0, t.width, t.height);
+            const double ef = RegionRmse(ReadImage(s + "/rf.exr"), t, 0, 0, t.width, t.height);
+            sq_c += ec * ec;
+            sq_f += ef * ef;
+            fs::remove(s + "/t.exr");
+        }
+        const double rc = std::sqrt(sq_c / 5), rf = std::sqrt(sq_f / 5);
+        const double bytes_c = double(fs::file_size(s + "/c.rexr")), bytes_f = double(fs::file_size(s + "/f.rexr"));
+        INFO("held-out RMSE compact " << rc << ", full " << rf << "; bytes " << bytes_c << " vs " << bytes_f);
+        // Issue 16's bar: within +0.2 of the full layout (measured 3.32 vs 3.20 on the matte
+        // sphere, 19.86 vs 19.81 on the noisy glossy relief), and a fraction of its size
+        // (measured 1/13 and 1/7).
+        CHECK(rc <= rf + 0.2);
+        CHECK(bytes_c < bytes_f / 4);
+    }
+}
+
 TEST_CASE("fit and relight refuse bad input with one line", "[cli][fit][errors]") {
     test::ScratchDir d;
     const std::string cfg = test::SampleConfig("single_monitor.json");

@@ -5,11 +5,14 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <cstring>
 #include <atomic>
 #include <cstdlib>
 #include <limits>
 #include <new>
 
+#include "screenlit/compact.h"
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
 #include "screenlit/relight.h"
@@ -190,6 +193,197 @@ TEST_CASE(".rexr round trip in bands, half and float", "[rexr]") {
         RelightBand(g, b, g80, RelightMode::Relit, 1.0, rgb.data());
         const double ndl = b.normal[5] * g80.x + b.normal[b.Pixels() + 5] * g80.y + b.normal[2 * b.Pixels() + 5] * g80.z;
         CHECK(rgb[5 * 3] == Approx(b.albedo[5] * ndl).margin(1e-6));
+    }
+}
+
+namespace {
+
+// A compact header of order 2 (T = 9) with K = 3 components made up by hand.
+RexrHeader CompactHeader() {
+    RexrHeader h = SmallHeader(false);
+    h.layout = "compact";
+    CompactModel& cm = h.compact;
+    cm.components = 3;
+    const int D = 3 * h.Terms();
+    for (int j = 0; j < D; ++j)
+        cm.mean.push_back(float(0.05 * std::sin(0.7 * j) + (j < 3 ? 0.4 : 0.0)));
+    for (int k = 0; k < cm.components; ++k)
+        for (int j = 0; j < D; ++j)
+            cm.basis.push_back(float(0.3 * std::cos(1.3 * j + k)));
+    cm.step = 1.0f / 256;
+    cm.albedo_step = 1.0f / 512;
+    cm.normal_step = 1.0f / 512;
+    return h;
+}
+
+void FillCompact(const RexrHeader& h, RexrBand& b) {
+    b.Resize(0, h.height, h.width, h.Terms(), h.compact.components, kPartPlanes | kPartNormal | kPartAlbedo | kPartPreview);
+    const size_t n = b.Pixels();
+    for (size_t p = 0; p < n; ++p) {
+        for (int k = 0; k < b.components; ++k)
+            b.planes[size_t(k) * n + p] = float(0.37 * std::sin(0.11 * double(p) * (k + 1)) + (k == 0 ? 0.5 : 0.0));
+        const Vec3 nn = Normalize(Vec3(0.01 * double(p % 11), -0.02 * double(p % 7), 1));
+        b.normal[p] = float(nn.x);
+        b.normal[n + p] = float(nn.y);
+        b.normal[2 * n + p] = float(nn.z);
+        for (int c = 0; c < 3; ++c)
+            b.albedo[size_t(c) * n + p] = float(0.15 + 0.1 * c + 0.01 * double(p % 5));
+    }
+    FinishCompactBand(h, b);
+}
+
+// Overwrites `len` bytes at the value of attribute `name` of type `type` (after its size field).
+void PatchAttribute(const std::string& path, const std::string& name, const std::string& type, const void* bytes,
+                    size_t len, int size_delta = 0) {
+    std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+    std::string head(1 << 20, '\0');
+    f.read(&head[0], std::streamsize(head.size()));
+    const std::string key = name + '\0' + type + '\0';
+    const size_t at = head.find(key);
+    REQUIRE(at != std::string::npos);
+    f.clear();
+    if (size_delta) {
+        int32_t size;
+        std::memcpy(&size, &head[at + key.size()], 4);
+        size += size_delta;
+        f.seekp(std::streamoff(at + key.size()));
+        f.write(reinterpret_cast<const char*>(&size), 4);
+    }
+    if (len) {
+        f.seekp(std::streamoff(at + key.size() + 4));
+        f.write(static_cast<const char*>(bytes), std::streamsize(len));
+    }
+}
+
+}  // namespace
+
+TEST_CASE("Compact .rexr: the stored values read back exactly, relit from the planes as from the coefficients",
+          "[rexr][compact]") {
+    test::ScratchDir d;
+    const RexrHeader h = CompactHeader();
+    RexrBand all;
+    FillCompact(h, all);
+    // Every stored value is on its lattice, exactly representable in half.
+    CHECK(QuantizeToStep(all.planes[5], h.compact.step) == all.planes[5]);
+    CHECK(std::fmod(all.planes[5] / h.compact.step, 1.0f) == 0.0f);
+    {
+        RexrWriter w(d / "c.rexr", h, false);
+        w.WriteBand(all);
+        w.SetFitRmse(1.5);
+        w.SetCompactRmse(0.25);
+        w.Finish();
+    }
+    RexrReader r(d / "c.rexr");
+    const RexrHeader& g = r.Header();
+    CHECK(g.version == 2);
+    CHECK(g.Compact());
+    CHECK(g.compact.components == 3);
+    CHECK(g.compact.mean == h.compact.mean);
+    CHECK(g.compact.basis == h.compact.basis);
+    CHECK(g.compact.step == h.compact.step);
+    CHECK(g.compact.rmse_added == Approx(0.25));
+    CHECK(g.fit_rmse == Approx(1.5));
+    // Planes only: the planes and the albedo they need, nothing else.
+    RexrBand b;
+    r.ReadBand(0, h.height, b, kPartPlanes);
+    CHECK(b.planes == all.planes);
+    CHECK(b.albedo == all.albedo);
+    CHECK(b.normal.empty());
+    CHECK(b.coeff.empty());
+    // Everything: the coefficients expanded by the formula of docs/format.md.
+    RexrBand e;
+    r.ReadBand(0, h.height, e);
+    CHECK(e.normal == all.normal);
+    const size_t n = e.Pixels(), p = 17;
+    float chi[3];
+    ChromaFactors(e.albedo[p], e.albedo[n + p], e.albedo[2 * n + p], h.compact.chroma_epsilon, chi);
+    for (int t : {0, 4, 8})
+        for (int c = 0; c < 3; ++c) {
+            double z = h.compact.mean[size_t(t) * 3 + c];
+            for (int k = 0; k < 3; ++k)
+                z += e.planes[size_t(k) * n + p] * h.compact.basis[size_t(k) * 27 + size_t(t) * 3 + c];
+            CHECK(e.coeff[(size_t(t) * 3 + c) * n + p] == Approx(chi[c] * z).margin(1e-6));
+        }
+    // The preview (lossy DWAB in the file) is the HSH model under the default light.
+    std::vector<float> rgb(n * 3), rgb2(n * 3);
+    RelightBand(g, e, g.default_light, RelightMode::Hsh, 1.0, rgb.data());
+    double worst = 0, sq = 0;
+    for (size_t q = 0; q < n; ++q)
+        for (int c = 0; c < 3; ++c) {
+            const double rel = std::fabs(double(e.preview[size_t(c) * n + q]) - rgb[q * 3 + c]) /
+                               std::max(0.05, std::fabs(double(rgb[q * 3 + c])));
+            worst = std::max(worst, rel);
+            sq += rel * rel;
+        }
+    // DWAB at level 45 (visually lossless) on this deliberately high-frequency preview: an error
+    // of about 1 % of the value, 5 % at most.
+    CHECK(std::sqrt(sq / double(3 * n)) < 0.015);
+    CHECK(worst < 0.06);
+    // Relit from the planes == relit from the expanded coefficients, inside and beyond the region.
+    RexrBand coeff_only = e;
+    coeff_only.planes.clear();
+    coeff_only.components = 0;
+    for (const Vec3 l : {Normalize(Vec3(0.2, 0.1, 0.95)), Normalize(Vec3(0.8, 0, 0.45)), Vec3(1, 0, 0.1)}) {
+        RelightBand(g, e, l, RelightMode::Relit, 1.0, rgb.data());
+        RelightBand(g, coeff_only, l, RelightMode::Relit, 1.0, rgb2.data());
+        for (size_t q = 0; q < rgb.size(); ++q)
+            REQUIRE(rgb[q] == Approx(rgb2[q]).margin(2e-6));
+    }
+    // What each relight needs.
+    CHECK(RelightParts(g, Normalize(Vec3(0.2, 0.1, 0.95)), RelightMode::Relit) == kPartPlanes);
+    CHECK(RelightParts(g, Vec3(1, 0, 0.1), RelightMode::Relit) == (kPartNormal | kPartAlbedo));
+    CHECK(RelightParts(g, Vec3(0, 0, 1), RelightMode::Normal) == kPartNormal);
+}
+
+TEST_CASE("Bad compact headers give one-line errors before anything is allocated", "[rexr][compact][errors]") {
+    test::ScratchDir d;
+    const RexrHeader h = CompactHeader();
+    RexrBand all;
+    FillCompact(h, all);
+    {
+        RexrWriter w(d / "c.rexr", h, false);
+        w.WriteBand(all);
+        w.Finish();
+    }
+    struct Case {
+        std::string name, message;
+        std::function<void(const std::string&)> patch;
+    };
+    const int32_t zero = 0, many = 1000, four = 4;
+    const float nan = std::numeric_limits<float>::quiet_NaN(), big = 1e30f;
+    const Case cases[] = {
+        {"k0.rexr", "screenlit:compactComponents 0 is outside 1..27",
+         [&](const std::string& f) { PatchAttribute(f, "screenlit:compactComponents", "int", &zero, 4); }},
+        {"k1000.rexr", "screenlit:compactComponents 1000 is outside 1..27",
+         [&](const std::string& f) { PatchAttribute(f, "screenlit:compactComponents", "int", &many, 4); }},
+        {"mismatch.rexr", "screenlit:compactBasis has 81 values, not 4 components x 3 x 9 terms",
+         [&](const std::string& f) { PatchAttribute(f, "screenlit:compactComponents", "int", &four, 4); }},
+        {"nan.rexr", "compactBasis hold a value that is not finite",
+         [&](const std::string& f) { PatchAttribute(f, "screenlit:compactBasis", "floatvector", &nan, 4); }},
+        {"huge.rexr", "compactBasis hold a value that is not finite or beyond 1e6",
+         [&](const std::string& f) { PatchAttribute(f, "screenlit:compactMean", "floatvector", &big, 4); }},
+        {"step.rexr", "screenlit:compactStep",
+         [&](const std::string& f) { PatchAttribute(f, "screenlit:compactStep", "float", &nan, 4); }},
+        // A basis attribute whose size claims 4 bytes fewer: the next name starts inside it.
+        {"cut.rexr", "c.rexr",
+         [&](const std::string& f) { PatchAttribute(f, "screenlit:compactBasis", "floatvector", nullptr, 0, -4); }},
+    };
+    for (const Case& c : cases) {
+        std::filesystem::copy_file(d / "c.rexr", d / c.name);
+        c.patch(d / c.name);
+        std::string what;
+        try {
+            RexrReader r(d / c.name);
+            RexrBand b;
+            r.ReadBand(0, h.height, b);
+        } catch (const Error& e) {
+            what = e.what();
+        }
+        INFO(c.name << ": " << what);
+        CHECK_THAT(what, Catch::StartsWith(d / c.name));
+        if (c.name != "cut.rexr")
+            CHECK_THAT(what, Catch::Contains(c.message));
+        CHECK(what.find('\n') == std::string::npos);
     }
 }
 
