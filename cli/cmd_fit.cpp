@@ -17,8 +17,8 @@ namespace screenlit::cli {
 namespace {
 
 struct FitArgs {
-    std::string input, output, order = "auto", colorspace, ocio_config, layout = "compact";
-    int threads = 0;
+    std::string input, output, order = "auto", colorspace, ocio_config, layout;  // layout "": compact, or full with --float
+    int threads = 0, components = 0;
     double blend_width = 15.0, lambda = -1.0, lambert_prior = -1.0;
     bool float_coeffs = false, force = false, no_depth = false;
 };
@@ -52,10 +52,15 @@ int RunFit(const FitArgs& a) {
     if (!opt.decode)
         opt.encoding = ParseInputEncoding(a.colorspace);
     opt.float_coefficients = a.float_coeffs;
+    opt.components = a.components;
+    if (a.components > 0 && (a.float_coeffs || a.layout == "full"))
+        throw Error("--components sets the compact layout's planes; it does not go with --layout full or --float");
+    if (a.float_coeffs && a.layout == "compact")
+        throw Error("--float keeps every coefficient as a float: it goes with --layout full, not compact");
+    opt.layout = !a.layout.empty() ? a.layout : a.float_coeffs ? "full" : "compact";
     opt.depth = !a.no_depth;
     opt.blend_width_deg = a.blend_width;
     opt.force = a.force;
-    opt.layout = a.layout;
     if (a.threads > 0)
         OIIO::attribute("threads", a.threads);
     const auto t0 = std::chrono::steady_clock::now();
@@ -102,11 +107,14 @@ RunFn SetupFit(CLI::App& cmd) {
     cmd.add_option("--blend-width", a->blend_width, "degrees over which relit blends HSH into Lambert")
         ->check(CLI::Range(0.0, 90.0))->capture_default_str();
     cmd.add_option("--layout", a->layout,
-                   "compact: a per-image basis of quantised planes (small; the default); full: every coefficient, "
-                   "lossless (archival, research)")
-        ->check(CLI::IsMember({"compact", "full"}))
-        ->capture_default_str();
-    cmd.add_flag("--float", a->float_coeffs, "store coefficients as float (default half; full layout)");
+                   "compact: a per-image basis of quantised planes, a few bytes per pixel (the default); full: every "
+                   "coefficient, lossless (archival, research)")
+        ->check(CLI::IsMember({"compact", "full"}));
+    cmd.add_option("--components", a->components,
+                   "compact layout: keep K planes (1-64; more: closer to the full model, larger and slower to open); "
+                   "default: chosen from the signal they would leave out")
+        ->check(CLI::Range(1, 64));
+    cmd.add_flag("--float", a->float_coeffs, "the full layout with float coefficients (default half)");
     cmd.add_flag("--no-depth", a->no_depth,
                  "near field: evaluate the light on the plane z = 0, not on the surface estimated from the normals");
     cmd.add_flag("--force", a->force, "replace an existing output");

@@ -37,7 +37,8 @@ const CommandEntry kCommands[] = {
      screenlit::cli::SetupCapture},
     {"adapt", "adaptive capture: fit, measure, add smaller patches and a higher order until good enough",
      screenlit::cli::SetupAdapt},
-    {"bench", "time fit against merely decoding the same photos; peak memory", screenlit::cli::SetupBench},
+    {"bench", "fit and decode times, bytes per pixel, the compact layout's error, relit reads through the OIIO plugin",
+     screenlit::cli::SetupBench},
 };
 
 }  // namespace

@@ -65,7 +65,9 @@ private:
     bool ResolveRequest(const std::string& filename, const std::map<std::string, std::string>& rest,
                         const ImageSpec& config);
     void MakeSpec(int subimage);
-    bool FillBand(int band_y0);  // relights rows [band_y0, band_y0 + kBandRows) of m_subimage
+    // Relights rows [band_y0, band_y0 + kBandRows) of m_subimage into `dest`, or into the band
+    // cache (m_pixels) when `dest` is null.
+    bool FillBand(int band_y0, float* dest);
 
     std::string m_filename;
     std::unique_ptr<screenlit::RelightableReader> m_reader;
@@ -217,7 +219,7 @@ bool RexrInput::seek_subimage(int subimage, int miplevel) {
     return true;
 }
 
-bool RexrInput::FillBand(int y0) {
+bool RexrInput::FillBand(int y0, float* dest) {
     const screenlit::RexrHeader& h = m_reader->Header();
     const int rows = std::min(kBandRows, h.height - y0);
     const screenlit::RelightView& v = m_views[size_t(m_subimage)];
@@ -225,15 +227,18 @@ bool RexrInput::FillBand(int y0) {
         // Only the parts this view needs: a compact file's planes (and albedo) inside the sampled
         // region, the normal and albedo where the Lambertian model contributes, one map for a map.
         m_reader->ReadBand(y0, rows, m_band, screenlit::RelightParts(h, v.light, v.mode));
-        m_pixels.resize(size_t(rows) * h.width * 3);
-        screenlit::RelightBand(h, m_band, v.light, v.mode, m_subimage == 0 ? m_request.intensity : 1.0,
-                               m_pixels.data());
+        if (!dest) {
+            m_pixels.resize(size_t(rows) * h.width * 3);
+            dest = m_pixels.data();
+        }
+        screenlit::RelightBand(h, m_band, v.light, v.mode, m_subimage == 0 ? m_request.intensity : 1.0, dest);
     } catch (const std::exception& e) {
         errorfmt("{}", e.what());
         m_band_y0 = -1;
         return false;
     }
-    m_band_y0 = y0;
+    // A band relit straight into the caller's buffer is not kept.
+    m_band_y0 = dest == m_pixels.data() ? y0 : -1;
     m_band_subimage = m_subimage;
     return true;
 }
@@ -254,8 +259,17 @@ bool RexrInput::read_native_scanlines(int subimage, int miplevel, int ybegin, in
     float* out = static_cast<float*>(data);
     for (int y = ybegin; y < yend;) {
         const int band = y / kBandRows * kBandRows;
+        const int band_end = std::min(band + kBandRows, m_spec.height);
+        if (band == y && band_end <= yend && !(m_band_y0 == band && m_band_subimage == subimage)) {
+            // A whole band asked for (ImageBuf and ImageCache read whole images): relit in place,
+            // without the copy through the band cache.
+            if (!FillBand(band, out + size_t(y - ybegin) * W * 3))
+                return false;
+            y = band_end;
+            continue;
+        }
         if (m_band_y0 != band || m_band_subimage != subimage)
-            if (!FillBand(band))
+            if (!FillBand(band, nullptr))
                 return false;
         const int last = std::min(yend, band + kBandRows);
         std::memcpy(out + size_t(y - ybegin) * W * 3, &m_pixels[size_t(y - band) * W * 3],

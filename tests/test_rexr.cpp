@@ -387,6 +387,26 @@ TEST_CASE("Bad compact headers give one-line errors before anything is allocated
     }
 }
 
+TEST_CASE("Version-1 files (one part, full layout) still read, and relight as the version that wrote them",
+          "[rexr][compat]") {
+    const std::string dir = std::string(SCREENLIT_SOURCE_DIR) + "/tests/data/v1/";
+    RexrReader r(dir + "v1.rexr");
+    const RexrHeader& h = r.Header();
+    CHECK(h.version == 1);
+    CHECK(h.layout == "full");
+    CHECK(h.order == 2);
+    CHECK(h.width == 32);
+    const std::pair<Vec3, const char*> cases[] = {{Vec3(0.3, 0.2, 0.93), "v1_relit.exr"},
+                                                  {Vec3(0.9, 0, 0.43), "v1_relit_beyond.exr"}};
+    for (const auto& [l, file] : cases) {
+        const Image mine = RelightFile(r, l, RelightMode::Relit);
+        const Image then = ReadImage(dir + file);
+        REQUIRE(then.pixels.size() == mine.pixels.size());
+        for (size_t k = 0; k < mine.pixels.size(); ++k)
+            REQUIRE(mine.pixels[k] == Approx(then.pixels[k]).margin(1e-6));
+    }
+}
+
 TEST_CASE("Corrupt and foreign files give clear errors", "[rexr][errors]") {
     test::ScratchDir d;
     std::ofstream(d / "junk.rexr") << "hello, not an exr";

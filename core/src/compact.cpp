@@ -22,16 +22,16 @@ float NearestPowerOfTwo(double v) {
 
 float QuantizeToStep(float v, float step) {
     constexpr float kHalfMax = 65504.0f;
-    float q = step > 0.0f ? float(std::nearbyint(double(v) / step) * step) : v;
+    // Round half to even, as nearbyint in the default mode, without a library call: adding and
+    // taking away 1.5·2⁵² leaves the nearest integer of any |x| < 2⁵¹ (and v/step is exact).
+    constexpr double kRound = 6755399441055744.0;
+    float q = v;
+    if (step > 0.0f) {
+        const double x = std::clamp(double(v) / step, -1e15, 1e15);
+        q = float(((x + kRound) - kRound) * step);
+    }
     q = std::clamp(q, -kHalfMax, kHalfMax);
     return float(Imath::half(q));
-}
-
-void ChromaFactors(float r, float g, float b, float epsilon, float chi[3]) {
-    const float p[3] = {std::max(r, 0.0f), std::max(g, 0.0f), std::max(b, 0.0f)};
-    const float rms = std::sqrt((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]) / 3.0f);
-    for (int c = 0; c < 3; ++c)
-        chi[c] = (p[c] + epsilon) / (rms + epsilon);
 }
 
 void ValidateCompactModel(const RexrHeader& h, const std::string& source) {

@@ -52,6 +52,9 @@ std::vector<std::string> CheckFitRequest(const LightSet& set, const FitOptions& 
         throw Error(set.source + ": " + std::to_string(N) + " photos; an HSH fit needs at least 4 (order 1)");
     if (opt.layout != "compact" && opt.layout != "full")
         throw Error("--layout: expected compact or full, got '" + opt.layout + "'");
+    if (opt.components < 0 || opt.components > kRexrMaxComponents)
+        throw Error("--components: " + std::to_string(opt.components) + " is outside 1.." +
+                    std::to_string(kRexrMaxComponents));
     std::vector<std::string> files;
     for (const LightSample& l : set.lights)
         files.push_back(set.Resolve(l.file));
@@ -275,7 +278,7 @@ struct CompactChoice {
 // above the photo noise (σ² from the fits' residuals: their lower quartile, where the model
 // fits and what is left is noise); the steps from the model's leave-one-out error.
 CompactChoice BuildCompactLayout(const RexrHeader& hdr, const ModelSample& s, const ModelChoice& choice,
-                                 const NodeProjections& np, const LightField& field, size_t N) {
+                                 const NodeProjections& np, const LightField& field, size_t N, int components) {
     const int T = HshTerms(choice.order), Dm = 3 * T;
     const size_t n = s.basis.n;
     const float eps = CompactModel().chroma_epsilon;
@@ -318,7 +321,8 @@ CompactChoice BuildCompactLayout(const RexrHeader& hdr, const ModelSample& s, co
     const Eigen::VectorXd noise = ComponentNoise(pca, np.P[centre].cast<double>(), sigma2);
     const std::vector<double> tail = TruncationTail(pca, &noise);
     CompactChoice cc;
-    const int K = ChooseComponents(tail, choice.loocv * 255.0, std::min(Dm, kDefaultMaxComponents));
+    const int K = components > 0 ? std::min(components, std::min(Dm, kRexrMaxComponents))
+                                 : ChooseComponents(tail, choice.loocv * 255.0, std::min(Dm, kDefaultMaxComponents));
     cc.noise_sigma = 255.0 * std::sqrt(sigma2);
     cc.signal_tail = tail[size_t(K)];
     cc.quant_error = QuantizationError(choice.loocv * 255.0);
@@ -591,7 +595,7 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     // 5. The compact layout's basis, K and steps.
     std::unique_ptr<CompactChoice> cc;
     if (opt.layout == "compact") {
-        cc = std::make_unique<CompactChoice>(BuildCompactLayout(hdr, sample, choice, np, field, N));
+        cc = std::make_unique<CompactChoice>(BuildCompactLayout(hdr, sample, choice, np, field, N, opt.components));
         hdr.layout = "compact";
         hdr.compact = cc->encoder.model;
         AddCompactEncoder(np, cc->encoder);

@@ -74,6 +74,77 @@ unsigned RelightParts(const RexrHeader& h, Vec3 l, RelightMode mode) {
     return alpha > 0.0 ? kPartPlanes | kPartNormal | kPartAlbedo : kPartPlanes;
 }
 
+namespace {
+
+// One row of a compact band relit from its planes: every step a loop over x without calls or
+// aliasing, so that each vectorises — the planes' weighted sum (one pass per plane, three
+// accumulators), the colour χ from the albedo, the blend with Lambert, the interleaving.
+void RelightPlanesRow(const RexrHeader& h, const RexrBand& b, size_t row, int K, const float* bw, const float* m,
+                      bool need_hsh, bool need_lambert, Vec3 l, float fa, float fi, bool clamp, float* out) {
+    const int W = b.width;
+    const size_t px = b.Pixels();
+    static thread_local std::vector<float> acc;
+    acc.resize(size_t(W) * 3);
+    float* __restrict a0 = acc.data();
+    float* __restrict a1 = a0 + W;
+    float* __restrict a2 = a1 + W;
+    const float* __restrict r0 = &b.albedo[row];
+    const float* __restrict r1 = &b.albedo[px + row];
+    const float* __restrict r2 = &b.albedo[2 * px + row];
+    if (need_hsh) {
+        std::fill_n(a0, W, m[0]);
+        std::fill_n(a1, W, m[1]);
+        std::fill_n(a2, W, m[2]);
+        for (int k = 0; k < K; ++k) {
+            const float* __restrict pk = &b.planes[size_t(k) * px + row];
+            const float w0 = bw[k * 3], w1 = bw[k * 3 + 1], w2 = bw[k * 3 + 2];
+            for (int x = 0; x < W; ++x) {
+                const float v = pk[x];
+                a0[x] += v * w0;
+                a1[x] += v * w1;
+                a2[x] += v * w2;
+            }
+        }
+        // HSH_c = χ_c · acc_c, χ as ChromaFactors computes it (the same operations in order).
+        const float eps = h.compact.chroma_epsilon, third = 1.0f / 3.0f;
+        for (int x = 0; x < W; ++x) {
+            const float p0 = std::max(r0[x], 0.0f), p1 = std::max(r1[x], 0.0f), p2 = std::max(r2[x], 0.0f);
+            const float inv = 1.0f / (std::sqrt((p0 * p0 + p1 * p1 + p2 * p2) * third) + eps);
+            a0[x] *= (p0 + eps) * inv;
+            a1[x] *= (p1 + eps) * inv;
+            a2[x] *= (p2 + eps) * inv;
+        }
+    } else {
+        std::fill_n(a0, 3 * size_t(W), 0.0f);
+    }
+    const float ha = need_hsh ? fi * (1.0f - fa) : 0.0f;
+    if (need_lambert) {
+        const float* __restrict n0 = &b.normal[row];
+        const float* __restrict n1 = &b.normal[px + row];
+        const float* __restrict n2 = &b.normal[2 * px + row];
+        const float lx = float(l.x), ly = float(l.y), lz = float(l.z), la = fi * fa;
+        for (int x = 0; x < W; ++x) {
+            const float ndl = std::max(n0[x] * lx + n1[x] * ly + n2[x] * lz, 0.0f);
+            a0[x] = la * r0[x] * ndl + ha * a0[x];
+            a1[x] = la * r1[x] * ndl + ha * a1[x];
+            a2[x] = la * r2[x] * ndl + ha * a2[x];
+        }
+    } else {
+        for (int x = 0; x < 3 * W; ++x)
+            a0[x] *= ha;
+    }
+    for (int x = 0; x < W; ++x) {
+        out[x * 3] = a0[x];
+        out[x * 3 + 1] = a1[x];
+        out[x * 3 + 2] = a2[x];
+    }
+    if (clamp)
+        for (int x = 0; x < 3 * W; ++x)
+            out[x] = std::clamp(out[x], 0.0f, 1.0f);
+}
+
+}  // namespace
+
 void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mode, double intensity, float* rgb) {
     if (!IsFinite(l) || Length(l) < 1e-9)
         throw Error("light direction must be a non-zero vector");
@@ -120,36 +191,7 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
             return;
         }
         if (planes) {
-            // Row-wise accumulation (vectorises over x), then the colour and the blend.
-            static thread_local std::vector<float> acc;
-            acc.resize(size_t(b.width) * 3);
-            if (need_hsh) {
-                for (int c = 0; c < 3; ++c)
-                    std::fill_n(&acc[size_t(c) * b.width], b.width, m[c]);
-                for (int k = 0; k < K; ++k) {
-                    const float* pk = &b.planes[size_t(k) * px + row];
-                    for (int c = 0; c < 3; ++c) {
-                        const float wk = bw[size_t(k) * 3 + c];
-                        float* a = &acc[size_t(c) * b.width];
-                        for (int x = 0; x < b.width; ++x)
-                            a[x] += pk[x] * wk;
-                    }
-                }
-            }
-            for (int x = 0; x < b.width; ++x) {
-                const size_t p = row + x;
-                float chi[3];
-                ChromaFactors(b.albedo[p], b.albedo[px + p], b.albedo[2 * px + p], h.compact.chroma_epsilon, chi);
-                const float ndl = need_lambert ? std::max(0.0f, float(b.normal[p] * l.x + b.normal[px + p] * l.y +
-                                                                      b.normal[2 * px + p] * l.z))
-                                               : 0.0f;
-                for (int c = 0; c < 3; ++c) {
-                    const float hsh = need_hsh ? chi[c] * acc[size_t(c) * b.width + x] : 0.0f;
-                    const float lam = need_lambert ? b.albedo[size_t(c) * px + p] * ndl : 0.0f;
-                    float v = fi * (fa * lam + (1.0f - fa) * hsh);
-                    out[x * 3 + c] = clamp ? std::clamp(v, 0.0f, 1.0f) : v;
-                }
-            }
+            RelightPlanesRow(h, b, row, K, bw.data(), m, need_hsh, need_lambert, l, fa, fi, clamp, out);
             return;
         }
         for (int x = 0; x < b.width; ++x) {

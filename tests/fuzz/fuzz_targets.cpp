@@ -71,11 +71,15 @@ void Exercise(screenlit::RelightableReader& r) {
                                             screenlit::RelightMode::Normal};
     for (int y0 = 0; y0 < h.height; y0 += 64) {
         const int rows = std::min(64, h.height - y0);
-        r.ReadBand(y0, rows, band);
+        r.ReadBand(y0, rows, band);  // every part (a compact file's coefficients expanded)
         rgb.resize(band.Pixels() * 3);
         for (auto m : modes)
             screenlit::RelightBand(h, band, screenlit::Vec3(0.3, -0.2, 0.93), m, 1.0, rgb.data());
         screenlit::RelightBand(h, band, screenlit::Vec3(-0.9, 0.0, 0.1), screenlit::RelightMode::Relit, 1.0, rgb.data());
+        // Only what one relight needs, as the plugin reads it (a compact file's planes alone).
+        const screenlit::Vec3 l(0.3, -0.2, 0.93);
+        r.ReadBand(y0, rows, band, screenlit::RelightParts(h, l, screenlit::RelightMode::Relit));
+        screenlit::RelightBand(h, band, l, screenlit::RelightMode::Relit, 1.0, rgb.data());
     }
 }
 

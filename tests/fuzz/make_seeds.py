@@ -94,8 +94,9 @@ if len(sys.argv) > 2:
         sh("simulate", "--config", small, "--out", cap, "--photo-format", "png")
         put("capture", name, open(os.path.join(cap, "capture.json"), "rb").read())
         put("lp", name[:-5] + ".lp", open(os.path.join(cap, "lights.lp"), "rb").read())
-        for order, extra in (("1", []), ("2", ["--float"]), ("3", [])):
-            rexr = os.path.join(work, "%s_o%s.rexr" % (name[:-5], order))
+        # compact (the default) at orders 1-3; the full layout in half and in float
+        for order, extra in (("1", []), ("2", []), ("3", []), ("1", ["--layout", "full"]), ("2", ["--float"])):
+            rexr = os.path.join(work, "%s_o%s%s.rexr" % (name[:-5], order, "_full" if extra else ""))
             sh("fit", os.path.join(cap, "capture.json"), "-o", rexr, "--order", order, *extra)
             data = open(rexr, "rb").read()
             put("rexr", os.path.basename(rexr), data)

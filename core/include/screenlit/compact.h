@@ -5,6 +5,8 @@
 // the basis from a capture is the fitter's (and convert's) business: compact_basis.h.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <string>
 
 #include "screenlit/rexr.h"
@@ -19,8 +21,14 @@ float NearestPowerOfTwo(double v);
 /// exactly the value a half channel of the file holds. Idempotent.
 float QuantizeToStep(float v, float step);
 
-/// χ of a pixel from its stored albedo (rexr.h, CompactModel).
-void ChromaFactors(float r, float g, float b, float epsilon, float chi[3]);
+/// χ of a pixel from its stored albedo (rexr.h, CompactModel). Inline: the relight's per-pixel
+/// step; encoder and decoder use this one function.
+inline void ChromaFactors(float r, float g, float b, float epsilon, float chi[3]) {
+    const float p[3] = {std::max(r, 0.0f), std::max(g, 0.0f), std::max(b, 0.0f)};
+    const float inv = 1.0f / (std::sqrt((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]) * (1.0f / 3.0f)) + epsilon);
+    for (int c = 0; c < 3; ++c)
+        chi[c] = (p[c] + epsilon) * inv;
+}
 
 /// Checks a compact model against its header before anything uses it: K in 1..64 and ≤ 3T,
 /// the sizes of mean and basis, every value finite and within ±1e6, steps in (0, 1].

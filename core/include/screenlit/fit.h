@@ -35,6 +35,9 @@ struct FitOptions {
     /// "compact" (the default: a per-image basis of quantised planes, docs/format.md) or
     /// "full" (every coefficient, lossless: archival and research).
     std::string layout = "compact";
+    /// Compact layout: K, the planes kept (1..64); 0 = chosen from the signal they would leave
+    /// out (at most 24: compact_basis.h).
+    int components = 0;
 };
 
 struct FitReport {
