@@ -59,6 +59,11 @@ public:
     }
     bool seek_subimage(int subimage, int miplevel) override;
     bool read_native_scanline(int subimage, int miplevel, int y, int z, void* data) override;
+    // Whole-pixel float reads (ImageBuf, ImageCache, read_image) go straight into the caller's
+    // buffer; OIIO's own would read into a buffer of its own and copy.
+    bool read_scanlines(int subimage, int miplevel, int ybegin, int yend, int z, int chbegin, int chend,
+                        TypeDesc format, void* data, stride_t xstride = AutoStride,
+                        stride_t ystride = AutoStride) override;
     bool read_native_scanlines(int subimage, int miplevel, int ybegin, int yend, int z, void* data) override;
 
 private:
@@ -277,6 +282,24 @@ bool RexrInput::read_native_scanlines(int subimage, int miplevel, int ybegin, in
         y = last;
     }
     return true;
+}
+
+bool RexrInput::read_scanlines(int subimage, int miplevel, int ybegin, int yend, int z, int chbegin, int chend,
+                               TypeDesc format, void* data, stride_t xstride, stride_t ystride) {
+    const stride_t pixel = 3 * sizeof(float);
+    int width = 0;
+    {
+        lock_guard lock(*this);
+        if (m_reader)
+            width = m_reader->Header().width;
+    }
+    const bool direct = (format == TypeFloat || format == TypeUnknown) && chbegin == 0 && chend == 3 &&
+                        (xstride == AutoStride || xstride == pixel) &&
+                        (ystride == AutoStride || ystride == pixel * stride_t(width));
+    if (direct && width > 0)
+        return read_native_scanlines(subimage, miplevel, ybegin, yend, z, data);
+    return ImageInput::read_scanlines(subimage, miplevel, ybegin, yend, z, chbegin, chend, format, data, xstride,
+                                      ystride);
 }
 
 bool RexrInput::read_native_scanline(int subimage, int miplevel, int y, int z, void* data) {

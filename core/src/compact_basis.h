@@ -66,7 +66,8 @@ double EncodeCompactBand(const CompactEncoder& enc, const RexrHeader& h, const E
 
 /// How the default compact layout chooses. K: the smallest whose signal tail (TruncationTail
 /// above the noise) is at most min(kTruncationError, E/4) for the model's leave-one-out error
-/// E, and at most kDefaultMaxComponents; leaving out signal moves the relit values where the
+/// E, and at most kDefaultMaxComponents (each plane is one more channel to decode on every relit
+/// open: 24 keep a 12 MP open within 2x of an ordinary RGB EXR's); leaving out signal moves the relit values where the
 /// model is already wrong (shadow edges, highlights), so the held-out error grows by about
 /// 0.06–0.2 × the tail (measured on the simulator's scenes), i.e. ≤ 0.1 and ≤ 5 % here. Quantisation: an error e with e² = 2·E·kQuantTolerance
 /// for the model's leave-one-out error E (clamped to [kMinQuantError, kMaxQuantError]):
@@ -74,7 +75,7 @@ double EncodeCompactBand(const CompactEncoder& enc, const RexrHeader& h, const E
 constexpr double kTruncationError = 0.5;
 constexpr double kQuantTolerance = 0.05;
 constexpr double kMinQuantError = 0.05, kMaxQuantError = 1.0;
-constexpr int kDefaultMaxComponents = 32;
+constexpr int kDefaultMaxComponents = 24;
 int ChooseComponents(const std::vector<double>& signal_tail, double loocv_error, int k_max);
 double QuantizationError(double loocv_error);
 
