@@ -28,7 +28,11 @@ float QuantizeToStep(float v, float step) {
     float q = v;
     if (step > 0.0f) {
         const double x = std::clamp(double(v) / step, -1e15, 1e15);
-        q = float(((x + kRound) - kRound) * step);
+        const double n = (x + kRound) - kRound;
+        q = float(n * step);
+        // n·step with |n| < 2048 and a power-of-two step of at least 2⁻²⁴ is a half already.
+        if (std::fabs(n) < 2048.0 && step >= 0x1p-24f && std::fabs(q) <= kHalfMax)
+            return q;
     }
     q = std::clamp(q, -kHalfMax, kHalfMax);
     return float(Imath::half(q));
@@ -106,7 +110,7 @@ void ExpandCompactBand(const RexrHeader& h, RexrBand& b) {
     });
 }
 
-void FinishCompactBand(const RexrHeader& h, RexrBand& b) {
+void FinishCompactBand(const RexrHeader& h, RexrBand& b, bool quantized) {
     const CompactModel& cm = h.compact;
     const int T = h.Terms(), K = cm.components;
     const size_t px = b.Pixels();
@@ -120,14 +124,16 @@ void FinishCompactBand(const RexrHeader& h, RexrBand& b) {
     ParallelFor(0, b.rows, [&](int64_t r) {
         for (int x = 0; x < b.width; ++x) {
             const size_t p = size_t(r) * b.width + x;
-            for (int a = 0; a < 3; ++a) {
-                b.normal[size_t(a) * px + p] = QuantizeToStep(b.normal[size_t(a) * px + p], cm.normal_step);
-                b.albedo[size_t(a) * px + p] = QuantizeToStep(b.albedo[size_t(a) * px + p], cm.albedo_step);
-            }
+            if (!quantized)
+                for (int a = 0; a < 3; ++a) {
+                    b.normal[size_t(a) * px + p] = QuantizeToStep(b.normal[size_t(a) * px + p], cm.normal_step);
+                    b.albedo[size_t(a) * px + p] = QuantizeToStep(b.albedo[size_t(a) * px + p], cm.albedo_step);
+                }
             double v[3] = {m[0], m[1], m[2]};
             for (int k = 0; k < K; ++k) {
                 float& pk = b.planes[size_t(k) * px + p];
-                pk = QuantizeToStep(pk, cm.step);
+                if (!quantized)
+                    pk = QuantizeToStep(pk, cm.step);
                 for (int c = 0; c < 3; ++c)
                     v[c] += pk * bw[size_t(k) * 3 + c];
             }

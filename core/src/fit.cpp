@@ -405,8 +405,8 @@ struct BandFitter {
                     const size_t p = size_t(r) * W + xs + xx;
                     const LambertPixel lp = PhotometricStereo(lights, &blk[size_t(xx) * N * 3], ws);
                     const Eigen::Vector3f n(float(lp.normal.x), float(lp.normal.y), float(lp.normal.z));
-                    for (int a = 0; a < 3; ++a)
-                        band.normal[size_t(a) * px + p] = n(a);
+                    for (int a = 0; a < 3; ++a)  // as the file holds it (FinishCompactBand is told so)
+                        band.normal[size_t(a) * px + p] = compact ? QuantizeToStep(n(a), enc->model.normal_step) : n(a);
                     if (mu > 0.0 && (!compact || measure)) {  // the penalty pulls towards the pixel's lobe
                         const Eigen::VectorXf g = bp.QG * n;
                         for (int c = 0; c < 3; ++c)
@@ -480,7 +480,7 @@ struct BandFitter {
             add(sq_added, l_added);
         });
         if (compact)
-            FinishCompactBand(hdr, band);  // normals quantised, the preview from what is stored
+            FinishCompactBand(hdr, band, true);  // every value quantised above: the preview from them
         stats.sq_fit += sq_fit.load();
         stats.sq_full += sq_full.load();
         stats.sq_added += sq_added.load();

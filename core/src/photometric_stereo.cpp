@@ -11,14 +11,81 @@ namespace screenlit {
 
 namespace {
 
+// The values of ranks r1 and r2 (ascending, 0-based) among y[0..N): what nth_element gives,
+// exactly, found by counting in float for every element how many lie below it (branch-free,
+// four lanes; 2.2x faster than two nth_element on 41 values, whose mispredicted branches
+// dominate). Ties are common (8-bit photos); a float tie between doubles that differ makes it
+// fall back to nth_element on the doubles.
+void RankValues(const std::vector<double>& y, size_t r1, size_t r2, std::vector<double>& scratch, double& v1,
+                double& v2) {
+    const size_t N = y.size();
+    if (N <= 64) {
+        float f[64];
+        for (size_t i = 0; i < N; ++i)
+            f[i] = float(y[i]);
+        bool found1 = false, found2 = false, tie = false;
+        for (size_t i = 0; i < N; ++i) {
+            const float fi = f[i];
+            int less = 0, leq = 0;
+            for (size_t j = 0; j < N; ++j) {
+                less += f[j] < fi;
+                leq += f[j] <= fi;
+            }
+            const bool at1 = size_t(less) <= r1 && r1 < size_t(leq), at2 = size_t(less) <= r2 && r2 < size_t(leq);
+            if (!at1 && !at2)
+                continue;
+            if (leq - less > 1)  // equal floats: their doubles must be equal too
+                for (size_t j = 0; j < N; ++j)
+                    tie |= f[j] == fi && y[j] != y[i];
+            if (at1) {
+                v1 = y[i];
+                found1 = true;
+            }
+            if (at2) {
+                v2 = y[i];
+                found2 = true;
+            }
+        }
+        if (found1 && found2 && !tie)
+            return;
+    }
+    scratch.assign(y.begin(), y.end());
+    std::nth_element(scratch.begin(), scratch.begin() + long(r1), scratch.end());
+    v1 = scratch[r1];
+    // The upper order statistic lies in [r1, N): select within that part only.
+    std::nth_element(scratch.begin() + long(r1), scratch.begin() + long(r2), scratch.end());
+    v2 = scratch[r2];
+}
+
+// What depends on the lights alone, kept while consecutive pixels share them (a span of a row
+// in the fit): each light's facing bound 0.05·|l| and its outer product l·lᵀ.
+void PrepareLights(const std::vector<Vec3>& L, PsWorkspace& ws) {
+    const size_t N = L.size();
+    if (ws.lights.size() == N && std::equal(L.begin(), L.end(), ws.lights.begin(), [](const Vec3& a, const Vec3& b) {
+            return a.x == b.x && a.y == b.y && a.z == b.z;
+        }))
+        return;
+    ws.lights = L;
+    ws.facing.resize(N);
+    ws.outer.resize(N * 6);
+    for (size_t i = 0; i < N; ++i) {
+        const Vec3& l = L[i];
+        ws.facing[i] = 0.05 * Length(l);
+        double* o = &ws.outer[i * 6];
+        o[0] = l.x * l.x; o[1] = l.x * l.y; o[2] = l.x * l.z;
+        o[3] = l.y * l.y; o[4] = l.y * l.z; o[5] = l.z * l.z;
+    }
+}
+
 // Least squares g = argmin Σ (Y_i − g·l_i)² over `keep`; false if degenerate.
-bool SolveG(const std::vector<Vec3>& L, const std::vector<double>& Y, const std::vector<size_t>& keep, Vec3& n,
-            double& rho) {
+bool SolveG(const std::vector<Vec3>& L, const std::vector<double>& Y, const std::vector<size_t>& keep,
+            const PsWorkspace& ws, Vec3& n, double& rho) {
     double g00 = 0, g01 = 0, g02 = 0, g11 = 0, g12 = 0, g22 = 0, b0 = 0, b1 = 0, b2 = 0;
     for (size_t i : keep) {
         const Vec3& l = L[i];
-        g00 += l.x * l.x; g01 += l.x * l.y; g02 += l.x * l.z;
-        g11 += l.y * l.y; g12 += l.y * l.z; g22 += l.z * l.z;
+        const double* o = &ws.outer[i * 6];
+        g00 += o[0]; g01 += o[1]; g02 += o[2];
+        g11 += o[3]; g12 += o[4]; g22 += o[5];
         b0 += l.x * Y[i]; b1 += l.y * Y[i]; b2 += l.z * Y[i];
     }
     // Symmetric 3×3 solve by cofactors (Cramer), in double precision.
@@ -47,13 +114,9 @@ bool RobustLambert(const std::vector<Vec3>& lights, const std::vector<double>& Y
     // keeping the samples between those two order statistics.
     keep.clear();
     if (N >= 10) {
-        ws.res.assign(Y.begin(), Y.end());
         const size_t lo = size_t(std::floor(0.2 * N)), hi = N - size_t(std::floor(0.1 * N));
-        std::nth_element(ws.res.begin(), ws.res.begin() + long(lo), ws.res.end());
-        const double ylo = ws.res[lo];
-        // The upper order statistic lies in [lo, N): select within that part only.
-        std::nth_element(ws.res.begin() + long(lo), ws.res.begin() + long(hi - 1), ws.res.end());
-        const double yhi = ws.res[hi - 1];
+        double ylo = 0.0, yhi = 0.0;
+        RankValues(Y, lo, hi - 1, ws.res, ylo, yhi);
         for (size_t i = 0; i < N; ++i)
             if (Y[i] >= ylo && Y[i] <= yhi)
                 keep.push_back(i);
@@ -62,28 +125,30 @@ bool RobustLambert(const std::vector<Vec3>& lights, const std::vector<double>& Y
             keep.push_back(i);
     }
     const size_t min_keep = std::min<size_t>(N, 5);
-    if (!SolveG(lights, Y, keep, n, rho))
+    if (!SolveG(lights, Y, keep, ws, n, rho))
         return false;
     for (int pass = 0; pass < 4; ++pass) {
         // Re-select from all samples: attached shadows (n·l ≤ 0.05) carry no information;
         // samples far from the Lambertian prediction (highlights above, cast shadows
         // below) are outliers. Robust scale of the inliers' residuals: σ ≈ 1.2533·mean|r|
         // (Gaussian), which needs no selection; the trimming removed the gross outliers.
+        std::vector<double>& nl = ws.res;  // n·l of every sample, once per pass
+        nl.resize(N);
+        for (size_t i = 0; i < N; ++i)
+            nl[i] = Dot(n, lights[i]);
         double abs_sum = 0.0;
         for (size_t i : keep)
-            abs_sum += std::fabs(Y[i] - rho * Dot(n, lights[i]));
+            abs_sum += std::fabs(Y[i] - rho * nl[i]);
         const double tol = 3.0 * 1.2533 * abs_sum / double(keep.size()) + 1e-3 * mean_y + 1e-9;
         ws.next.clear();
-        for (size_t i = 0; i < N; ++i) {
-            const double nl = Dot(n, lights[i]);
-            if (nl > 0.05 * Length(lights[i]) && std::fabs(Y[i] - rho * nl) <= tol)
+        for (size_t i = 0; i < N; ++i)
+            if (nl[i] > ws.facing[i] && std::fabs(Y[i] - rho * nl[i]) <= tol)
                 ws.next.push_back(i);
-        }
         if (ws.next.size() < min_keep || ws.next == keep)
             break;
         Vec3 n2;
         double rho2;
-        if (!SolveG(lights, Y, ws.next, n2, rho2))
+        if (!SolveG(lights, Y, ws.next, ws, n2, rho2))
             break;
         keep.swap(ws.next);
         n = n2;
@@ -102,6 +167,9 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
         Y[i] = (double(rgb[i * 3]) + rgb[i * 3 + 1] + rgb[i * 3 + 2]) / 3.0;
         mean_y += Y[i] / double(N);
     }
+    // A sample faces the normal when n·l > 0.05·|l|: the bounds (and the outer products of the
+    // 3×3 solves) once for the lights, not per pass.
+    PrepareLights(lights, ws);
     // Fast path: a plain fit on every sample is accepted when all samples face the light
     // and none stands out (max |residual| ≤ 3.5 × RMS residual, as for pure noise) —
     // the common matte, unshadowed pixel needs no trimming or iteration.
@@ -111,12 +179,12 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
     Vec3 n;
     double rho = 0.0;
     bool accepted = false;
-    if (SolveG(lights, Y, keep, n, rho)) {
+    if (SolveG(lights, Y, keep, ws, n, rho)) {
         double sq = 0.0, worst = 0.0;
         bool facing = true;
         for (size_t i = 0; i < N && facing; ++i) {
             const double nl = Dot(n, lights[i]);
-            facing = nl > 0.05 * Length(lights[i]);
+            facing = nl > ws.facing[i];
             const double r = std::fabs(Y[i] - rho * nl);
             sq += r * r;
             worst = std::max(worst, r);
@@ -138,7 +206,7 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
             size_t k = 0;
             for (size_t i = 0; i < N; ++i) {
                 const double d = Dot(nn, lights[i]);
-                if (d <= 0.05 * Length(lights[i]))
+                if (d <= ws.facing[i])
                     continue;
                 const double r = v[i] - rr * d;
                 sq += r * r;
@@ -174,7 +242,7 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
                 q.clear();
                 for (size_t i : ws.keep) {  // the S fit's inliers: no cast shadows
                     const double d = Dot(ns, lights[i]);
-                    if (d > 0.1 * Length(lights[i]))
+                    if (d > 2.0 * ws.facing[i])  // 0.1·|l|
                         q.push_back({Y[i] / d, i});
                 }
                 if (q.size() >= 3) {

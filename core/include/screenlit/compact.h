@@ -44,8 +44,8 @@ void CompactLightWeights(const CompactModel& cm, int terms, const double* w, dou
 void ExpandCompactBand(const RexrHeader& h, RexrBand& band);
 
 /// Makes a compact band what the file will hold: quantises the normal, albedo and planes to
-/// the model's steps (idempotent), then fills the preview from the stored values (the HSH
-/// model under the default light, as RelightBand gives it).
-void FinishCompactBand(const RexrHeader& h, RexrBand& band);
+/// the model's steps (idempotent; skipped when the caller has, `quantized`), then fills the
+/// preview from the stored values (the HSH model under the default light, as RelightBand gives it).
+void FinishCompactBand(const RexrHeader& h, RexrBand& band, bool quantized = false);
 
 }  // namespace screenlit

@@ -17,8 +17,11 @@ struct LambertPixel {
     bool ok = false;
 };
 
-/// Scratch space of one thread, so that the per-pixel solve allocates nothing.
+/// Scratch space of one thread, so that the per-pixel solve allocates nothing; it also keeps
+/// what depends on the lights alone while consecutive calls share them.
 struct PsWorkspace {
+    std::vector<Vec3> lights;
+    std::vector<double> facing, outer;
     std::vector<double> y, res, s;
     std::vector<std::pair<double, size_t>> q;
     std::vector<size_t> keep, next, keep_l;
