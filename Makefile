@@ -8,7 +8,8 @@
 #                   FUZZ_SANITIZE=undefined for speed, into build-fuzz-ub/, corpus shared)
 #   make fuzz-replay every corpus/seed/regression input once under ASan+UBSan
 #   make asan       the whole tree with AddressSanitizer + UndefinedBehaviorSanitizer in build-asan/,
-#                   then every test through ctest (any report fails the test)
+#                   then the tests of the parsers, the fit, the CLI and the plugin through ctest
+#                   (ASAN_TESTS; any report fails the test; TEST=. for every test)
 #   make tsan       the core, the plugin and the ImageCache thread test with ThreadSanitizer in build-tsan/
 #   make clean      remove build/, build-asan/, build-tsan/, build-fuzz*/ and dist/
 # Variables: BUILD_TYPE (Release), JOBS (nproc), TEST (ctest -R regex), CMAKE_ARGS.
@@ -28,6 +29,10 @@ ifneq ($(CCACHE),)
 endif
 
 ASAN_DIR     ?= build-asan
+# Under ASan: every parser (core, fuzz replays, the RTI files), the fit and the CLI, the plugin in
+# real OIIO programs, the thread test. Not the browser, adaptive-capture, colour and fault tests,
+# which run the same code paths again, slowly (docs/reliability.md).
+ASAN_TESTS   ?= ^(core|cli|plugin|rti|fuzz|threads)
 TSAN_DIR     ?= build-tsan
 # Sanitized builds keep assertions (no NDEBUG) at -O2.
 SAN_CMAKE    := -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O2 $(LAUNCHER) --log-level=WARNING
@@ -73,7 +78,7 @@ demo: install
 asan: deps
 	@cmake -S . -B $(ASAN_DIR) -DSCREENLIT_SANITIZE=address $(SAN_CMAKE)
 	@cmake --build $(ASAN_DIR) -j $(JOBS)
-	@cd $(ASAN_DIR) && $(SAN_ENV) ctest --output-on-failure -j $(JOBS) $(if $(TEST),-R '$(TEST)',)
+	@cd $(ASAN_DIR) && $(SAN_ENV) ctest --output-on-failure -j $(JOBS) -R '$(if $(TEST),$(TEST),$(ASAN_TESTS))' 
 
 tsan: deps
 	@cmake -S . -B $(TSAN_DIR) -DSCREENLIT_SANITIZE=thread -DSCREENLIT_BUILD_TOOLS=OFF $(SAN_CMAKE)

@@ -165,7 +165,10 @@ try:
             print("SKIP: Xvfb cannot run here")
             sys.exit(0)
         env = dict(ENV, DISPLAY=disp)
-        iv = subprocess.Popen(["iv", coin], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # -F: in the foreground. Without it iv forks a detached copy of itself and returns, and
+        # that copy outlived every run of this test (found after the suite: one iv per run).
+        iv = subprocess.Popen(["iv", "-F", coin], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
 
         def shot(name):
             xwd = subprocess.run(["xwd", "-root", "-silent"], env=env, capture_output=True).stdout
@@ -194,8 +197,20 @@ try:
             check(np.abs(a - b).mean() > 1e-3, "iv shows different pixels on another subimage (mean diff %.4f)"
                   % np.abs(a - b).mean())
         finally:
-            iv.terminate()
+            # iv's whole process group is asked to stop, then killed, before Xvfb goes.
+            import signal
+            for sig in (signal.SIGTERM, signal.SIGKILL):
+                try:
+                    os.killpg(iv.pid, sig)
+                except ProcessLookupError:
+                    break
+                try:
+                    iv.wait(timeout=5)
+                    break
+                except subprocess.TimeoutExpired:
+                    pass
             x.terminate()
+            x.wait(timeout=10)
     else:
         raise SystemExit("unknown case " + CASE)
 finally:
