@@ -7,6 +7,7 @@ environment), compared with `screenlit relight`. Run by ctest with Debian's Pyth
 """
 import os
 import shutil
+import struct
 import subprocess
 import sys
 import tempfile
@@ -143,8 +144,29 @@ try:
         r = run(["iinfo", tmp + "/plain.rexr"], env=dict(ENV, OPENIMAGEIO_OPTIONS="try_all_readers=0"), ok=False)
         check(r.returncode != 0 and "not a screenlit relightable EXR" in (r.stdout + r.stderr),
               "plain EXR named .rexr -> clear error")
-        # Truncated file: an error, not a crash.
+        # A compact file whose basis does not match its planes, or holds a NaN: the host program
+        # gets the one-line error, from iinfo and from Python, and no crash.
         data = open(coin, "rb").read()
+        check(b"screenlit:compactComponents\0int\0" in data, "the sample file is compact")
+        key = b"screenlit:compactComponents\0int\0\x04\0\0\0"
+        at = data.index(key) + len(key)
+        k = struct.unpack("<i", data[at:at + 4])[0]
+        bkey = b"screenlit:compactBasis\0floatvector\0"
+        bat = data.index(bkey) + len(bkey) + 4
+        for label, patched, want in (
+                ("K + 1", data[:at] + struct.pack("<i", k + 1) + data[at + 4:], "screenlit:compactBasis has"),
+                ("K = 0", data[:at] + struct.pack("<i", 0) + data[at + 4:], "screenlit:compactComponents 0 is outside"),
+                ("NaN", data[:bat] + struct.pack("<f", float("nan")) + data[bat + 4:], "not finite")):
+            bad = tmp + "/bad.rexr"
+            with open(bad, "wb") as f:
+                f.write(patched)
+            r = run(["iinfo", bad], env=dict(ENV, OPENIMAGEIO_OPTIONS="try_all_readers=0"), ok=False)
+            out = r.stdout + r.stderr
+            check(r.returncode not in (0, -11, -6, 134, 139) and want in out and bad in out,
+                  "compact basis %s -> iinfo error '%s'" % (label, want))
+            check(oiio.ImageInput.open(bad + "?light=0.3,0.2,0.93") is None and want in oiio.geterror(),
+                  "compact basis %s -> Python open fails with the message" % label)
+        # Truncated file: an error, not a crash.
         with open(tmp + "/cut.rexr", "wb") as f:
             f.write(data[: len(data) // 2])
         r = run(["oiiotool", tmp + "/cut.rexr", "-o", tmp + "/cut.exr"],
