@@ -35,7 +35,8 @@ struct PsWorkspace {
 /// highlights and cast shadows — are left out. Per-channel albedo
 /// ρ_c = Σ I_c (n·l) / Σ (n·l)² over the inliers. A coloured pixel whose luminance fit leaves
 /// more than 3 % relative RMS is refitted on the specular-free S = Σ_c I_c − 3·min_c I_c (white
-/// highlights cancel); when that explains the samples five times better its normal is kept
+/// highlights cancel) — when a plain fit of S on the luminance inliers already explains it at
+/// least twice as well — and when that explains the samples five times better its normal is kept
 /// and ρ_c is the mean of I_c/(n·l) over S's inliers ranked 5–25 % by Y/(n·l).
 /// `lights` are light vectors (direction × relative intensity), `rgb` is N×3.
 LambertPixel PhotometricStereo(const std::vector<Vec3>& lights, const float* rgb);
