@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: MIT
-// screenlit convert IN -o OUT [--encoding srgb|linear] [--order N] [--layout compact|full] [--force]
+// screenlit convert IN -o OUT [--encoding srgb|linear] [--order N] [--layout compact|full]
+//                   [--ptm-format rgb|lrgb|jpeg-lrgb] [--quality Q] [--max-error E] [--force]
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 
 #include "command.h"
@@ -10,8 +12,8 @@ namespace screenlit::cli {
 
 RunFn SetupConvert(CLI::App& cmd) {
     struct Args {
-        std::string input, output, encoding, layout = "compact";
-        int order = 0;
+        std::string input, output, encoding, layout = "compact", ptm_format = "rgb";
+        int order = 0, quality = 95, max_error = 16;
         bool force = false;
     };
     auto a = std::make_shared<Args>();
@@ -25,6 +27,19 @@ RunFn SetupConvert(CLI::App& cmd) {
     cmd.add_option("--layout", a->layout, "layout of a .rexr output (as fit --layout)")
         ->check(CLI::IsMember({"compact", "full"}))
         ->capture_default_str();
+    cmd.add_option("--ptm-format", a->ptm_format,
+                   "layout of a .ptm output: rgb (a0..a5 per channel), lrgb (luminance coefficients and a "
+                   "per-pixel colour) or jpeg-lrgb (the LRGB planes JPEG-compressed)")
+        ->check(CLI::IsMember({"rgb", "lrgb", "jpeg-lrgb"}))
+        ->capture_default_str();
+    cmd.add_option("--quality", a->quality, "JPEG quality of a jpeg-lrgb .ptm")
+        ->check(CLI::Range(1, 100))
+        ->capture_default_str();
+    cmd.add_option("--max-error", a->max_error,
+                   "jpeg-lrgb: pixels a plane's JPEG gets more than this many levels (of 255) wrong are stored "
+                   "exactly (overflow records); 0 = lossless")
+        ->check(CLI::Range(0, 255))
+        ->capture_default_str();
     cmd.add_flag("--force", a->force, "replace an existing output");
     return [a] {
         ConvertOptions o;
@@ -32,6 +47,9 @@ RunFn SetupConvert(CLI::App& cmd) {
         o.order = a->order;
         o.force = a->force;
         o.layout = a->layout;
+        o.ptm.format = a->ptm_format;
+        o.ptm.quality = a->quality;
+        o.ptm.max_error = a->max_error;
         const ConvertReport r = Convert(a->input, a->output, o);
         std::printf("wrote %s (%s, %d terms per channel, %s)\n", a->output.c_str(), RelightableFormatName(r.to),
                     r.out_terms, r.out_encoding.c_str());
@@ -53,6 +71,19 @@ RunFn SetupConvert(CLI::App& cmd) {
         if (r.quant.values)
             std::printf("  quantised to 8 bits: %llu of %llu coefficients clipped, largest step %.5f\n",
                         (unsigned long long)r.quant.clipped, (unsigned long long)r.quant.values, r.quant.max_step);
+        if (r.quant.lrgb_rmse >= 0.0)
+            std::printf("  luminance x colour (LRGB) adds a relit RMSE of %.3f against per-channel coefficients "
+                        "(0-255)\n",
+                        r.quant.lrgb_rmse);
+        if (r.quant.jpeg_rmse >= 0.0) {
+            std::error_code ec;
+            const double bytes = double(std::filesystem::file_size(a->output, ec));
+            std::printf("  JPEG planes at quality %d: %.0f bytes (%.2f bytes/pixel, %.1f%% of the raw LRGB PTM), "
+                        "relit RMSE %.3f against the raw LRGB PTM (0-255); %llu overflow records\n",
+                        a->quality, bytes, bytes / (double(r.width) * r.height),
+                        100.0 * bytes / (9.0 * double(r.width) * r.height), r.quant.jpeg_rmse,
+                        (unsigned long long)r.quant.overflow_records);
+        }
         return 0;
     };
 }

@@ -15,6 +15,7 @@ add_library(screenlit_core STATIC
   src/photo_stack.cpp
   src/relight.cpp
   src/rti_formats.cpp
+  src/ptm_jpeg.cpp
   src/sampled_region.cpp
   src/shoot.cpp
   src/rexr.cpp

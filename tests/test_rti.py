@@ -10,6 +10,7 @@ returns. Run by ctest with Debian's Python:
 """
 import json
 import os
+import re
 import shutil
 import struct
 import sys
@@ -151,24 +152,30 @@ def write_ptm(path, fmt, version="PTM_1.2"):
                 f.write(a_bytes[:, ::-1].tobytes())
         else:
             # Planes (LRGB: a0..a5, R, G, B; RGB: R a0..a5, G a0..a5, B a0..a5), each a
-            # grayscale JPEG of the bottom-up rows. Plane 1 is predicted from plane 0, a
-            # few pixels of plane 2 are overflow records, and the order is permuted.
+            # grayscale JPEG of the bottom-up rows, stored in plane order; order[p] is the step
+            # at which plane p is decoded (../shared/reference/ptm-jpeg.md). A chain with plane
+            # inversion: plane 1 from plane 0 (transform 0), plane 5 from plane 1 (transform 1),
+            # plane 6 from plane 7, decoded after it; a few pixels of plane 2 are overflow
+            # records. Predictions are in bytes, mod 256.
             planes = [a_bytes[:, :, i] for i in range(6)] + [rgb[:, :, c] for c in range(3)] if lrgb else \
                 [a_bytes[c, :, :, i] for c in range(3) for i in range(6)]
             n = len(planes)
-            order = list(range(n))
-            order[2], order[3] = order[3], order[2]  # plane 2 stored at position 3, plane 3 at 2
-            ref = [-1] * n
+            steps = [0, 1, 7, 5, 6] + [p for p in range(n) if p not in (0, 1, 7, 5, 6)]  # steps[s] = plane
+            order = [steps.index(p) for p in range(n)]
+            ref, transform = [-1] * n, [0] * n
             ref[1] = 0
+            ref[5], transform[5] = 1, 1
+            ref[6] = 7
             streams, final = [None] * n, [None] * n
-            for p in range(n):
-                tmpj = path + ".plane%d.jpg" % p  # a new name each: OIIO caches images by name  # in position order; plane 0 is decoded before plane 1
-                stored = planes[p][::-1]
+            for p in steps:  # decoding order: every reference is final before it is used
+                tmpj = path + ".plane%d.jpg" % p  # a new name each: OIIO caches images by name
+                target = planes[p][::-1].astype(int)
+                pred = 0
                 if ref[p] >= 0:
-                    stored = np.clip(stored.astype(int) - final[ref[p]].astype(int) + 128, 0, 255).astype(np.uint8)
-                data, dec = write_jpeg(tmpj, stored)
-                if ref[p] >= 0:
-                    dec = np.clip(dec.astype(int) - 128 + final[ref[p]].astype(int), 0, 255).astype(np.uint8)
+                    r = final[ref[p]].astype(int)
+                    pred = (r if transform[p] == 0 else 255 - r) - 128
+                data, dec = write_jpeg(tmpj, ((target - pred) % 256).astype(np.uint8))
+                dec = ((dec.astype(int) + pred) % 256).astype(np.uint8)
                 over = b""
                 if p == 2:
                     dec = dec.copy()
@@ -178,10 +185,10 @@ def write_ptm(path, fmt, version="PTM_1.2"):
                 streams[p] = (data, over)
                 final[p] = dec
             ints = lambda v: " ".join(str(x) for x in v) + "\n"
-            f.write(b"90\n" + (ints([0] * n) * 3).encode() + ints(order).encode() + ints(ref).encode() +
-                    ints([len(s[0]) for s in streams]).encode() + ints([len(s[1]) // 5 for s in streams]).encode())
-            for pos in range(n):
-                p = order.index(pos)
+            f.write(b"90\n" + ints(transform).encode() + (ints([0] * n) * 2).encode() + ints(order).encode() +
+                    ints(ref).encode() + ints([len(s[0]) for s in streams]).encode() +
+                    ints([len(s[1]) // 5 for s in streams]).encode())
+            for p in range(n):
                 f.write(streams[p][0] + streams[p][1])
             dec_top = [d[::-1] for d in final]
             if lrgb:
@@ -333,6 +340,36 @@ try:
             srgb = srgb_encode(ref)
             e = np.sqrt(((oiio.ImageBuf(got).get_pixels(oiio.FLOAT) - srgb) ** 2).mean()) * 255
             check(e <= 6.0, "%s relit like the source (rms %.3f <= 6)" % (os.path.basename(out), e))
+        # Archives: LRGB and JPEG LRGB PTMs written, their cost and error printed and true.
+        r = run([SL, "convert", src, "-o", tmp + "/l.ptm", "--ptm-format", "lrgb"])
+        m = re.search(r"LRGB\) adds a relit RMSE of ([0-9.]+)", r.stdout)
+        check(m is not None and float(m.group(1)) < 1.0, "lrgb .ptm: the colour factorisation's error printed (%s)" %
+              (m.group(1) if m else r.stdout))
+        r = run([SL, "convert", src, "-o", tmp + "/j.ptm", "--ptm-format", "jpeg-lrgb", "--quality", "90"])
+        m = re.search(r"JPEG planes at quality 90: (\d+) bytes .* relit RMSE ([0-9.]+) against the raw LRGB PTM", r.stdout)
+        check(m is not None, "jpeg-lrgb .ptm: size and relit error printed (%s)" % r.stdout.strip())
+        size, e_rep = int(m.group(1)), float(m.group(2))
+        raw = os.path.getsize(tmp + "/l.ptm")
+        check(size == os.path.getsize(tmp + "/j.ptm") and size < 0.6 * raw,
+              "jpeg-lrgb .ptm: %d bytes, %.0f%% of the raw LRGB file" % (size, 100.0 * size / raw))
+        check("PTM_FORMAT_JPEG_LRGB" in open(tmp + "/j.ptm", "rb").read(64).decode("latin-1"), "it is a JPEG LRGB PTM")
+        def relit_rms(a, b):
+            worst = 0.0
+            for i, l in enumerate(ls):
+                pa, pb = tmp + "/ra%d.exr" % i, tmp + "/rb%d.exr" % i
+                run([SL, "relight", a, "--light", ",".join(map(str, l)), "--mode", "hsh", "-o", pa, "--force"])
+                run([SL, "relight", b, "--light", ",".join(map(str, l)), "--mode", "hsh", "-o", pb, "--force"])
+                d = (oiio.ImageBuf(pa).get_pixels(oiio.FLOAT) - oiio.ImageBuf(pb).get_pixels(oiio.FLOAT)) * 255
+                worst = max(worst, np.sqrt((d ** 2).mean()))
+            return worst
+        e = relit_rms(tmp + "/j.ptm", tmp + "/l.ptm")
+        print("jpeg-lrgb .ptm: %d bytes (raw LRGB %d); relit rms against the raw %.3f, printed %.3f" % (size, raw, e, e_rep))
+        check(0.0 < e <= 1.5 * e_rep + 0.5 and e_rep < 4.0,
+              "the JPEG planes' relit error is what convert printed (%.3f vs %.3f)" % (e, e_rep))
+        # A JPEG PTM read back and written again (an archive's round trip) stays as close.
+        r = run([SL, "convert", tmp + "/j.ptm", "-o", tmp + "/j2.ptm", "--ptm-format", "jpeg-lrgb", "--quality", "90"])
+        e2 = relit_rms(tmp + "/j2.ptm", tmp + "/j.ptm")
+        check(e2 <= 1.5 * e_rep + 0.5, "jpeg-lrgb -> jpeg-lrgb: relit rms %.3f" % e2)
         # PTM -> HSH: a refit (the bases differ); the .rexr relights like the .ptm it came from.
         r = run([SL, "convert", tmp + "/s.ptm", "-o", tmp + "/from_ptm.rexr"])
         check("refitted from ptm" in r.stdout, "ptm -> rexr is a refit")

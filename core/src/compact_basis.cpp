@@ -30,12 +30,17 @@ Eigen::MatrixXd PerChannel(const Eigen::MatrixXd& S) {
 
 Eigen::MatrixXd RelitMetric(const RexrHeader& h) {
     const int T = h.Terms();
-    const Eigen::MatrixXd A = BasisMatrix(h.light_directions, h.order);  // no rows for .rti/.ptm sources
+    // The model's own basis (HSH, or the PTM biquadratic); no rows for .rti/.ptm sources.
+    std::vector<double> w(static_cast<size_t>(T));
+    Eigen::MatrixXd A(Eigen::Index(h.light_directions.size()), T);
+    for (size_t i = 0; i < h.light_directions.size(); ++i) {
+        ModelBasis(h, h.light_directions[i], w.data());
+        A.row(Eigen::Index(i)) = Eigen::Map<const Eigen::RowVectorXd>(w.data(), T);
+    }
     Eigen::MatrixXd M = A.transpose() * A / double(std::max<Eigen::Index>(1, A.rows()));
     // The hemisphere, Fibonacci-spread, weighted by how much of the relit value is HSH.
     Eigen::MatrixXd D = Eigen::MatrixXd::Zero(T, T);
     double sum = 0.0;
-    std::vector<double> w(static_cast<size_t>(T));
     const int n = 2000;
     for (int i = 0; i < n; ++i) {
         const double z = 1.0 - (i + 0.5) / n, r = std::sqrt(std::max(0.0, 1.0 - z * z));
@@ -44,7 +49,7 @@ Eigen::MatrixXd RelitMetric(const RexrHeader& h) {
         const double a = BlendAlpha(h, l), wt = (1.0 - a) * (1.0 - a);
         if (wt <= 0.0)
             continue;
-        HshBasis(h.order, l, w.data());
+        ModelBasis(h, l, w.data());
         const Eigen::Map<const Eigen::VectorXd> hv(w.data(), T);
         D += wt * hv * hv.transpose();
         sum += wt;

@@ -15,9 +15,10 @@
 
 namespace screenlit {
 
-/// M (T×T): the mean of H(l)·H(l)ᵀ over the lights the HSH term serves — half over the sampled
-/// lights, half over 2000 directions spread over the hemisphere weighted by (1 − α(l))² (the
-/// sampled region and the blend band around it). cᵀMc is then the relit mean square of a
+/// M (T×T): the mean of H(l)·H(l)ᵀ, H the model's basis (HSH, or the PTM biquadratic), over
+/// the lights the model serves — half over the sampled lights, half over 2000 directions
+/// spread over the hemisphere weighted by (1 − α(l))² (the sampled region and the blend band
+/// around it). cᵀMc is then the relit mean square of a
 /// coefficient vector c.
 Eigen::MatrixXd RelitMetric(const RexrHeader& h);
 

@@ -189,6 +189,8 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
     }
     rep.exact = src_hsh && dst.basis == "hsh-rti" && dst.order >= src.order && rep.in_encoding == rep.out_encoding;
     rep.in_terms = src.Terms();
+    rep.width = src.width;
+    rep.height = src.height;
     rep.out_terms = dst.Terms();
     const ModelMap map(src, dst, rep.exact);
     rep.refit_directions = rep.exact ? 0 : map.Directions();
@@ -294,7 +296,7 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
         if (rep.to == RelightableFormat::Rti)
             rep.quant = WriteRti(out, info, band, opt.force);
         else if (rep.to == RelightableFormat::Ptm)
-            rep.quant = WritePtm(out, info, band, opt.force);
+            rep.quant = WritePtm(out, info, band, opt.force, opt.ptm);
         else
             rep.quant = WriteRelightWeb(out, info, band, opt.force);
     }

@@ -47,11 +47,16 @@ put("ptm", "lrgb11.ptm", hdr("PTM_1.1", "PTM_FORMAT_LRGB") + rng.integers(0, 256
 for fmt, n in (("PTM_FORMAT_JPEG_LRGB", 9), ("PTM_FORMAT_JPEG_RGB", 18)):
     streams = [jpeg(rng.integers(0, 256, (H, W), np.uint8), "g%d.jpg" % p) for p in range(n)]
     ints = lambda v: (" ".join(str(x) for x in v) + "\n").encode()
-    ref = [-1] * n
-    ref[1] = 0
+    # Stored in plane order; order[p] = plane p's decoding step: a chain 0 -> 5 -> 1 (plane 5
+    # inverted, transform 1), plane 6 from plane 7 decoded before it; an overflow record.
+    steps = [0, 5, 1, 7, 6] + [p for p in range(n) if p not in (0, 5, 1, 7, 6)]
+    order = [steps.index(p) for p in range(n)]
+    ref, transform = [-1] * n, [0] * n
+    ref[5], transform[5] = 0, 1
+    ref[1], ref[6] = 5, 7
     over = [0] * n
     over[2] = 1
-    body = b"90\n" + ints([0] * n) * 3 + ints(range(n)) + ints(ref) + ints([len(s) for s in streams]) + ints(over)
+    body = b"90\n" + ints(transform) + ints([0] * n) * 2 + ints(order) + ints(ref) + ints([len(s) for s in streams]) + ints(over)
     for p, s in enumerate(streams):
         body += s + (struct.pack(">IB", 3, 200) if p == 2 else b"")
     put("ptm", fmt.lower() + ".ptm", hdr("PTM_1.2", fmt) + body)

@@ -19,6 +19,7 @@ struct ConvertOptions {
     int order = 0;  ///< output HSH order, 0 = the source's (capped by the format: .rti 3, web 2)
     bool force = false;
     std::string layout = "compact";  ///< of a .rexr output: compact (the default) or full
+    PtmWriteOptions ptm;             ///< of a .ptm output: rgb (the default), lrgb or jpeg-lrgb
 };
 
 struct ConvertReport {
@@ -26,6 +27,7 @@ struct ConvertReport {
     bool exact = false;               ///< coefficients copied, no refit
     std::string in_encoding, out_encoding;
     int in_terms = 0, out_terms = 0;
+    int width = 0, height = 0;
     double refit_rmse = 0.0;          ///< 0–255: target model vs the relit source over the fit directions
     double refit_rmse_inside = 0.0;   ///< the same over the directions inside the sampled region
     int refit_directions = 0, refit_inside_directions = 0;

@@ -65,13 +65,58 @@ struct LegacyWriteInfo {
 struct QuantReport {
     uint64_t values = 0, clipped = 0;
     double max_step = 0.0;  ///< the largest quantisation step over the terms, [0, 1] units
+    double lrgb_rmse = -1.0;  ///< .ptm LRGB: relit RMSE (0–255) of luminance × colour; −1: not LRGB
+    double jpeg_rmse = -1.0;  ///< .ptm JPEG: relit RMSE (0–255) of the JPEG planes against the raw bytes
+    uint64_t overflow_records = 0;  ///< .ptm JPEG
 };
 
 /// .rti HSH 1.2: per-term scale/bias from the exact range over all pixels and channels,
 /// rounding (not truncation). Written atomically.
 QuantReport WriteRti(const std::string& path, const LegacyWriteInfo& info, const CoeffBandFn& band, bool force);
-/// .ptm 1.2 PTM_FORMAT_RGB (coefficients a0..a5 per channel, [0, 1] units ×255 in the file).
-QuantReport WritePtm(const std::string& path, const LegacyWriteInfo& info, const CoeffBandFn& band, bool force);
+/// How a .ptm is written: format "rgb" (PTM_FORMAT_RGB: a0..a5 per channel), "lrgb"
+/// (PTM_FORMAT_LRGB: one set of luminance coefficients and a per-pixel colour) or "jpeg-lrgb"
+/// (PTM_FORMAT_JPEG_LRGB: the LRGB planes as grayscale JPEGs at `quality`, predicted from one
+/// another where that pays, every pixel more than `max_error` levels off repaired by an
+/// overflow record; 0 = lossless).
+struct PtmWriteOptions {
+    std::string format = "rgb";
+    int quality = 95;  ///< the real HP-fitted file in the reference notes has 95
+    int max_error = 16;
+};
+/// .ptm 1.2 (coefficients in [0, 1] units ×255 in the file), written atomically. For LRGB the
+/// report's lrgb_rmse is the relit RMSE (0–255, over the relit metric's directions) of the
+/// luminance × colour factorisation against the per-channel coefficients; for JPEG, jpeg_rmse
+/// that of the JPEG planes against the raw LRGB bytes.
+QuantReport WritePtm(const std::string& path, const LegacyWriteInfo& info, const CoeffBandFn& band, bool force,
+                     const PtmWriteOptions& opt = {});
+
+/// The coding of a JPEG PTM's planes (docs/format.md): for each plane its decoding step
+/// (`order`), the plane it is predicted from (`reference`, −1: none) and the `transform`
+/// (0: stored + reference − 128; 1, plane inversion: stored + (255 − reference) − 128; in
+/// bytes, mod 256).
+struct PtmJpegPlan {
+    std::vector<int> order, reference, transform;
+};
+/// Error "<what>: …" unless every array has n entries, `order` is a permutation of 0..n−1,
+/// transforms are 0 or 1 and every reference is decoded before the plane that uses it.
+void CheckPtmJpegPlan(const PtmJpegPlan& plan, int n, const std::string& what);
+/// plane ← plane + reference − 128 (transform 0) or plane + (255 − reference) − 128 (1), mod 256.
+void PredictPtmPlane(std::vector<uint8_t>& plane, const std::vector<uint8_t>& reference, int transform);
+
+/// JPEG-coded PTM planes: what follows a JPEG PTM's bias line.
+struct PtmJpegCoded {
+    PtmJpegPlan plan;
+    std::string header;                          ///< the quality and the seven arrays, a line each
+    std::vector<uint8_t> body;                   ///< the streams in plane order, each with its overflow records
+    std::vector<std::vector<uint8_t>> decoded;   ///< the planes exactly as a reader rebuilds them
+    uint64_t overflow_records = 0;
+};
+/// Codes 9 (LRGB: a0..a5, R, G, B) or 18 (RGB: R a0..a5, G …, B …) planes of W × H bytes,
+/// rows as the file stores them. plan: null = chosen here (greedily: the plane whose best
+/// prediction from an already coded plane, direct or inverted, stores under half its own
+/// variance, else the first plane left, coded alone); max_error: see PtmWriteOptions.
+PtmJpegCoded EncodePtmJpegPlanes(const std::vector<std::vector<uint8_t>>& planes, int W, int H, int quality,
+                                 int max_error, const PtmJpegPlan* plan = nullptr);
 /// relight web folder: info.json + plane_N.jpg, HSH "rgb" (4 or 9 terms, relight's limit).
 QuantReport WriteRelightWeb(const std::string& dir, const LegacyWriteInfo& info, const CoeffBandFn& band,
                             bool force);
