@@ -67,8 +67,8 @@ oiiotool "$OUT/capture/truth/normal.exr" --addc 1 --mulc 0.5 -d uint8 -o "$OUT/t
 echo "== convert: the same image for RTIViewer (.rti) and relight's web viewer, opened back relit"
 "$SL" convert "$OUT/coin.rexr" -o "$OUT/coin.rti"
 "$SL" convert "$OUT/coin.rexr" -o "$OUT/coin_web"
-"$SL" relight "$OUT/coin.rti" --light 0.4,0.3,0.866 --intensity $EXPOSURE -o "$OUT/rti_relit.png" > /dev/null
-"$SL" relight "$OUT/coin.rexr" --light 0.4,0.3,0.866 --intensity $EXPOSURE -o "$OUT/rexr_relit.png" > /dev/null
+"$SL" relight "$OUT/coin.rti" --light 0.4,0.3,0.866 -o "$OUT/rti_relit.png" > /dev/null
+"$SL" relight "$OUT/coin.rexr" --light 0.4,0.3,0.866 -o "$OUT/rexr_relit.png" > /dev/null
 oiiotool "$OUT/rexr_relit.png" "$OUT/rti_relit.png" --mosaic:pad=4 2x1 -o "$OUT/rexr_vs_rti.png"
 echo
 echo "demo: patterns       $OUT/plan/patterns/ (show them full screen, one per photo)"
