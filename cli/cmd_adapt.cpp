@@ -100,7 +100,7 @@ RunFn SetupAdapt(CLI::App& cmd) {
     auto a = std::make_shared<AdaptArgs>();
     cmd.add_option("--config", a->config, "capture configuration (JSON): the monitors and camera")->required();
     cmd.add_option("--out", a->out, "simulated: the folder of the adaptive capture");
-    cmd.add_option("--scene", a->scene, "simulated: sphere | relief (default sphere)");
+    cmd.add_option("--scene", a->scene, "simulated: sphere | relief | stone (default sphere)");
     cmd.add_option("--material", a->material, "simulated: matte | glossy (default glossy)");
     cmd.add_option("--noise", a->noise, "simulated: Gaussian noise sigma, linear units")
         ->check(CLI::Range(0.0, 1.0))->capture_default_str();

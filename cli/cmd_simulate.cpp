@@ -111,7 +111,7 @@ int RunSimulate(const SimulateArgs& a) {
 RunFn SetupSimulate(CLI::App& cmd) {
     auto a = std::make_shared<SimulateArgs>();
     cmd.add_option("--config", a->config, "capture configuration (JSON)")->required();
-    cmd.add_option("--scene", a->scene, "scene: sphere | relief")->capture_default_str();
+    cmd.add_option("--scene", a->scene, "scene: sphere | relief | stone (a rough carved slab with cast shadows)")->capture_default_str();
     cmd.add_option("--material", a->material, "material: matte | glossy")->capture_default_str();
     cmd.add_option("--out", a->out, "write a whole capture into this folder");
     cmd.add_option("--light", a->light, "with -o: render the truth under a distant light x,y,z");

@@ -59,27 +59,47 @@ int RunStudyCmd(const StudyArgs& a) {
         table[{row.zenith_min, row.zenith_max}][row.model] = &row;
         counts[{row.zenith_min, row.zenith_max}] = row.count;
     }
+    // Beyond the cone: the default (blend) against the better of the two references there,
+    // the paper's eq. 3 blend and Lambert alone, in per cent (negative: the default is better).
+    auto versus = [](const std::map<std::string, double>& v) -> std::string {
+        auto b = v.find("blend"), p = v.find("paper"), l = v.find("lambert");
+        if (b == v.end() || l == v.end())
+            return "";
+        const double ref = p == v.end() ? l->second : std::min(p->second, l->second);
+        char s[64];
+        std::snprintf(s, sizeof s, " %+7.1f%%", ref > 0.0 ? 100.0 * (b->second - ref) / ref : 0.0);
+        return s;
+    };
     std::printf("%-9s %6s", "zenith", "lights");
     for (const std::string& m : r.models)
         std::printf(" %8s", m.c_str());
-    std::printf("\n");
+    std::printf(" %8s\n", r.outside ? "vs ref" : "");
     for (const auto& [bin, cols] : table) {
         std::printf("%3g-%-3g   %6zu", bin.first, bin.second, counts[bin]);
+        std::map<std::string, double> v;
         for (const std::string& m : r.models) {
             auto it = cols.find(m);
-            if (it == cols.end())
+            if (it == cols.end()) {
                 std::printf(" %8s", "-");
-            else
+            } else {
                 std::printf(" %8.3f", it->second->rmse);
+                v[m] = it->second->rmse;
+            }
         }
-        std::printf("%s\n", bin.second <= a.fit_below + 1e-9 ? "   (interpolation)" : "");
+        const bool interp = bin.second <= a.fit_below + 1e-9;
+        std::printf("%s%s\n", interp ? "" : versus(v).c_str(), interp ? "   (interpolation)" : "");
     }
     if (!r.overall.empty()) {
         std::printf("%-9s %6zu", (">" + std::to_string(int(a.fit_below))).c_str(), r.overall[0].count);
-        for (const StudyRow& o : r.overall)
+        std::map<std::string, double> v;
+        for (const StudyRow& o : r.overall) {
             std::printf(" %8.3f", o.rmse);
-        std::printf("   (all lights beyond the cone)\n");
+            v[o.model] = o.rmse;
+        }
+        std::printf("%s   (all lights beyond the cone)\n", versus(v).c_str());
     }
+    std::printf("\npaper = HSH order 2, least squares, blended to Lambert over the same width (the paper's eq. 3);\n"
+                "vs ref = blend against the better of paper and lambert in that bin (negative: blend is better)\n");
     for (const std::string& n : r.notes)
         std::printf("note: %s\n", n.c_str());
     if (!a.csv.empty()) {

@@ -102,6 +102,40 @@ TEST_CASE("The sphere casts a shadow on the table; the relief shadows itself", "
     CHECK(shadowed_facing > 50);
 }
 
+TEST_CASE("The stone: rough everywhere, cast shadows in its grooves under a raking light", "[sim]") {
+    CapturePlan plan = SmallPlan();
+    Simulator stone(plan, SceneKind::Stone, Material{MaterialKind::Matte}, SimulateOptions{});
+    const Scene& sc = stone.GetScene();
+    // Rough: the normals spread (mean tilt 10–25°); the slab fills the frame.
+    double tilt = 0.0;
+    int object = 0;
+    for (int y = 0; y < sc.Height(); ++y)
+        for (int x = 0; x < sc.Width(); ++x) {
+            tilt += std::acos(std::min(1.0, sc.Normal(x, y).z)) * 180.0 / kPi;
+            object += sc.OnObject(x, y);
+        }
+    tilt /= double(sc.Width() * sc.Height());
+    CHECK(tilt > 10.0);  // 17.9 today
+    CHECK(tilt < 25.0);
+    CHECK(object == sc.Width() * sc.Height());
+    // At 75° from the zenith 2–15 % of the points that face the light are in a cast
+    // shadow (black: no ambient), all of them lit from the zenith.
+    const Vec3 g = Normalize(Vec3(std::sin(75 * kPi / 180), 0, std::cos(75 * kPi / 180)));
+    Image gi = stone.RenderDistant(g), zi = stone.RenderDistant(Vec3(0, 0, 1));
+    int facing = 0, shadowed = 0;
+    for (int y = 0; y < sc.Height(); ++y)
+        for (int x = 0; x < sc.Width(); ++x)
+            if (Dot(sc.Normal(x, y), g) > 0.05) {
+                ++facing;
+                if (gi.at(x, y, 0) == 0.0f) {
+                    ++shadowed;
+                    CHECK(zi.at(x, y, 0) > 0.0f);
+                }
+            }
+    CHECK(shadowed > facing / 50);  // 6.7 % today
+    CHECK(shadowed < facing * 15 / 100);
+}
+
 TEST_CASE("Glossy: the highlight sits where the normal is the half vector", "[sim]") {
     CapturePlan plan = SmallPlan();
     Material m{MaterialKind::Glossy, 0.5, 80.0};
@@ -224,6 +258,6 @@ TEST_CASE("A monitor's white_rgb tints each channel; the gray card is a flat neu
 }
 
 TEST_CASE("Unknown scene or material names are errors", "[sim][errors]") {
-    CHECK_THROWS_WITH(ParseSceneKind("teapot"), "unknown scene 'teapot' (known: sphere, relief)");
+    CHECK_THROWS_WITH(ParseSceneKind("teapot"), "unknown scene 'teapot' (known: sphere, relief, stone)");
     CHECK_THROWS_WITH(ParseMaterialKind("metal"), "unknown material 'metal' (known: matte, glossy)");
 }

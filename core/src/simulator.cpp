@@ -14,7 +14,8 @@ namespace screenlit {
 SceneKind ParseSceneKind(const std::string& name) {
     if (name == "sphere") return SceneKind::Sphere;
     if (name == "relief") return SceneKind::Relief;
-    throw Error("unknown scene '" + name + "' (known: sphere, relief)");
+    if (name == "stone") return SceneKind::Stone;
+    throw Error("unknown scene '" + name + "' (known: sphere, relief, stone)");
 }
 
 MaterialKind ParseMaterialKind(const std::string& name) {
@@ -23,7 +24,9 @@ MaterialKind ParseMaterialKind(const std::string& name) {
     throw Error("unknown material '" + name + "' (known: matte, glossy)");
 }
 
-const char* SceneKindName(SceneKind k) { return k == SceneKind::Sphere ? "sphere" : "relief"; }
+const char* SceneKindName(SceneKind k) {
+    return k == SceneKind::Sphere ? "sphere" : k == SceneKind::Relief ? "relief" : "stone";
+}
 const char* MaterialKindName(MaterialKind k) { return k == MaterialKind::Matte ? "matte" : "glossy"; }
 
 // ---------------------------------------------------------------------------------
@@ -118,6 +121,50 @@ HeightSample ReliefAt(double x, double y, double Rc) {
     return s;
 }
 
+// A rough stone slab filling the frame, carved with grooves: five octaves of ridged waves
+// (fixed pseudo-random directions and phases; 2 to 32 cycles over the frame, amplitude × 0.55
+// an octave from 0.7 mm; slopes mostly under 20°, up to ~45°) and five straight grooves 1.2 mm deep, so that grazing light leaves cast
+// shadows in the grooves and behind the ridges; a mottled grey-brown albedo. `S` is the frame's
+// smaller side in mm.
+HeightSample StoneAt(double x, double y, double S) {
+    HeightSample s{};
+    s.object = true;
+    static const double waves[6][3] = {{0.35, 1.1, 0.3}, {1.9, 2.3, 1.7}, {2.8, 0.4, 4.1},
+                                       {0.9, 5.2, 2.2}, {4.4, 3.1, 0.8}, {5.6, 1.6, 5.0}};
+    for (int k = 0; k < 5; ++k) {
+        const double th = waves[k][0], ph = waves[k][1];
+        const double f = 2.0 * kPi * (2.0 * std::pow(2.0, k)) / S * (0.8 + 0.1 * waves[k][2]);
+        const double a = 0.7 * std::pow(0.55, k);  // mm
+        const double u = f * (x * std::cos(th) + y * std::sin(th)) + ph;
+        // A ridged wave: a·(1 − |sin u|)-like but smooth: a·(1 − sin²u)^1.5 has a cusp-free crest.
+        const double sn = std::sin(u), cs = std::cos(u), c2 = 1.0 - sn * sn;
+        s.h += a * std::pow(c2, 1.5);
+        const double du = a * 1.5 * std::sqrt(c2) * (-2.0 * sn * cs) * f;
+        s.hx += du * std::cos(th);
+        s.hy += du * std::sin(th);
+    }
+    static const double grooves[5][4] = {{-0.38, -0.25, 0.30, -0.22}, {-0.35, 0.02, 0.34, 0.05},
+                                         {-0.30, 0.28, 0.22, 0.30},  {-0.10, -0.40, -0.04, 0.40},
+                                         {0.18, -0.36, 0.26, 0.38}};
+    const double D = 1.2, w = 0.018 * S;
+    for (const auto& g : grooves) {
+        const double ax = g[0] * S, ay = g[1] * S, bx = g[2] * S, by = g[3] * S;
+        const double ex = bx - ax, ey = by - ay, len2 = ex * ex + ey * ey;
+        const double t = std::clamp(((x - ax) * ex + (y - ay) * ey) / len2, 0.0, 1.0);
+        const double dx = x - (ax + t * ex), dy = y - (ay + t * ey);
+        const double e = -D * std::exp(-(dx * dx + dy * dy) / (w * w));
+        s.h += e;
+        s.hx += e * (-2.0 * dx / (w * w));
+        s.hy += e * (-2.0 * dy / (w * w));
+    }
+    const double m = 0.5 + 0.5 * std::sin(7.3 * x / S + 2.1 * std::sin(5.1 * y / S)) * std::cos(4.7 * y / S);
+    const float k = float(0.80 + 0.25 * m);
+    s.albedo[0] = 0.50f * k;
+    s.albedo[1] = 0.45f * k;
+    s.albedo[2] = 0.38f * k;
+    return s;
+}
+
 }  // namespace
 
 Scene::Scene(SceneKind kind, const CameraSpec& cam)
@@ -131,12 +178,15 @@ Scene::Scene(SceneKind kind, const CameraSpec& cam)
     const double size = std::min(cam.field_width_mm, cam.FieldHeightMm());
     // The object point (the origin the plan computes the lights at) is the object's surface
     // under the image centre (docs/capture.md): the relief is lowered by its height there.
-    const double lift = kind == SceneKind::Relief ? ReliefAt(0.0, 0.0, 0.42 * size).h : 0.0;
+    const double lift = kind == SceneKind::Relief ? ReliefAt(0.0, 0.0, 0.42 * size).h
+                        : kind == SceneKind::Stone ? StoneAt(0.0, 0.0, size).h
+                                                   : 0.0;
     for (int y = 0; y < m_h; ++y)
         for (int x = 0; x < m_w; ++x) {
             const Vec3 p = Position(x, y);
-            HeightSample s = kind == SceneKind::Sphere ? SphereAt(p.x, p.y, 0.4 * size)
-                                                       : ReliefAt(p.x, p.y, 0.42 * size);
+            HeightSample s = kind == SceneKind::Sphere   ? SphereAt(p.x, p.y, 0.4 * size)
+                             : kind == SceneKind::Relief ? ReliefAt(p.x, p.y, 0.42 * size)
+                                                         : StoneAt(p.x, p.y, size);
             const size_t i = size_t(y) * m_w + x;
             m_height[i] = float(s.h - lift);
             m_normal[i] = Normalize(Vec3(-s.hx, -s.hy, 1.0));

@@ -66,6 +66,9 @@ StudyResult RunStudy(const LightSet& set, const StudyOptions& opt, const Progres
         else
             res.notes.push_back("hsh" + std::to_string(o) + " skipped: needs " + std::to_string(HshTerms(o)) +
                                 " lights inside the cone, there are " + std::to_string(inside.size()));
+    // The paper's eq. 3: plain HSH order 2 blended linearly to Lambert beyond the sampled region.
+    if (size_t(HshTerms(2)) <= inside.size())
+        models.push_back({"paper", 2, RelightMode::Relit});
     models.push_back({"lambert", 0, RelightMode::Lambert});
     models.push_back({"blend", 0, RelightMode::Relit});
     for (const Model& m : models)

@@ -33,7 +33,7 @@
 
 namespace screenlit {
 
-enum class SceneKind { Sphere, Relief };
+enum class SceneKind { Sphere, Relief, Stone };
 enum class MaterialKind { Matte, Glossy };
 
 SceneKind ParseSceneKind(const std::string& name);        ///< Error on unknown names
