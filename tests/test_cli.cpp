@@ -351,10 +351,17 @@ TEST_CASE("study reports RMSE per zenith bin and model, and refuses bad cones", 
         CHECK((v[1] == 90.0 || std::fmod(v[1], 5.0) == 0.0));
         rows[model]++;
     }
-    CHECK(rows.size() == 4);  // hsh1 hsh2 lambert blend
+    CHECK(rows.size() == 5);  // hsh1 hsh2 paper lambert blend
     CHECK(rows["blend"] == 5);  // held out 23, 27, 39, 41 deg: 3 bins; beyond 56-72 deg: 2 bins
-    for (const char* m : {"hsh1", "hsh2", "lambert", "blend"})
+    for (const char* m : {"hsh1", "hsh2", "paper", "lambert", "blend"})
         CHECK(rows[m] > 0);
+    // Beyond the cone each bin (and the overall line) says how the default compares with the
+    // better of the paper's blend and Lambert.
+    CHECK_THAT(r.out, Catch::Contains("vs ref"));
+    size_t percents = 0;
+    for (size_t p = r.out.find('%'); p != std::string::npos; p = r.out.find('%', p + 1))
+        ++percents;
+    CHECK(percents == 3);  // 2 bins beyond, and all of them
     const Image plot = ReadImage(d / "st.png");
     CHECK(plot.width >= 800);
     // Bad cones: one line, no output.

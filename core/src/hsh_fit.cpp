@@ -114,7 +114,10 @@ double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, con
 // Extrapolation error of an (order, λ, μ) fit: fitted to the inner ¾ of the lights (by
 // angle from their mean direction), predicting the outer ¼ — the lights at the edge of
 // the sampled region, the nearest the data has to lights beyond it. Same units as
-// `samples`; < 0 when too few inner lights remain for the order.
+// `samples`. When the inner lights are fewer than the terms (19 dome lights, order 3: 15
+// inner lights for 16 terms), the fit needs the penalty to be determined: λ is raised to at
+// least 10⁻³ (the smallest non-zero λ the choice tries) — the model as regularised as those
+// lights require; < 0 only with fewer than 5 inner lights.
 double EdgeHoldoutRmse(const std::vector<Vec3>& dirs, int order, double lambda, const float* samples, size_t cols,
                        double mu, const float* prior) {
     const size_t N = dirs.size(), T = size_t(HshTerms(order));
@@ -127,8 +130,10 @@ double EdgeHoldoutRmse(const std::vector<Vec3>& dirs, int order, double lambda, 
         idx[i] = i;
     std::stable_sort(idx.begin(), idx.end(), [&](size_t a, size_t b) { return Dot(dirs[a], c) > Dot(dirs[b], c); });
     const size_t inner = N - std::max<size_t>(1, N / 4);
-    if (inner < T + 1)
+    if (inner < 5)
         return -1.0;
+    if (inner < T + 1)
+        lambda = std::max(lambda, 1e-3);
     std::vector<Vec3> din, dout;
     for (size_t k = 0; k < N; ++k)
         (k < inner ? din : dout).push_back(dirs[idx[k]]);

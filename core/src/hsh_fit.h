@@ -32,7 +32,8 @@ int BestFeasibleOrder(size_t n);
 
 /// Extrapolation error of an (order, λ, μ) fit: fitted to the inner ¾ of the lights (by angle
 /// from their mean direction), predicting the outer ¼. Same units as `samples` (N rows × cols,
-/// row-major; `prior` T rows × cols or null); < 0 when too few inner lights remain.
+/// row-major; `prior` T rows × cols or null). With fewer inner lights than terms, λ ≥ 10⁻³
+/// (the fit determined by the penalty); < 0 with fewer than 5 inner lights.
 double EdgeHoldoutRmse(const std::vector<Vec3>& dirs, int order, double lambda, const float* samples, size_t cols,
                        double mu, const float* prior);
 
