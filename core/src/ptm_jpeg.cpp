@@ -101,6 +101,9 @@ PtmJpegCoded EncodePtmJpegPlanes(const std::vector<std::vector<uint8_t>>& planes
         for (int p = 0; p < n; ++p)
             by_step[size_t(fixed->order[size_t(p)])] = p;
     std::vector<bool> done(size_t(n), false);
+    std::vector<double> own(static_cast<size_t>(n));  // each plane's variance coded alone
+    for (int c = 0; c < n && !fixed; ++c)
+        own[size_t(c)] = std::max(1.0, StoredVariance(planes[size_t(c)], nullptr, 0, stride));
     for (int step = 0; step < n; ++step) {
         int p = by_step[size_t(step)];
         if (!fixed) {
@@ -111,10 +114,10 @@ PtmJpegCoded EncodePtmJpegPlanes(const std::vector<std::vector<uint8_t>>& planes
             for (int c = 0; c < n; ++c) {
                 if (done[size_t(c)])
                     continue;
-                const double own = std::max(1.0, StoredVariance(planes[size_t(c)], nullptr, 0, stride));
                 for (int r = 0; r < n; ++r)
                     for (int t = 0; t < 2 && done[size_t(r)]; ++t) {
-                        const double ratio = StoredVariance(planes[size_t(c)], &out.decoded[size_t(r)], t, stride) / own;
+                        const double ratio =
+                            StoredVariance(planes[size_t(c)], &out.decoded[size_t(r)], t, stride) / own[size_t(c)];
                         if (ratio < best_ratio) {
                             best_ratio = ratio;
                             p = c;

@@ -874,7 +874,7 @@ QuantReport WritePtm(const std::string& path, const LegacyWriteInfo& info, const
     // a0..a5 per pixel then R, G, B per pixel (raw). Rows bottom-up; held whole (18 or 9 bytes
     // a pixel).
     const size_t WH = size_t(info.width) * info.height;
-    std::vector<uint8_t> blocks(WH * (lrgb ? 9 : 18));
+    std::vector<uint8_t> blocks(jpeg ? 0 : WH * (lrgb ? 9 : 18));
     std::vector<std::vector<uint8_t>> planes(jpeg ? 9 : 0, std::vector<uint8_t>(jpeg ? WH : 0));
     double factor_sq = 0.0;
     ForEachBand(info, band, [&](int y0, int rows, size_t px, const std::vector<float>& coeff) {
