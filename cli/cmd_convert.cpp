@@ -7,6 +7,7 @@
 
 #include "command.h"
 #include "screenlit/convert.h"
+#include "screenlit/error.h"
 
 namespace screenlit::cli {
 
@@ -27,21 +28,29 @@ RunFn SetupConvert(CLI::App& cmd) {
     cmd.add_option("--layout", a->layout, "layout of a .rexr output (as fit --layout)")
         ->check(CLI::IsMember({"compact", "full"}))
         ->capture_default_str();
-    cmd.add_option("--ptm-format", a->ptm_format,
+    CLI::Option* ptm_opts[3];
+    ptm_opts[0] = cmd.add_option("--ptm-format", a->ptm_format,
                    "layout of a .ptm output: rgb (a0..a5 per channel), lrgb (luminance coefficients and a "
                    "per-pixel colour) or jpeg-lrgb (the LRGB planes JPEG-compressed)")
         ->check(CLI::IsMember({"rgb", "lrgb", "jpeg-lrgb"}))
         ->capture_default_str();
-    cmd.add_option("--quality", a->quality, "JPEG quality of a jpeg-lrgb .ptm")
+    ptm_opts[1] = cmd.add_option("--quality", a->quality, "JPEG quality of a jpeg-lrgb .ptm")
         ->check(CLI::Range(1, 100))
         ->capture_default_str();
-    cmd.add_option("--max-error", a->max_error,
+    ptm_opts[2] = cmd.add_option("--max-error", a->max_error,
                    "jpeg-lrgb: pixels a plane's JPEG gets more than this many levels (of 255) wrong are stored "
                    "exactly (overflow records); 0 = lossless")
         ->check(CLI::Range(0, 255))
         ->capture_default_str();
     cmd.add_flag("--force", a->force, "replace an existing output");
-    return [a] {
+    return [a, ptm_opts] {
+        // A .ptm's options given for another output are a mistake, not something to ignore.
+        for (const CLI::Option* opt : ptm_opts)
+            if (opt->count() && OutputFormatFor(a->output) != RelightableFormat::Ptm)
+                throw Error(opt->get_name() + ": applies to a .ptm output, not " + a->output);
+        if ((ptm_opts[1]->count() || ptm_opts[2]->count()) && a->ptm_format != "jpeg-lrgb")
+            throw Error((ptm_opts[1]->count() ? ptm_opts[1] : ptm_opts[2])->get_name() +
+                        ": applies to --ptm-format jpeg-lrgb");
         ConvertOptions o;
         o.encoding = a->encoding;
         o.order = a->order;

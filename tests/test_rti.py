@@ -366,6 +366,12 @@ try:
         print("jpeg-lrgb .ptm: %d bytes (raw LRGB %d); relit rms against the raw %.3f, printed %.3f" % (size, raw, e, e_rep))
         check(0.0 < e <= 1.5 * e_rep + 0.5 and e_rep < 4.0,
               "the JPEG planes' relit error is what convert printed (%.3f vs %.3f)" % (e, e_rep))
+        # The JPEG options belong to a jpeg-lrgb .ptm: given for anything else, a one-line error.
+        for args, what in (([tmp + "/q.rti", "--quality", "80"], "applies to a .ptm output"),
+                           ([tmp + "/q.ptm", "--max-error", "4"], "applies to --ptm-format jpeg-lrgb")):
+            r = run([SL, "convert", src, "-o"] + args, ok=False)
+            check(r.returncode == 1 and what in r.stderr and len(r.stderr.strip().splitlines()) == 1 and
+                  not os.path.exists(args[0]), "convert %s: %s" % (" ".join(args[1:]), r.stderr.strip()))
         # A JPEG PTM read back and written again (an archive's round trip) stays as close.
         r = run([SL, "convert", tmp + "/j.ptm", "-o", tmp + "/j2.ptm", "--ptm-format", "jpeg-lrgb", "--quality", "90"])
         e2 = relit_rms(tmp + "/j2.ptm", tmp + "/j.ptm")
