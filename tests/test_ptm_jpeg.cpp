@@ -12,6 +12,7 @@
 
 #include "../core/src/jpeg_codec.h"
 #include "screenlit/error.h"
+#include "screenlit/ptm_jpeg.h"
 #include "screenlit/rti_formats.h"
 
 using namespace screenlit;

@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: MIT
 // JPEG-compressed PTM planes (PTM_FORMAT_JPEG_LRGB / _RGB): the prediction rule the reader
 // and the encoder share, and the encoder (docs/format.md, ../shared/reference/ptm-jpeg.md).
+#include "screenlit/ptm_jpeg.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -8,7 +10,6 @@
 
 #include "jpeg_codec.h"
 #include "screenlit/error.h"
-#include "screenlit/rti_formats.h"
 
 namespace screenlit {
 

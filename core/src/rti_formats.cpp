@@ -22,6 +22,7 @@
 #include "parallel.h"
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
+#include "screenlit/ptm_jpeg.h"
 #include "screenlit/relight.h"
 #include "screenlit/staged_output.h"
 
