@@ -71,9 +71,9 @@ const int kBias[6] = {128, 128, 128, 128, 128, 0};
 
 // The reader's coefficients of an LRGB file from its planes (bottom-up rows, as stored):
 // a_k = (byte − bias_k)·scale_k / 255 times the colour byte / 255.
-void CheckCoefficients(const RelightableReader& r, const std::vector<std::vector<uint8_t>>& planes) {
+void CheckCoefficients(RelightableReader& r, const std::vector<std::vector<uint8_t>>& planes) {
     RexrBand b;
-    const_cast<RelightableReader&>(r).ReadBand(0, H, b, kPartCoefficients);
+    r.ReadBand(0, H, b, kPartCoefficients);
     const size_t px = b.Pixels();
     int bad = 0;
     for (int y = 0; y < H; ++y)

@@ -4,9 +4,7 @@
 #include "screenlit/ptm_jpeg.h"
 
 #include <algorithm>
-#include <cmath>
-#include <cstdio>
-#include <numeric>
+#include <cstdlib>
 
 #include "jpeg_codec.h"
 #include "screenlit/error.h"
@@ -112,6 +110,7 @@ PtmJpegCoded EncodePtmJpegPlanes(const std::vector<std::vector<uint8_t>>& planes
             // stores the least variance relative to its own, when that is under half; else the
             // first plane not yet coded, coded alone.
             double best_ratio = 0.5;
+            int best_r = -1, best_t = 0;
             for (int c = 0; c < n; ++c) {
                 if (done[size_t(c)])
                     continue;
@@ -122,8 +121,8 @@ PtmJpegCoded EncodePtmJpegPlanes(const std::vector<std::vector<uint8_t>>& planes
                         if (ratio < best_ratio) {
                             best_ratio = ratio;
                             p = c;
-                            out.plan.reference[size_t(c)] = r;
-                            out.plan.transform[size_t(c)] = t;
+                            best_r = r;
+                            best_t = t;
                         }
                     }
             }
@@ -131,12 +130,8 @@ PtmJpegCoded EncodePtmJpegPlanes(const std::vector<std::vector<uint8_t>>& planes
                 for (int c = 0; c < n && p < 0; ++c)
                     if (!done[size_t(c)])
                         p = c;
-            // A candidate that lost to a later one keeps no stale reference.
-            for (int c = 0; c < n; ++c)
-                if (!done[size_t(c)] && c != p) {
-                    out.plan.reference[size_t(c)] = -1;
-                    out.plan.transform[size_t(c)] = 0;
-                }
+            out.plan.reference[size_t(p)] = best_r;
+            out.plan.transform[size_t(p)] = best_t;
             out.plan.order[size_t(p)] = step;
         }
         const std::vector<uint8_t>& target = planes[size_t(p)];
