@@ -15,6 +15,7 @@ add_executable(screenlit
   cmd_study.cpp
   cmd_adapt.cpp
   cmd_graycard.cpp
+  cmd_shape.cpp
 )
 # The capture page (web/) embedded into the executable: regenerated when a file changes.
 set(SCREENLIT_WEB_FILES ${PROJECT_SOURCE_DIR}/web/index.html ${PROJECT_SOURCE_DIR}/web/capture.js

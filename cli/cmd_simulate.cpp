@@ -83,6 +83,9 @@ int RunSimulate(const SimulateArgs& a) {
     WritePlanFiles(plan, dir.Path(), false);
     WriteImage(dir.Path() + "/truth/normal.exr", sim.NormalMap(), PixelType::Float);
     WriteImage(dir.Path() + "/truth/albedo.exr", sim.AlbedoMap(), PixelType::Float);
+    WriteImage(dir.Path() + "/truth/height.exr", sim.HeightMap(), PixelType::Float, true, {"Z"},
+               {{"screenlit:heightUnits", "mm"},
+                {"screenlit:pixelSizeMm", std::to_string(cfg.camera.field_width_mm / cfg.camera.width_px)}});
     nlohmann::json truth = {{"config_file", a.config},
                             {"scene", a.scene},
                             {"material", a.material},
@@ -111,7 +114,7 @@ int RunSimulate(const SimulateArgs& a) {
 RunFn SetupSimulate(CLI::App& cmd) {
     auto a = std::make_shared<SimulateArgs>();
     cmd.add_option("--config", a->config, "capture configuration (JSON)")->required();
-    cmd.add_option("--scene", a->scene, "scene: sphere | relief | stone (a rough carved slab with cast shadows)")->capture_default_str();
+    cmd.add_option("--scene", a->scene, "scene: sphere | relief | stone (a rough carved slab with cast shadows) | step (a slab split by a crack, one side lifted by up to 2.5 mm)")->capture_default_str();
     cmd.add_option("--material", a->material, "material: matte | glossy")->capture_default_str();
     cmd.add_option("--out", a->out, "write a whole capture into this folder");
     cmd.add_option("--light", a->light, "with -o: render the truth under a distant light x,y,z");

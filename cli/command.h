@@ -27,5 +27,6 @@ RunFn SetupGraycard(CLI::App& cmd);
 RunFn SetupAdapt(CLI::App& cmd);
 RunFn SetupConvert(CLI::App& cmd);
 RunFn SetupCapture(CLI::App& cmd);
+RunFn SetupShape(CLI::App& cmd);
 
 }  // namespace screenlit::cli

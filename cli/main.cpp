@@ -37,6 +37,7 @@ const CommandEntry kCommands[] = {
      screenlit::cli::SetupCapture},
     {"adapt", "adaptive capture: fit, measure, add smaller patches and a higher order until good enough",
      screenlit::cli::SetupAdapt},
+    {"shape", "height map (and mesh) from a relightable's normals", screenlit::cli::SetupShape},
     {"bench", "fit and decode times, bytes per pixel, the compact layout's error, relit reads through the OIIO plugin",
      screenlit::cli::SetupBench},
 };

@@ -22,3 +22,10 @@ find_package(JPEG REQUIRED)   # libjpeg-turbo: the JPEG planes inside .ptm files
 if(SCREENLIT_BUILD_TESTS)
   find_package(Catch2 2.13 CONFIG REQUIRED)
 endif()
+# FFTW (single precision, with its threads): the DCT that solves the Poisson equation of
+# `screenlit shape`. Debian's libfftw3-dev ships pkg-config files but no usable CMake config.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(FFTW3F REQUIRED IMPORTED_TARGET fftw3f)
+find_library(FFTW3F_THREADS_LIBRARY NAMES fftw3f_threads HINTS ${FFTW3F_LIBRARY_DIRS} REQUIRED)
+add_library(screenlit_fftw INTERFACE)
+target_link_libraries(screenlit_fftw INTERFACE ${FFTW3F_THREADS_LIBRARY} PkgConfig::FFTW3F Threads::Threads)

@@ -9,7 +9,7 @@ PACKAGES=(
   libopenimageio-dev openimageio-tools python3-openimageio
   libopenexr-dev openexr python3-imath
   libopencolorio-dev opencolorio-tools
-  libeigen3-dev libjpeg-dev libcpp-httplib-dev catch2 nlohmann-json3-dev libcli11-dev
+  libeigen3-dev libjpeg-dev libfftw3-dev libcpp-httplib-dev catch2 nlohmann-json3-dev libcli11-dev
   xvfb x11-apps xdotool netpbm fonts-dejavu-core
   chromium
 )

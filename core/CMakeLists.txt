@@ -32,6 +32,7 @@ add_library(screenlit_core STATIC
   src/plot.cpp
   src/simulator.cpp
   src/staged_output.cpp
+  src/shape.cpp
   src/study.cpp
 )
 add_library(screenlit::core ALIAS screenlit_core)
@@ -42,4 +43,4 @@ set_target_properties(screenlit_core PROPERTIES POSITION_INDEPENDENT_CODE ON
                       CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 target_link_libraries(screenlit_core
   PUBLIC  Threads::Threads
-  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR nlohmann_json::nlohmann_json Eigen3::Eigen JPEG::JPEG screenlit_warnings)
+  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR nlohmann_json::nlohmann_json Eigen3::Eigen JPEG::JPEG screenlit_fftw screenlit_warnings)

@@ -136,6 +136,25 @@ TEST_CASE("The stone: rough everywhere, cast shadows in its grooves under a raki
     CHECK(shadowed < facing * 15 / 100);
 }
 
+TEST_CASE("The step: a crack whose lifted side stands 2.5 mm proud at its middle; the height map is the truth", "[sim]") {
+    CapturePlan plan = SmallPlan();  // 128 x 96 px over 80 mm
+    Simulator step(plan, SceneKind::Step, Material{MaterialKind::Matte}, SimulateOptions{});
+    const Scene& sc = step.GetScene();
+    const Image h = step.HeightMap();
+    REQUIRE(h.channels == 1);
+    const int xc = sc.Width() / 2, ym = sc.Height() / 2;  // the crack is x = 0 mm, the middle y = 0
+    // Across the crack at its middle the height jumps by D·cos²(0) = 2.5 mm (the two bumps, over
+    // 3σ away, change the one-pixel difference by under 1e-3 mm); the normals either side have no x part.
+    CHECK(h.at(xc, ym, 0) - h.at(xc - 1, ym, 0) == Approx(2.5).margin(2e-3));
+    CHECK(sc.Normal(xc, ym).x == Approx(0.0).margin(1e-3));
+    CHECK(sc.Normal(xc - 1, ym).x == Approx(0.0).margin(1e-3));
+    // Beyond the crack's ends (|y| > 21 mm) the surface is whole: no jump.
+    CHECK(std::fabs(h.at(xc, 2, 0) - h.at(xc - 1, 2, 0)) < 1e-3);
+    for (int y = 0; y < sc.Height(); y += 7)
+        for (int x = 0; x < sc.Width(); x += 5)
+            CHECK(h.at(x, y, 0) == sc.HeightMm(x, y));
+}
+
 TEST_CASE("Glossy: the highlight sits where the normal is the half vector", "[sim]") {
     CapturePlan plan = SmallPlan();
     Material m{MaterialKind::Glossy, 0.5, 80.0};
@@ -258,6 +277,6 @@ TEST_CASE("A monitor's white_rgb tints each channel; the gray card is a flat neu
 }
 
 TEST_CASE("Unknown scene or material names are errors", "[sim][errors]") {
-    CHECK_THROWS_WITH(ParseSceneKind("teapot"), "unknown scene 'teapot' (known: sphere, relief, stone)");
+    CHECK_THROWS_WITH(ParseSceneKind("teapot"), "unknown scene 'teapot' (known: sphere, relief, stone, step)");
     CHECK_THROWS_WITH(ParseMaterialKind("metal"), "unknown material 'metal' (known: matte, glossy)");
 }

@@ -538,6 +538,9 @@ RexrHeader MakeHeader(const FitInputs& in, const ModelChoice& choice, const FitO
     hdr.blend_width_deg = opt.blend_width_deg;
     hdr.regularization = choice.lambda;
     hdr.lambert_prior = choice.mu;
+    if (in.set.geometry && in.set.geometry->config.camera.field_width_mm > 0.0 &&
+        in.set.geometry->config.camera.width_px == in.W)
+        hdr.pixel_mm = in.set.geometry->config.camera.field_width_mm / in.W;
     hdr.float_coefficients = opt.float_coefficients;
     hdr.color_space = "lin_rec709";
     hdr.input_colorspace = in.stack.EncodingName(0);

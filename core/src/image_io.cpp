@@ -59,6 +59,22 @@ void WriteImage(const std::string& path, const Image& img, PixelType type, bool 
     Write(path, spec, OIIO::TypeDesc::FLOAT, img.pixels.data(), force);
 }
 
+void WriteImage(const std::string& path, const Image& img, PixelType type, bool force,
+                const std::vector<std::string>& channel_names,
+                const std::vector<std::pair<std::string, std::string>>& attributes) {
+    OIIO::ImageSpec spec(img.width, img.height, img.channels, ToTypeDesc(type));
+    if (type == PixelType::Float || type == PixelType::Half)
+        spec.attribute("compression", "zip");
+    if (!channel_names.empty()) {
+        if (int(channel_names.size()) != img.channels)
+            throw Error(path + ": internal error: channel names do not match the image");
+        spec.channelnames = channel_names;
+    }
+    for (const auto& [k, v] : attributes)
+        spec.attribute(k, v);
+    Write(path, spec, OIIO::TypeDesc::FLOAT, img.pixels.data(), force);
+}
+
 void WriteImageU8(const std::string& path, int width, int height, int channels,
                   const std::vector<uint8_t>& pixels) {
     OIIO::ImageSpec spec(width, height, channels, OIIO::TypeDesc::UINT8);

@@ -196,6 +196,8 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     hdr.insert("screenlit:fitRMSE", Imf::FloatAttribute(float(h.fit_rmse)));
     hdr.insert("screenlit:regularization", Imf::FloatAttribute(float(h.regularization)));
     hdr.insert("screenlit:lambertPrior", Imf::FloatAttribute(float(h.lambert_prior)));
+    if (h.pixel_mm > 0.0)
+        hdr.insert("screenlit:pixelSizeMm", Imf::FloatAttribute(float(h.pixel_mm)));
     if (!h.height_grid_mm.empty()) {
         hdr.insert("screenlit:heightGridSize", Imf::V2iAttribute(Imath::V2i(h.height_grid_w, h.height_grid_h)));
         hdr.insert("screenlit:heightGridMm", Imf::FloatVectorAttribute(h.height_grid_mm));
@@ -647,6 +649,8 @@ void ReadScreenlitHeader(const Imf::Header& h, const std::string& path, RexrHead
         H.regularization = a->value();
     if (auto a = Find<Imf::FloatAttribute>(h, "screenlit:lambertPrior", path, false))
         H.lambert_prior = a->value();
+    if (auto a = Find<Imf::FloatAttribute>(h, "screenlit:pixelSizeMm", path, false))
+        H.pixel_mm = CheckRange(a->value(), 1e-6, 1e3, path, "screenlit:pixelSizeMm");
     if (auto a = Find<Imf::V2iAttribute>(h, "screenlit:heightGridSize", path, false)) {
         const Imath::V2i g = a->value();
         if (g.x < 1 || g.y < 1 || g.x > kRexrMaxHeightGrid || g.y > kRexrMaxHeightGrid)

@@ -15,7 +15,8 @@ SceneKind ParseSceneKind(const std::string& name) {
     if (name == "sphere") return SceneKind::Sphere;
     if (name == "relief") return SceneKind::Relief;
     if (name == "stone") return SceneKind::Stone;
-    throw Error("unknown scene '" + name + "' (known: sphere, relief, stone)");
+    if (name == "step") return SceneKind::Step;
+    throw Error("unknown scene '" + name + "' (known: sphere, relief, stone, step)");
 }
 
 MaterialKind ParseMaterialKind(const std::string& name) {
@@ -25,7 +26,7 @@ MaterialKind ParseMaterialKind(const std::string& name) {
 }
 
 const char* SceneKindName(SceneKind k) {
-    return k == SceneKind::Sphere ? "sphere" : k == SceneKind::Relief ? "relief" : "stone";
+    return k == SceneKind::Sphere ? "sphere" : k == SceneKind::Relief ? "relief" : k == SceneKind::Stone ? "stone" : "step";
 }
 const char* MaterialKindName(MaterialKind k) { return k == MaterialKind::Matte ? "matte" : "glossy"; }
 
@@ -165,6 +166,37 @@ HeightSample StoneAt(double x, double y, double S) {
     return s;
 }
 
+// A step: a slab split by a straight crack (x = 0, |y| < L/2) whose right side is lifted by up
+// to 2.5 mm at the crack's middle, tapering to nothing at its ends (a cos² profile along it),
+// over a dark table; the crack is a sheer wall, which an overhead camera does not see: the
+// normals on either side say nothing of it. Around the crack's ends the surface is whole, so
+// the step's height is known from the lifted side's slopes along the crack; only an
+// integration that lets the surface tear along the crack recovers it (least squares spreads
+// the crack's contradiction over the slab). Two low bumps keep the slab from being a plane.
+HeightSample StepAt(double x, double y, double S) {
+    HeightSample s{};
+    const double D = 2.5, L = 0.7 * S;
+    if (x > 0.0 && std::fabs(y) < 0.5 * L) {
+        const double c = std::cos(kPi * y / L);
+        s.h = D * c * c;
+        s.hy = -D * 2.0 * c * std::sin(kPi * y / L) * kPi / L;
+    }
+    static const double bumps[][4] = {{-0.25, 0.1, 0.4, 0.08}, {0.22, -0.2, 0.4, 0.06}};
+    for (const auto& b : bumps) {
+        const double dx = x - b[0] * S, dy = y - b[1] * S, sg = b[3] * S;
+        const double g = b[2] * std::exp(-(dx * dx + dy * dy) / (2 * sg * sg));
+        s.h += g;
+        s.hx += -g * dx / (sg * sg);
+        s.hy += -g * dy / (sg * sg);
+    }
+    s.object = true;
+    const double m = 0.5 + 0.5 * std::sin(5.3 * x / S + 1.7 * std::sin(4.1 * y / S));
+    s.albedo[0] = float(0.46 + 0.06 * m);
+    s.albedo[1] = float(0.42 + 0.05 * m);
+    s.albedo[2] = float(0.36 + 0.04 * m);
+    return s;
+}
+
 }  // namespace
 
 Scene::Scene(SceneKind kind, const CameraSpec& cam)
@@ -180,12 +212,14 @@ Scene::Scene(SceneKind kind, const CameraSpec& cam)
     // under the image centre (docs/capture.md): the relief is lowered by its height there.
     const double lift = kind == SceneKind::Relief ? ReliefAt(0.0, 0.0, 0.42 * size).h
                         : kind == SceneKind::Stone ? StoneAt(0.0, 0.0, size).h
+                        : kind == SceneKind::Step  ? StepAt(-1.0, 0.0, size).h
                                                    : 0.0;
     for (int y = 0; y < m_h; ++y)
         for (int x = 0; x < m_w; ++x) {
             const Vec3 p = Position(x, y);
             HeightSample s = kind == SceneKind::Sphere   ? SphereAt(p.x, p.y, 0.4 * size)
                              : kind == SceneKind::Relief ? ReliefAt(p.x, p.y, 0.42 * size)
+                             : kind == SceneKind::Step   ? StepAt(p.x, p.y, size)
                                                          : StoneAt(p.x, p.y, size);
             const size_t i = size_t(y) * m_w + x;
             m_height[i] = float(s.h - lift);
@@ -455,6 +489,14 @@ Image Simulator::AlbedoMap() const {
         for (int x = 0; x < img.width; ++x)
             for (int c = 0; c < 3; ++c)
                 img.at(x, y, c) = m_scene->Albedo(x, y)[c];
+    return img;
+}
+
+Image Simulator::HeightMap() const {
+    Image img(m_scene->Width(), m_scene->Height(), 1);
+    for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x)
+            img.at(x, y, 0) = m_scene->HeightMm(x, y);
     return img;
 }
 

@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace screenlit {
@@ -29,6 +30,10 @@ float LinearToSrgb(float linear);
 /// The format follows the extension. Float data is written as-is (no colour
 /// transform): callers encode for display first where the file is 8-bit.
 void WriteImage(const std::string& path, const Image& img, PixelType type, bool force = true);
+/// The same with named channels (e.g. {"Z"}) and string attributes in the header.
+void WriteImage(const std::string& path, const Image& img, PixelType type, bool force,
+                const std::vector<std::string>& channel_names,
+                const std::vector<std::pair<std::string, std::string>>& attributes = {});
 void WriteImageU8(const std::string& path, int width, int height, int channels,
                   const std::vector<uint8_t>& pixels);
 /// A linear image as a camera writes it: sRGB-encoded, clamped, rounded to 8 bits.

@@ -59,6 +59,8 @@ struct RexrHeader {
     /// Near-field fits: the surface the light was evaluated on, heights in mm above the
     /// plane z = 0 on a grid of height_grid_w × height_grid_h pixel positions (empty = the plane).
     int height_grid_w = 0, height_grid_h = 0;
+    /// The size of a pixel on the object (mm), when the capture knew its field width; 0 = unknown.
+    double pixel_mm = 0.0;
     std::vector<float> height_grid_mm;
 
     int Terms() const { return basis == "ptm" ? 6 : (order + 1) * (order + 1); }

@@ -5,7 +5,8 @@
 //  * orthographic camera looking down −z at the field of view of the config's camera;
 //    one sample at each pixel centre;
 //  * the scene is a height field z = h(x, y) (mm) with analytic normals: `sphere`
-//    (a hemisphere on a plane) or `relief` (a coin-like bas-relief); cast shadows come
+//    (a hemisphere on a plane), `relief` (a coin-like bas-relief), `stone` (a rough carved
+//    slab) or `step` (a slab split by a crack, one side lifted by up to 2.5 mm); cast shadows come
 //    from a horizon map of the height field;
 //  * materials: `matte` (Lambertian, BRDF ρ/π) or `glossy` (Lambertian plus a
 //    normalised Blinn–Phong lobe ks·(e+8)/(8π)·(n·h)^e, white) on the object; the
@@ -33,7 +34,7 @@
 
 namespace screenlit {
 
-enum class SceneKind { Sphere, Relief, Stone };
+enum class SceneKind { Sphere, Relief, Stone, Step };
 enum class MaterialKind { Matte, Glossy };
 
 SceneKind ParseSceneKind(const std::string& name);        ///< Error on unknown names
@@ -63,6 +64,8 @@ public:
     SceneKind Kind() const { return m_kind; }
     Vec3 Position(int x, int y) const;
     Vec3 Normal(int x, int y) const { return m_normal[size_t(y) * m_w + x]; }
+    /// Height (mm) above the object point's plane: z = 0 at the surface under the image centre.
+    float HeightMm(int x, int y) const { return m_height[size_t(y) * m_w + x]; }
     const float* Albedo(int x, int y) const { return &m_albedo[(size_t(y) * m_w + x) * 3]; }
     /// True on the object, false on the (always matte) table around it.
     bool OnObject(int x, int y) const { return m_object[size_t(y) * m_w + x] != 0; }
@@ -101,6 +104,7 @@ public:
     Image RenderDistant(Vec3 l) const;
     Image NormalMap() const;   ///< RGB = unit normal XYZ
     Image AlbedoMap() const;   ///< Lambertian albedo ρ (RGB)
+    Image HeightMap() const;   ///< one channel: the height field (mm), as Scene::HeightMm
 
 private:
     struct Emitter {

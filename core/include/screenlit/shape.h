@@ -1,0 +1,76 @@
+// SPDX-License-Identifier: MIT
+// screenlit — shape from the normals: height maps by integrating a normal field, the
+// background mask, and meshes (docs/shape.md has the formulas and the measurements).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "screenlit/progress.h"
+
+namespace screenlit {
+
+enum class ShapeMethod {
+    Poisson,  ///< least squares over the whole grid, solved exactly by a DCT (Neumann boundary)
+    Robust,   ///< reweighted least squares whose edges compete (as bilateral normal integration): depth discontinuities tear
+};
+ShapeMethod ParseShapeMethod(const std::string& name);  ///< Error on unknown names
+const char* ShapeMethodName(ShapeMethod m);
+
+/// A normal field on a W × H pixel grid: unit normals planar [axis][pixel], x to the right, y up
+/// (image rows run down), z towards the camera — the .rexr's convention.
+struct NormalField {
+    int width = 0, height = 0;
+    std::vector<float> n;  ///< 3·W·H
+};
+
+struct ShapeOptions {
+    ShapeMethod method = ShapeMethod::Poisson;
+    double max_slope = 6.0;    ///< slopes |∂z/∂x| are capped here (6: 80.5°), as a camera sees a wall
+    int reweightings = 40;     ///< Robust: reweighting passes after the Poisson start
+    int cg_iterations = 15;    ///< Robust: conjugate-gradient steps per pass (at most; warm-started, so few)
+    double cg_tolerance = 1e-4;///< Robust: relative residual that ends a pass
+    double tear_k_start = 1e-3;///< Robust: the sharpness of the edge competition at the first pass …
+    double tear_k = 0.1;       ///< … and at the last (residuals measured in units of the slope noise)
+    /// Per-pixel confidence in [0, 1] (empty = from the normals alone); multiplies the weight of
+    /// the pixel's edges in the Robust method.
+    std::vector<float> confidence;
+    ProgressFn progress;       ///< (pass done, passes), if set
+};
+
+struct ShapeReport {
+    int passes = 0, cg_steps = 0;
+    double rms_residual = 0.0;      ///< of the final edges against the slopes (pixels of height per pixel)
+    double torn_fraction = 0.0;     ///< edges whose weight the reweighting cut below 0.1
+    double capped_fraction = 0.0;   ///< pixels whose slope hit max_slope (grazing or NaN normals)
+    double slope_noise = 0.0;       ///< Robust: the slopes' noise the residuals are judged on
+};
+
+/// Integrates the normals into a height map in pixels (W·H values, row-major, top row first):
+/// z such that z(x+1) − z(x) ≈ −n_x/n_z and z(row+1) − z(row) ≈ +n_y/n_z. The constant is
+/// free: the result has zero mean. Non-finite normals (and n_z ≤ 0) carry no slope and no weight.
+/// Throws Error if the field is empty or has no usable normal.
+std::vector<float> IntegrateNormals(const NormalField& f, const ShapeOptions& opt, ShapeReport* report = nullptr);
+
+/// The background mask from the albedo (planar RGB), normals and height: 1 = object. The
+/// background is what touches the image border and matches the border's median albedo, normal
+/// and height; holes in the object are filled. `note` says how it was found or why it fell back
+/// (an empty mask = no object distinct from the border: the caller keeps everything).
+std::vector<uint8_t> AutoMask(const NormalField& f, const std::vector<float>& albedo, const std::vector<float>& z,
+                              std::string* note);
+
+/// Subtracts the least-squares plane of z over the pixels where `where` is non-zero (every
+/// pixel if `where` is empty): levels a tilted table.
+void SubtractPlane(std::vector<float>& z, int W, int H, const std::vector<uint8_t>& where);
+
+/// A triangle mesh of the height field on a regular sub-grid (step chosen so that the triangles
+/// are at most max_triangles), triangles with any vertex outside `mask` dropped (empty = keep
+/// all). Positions in `unit_per_px` units (x right, y up, z up), colours from the albedo
+/// (linear → sRGB 8-bit). Written as binary PLY (vertex colours) or OBJ + MTL + PNG texture,
+/// by the extension; atomically. Returns the number of triangles written.
+size_t WriteHeightMesh(const std::string& path, const std::vector<float>& z, int W, int H, double unit_per_px,
+                       const std::vector<float>& albedo, const std::vector<uint8_t>& mask, size_t max_triangles,
+                       bool force);
+
+}  // namespace screenlit
