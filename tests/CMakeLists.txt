@@ -69,6 +69,12 @@ if(SCREENLIT_BUILD_TOOLS)
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_adapt.py
                      $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
   endforeach()
+  # Shape from the normals against the simulator's truth, the outputs, bad input.
+  foreach(case truth outputs errors)
+    add_test(NAME shape.${case}
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_shape.py
+                     $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
+  endforeach()
   # .rti / .ptm / relight web: read as RTIViewer renders, convert, bad files.
   foreach(case viewer roundtrip errors)
     add_test(NAME rti.${case}

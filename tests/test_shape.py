@@ -1,0 +1,182 @@
+#!/usr/bin/python3
+# SPDX-License-Identifier: MIT
+"""`screenlit shape`, end to end against the simulator's truth. Run by ctest with Debian's Python:
+    test_shape.py SCREENLIT_EXE CONFIG CASE        (CASE: truth | outputs | errors)
+truth:   matte relief, sphere and step captures (noise and 8-bit quantisation as a camera's), fitted,
+         integrated, compared with truth/height.exr (the constant is free: compared after
+         removing the mean difference). The issue's targets: relief RMS <= 2 % of its depth with
+         the default method; the sphere <= 1 % of its radius; the step's height within 5 % with
+         the robust method, while Poisson smears it (misses it by more than 15 %).
+outputs: the height EXR's channel and header, the mesh (PLY and OBJ) within its budget and mask,
+         the preview, and a .ptm's derived normals said so.
+errors:  a mask of the wrong size or all background, mm without a pixel size, an existing output,
+         the input as output: one-line errors, nothing written or lost.
+"""
+import os
+import shutil
+import sys
+import tempfile
+
+import numpy as np
+import OpenImageIO as oiio
+
+import checks
+from checks import check, run
+
+SL, CONFIG, CASE = sys.argv[1:4]
+TMP = tempfile.mkdtemp(prefix="screenlit-shape-")
+FIELD_MM, WIDTH_PX = 80.0, 256  # the single-monitor sample config's camera
+PIX = FIELD_MM / WIDTH_PX
+
+
+def height(path):
+    buf = oiio.ImageBuf(path)
+    if buf.has_error:
+        raise SystemExit(buf.geterror())
+    return buf.get_pixels(oiio.FLOAT)[:, :, 0].astype(np.float64), buf.spec()
+
+
+def capture(scene):
+    d = os.path.join(TMP, scene)
+    run([SL, "simulate", "--config", CONFIG, "--scene", scene, "--material", "matte", "--noise", "0.003",
+         "--quantize", "--out", d])
+    run([SL, "fit", d + "/capture.json", "-o", d + ".rexr"])
+    return d
+
+
+def shape(rexr, out, *extra):
+    r = run([SL, "shape", rexr, "-o", out] + list(extra))
+    print(r.stdout.strip())
+    return height(out)
+
+
+def grid(shape_):
+    H, W = shape_
+    yy, xx = np.mgrid[0:H, 0:W]
+    return (xx + 0.5) * PIX - FIELD_MM / 2, FIELD_MM * H / W / 2 - (yy + 0.5) * PIX
+
+
+def rms_free_offset(est, truth, where=None):
+    d = (est - truth) if where is None else (est - truth)[where]
+    d = d - d.mean()
+    return float(np.sqrt((d ** 2).mean()))
+
+
+def step_height(z, X, Y):
+    """Across the crack (x = 0) at its middle: 3 to 10 mm either side, |y| < 2 mm."""
+    inside = (X > 3) & (X < 10) & (np.abs(Y) < 2)
+    outside = (X < -3) & (X > -10) & (np.abs(Y) < 2)
+    return float(z[inside].mean() - z[outside].mean())
+
+
+def one_line_error(r, text, what):
+    err = r.stdout + r.stderr
+    check(r.returncode == 1 and err.startswith("screenlit: error: ") and err.count("\n") == 1 and text in err,
+          "%s: %r" % (what, err.strip()))
+
+
+def case_truth():
+    relief = capture("relief")
+    truth, _ = height(relief + "/truth/height.exr")
+    est, spec = shape(relief + ".rexr", TMP + "/relief_h.exr")
+    depth = truth.max() - truth.min()
+    e = rms_free_offset(est, truth)
+    check(spec.getattribute("screenlit:heightUnits") == "mm", "relief: heights in mm (the capture knows its field)")
+    check(e <= 0.02 * depth, "relief, default method: RMS %.4f mm <= 2 %% of its depth %.3f mm (%.2f %%)"
+          % (e, depth, 100 * e / depth))
+
+    sphere = capture("sphere")
+    truth, _ = height(sphere + "/truth/height.exr")
+    X, Y = grid(truth.shape)
+    R = 0.4 * min(FIELD_MM, FIELD_MM * truth.shape[0] / truth.shape[1])
+    on = np.hypot(X, Y) < R
+    # On the sphere with a free offset: its rim is a wall under a pixel wide, which no overhead
+    # normal sees, so the sphere's height above the table is not in the normals.
+    for method in ("poisson", "robust"):
+        est, _ = shape(sphere + ".rexr", TMP + "/sphere_%s.exr" % method, "--method", method)
+        e = rms_free_offset(est, truth, on)
+        check(e <= 0.01 * R, "sphere, %s: RMS %.3f mm on the sphere <= 1 %% of R = %.0f mm (%.2f %%)"
+              % (method, e, R, 100 * e / R))
+
+    step = capture("step")
+    truth, _ = height(step + "/truth/height.exr")
+    X, Y = grid(truth.shape)
+    true_step = step_height(truth, X, Y)
+    est_r, _ = shape(step + ".rexr", TMP + "/step_r.exr", "--method", "robust")
+    est_p, _ = shape(step + ".rexr", TMP + "/step_p.exr", "--method", "poisson")
+    sr, sp = step_height(est_r, X, Y), step_height(est_p, X, Y)
+    check(abs(sr - true_step) <= 0.05 * true_step, "step, robust: %.3f mm against %.3f (%+.1f %%, within 5 %%)"
+          % (sr, true_step, 100 * (sr / true_step - 1)))
+    check(abs(sp - true_step) > 0.15 * true_step, "step, poisson smears it: %.3f mm against %.3f (%+.1f %%)"
+          % (sp, true_step, 100 * (sp / true_step - 1)))
+
+
+def case_outputs():
+    relief = capture("relief")
+    est, spec = shape(relief + ".rexr", TMP + "/h.exr", "--mesh", TMP + "/m.ply", "--max-triangles", "20000",
+                      "--preview", TMP + "/p.png")
+    check(spec.nchannels == 1 and spec.channelnames[0] == "Z", "one Z channel: %s" % list(spec.channelnames))
+    check(spec.format == oiio.FLOAT, "float heights")
+    check(abs(float(spec.getattribute("screenlit:pixelSizeMm")) - PIX) < 1e-6, "the pixel size recorded")
+    check(spec.getattribute("screenlit:heightZero") == "background median", "zero: the table (auto mask found it)")
+    table = est[:5, :].ravel()
+    check(abs(np.median(table)) < 0.02, "the table is at 0 mm: median %.4f" % np.median(table))
+    with open(TMP + "/m.ply", "rb") as f:
+        head = f.read(400).split(b"end_header")[0].decode()
+    faces = int(head.split("element face ")[1].split()[0])
+    check(0 < faces <= 20000, "PLY: %d triangles within the budget of 20000" % faces)
+    check("property uchar red" in head, "PLY: vertex colours")
+    r = run([SL, "shape", relief + ".rexr", "-o", TMP + "/h2.exr", "--mesh", TMP + "/m.obj", "--mask", "none"])
+    obj = open(TMP + "/m.obj").read()
+    check("mtllib m.mtl" in obj and os.path.exists(TMP + "/m.mtl") and os.path.exists(TMP + "/m_albedo.png"),
+          "OBJ + MTL + albedo texture")
+    nf = sum(1 for line in obj.splitlines() if line.startswith("f "))
+    check(nf == 2 * 255 * 191, "OBJ, no mask, 2M budget: every pixel's two triangles (%d)" % nf)
+    png = oiio.ImageBuf(TMP + "/p.png")
+    check(png.spec().width == 256 and png.spec().nchannels == 3, "preview written")
+    # A .ptm stores no normals: they are derived, and said so.
+    run([SL, "convert", relief + ".rexr", "-o", TMP + "/r.ptm"])
+    r = run([SL, "shape", TMP + "/r.ptm", "-o", TMP + "/ptm_h.exr"])
+    check("stores no normals" in r.stdout and "units" not in r.stderr, "a .ptm: derived normals said so")
+    _, spec = height(TMP + "/ptm_h.exr")
+    check(spec.getattribute("screenlit:heightUnits") == "px", "a .ptm has no pixel size: heights in pixels")
+
+
+def case_errors():
+    relief = capture("relief")
+    out = TMP + "/h.exr"
+    small = TMP + "/small.png"
+    buf = oiio.ImageBuf(oiio.ImageSpec(10, 10, 1, oiio.UINT8))
+    buf.write(small)
+    one_line_error(run([SL, "shape", relief + ".rexr", "-o", out, "--mask", small], ok=False), "the mask is 10x10",
+                   "a mask of the wrong size")
+    empty = TMP + "/empty.png"
+    oiio.ImageBuf(oiio.ImageSpec(256, 192, 1, oiio.UINT8)).write(empty)
+    one_line_error(run([SL, "shape", relief + ".rexr", "-o", out, "--mask", empty], ok=False), "no pixel as object",
+                   "an all-background mask")
+    check(not os.path.exists(out), "nothing written after the errors")
+    run([SL, "fit", relief + "/lights.lp", "-o", TMP + "/lp.rexr"])
+    one_line_error(run([SL, "shape", TMP + "/lp.rexr", "-o", out, "--units", "mm"], ok=False), "pixel size is unknown",
+                   "mm without a pixel size")
+    run([SL, "shape", relief + ".rexr", "-o", out])
+    before = open(out, "rb").read()
+    one_line_error(run([SL, "shape", relief + ".rexr", "-o", out], ok=False), "exists", "an existing output")
+    check(open(out, "rb").read() == before, "the existing output is untouched")
+    src = open(relief + ".rexr", "rb").read()
+    one_line_error(run([SL, "shape", relief + ".rexr", "-o", relief + ".rexr", "--force"], ok=False), "",
+                   "the input as output")
+    check(open(relief + ".rexr", "rb").read() == src, "the input is untouched")
+    one_line_error(run([SL, "shape", relief + ".rexr", "-o", TMP + "/h.png"], ok=False), "float EXR",
+                   "a height map that is not an EXR")
+    open(TMP + "/junk.rexr", "wb").write(b"not an image")
+    one_line_error(run([SL, "shape", TMP + "/junk.rexr", "-o", TMP + "/j.exr"], ok=False), "junk.rexr",
+                   "a file that is not a relightable")
+    leftovers = [f for f in os.listdir(TMP) if ".tmp-" in f]
+    check(not leftovers, "no temporaries left: %s" % leftovers)
+
+
+try:
+    {"truth": case_truth, "outputs": case_outputs, "errors": case_errors}[CASE]()
+finally:
+    shutil.rmtree(TMP, ignore_errors=True)
+checks.finish()
