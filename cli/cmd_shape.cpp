@@ -75,25 +75,26 @@ int RunShape(const ShapeArgs& a) {
         units = pixel_mm > 0.0 ? "mm" : "px";
     if (units == "mm" && !(pixel_mm > 0.0))
         throw Error(a.input + ": the capture's pixel size is unknown (no screenlit:pixelSizeMm): use --units px or --pixel-mm");
-    // The normals and the albedo, band by band into whole planes.
+    // The normals, band by band into whole planes; the albedo (for the mask and the mesh) only
+    // after the integration, whose buffers are gone by then: the peak stays one plane set lower.
     const size_t n = size_t(W) * H;
-    NormalField f;
-    f.width = W;
-    f.height = H;
-    f.n.resize(3 * n);
-    std::vector<float> albedo(3 * n);
-    {
+    auto read_planes = [&](unsigned part) {
+        std::vector<float> planes(3 * n);
         RexrBand band;
         for (int y0 = 0; y0 < H; y0 += 64) {
             const int rows = std::min(64, H - y0);
-            source->ReadBand(y0, rows, band, kPartNormal | kPartAlbedo);
+            source->ReadBand(y0, rows, band, part);
+            const std::vector<float>& src = part == kPartNormal ? band.normal : band.albedo;
             const size_t bp = band.Pixels(), off = size_t(y0) * W;
-            for (int c = 0; c < 3; ++c) {
-                std::copy_n(&band.normal[c * bp], bp, &f.n[c * n + off]);
-                std::copy_n(&band.albedo[c * bp], bp, &albedo[c * n + off]);
-            }
+            for (int c = 0; c < 3; ++c)
+                std::copy_n(&src[c * bp], bp, &planes[c * n + off]);
         }
-    }
+        return planes;
+    };
+    NormalField f;
+    f.width = W;
+    f.height = H;
+    f.n = read_planes(kPartNormal);
     if (h.format != "rexr")
         std::printf("note: %s stores no normals: they are derived from its %s model (the light of its brightest response)\n",
                     a.input.c_str(), h.basis.c_str());
@@ -107,6 +108,8 @@ int RunShape(const ShapeArgs& a) {
         opt.progress = bar.Fn();
         z = IntegrateNormals(f, opt, &rep);
     }
+    f.n = {};
+    const std::vector<float> albedo = read_planes(kPartAlbedo);
     if (rep.capped_fraction > 0.5)
         throw Error(a.input + ": " + std::to_string(int(std::lround(100 * rep.capped_fraction))) +
                     " % of the normals are missing, NaN or grazing: no height map worth writing");

@@ -330,34 +330,33 @@ std::vector<float> IntegrateNormals(const NormalField& f, const ShapeOptions& op
     if (opt.progress)
         opt.progress(1, total);
     if (opt.method == ShapeMethod::Robust) {
-        // Every edge's confidence (the product of its pixels'), floored so that no part of the
-        // grid is cut loose entirely.
-        std::vector<float> base_x(n, 0.0f), base_y(n, 0.0f);
-        for (size_t i = 0; i < n; ++i) {
-            if (int(i % W) + 1 < W) base_x[i] = std::max(1e-3f, s.conf[i] * s.conf[i + 1]);
-            if (int(i / W) + 1 < H) base_y[i] = std::max(1e-3f, s.conf[i] * s.conf[i + W]);
-        }
+        // Every edge's confidence: the product of its pixels', floored so that no part of the
+        // grid is cut loose entirely. Computed where needed, as the residuals are (12 MP: each
+        // plane kept is 48 MB).
+        const std::vector<float>& conf = s.conf;
+        auto base_x = [&](size_t i) { return std::max(1e-3f, conf[i] * conf[i + 1]); };
+        auto base_y = [&](size_t i) { return std::max(1e-3f, conf[i] * conf[i + W]); };
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+                const size_t i = size_t(y) * W + x;
+                e.wx[i] = x + 1 < W ? base_x(i) : 0.0f;
+                e.wy[i] = y + 1 < H ? base_y(i) : 0.0f;
+            }
         // The scale a residual is judged on: the slopes' own noise.
         const double noise = SlopeNoise(e), s2 = noise * noise;
         rep.slope_noise = noise;
-        std::vector<float> b, rx(n), ry(n);
-        e.wx = base_x;
-        e.wy = base_y;
+        auto res_x = [&](size_t i) { return z[i + 1] - z[i] - e.gx[i]; };
+        auto res_y = [&](size_t i) { return z[i + W] - z[i] - e.gy[i]; };
+        std::vector<float> b;
         for (int pass = 0; pass <= opt.reweightings; ++pass) {
             RightSide(e, b);
             rep.cg_steps += SolveWeighted(e, b, z, poisson, opt.cg_iterations, opt.cg_tolerance);
+            b = {};
             ++rep.passes;
             if (opt.progress)
                 opt.progress(size_t(rep.passes), total);
             if (pass == opt.reweightings)
                 break;
-            ParallelFor(0, H, [&](int64_t y) {
-                for (int x = 0; x < W; ++x) {
-                    const size_t i = size_t(y) * W + x;
-                    rx[i] = x + 1 < W ? z[i + 1] - z[i] - e.gx[i] : 0.0f;
-                    ry[i] = y + 1 < H ? z[i + W] - z[i] - e.gy[i] : 0.0f;
-                }
-            });
             // Each pixel splits a unit weight between its two edges along an axis by how well
             // each continues the surface (σ(k·(r_back² − r_fwd²)/noise²)); an edge's weight is the
             // sum of its two pixels' shares: 1 where both sides agree, → 0 across a tear. The
@@ -374,23 +373,27 @@ std::vector<float> IntegrateNormals(const NormalField& f, const ShapeOptions& op
                 for (int x = 0; x < W; ++x) {
                     const size_t i = size_t(y) * W + x;
                     if (x + 1 < W) {
-                        const double fwd_i = x > 0 ? share(rx[i], rx[i - 1]) : 0.5;
-                        const double back_j = x + 2 < W ? share(rx[i], rx[i + 1]) : 0.5;
-                        e.wx[i] = float(base_x[i] * (fwd_i + back_j));
+                        const float r = res_x(i);
+                        const double fwd_i = x > 0 ? share(r, res_x(i - 1)) : 0.5;
+                        const double back_j = x + 2 < W ? share(r, res_x(i + 1)) : 0.5;
+                        e.wx[i] = float(base_x(i) * (fwd_i + back_j));
                     }
                     if (y + 1 < H) {
-                        const double fwd_i = y > 0 ? share(ry[i], ry[i - W]) : 0.5;
-                        const double back_j = y + 2 < H ? share(ry[i], ry[i + W]) : 0.5;
-                        e.wy[i] = float(base_y[i] * (fwd_i + back_j));
+                        const float r = res_y(i);
+                        const double fwd_i = y > 0 ? share(r, res_y(i - W)) : 0.5;
+                        const double back_j = y + 2 < H ? share(r, res_y(i + W)) : 0.5;
+                        e.wy[i] = float(base_y(i) * (fwd_i + back_j));
                     }
                 }
             });
         }
         size_t torn = 0, edges = 0;
-        for (size_t i = 0; i < n; ++i) {
-            if (int(i % W) + 1 < W) { ++edges; torn += e.wx[i] < 0.1f * base_x[i] ? 1 : 0; }
-            if (int(i / W) + 1 < H) { ++edges; torn += e.wy[i] < 0.1f * base_y[i] ? 1 : 0; }
-        }
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+                const size_t i = size_t(y) * W + x;
+                if (x + 1 < W) { ++edges; torn += e.wx[i] < 0.1f * base_x(i) ? 1 : 0; }
+                if (y + 1 < H) { ++edges; torn += e.wy[i] < 0.1f * base_y(i) ? 1 : 0; }
+            }
         rep.torn_fraction = edges ? double(torn) / double(edges) : 0.0;
     }
     RemoveMean(z);

@@ -53,9 +53,9 @@ struct ShapeReport {
 /// Throws Error if the field is empty or has no usable normal.
 std::vector<float> IntegrateNormals(const NormalField& f, const ShapeOptions& opt, ShapeReport* report = nullptr);
 
-/// The background mask from the albedo (planar RGB), normals and height: 1 = object. The
-/// background is what touches the image border and matches the border's median albedo, normal
-/// and height; holes in the object are filled. `note` says how it was found or why it fell back
+/// The background mask from the albedo (planar RGB) and height (`f` gives the size only):
+/// 1 = object. The background is what touches the image border and matches the border's median
+/// albedo and height; holes in the object are filled. `note` says how it was found or why it fell back
 /// (an empty mask = no object distinct from the border: the caller keeps everything).
 std::vector<uint8_t> AutoMask(const NormalField& f, const std::vector<float>& albedo, const std::vector<float>& z,
                               std::string* note);
