@@ -60,8 +60,12 @@ RunFn SetupInfo(CLI::App& cmd) {
             std::printf("  layout          full (version %d): hsh.c00..c%02d.{R,G,B} in %s\n", h.version, h.Terms() - 1,
                         h.float_coefficients ? "float" : "half");
         }
-        std::printf("  layers          %s R,G,B preview; N.{X,Y,Z}; albedo.{R,G,B}; coefficients; %.2f bytes per pixel\n",
-                    h.version >= 2 ? "one part each:" : "one part:", ec ? 0.0 : bytes / (double(h.width) * h.height));
+        std::printf("  layers          %s R,G,B preview; N.{X,Y,Z}; albedo.{R,G,B}; coefficients%s; %.2f bytes per pixel\n",
+                    h.version >= 2 ? "one part each:" : "one part:",
+                    h.has_height ? (h.height_units == "mm" ? "; height Z (mm)" : "; height Z (px)") : "",
+                    ec ? 0.0 : bytes / (double(h.width) * h.height));
+        if (h.pixel_mm > 0.0)
+            std::printf("  pixel size      %.4g mm on the object\n", h.pixel_mm);
         std::printf("  sampled lights  %zu, zenith %.1f-%.1f deg\n", h.light_directions.size(), zmin, zmax);
         if (h.sampled_hull.empty())
             std::printf("  sampled region  cone of %.1f deg; blend width %.1f deg\n", h.sampled_cone_deg, h.blend_width_deg);

@@ -34,13 +34,21 @@ int RunRelight(const RelightArgs& a) {
         throw Error("--light: zero vector");
     l = Normalize(l);
     RefuseToOverwriteInput(a.output, {a.input});
+    if (mode == RelightMode::Height && !reader.Header().has_height)
+        throw Error(a.input + ": --mode height, but this relightable has no height layer (screenlit shape --store adds one)");
     Image img = RelightFile(reader, l, mode, a.intensity);
     const std::string ext = LowercaseExtension(a.output);
     PixelType type = PixelType::Float;
     if (ext != ".exr") {
         // Display files: normals as (n+1)/2, everything else display-encoded: through the
         // OCIO config's display/view when one is named, else sRGB.
-        if (reader.Header().DisplayEncoded() && mode != RelightMode::Normal) {
+        if (mode == RelightMode::Height) {
+            // Heights for the eye: the file's range stretched to 0..1.
+            const auto mm = std::minmax_element(img.pixels.begin(), img.pixels.end());
+            const float lo = *mm.first, span = std::max(1e-12f, *mm.second - *mm.first);
+            for (float& v : img.pixels)
+                v = (v - lo) / span;
+        } else if (reader.Header().DisplayEncoded() && mode != RelightMode::Normal) {
             // .rti/.ptm values are display-encoded already (what RTIViewer shows).
         } else if (!a.ocio_config.empty() && mode != RelightMode::Normal) {
             OcioDisplayEncoder(a.ocio_config, a.display, a.view).Apply(img.pixels.data(), img.pixels.size() / 3);
@@ -64,7 +72,7 @@ RunFn SetupRelight(CLI::App& cmd) {
     auto a = std::make_shared<RelightArgs>();
     cmd.add_option("input", a->input, "a relightable EXR (.rexr)")->required();
     cmd.add_option("--light", a->light, "light direction x,y,z (default: the file's default light)");
-    cmd.add_option("--mode", a->mode, "relit | hsh | lambert | normal | albedo")->capture_default_str();
+    cmd.add_option("--mode", a->mode, "relit | hsh | lambert | normal | albedo | height (the stored height layer; display files stretch its range)")->capture_default_str();
     cmd.add_option("--intensity", a->intensity, "scale")->check(CLI::Range(0.0, 1e6))->capture_default_str();
     cmd.add_option("-o,--output", a->output, "output image (.exr linear float; .png/.jpg/.tif display-encoded)")
         ->required();

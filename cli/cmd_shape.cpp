@@ -11,6 +11,7 @@
 #include "progress.h"
 #include "screenlit/error.h"
 #include "screenlit/image_io.h"
+#include "screenlit/rexr.h"
 #include "screenlit/rti_formats.h"
 #include "screenlit/shape.h"
 #include "screenlit/staged_output.h"
@@ -20,6 +21,7 @@ namespace screenlit::cli {
 namespace {
 
 struct ShapeArgs {
+    std::string store;
     std::string input, output, method = "poisson", mask = "auto", units = "auto", level = "none", mesh, preview;
     size_t max_triangles = 2000000;
     int passes = ShapeOptions{}.reweightings;
@@ -61,6 +63,13 @@ int RunShape(const ShapeArgs& a) {
         throw Error(a.output + ": the height map is written as a float EXR (.exr)");
     if (!a.mesh.empty() && LowercaseExtension(a.mesh) != ".ply" && LowercaseExtension(a.mesh) != ".obj")
         throw Error(a.mesh + ": --mesh writes .ply or .obj");
+    if (!a.store.empty()) {
+        RefuseToOverwriteInput(a.store, {a.input});
+        if (LowercaseExtension(a.store) != ".rexr" && LowercaseExtension(a.store) != ".exr")
+            throw Error(a.store + ": --store writes a .rexr");
+        if (!IsExrFile(a.input))
+            throw Error(a.input + ": --store adds a layer to a .rexr (convert an .rti or .ptm to .rexr first)");
+    }
     if (!a.preview.empty() && LowercaseExtension(a.preview) != ".png")
         throw Error(a.preview + ": --preview writes a PNG");
     const auto t0 = std::chrono::steady_clock::now();
@@ -178,6 +187,10 @@ int RunShape(const ShapeArgs& a) {
         WritePreview(a.preview, z, W, H, mask);
         std::printf("wrote %s (shaded relief)\n", a.preview.c_str());
     }
+    if (!a.store.empty()) {
+        StoreHeight(a.input, a.store, out.pixels, units, a.force);
+        std::printf("wrote %s (%s with its height layer Z, %s)\n", a.store.c_str(), a.input.c_str(), units.c_str());
+    }
     if (!a.mesh.empty()) {
         const size_t tris = WriteHeightMesh(a.mesh, z, W, H, scale, albedo, mask, a.max_triangles, a.force);
         std::printf("wrote %s (%zu triangles, %s)\n", a.mesh.c_str(), tris, units.c_str());
@@ -209,6 +222,8 @@ RunFn SetupShape(CLI::App& cmd) {
     cmd.add_option("--max-triangles", a->max_triangles, "the mesh's triangle budget (a regular sub-grid)")
         ->check(CLI::Range(size_t(2), size_t(1) << 31))->capture_default_str();
     cmd.add_option("--preview", a->preview, "also write a shaded relief (PNG)");
+    cmd.add_option("--store", a->store, "also write a copy of the .rexr with the height as its Z layer "
+                                        "(read by relight/the plugin with mode=height)");
     cmd.add_flag("--force", a->force, "replace existing outputs");
     return [a] { return RunShape(*a); };
 }

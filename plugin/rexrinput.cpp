@@ -158,6 +158,9 @@ bool RexrInput::open(const std::string& name, ImageSpec& newspec, const ImageSpe
     try {
         m_reader = screenlit::OpenRelightable(filename);
         ResolveRequest(filename, rest, config);
+        if (m_request.mode == screenlit::RelightMode::Height && !m_reader->Header().has_height)
+            throw screenlit::Error(filename + ": mode=height, but this relightable has no height layer "
+                                              "(screenlit shape --store adds one)");
     } catch (const std::exception& e) {
         errorfmt("{}", e.what());
         close();
@@ -206,7 +209,9 @@ void RexrInput::MakeSpec(int subimage) {
     m_spec.attribute("screenlit:intensity", float(subimage == 0 ? m_request.intensity : 1.0));
     m_spec.attribute("oiio:subimagename", v.name);
     m_spec.attribute("oiio:subimages", int(m_views.size()));
-    const bool data = v.mode == screenlit::RelightMode::Normal;
+    const bool data = v.mode == screenlit::RelightMode::Normal || v.mode == screenlit::RelightMode::Height;
+    if (v.mode == screenlit::RelightMode::Height)
+        m_spec.attribute("screenlit:heightUnits", h.height_units);
     m_spec.attribute("oiio:ColorSpace", data                     ? std::string("raw")
                                         : h.DisplayEncoded() ? std::string("sRGB")
                                                              : std::string("Linear"));

@@ -73,7 +73,8 @@ if(SCREENLIT_BUILD_TOOLS)
   foreach(case truth outputs errors)
     add_test(NAME shape.${case}
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_shape.py
-                     $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
+                     $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case}
+                     $<TARGET_FILE_DIR:rexr_imageio>)
   endforeach()
   # .rti / .ptm / relight web: read as RTIViewer renders, convert, bad files.
   foreach(case viewer roundtrip errors)

@@ -8,7 +8,9 @@ truth:   matte relief, sphere and step captures (noise and 8-bit quantisation as
          the default method; the sphere <= 1 % of its radius; the step's height within 5 % with
          the robust method, while Poisson smears it (misses it by more than 15 %).
 outputs: the height EXR's channel and header, the mesh (PLY and OBJ) within its budget and mask,
-         the preview, and a .ptm's derived normals said so.
+         the preview, a .ptm's derived normals said so, and --store: the height as the .rexr's Z
+         layer, read back by relight and the OIIO plugin (mode=height) as written, every other
+         pixel of the file unchanged, kept by convert.
 errors:  a mask of the wrong size or all background, mm without a pixel size, an existing output,
          the input as output: one-line errors, nothing written or lost.
 """
@@ -24,6 +26,7 @@ import checks
 from checks import check, run
 
 SL, CONFIG, CASE = sys.argv[1:4]
+PLUGIN_DIR = sys.argv[4] if len(sys.argv) > 4 else ""
 TMP = tempfile.mkdtemp(prefix="screenlit-shape-")
 FIELD_MM, WIDTH_PX = 80.0, 256  # the single-monitor sample config's camera
 PIX = FIELD_MM / WIDTH_PX
@@ -140,6 +143,36 @@ def case_outputs():
     check("stores no normals" in r.stdout and "units" not in r.stderr, "a .ptm: derived normals said so")
     _, spec = height(TMP + "/ptm_h.exr")
     check(spec.getattribute("screenlit:heightUnits") == "px", "a .ptm has no pixel size: heights in pixels")
+    # --store: the height as a layer of the .rexr.
+    z = TMP + "/z.rexr"
+    est, _ = shape(relief + ".rexr", TMP + "/hz.exr", "--store", z)
+    info = run([SL, "info", z]).stdout
+    check("height Z (mm)" in info, "info names the height layer")
+    run([SL, "relight", z, "--mode", "height", "-o", TMP + "/zr.exr"])
+    zr = oiio.ImageBuf(TMP + "/zr.exr").get_pixels(oiio.FLOAT)
+    check(np.array_equal(zr[:, :, 0], est.astype(np.float32)) and np.array_equal(zr[:, :, 2], zr[:, :, 0]),
+          "relight --mode height gives the stored heights exactly")
+    for f in (relief + ".rexr", z):
+        run([SL, "relight", f, "--light", "0.3,-0.2,0.93", "-o", f + ".lit.exr"])
+    a = oiio.ImageBuf(relief + ".rexr.lit.exr").get_pixels(oiio.FLOAT)
+    b = oiio.ImageBuf(z + ".lit.exr").get_pixels(oiio.FLOAT)
+    check(np.array_equal(a, b), "the stored file relights exactly as its source")
+    run([SL, "convert", z, "-o", TMP + "/zc.rexr", "--layout", "full"])
+    run([SL, "relight", TMP + "/zc.rexr", "--mode", "height", "-o", TMP + "/zc.exr"])
+    check(np.array_equal(oiio.ImageBuf(TMP + "/zc.exr").get_pixels(oiio.FLOAT), zr), "convert keeps the height layer")
+    if PLUGIN_DIR:
+        env = dict(checks.ENV, OIIO_LIBRARY_PATH=PLUGIN_DIR)
+        code = ("import sys, numpy as np, OpenImageIO as oiio\n"
+                "b = oiio.ImageBuf(sys.argv[1] + '?mode=height')\n"
+                "p = b.get_pixels(oiio.FLOAT)\n"
+                "np.save(sys.argv[2], p) if not b.has_error else print(b.geterror())\n"
+                "print(b.spec().getattribute('screenlit:heightUnits'), b.spec().getattribute('oiio:ColorSpace'))\n")
+        r = run(["/usr/bin/python3", "-c", code, z, TMP + "/pz.npy"], env=env)
+        pz = np.load(TMP + "/pz.npy")
+        check(np.array_equal(pz, zr) and "mm raw" in r.stdout, "the plugin's mode=height: the same heights, "
+              "raw, in mm (%s)" % r.stdout.strip())
+        r = run(["/usr/bin/python3", "-c", code, relief + ".rexr", TMP + "/pz2.npy"], env=env)
+        check("no height layer" in r.stdout, "the plugin's mode=height on a file without one: %s" % r.stdout.strip())
 
 
 def case_errors():
@@ -171,6 +204,11 @@ def case_errors():
     open(TMP + "/junk.rexr", "wb").write(b"not an image")
     one_line_error(run([SL, "shape", TMP + "/junk.rexr", "-o", TMP + "/j.exr"], ok=False), "junk.rexr",
                    "a file that is not a relightable")
+    one_line_error(run([SL, "relight", relief + ".rexr", "--mode", "height", "-o", TMP + "/x.exr"], ok=False),
+                   "no height layer", "relight --mode height without a height layer")
+    run([SL, "convert", relief + ".rexr", "-o", TMP + "/r.ptm"])
+    one_line_error(run([SL, "shape", TMP + "/r.ptm", "-o", TMP + "/p.exr", "--store", TMP + "/p.rexr"], ok=False),
+                   "convert an .rti or .ptm", "--store from a .ptm")
     leftovers = [f for f in os.listdir(TMP) if ".tmp-" in f]
     check(not leftovers, "no temporaries left: %s" % leftovers)
 

@@ -208,9 +208,14 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
         rep.layout = opt.layout;
         // One band of the target model: coefficients, normal, albedo (and preview).
         RexrBand sb;
+        // A height layer (screenlit shape --store) goes along unchanged.
+        dst.has_height = src.has_height;
+        const unsigned height_part = src.has_height ? kPartHeight : 0u;
         auto target_band = [&](int y0, int rows, RexrBand& tb, int components, double* err) {
-            reader->ReadBand(y0, rows, sb);
-            tb.Resize(y0, rows, src.width, dst.Terms(), components, kPartAll | kPartPlanes);
+            reader->ReadBand(y0, rows, sb, kPartAll | height_part);
+            tb.Resize(y0, rows, src.width, dst.Terms(), components, kPartAll | kPartPlanes | height_part);
+            if (src.has_height)
+                tb.height = sb.height;
             map.Map(sb, tb.coeff, err);
             if (keep_lambert) {
                 tb.normal = sb.normal;

@@ -51,7 +51,7 @@ namespace {
 Image RelightNearField(RelightableReader& reader, const LightField& field, const LightSet& test, size_t i, RelightMode mode) {
     const RexrHeader& h = reader.Header();
     const int T = h.Terms(), nodes = field.NodesX() * field.NodesY();
-    if (mode == RelightMode::Normal || mode == RelightMode::Albedo)
+    if (mode == RelightMode::Normal || mode == RelightMode::Albedo || mode == RelightMode::Height)
         return RelightFile(reader, test.lights[i].direction, mode);
     std::vector<double> nb(size_t(nodes) * T);  // k·H(d) per node
     std::vector<Vec3> nv(static_cast<size_t>(nodes));

@@ -20,7 +20,8 @@ RelightMode ParseRelightMode(const std::string& name) {
     if (name == "lambert") return RelightMode::Lambert;
     if (name == "normal") return RelightMode::Normal;
     if (name == "albedo") return RelightMode::Albedo;
-    throw Error("unknown mode '" + name + "' (known: relit, hsh, lambert, normal, albedo)");
+    if (name == "height") return RelightMode::Height;
+    throw Error("unknown mode '" + name + "' (known: relit, hsh, lambert, normal, albedo, height)");
 }
 
 const char* RelightModeName(RelightMode m) {
@@ -29,9 +30,10 @@ const char* RelightModeName(RelightMode m) {
     case RelightMode::Hsh: return "hsh";
     case RelightMode::Lambert: return "lambert";
     case RelightMode::Normal: return "normal";
-    case RelightMode::Albedo: break;
+    case RelightMode::Albedo: return "albedo";
+    case RelightMode::Height: break;
     }
-    return "albedo";
+    return "height";
 }
 
 void ModelBasis(const RexrHeader& h, Vec3 l, double* w) {
@@ -64,6 +66,7 @@ unsigned RelightParts(const RexrHeader& h, Vec3 l, RelightMode mode) {
     switch (mode) {
     case RelightMode::Normal: return kPartNormal;
     case RelightMode::Albedo: return kPartAlbedo;
+    case RelightMode::Height: return kPartHeight;
     case RelightMode::Lambert: return kPartNormal | kPartAlbedo;
     case RelightMode::Hsh: return kPartPlanes;
     case RelightMode::Relit: break;
@@ -150,6 +153,14 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
         throw Error("light direction must be a non-zero vector");
     l = Normalize(l);
     const size_t px = b.Pixels();
+    if (mode == RelightMode::Height) {
+        // The stored height (docs/shape.md) as a grey image, in its units: data, not light.
+        if (!h.has_height || b.height.size() != px)
+            throw Error("this relightable has no height layer (screenlit shape --store adds one)");
+        for (size_t p = 0; p < px; ++p)
+            rgb[p * 3] = rgb[p * 3 + 1] = rgb[p * 3 + 2] = b.height[p];
+        return;
+    }
     const int T = b.terms;
     std::vector<double> w(static_cast<size_t>(T));
     ModelBasis(h, l, w.data());

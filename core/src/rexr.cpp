@@ -41,8 +41,11 @@ const char* const kXYZ[3] = {"X", "Y", "Z"};
 
 // The parts of a version-2 file, in file order (docs/format.md). Part 0 is what a plain EXR
 // viewer shows first, and carries the screenlit:* header.
-enum PartIndex { kPreview = 0, kNormal = 1, kAlbedo = 2, kCoefficients = 3, kParts = 4 };
-const char* const kPartNames[kParts] = {"preview", "normal", "albedo", "coefficients"};
+// The height part (written by `screenlit shape --store`) is optional and comes last.
+enum PartIndex { kPreview = 0, kNormal = 1, kAlbedo = 2, kCoefficients = 3, kHeight = 4, kParts = 5 };
+constexpr int kRequiredParts = 4;
+const char* const kPartNames[kParts] = {"preview", "normal", "albedo", "coefficients", "height"};
+int PartCount(const RexrHeader& h) { return h.has_height ? kParts : kRequiredParts; }
 
 std::string CoeffChannel(int k, int c) {
     char buf[32];
@@ -60,7 +63,7 @@ std::string PlaneChannel(int k) {
 struct ChannelRef {
     std::string name;
     PartIndex part;
-    int kind;   // 0 coeff (index = k*3+c), 1 normal, 2 albedo, 3 preview, 4 plane (index = k)
+    int kind;   // 0 coeff (index = k*3+c), 1 normal, 2 albedo, 3 preview, 4 plane (index = k), 5 height
     int index;
 };
 
@@ -80,6 +83,8 @@ std::vector<ChannelRef> LayoutChannels(const RexrHeader& h) {
             for (int c = 0; c < 3; ++c)
                 v.push_back({CoeffChannel(k, c), kCoefficients, 0, k * 3 + c});
     }
+    if (h.has_height)
+        v.push_back({"Z", kHeight, 5, 0});
     return v;
 }
 
@@ -90,6 +95,7 @@ float* PlaneOf(RexrBand& b, const ChannelRef& ch) {
     case 1: return &b.normal[size_t(ch.index) * n];
     case 2: return &b.albedo[size_t(ch.index) * n];
     case 3: return &b.preview[size_t(ch.index) * n];
+    case 5: return b.height.data();
     default: return &b.planes[size_t(ch.index) * n];
     }
 }
@@ -136,6 +142,7 @@ void RexrBand::Resize(int y0_, int rows_, int width_, int terms_, int components
     size(normal, parts & kPartNormal, n * 3);
     size(albedo, (parts & kPartAlbedo) || planes_on, n * 3);
     size(preview, parts & kPartPreview, n * 3);
+    size(height, parts & kPartHeight, n);
 }
 
 bool IsExrFile(const std::string& path) {
@@ -165,8 +172,9 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     if (h.Compact())
         ValidateCompactModel(h, path + ": internal error");
     m->channels = LayoutChannels(h);
-    std::vector<Imf::Header> hdrs(kParts, Imf::Header(h.width, h.height));
-    for (int p = 0; p < kParts; ++p) {
+    const int nparts = PartCount(h);
+    std::vector<Imf::Header> hdrs(size_t(nparts), Imf::Header(h.width, h.height));
+    for (int p = 0; p < nparts; ++p) {
         Imf::Header& hd = hdrs[size_t(p)];
         hd.setName(kPartNames[p]);
         hd.setType(Imf::SCANLINEIMAGE);
@@ -179,7 +187,7 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     }
     const Imf::PixelType coeff_type = (h.float_coefficients && !h.Compact()) ? Imf::FLOAT : Imf::HALF;
     for (const ChannelRef& ch : m->channels)
-        hdrs[ch.part].channels().insert(ch.name, Imf::Channel(ch.kind == 0 ? coeff_type : Imf::HALF));
+        hdrs[ch.part].channels().insert(ch.name, Imf::Channel(ch.kind == 0 ? coeff_type : ch.kind == 5 ? Imf::FLOAT : Imf::HALF));
     Imf::Header& hdr = hdrs[kPreview];
     hdr.insert("screenlit:version", Imf::IntAttribute(kRexrVersion));
     hdr.insert("screenlit:layout", Imf::StringAttribute(h.Compact() ? "compact" : "full"));
@@ -213,6 +221,8 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
         hdr.insert("screenlit:chromaEpsilon", Imf::FloatAttribute(cm.chroma_epsilon));
         hdr.insert("screenlit:compactRMSE", Imf::FloatAttribute(cm.rmse_added));
     }
+    if (h.has_height)
+        hdr.insert("screenlit:heightUnits", Imf::StringAttribute(h.height_units));
     hdr.insert("screenlit:colorSpace", Imf::StringAttribute(h.color_space));
     if (!h.input_colorspace.empty())
         hdr.insert("screenlit:inputColorSpace", Imf::StringAttribute(h.input_colorspace));
@@ -220,8 +230,8 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
         hdrs[size_t(p)].insert("oiio:ColorSpace", Imf::StringAttribute(h.color_space));
     try {
         SetThreadsIfUnset();
-        m->file = std::make_unique<Imf::MultiPartOutputFile>(m->staged.Path().c_str(), hdrs.data(), kParts);
-        for (int p = 0; p < kParts; ++p)
+        m->file = std::make_unique<Imf::MultiPartOutputFile>(m->staged.Path().c_str(), hdrs.data(), nparts);
+        for (int p = 0; p < nparts; ++p)
             m->parts.push_back(std::make_unique<Imf::OutputPart>(*m->file, p));
     } catch (const std::exception& e) {
         throw Error(path + ": cannot write: " + e.what());
@@ -236,7 +246,8 @@ void RexrWriter::WriteBand(const RexrBand& b) {
         throw Error(m->path + ": internal error: bands out of order");
     const size_t n = b.Pixels();
     if (b.normal.size() != 3 * n || b.albedo.size() != 3 * n || b.preview.size() != 3 * n ||
-        (H.Compact() ? b.planes.size() != size_t(b.components) * n : b.coeff.size() != size_t(b.terms) * 3 * n))
+        (H.Compact() ? b.planes.size() != size_t(b.components) * n : b.coeff.size() != size_t(b.terms) * 3 * n) ||
+        (H.has_height && b.height.size() != n))
         throw Error(m->path + ": internal error: an incomplete band");
     // OpenEXR converts float to half one value at a time inside its line buffers; the half
     // planes are converted here instead, in one pass each.
@@ -246,7 +257,7 @@ void RexrWriter::WriteBand(const RexrBand& b) {
     size_t nh = 0;
     for (const ChannelRef& ch : m->channels) {
         const float* plane = PlaneOf(const_cast<RexrBand&>(b), ch);
-        if (ch.kind == 0 && H.float_coefficients) {
+        if ((ch.kind == 0 && H.float_coefficients) || ch.kind == 5) {
             fb[ch.part].insert(ch.name, PlaneSlice(Imf::FLOAT, const_cast<float*>(plane), b.y0, b.width));
             continue;
         }
@@ -255,7 +266,7 @@ void RexrWriter::WriteBand(const RexrBand& b) {
         fb[ch.part].insert(ch.name, PlaneSlice(Imf::HALF, hv.data(), b.y0, b.width));
     }
     try {
-        for (int p = 0; p < kParts; ++p) {
+        for (size_t p = 0; p < m->parts.size(); ++p) {
             m->parts[size_t(p)]->setFrameBuffer(fb[p]);
             m->parts[size_t(p)]->writePixels(b.rows);
         }
@@ -706,17 +717,27 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
     RexrHeader& H = m->header;
     ReadScreenlitHeader(h0, path, H);
     m->one_part = H.version == 1;
-    int index[kParts] = {0, 0, 0, 0};
+    int index[kParts] = {0, 0, 0, 0, -1};
     if (m->one_part) {
         if (file.parts() != 1)
             throw Error(path + ": a version-1 .rexr has one part, this file has " + std::to_string(file.parts()));
     } else {
-        // Version 2: the parts by name; every one must be there, with the header's data window.
+        // Version 2: the parts by name; every one must be there (the height is optional), with
+        // the header's data window.
         for (int p = 0; p < kParts; ++p) {
             index[p] = -1;
             for (int q = 0; q < file.parts(); ++q)
                 if (file.header(q).hasName() && file.header(q).name() == kPartNames[p])
                     index[p] = q;
+            if (index[p] < 0 && p == kHeight)
+                break;
+            if (p == kHeight) {
+                H.has_height = true;
+                const auto* u = Find<Imf::StringAttribute>(h0, "screenlit:heightUnits", path);
+                if (u->value() != "mm" && u->value() != "px")
+                    throw Error(path + ": screenlit:heightUnits '" + u->value().substr(0, 64) + "' is not mm or px");
+                H.height_units = u->value();
+            }
             if (index[p] < 0)
                 throw Error(path + ": missing part '" + kPartNames[p] + "' (a version-2 .rexr has preview, normal, "
                             "albedo and coefficients)");
@@ -745,10 +766,12 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
             throw Error(path + ": channel " + ch.name + " is subsampled");
         if (ch.kind == 0 && c->type != Imf::FLOAT)
             all_float = false;
+        if (ch.kind == 5 && c->type != Imf::FLOAT)
+            throw Error(path + ": the height channel Z must hold float values");
     }
     H.float_coefficients = all_float && !H.Compact();
     try {
-        for (int p = 0; p < kParts; ++p)
+        for (int p = 0; p < PartCount(H); ++p)
             m->parts[p] = std::make_unique<Imf::InputPart>(file, index[p]);
     } catch (const std::exception& e) {
         throw Error(path + ": corrupt EXR: " + e.what());
@@ -766,6 +789,8 @@ void RexrReader::ReadBand(int y0, int rows, RexrBand& b, unsigned parts) {
     const bool compact = H.Compact();
     // What the file must give for what was asked: a compact file's coefficients come from its
     // planes and albedo; a full file has no planes, its coefficients stand in for them.
+    if ((parts & kPartHeight) && !H.has_height)
+        throw Error(m->path + ": no height layer (screenlit shape --store adds one)");
     unsigned read = parts;
     if (compact && (parts & kPartCoefficients))
         read = (read & ~kPartCoefficients) | kPartPlanes;
@@ -773,12 +798,13 @@ void RexrReader::ReadBand(int y0, int rows, RexrBand& b, unsigned parts) {
         read = (read & ~kPartPlanes) | kPartCoefficients;
     b.Resize(y0, rows, H.width, H.Terms(), compact ? H.compact.components : 0, read);
     Imf::FrameBuffer fb[kParts];
-    bool want[kParts] = {false, false, false, false};
+    bool want[kParts] = {false, false, false, false, false};
     for (const ChannelRef& ch : m->channels) {
         const bool on = ch.kind == 0 ? (read & kPartCoefficients) != 0
                         : ch.kind == 1 ? (read & kPartNormal) != 0
                         : ch.kind == 2 ? !b.albedo.empty()
                         : ch.kind == 3 ? (read & kPartPreview) != 0
+                        : ch.kind == 5 ? (read & kPartHeight) != 0
                                        : (read & kPartPlanes) != 0;
         if (!on)
             continue;

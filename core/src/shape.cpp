@@ -32,6 +32,7 @@
 #include "parallel.h"
 #include "screenlit/error.h"
 #include "screenlit/image_io.h"
+#include "screenlit/rexr.h"
 #include "screenlit/staged_output.h"
 
 namespace screenlit {
@@ -699,6 +700,36 @@ size_t WriteHeightMesh(const std::string& path, const std::vector<float>& z, int
     }
     out.Commit();
     return nf;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+void StoreHeight(const std::string& in, const std::string& out, const std::vector<float>& height,
+                 const std::string& units, bool force) {
+    if (!IsExrFile(in))
+        throw Error(in + ": --store adds a layer to a .rexr (convert an .rti or .ptm to .rexr first)");
+    if (units != "mm" && units != "px")
+        throw Error("internal error: height units '" + units + "'");
+    RexrReader reader(in);
+    RexrHeader h = reader.Header();
+    if (height.size() != size_t(h.width) * h.height)
+        throw Error(in + ": internal error: the height map is not the file's size");
+    h.has_height = true;
+    h.height_units = units;
+    // What the file stores, as it stores it: a compact file's planes (not their expansion).
+    const unsigned parts = (h.Compact() ? kPartPlanes : kPartCoefficients) | kPartNormal | kPartAlbedo | kPartPreview;
+    RexrWriter writer(out, h, force);
+    RexrBand band;
+    for (int y0 = 0; y0 < h.height; y0 += 64) {
+        const int rows = std::min(64, h.height - y0);
+        reader.ReadBand(y0, rows, band, parts);
+        const size_t off = size_t(y0) * h.width;
+        band.height.assign(height.begin() + std::ptrdiff_t(off), height.begin() + std::ptrdiff_t(off + band.Pixels()));
+        writer.WriteBand(band);
+    }
+    writer.SetFitRmse(h.fit_rmse);
+    writer.SetCompactRmse(h.compact.rmse_added);
+    writer.Finish();
 }
 
 }  // namespace screenlit

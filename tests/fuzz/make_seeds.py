@@ -107,6 +107,12 @@ if len(sys.argv) > 2:
             put("rexr", os.path.basename(rexr), data)
             put("plugin", os.path.basename(rexr), data)
             put("plugin", "rest_" + os.path.basename(rexr), b"?light=0.3,0.2,0.93&intensity=1.5\n" + data)
+            if order == "2" and not extra:  # with a height part (screenlit shape --store)
+                zrexr = rexr[:-5] + "_z.rexr"
+                sh("shape", rexr, "-o", rexr[:-5] + "_h.exr", "--store", zrexr)
+                data = open(zrexr, "rb").read()
+                put("rexr", os.path.basename(zrexr), data)
+                put("plugin", "height_" + os.path.basename(zrexr), b"?mode=height\n" + data)
     lion = os.path.join(root, "..", "shared", "data", "lion-real-rti", "lights.lp")
     if os.path.exists(lion):
         put("lp", "lion.lp", open(lion, "rb").read())

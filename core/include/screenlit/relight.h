@@ -12,7 +12,8 @@
 
 namespace screenlit {
 
-enum class RelightMode { Relit, Hsh, Lambert, Normal, Albedo };
+/// Height: the stored height layer (R = G = B = Z, in the file's height units), not a light.
+enum class RelightMode { Relit, Hsh, Lambert, Normal, Albedo, Height };
 RelightMode ParseRelightMode(const std::string& name);  ///< Error on unknown names
 const char* RelightModeName(RelightMode m);
 

@@ -61,6 +61,10 @@ struct RexrHeader {
     int height_grid_w = 0, height_grid_h = 0;
     /// The size of a pixel on the object (mm), when the capture knew its field width; 0 = unknown.
     double pixel_mm = 0.0;
+    /// An optional height part (one float channel Z, from `screenlit shape --store`), in
+    /// height_units ("mm" or "px").
+    bool has_height = false;
+    std::string height_units = "px";
     std::vector<float> height_grid_mm;
 
     int Terms() const { return basis == "ptm" ? 6 : (order + 1) * (order + 1); }
@@ -75,6 +79,7 @@ enum RexrPart : unsigned {
     kPartNormal = 4u,
     kPartAlbedo = 8u,
     kPartPreview = 16u,
+    kPartHeight = 32u,       ///< band.height (only files with a height part; not in kPartAll)
     kPartAll = kPartCoefficients | kPartNormal | kPartAlbedo | kPartPreview,
 };
 
@@ -88,6 +93,7 @@ struct RexrBand {
     std::vector<float> normal;   ///< [axis][pixel]
     std::vector<float> albedo;   ///< [channel][pixel]
     std::vector<float> preview;  ///< [channel][pixel]
+    std::vector<float> height;   ///< [pixel] (kPartHeight)
     /// Sizes the vectors of `parts` (kPartPlanes needs components > 0) and empties the others.
     void Resize(int y0_, int rows_, int width_, int terms_, int components_ = 0, unsigned parts = kPartAll);
     size_t Pixels() const { return size_t(rows) * width; }

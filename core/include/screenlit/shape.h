@@ -64,6 +64,12 @@ std::vector<uint8_t> AutoMask(const NormalField& f, const std::vector<float>& al
 /// pixel if `where` is empty): levels a tilted table.
 void SubtractPlane(std::vector<float>& z, int W, int H, const std::vector<uint8_t>& where);
 
+/// Writes `out`: the .rexr `in` with a height part (one float channel Z, `units` "mm" or "px")
+/// added or replaced; every other part is copied value for value (docs/format.md). Atomically.
+/// Error if `in` is not a .rexr (an .rti/.ptm is converted first) or the sizes differ.
+void StoreHeight(const std::string& in, const std::string& out, const std::vector<float>& height,
+                 const std::string& units, bool force);
+
 /// A triangle mesh of the height field on a regular sub-grid (step chosen so that the triangles
 /// are at most max_triangles), triangles with any vertex outside `mask` dropped (empty = keep
 /// all). Positions in `unit_per_px` units (x right, y up, z up), colours from the albedo
