@@ -64,6 +64,9 @@ oiiotool "${shots[@]}" --mosaic:pad=4 4x2 --mulc $EXPOSURE --colorconvert linear
 oiiotool "${sheet[@]}" --mosaic:pad=4 8x4 -o "$OUT/relit_sheet.png"
 oiiotool "$OUT/capture/truth/normal.exr" --addc 1 --mulc 0.5 -d uint8 -o "$OUT/true_normals.png"
 
+echo "== shape: the surface from the fitted normals (height in mm, a mesh, a shaded relief)"
+"$SL" shape "$OUT/coin.rexr" -o "$OUT/height.exr" --mesh "$OUT/coin.ply" --preview "$OUT/shape.png" --force
+
 echo "== convert: the same image for RTIViewer (.rti) and relight's web viewer, opened back relit"
 "$SL" convert "$OUT/coin.rexr" -o "$OUT/coin.rti"
 "$SL" convert "$OUT/coin.rexr" -o "$OUT/coin_web"
@@ -76,5 +79,6 @@ echo "demo: capture        $OUT/capture/ (images/*.exr, capture.json, lights.lp,
 echo "demo: relightable    $OUT/coin.rexr"
 echo "demo: look at        $OUT/relit_sheet.png (8 azimuths; rows: truth and relit at 25 deg, truth and relit at 60 deg)"
 echo "demo:                $OUT/normals.png (fitted) vs $OUT/true_normals.png, and $OUT/capture_sheet.png"
+echo "demo: shape        $OUT/shape.png (shaded relief of $OUT/height.exr), $OUT/coin.ply (mesh with albedo colours)"
 echo "demo: RTI tools     $OUT/coin.rti (RTIViewer), $OUT/coin_web/ (relight); $OUT/rexr_vs_rti.png compares them"
 echo "demo: in any OIIO app: OIIO_LIBRARY_PATH=$DIST/lib/screenlit/oiio-plugins iv \"$OUT/coin.rexr?light=0.5,0.3,0.8\""

@@ -120,7 +120,7 @@ TEST_CASE("shape: a crack tears with the robust method and smears with Poisson",
     CHECK(rep.torn_fraction > 0.0);
 }
 
-TEST_CASE("shape: NaN, back-facing and grazing normals carry no weight; none usable is an error", "[shape]") {
+TEST_CASE("shape: NaN, back-facing and grazing normals carry no weight, and none usable is an error", "[shape]") {
     const int W = 64, H = 48;
     NormalField f = FieldOf(W, H, [&](double x, double, double& zx, double& zr) {
         zx = 0.05;
@@ -198,7 +198,7 @@ TEST_CASE("shape: the auto mask finds the simulated relief and nothing on a unif
     CHECK(note.find("no object") != std::string::npos);
 }
 
-TEST_CASE("shape: levelling removes a plane; the mesh keeps to its budget and its mask", "[shape]") {
+TEST_CASE("shape: levelling removes a plane, and the mesh keeps to its budget and its mask", "[shape]") {
     const int W = 40, H = 30;
     std::vector<float> z(size_t(W) * H);
     for (int y = 0; y < H; ++y)

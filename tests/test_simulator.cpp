@@ -136,7 +136,7 @@ TEST_CASE("The stone: rough everywhere, cast shadows in its grooves under a raki
     CHECK(shadowed < facing * 15 / 100);
 }
 
-TEST_CASE("The step: a crack whose lifted side stands 2.5 mm proud at its middle; the height map is the truth", "[sim]") {
+TEST_CASE("The step: a crack whose lifted side stands 2.5 mm proud at its middle, and the height map is the truth", "[sim]") {
     CapturePlan plan = SmallPlan();  // 128 x 96 px over 80 mm
     Simulator step(plan, SceneKind::Step, Material{MaterialKind::Matte}, SimulateOptions{});
     const Scene& sc = step.GetScene();
