@@ -30,20 +30,35 @@ struct ShapeArgs {
 };
 
 // A shaded relief for people to look at: the height lit from the upper left (a hillshade),
-// tinted by height, sRGB 8-bit.
-void WritePreview(const std::string& path, const std::vector<float>& z, int W, int H, const std::vector<uint8_t>& mask) {
+// tinted by height, sRGB 8-bit; slopes exaggerated so that the steepest tenth reach about 25°
+// (at most 10×: a 4 mm coin over 80 mm reads as flat otherwise). Returns the exaggeration.
+double WritePreview(const std::string& path, const std::vector<float>& z, int W, int H, const std::vector<uint8_t>& mask) {
     std::vector<float> v(z);
     std::sort(v.begin(), v.end());
     const float lo = v[v.size() / 100], hi = v[v.size() - 1 - v.size() / 100];
+    auto slopes = [&](int x, int y, float& dzdx, float& dzdr) {
+        dzdx = 0.5f * (z[size_t(y) * W + std::min(x + 1, W - 1)] - z[size_t(y) * W + std::max(x - 1, 0)]);
+        dzdr = 0.5f * (z[size_t(std::min(y + 1, H - 1)) * W + x] - z[size_t(std::max(y - 1, 0)) * W + x]);
+    };
+    std::vector<float> g;
+    for (int y = 0; y < H; y += std::max(1, H / 256))
+        for (int x = 0; x < W; x += std::max(1, W / 256)) {
+            float a, b;
+            slopes(x, y, a, b);
+            g.push_back(std::hypot(a, b));
+        }
+    std::nth_element(g.begin(), g.begin() + g.size() * 9 / 10, g.end());
+    const double p90 = g[g.size() * 9 / 10];
+    const double ex = std::clamp(p90 > 0 ? 0.47 / p90 : 1.0, 1.0, 10.0);
     Image img(W, H, 3);
     const double lx = -0.5, ly = 0.5, lz = 0.707;
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) {
             const size_t i = size_t(y) * W + x;
-            const float dzdx = 0.5f * (z[size_t(y) * W + std::min(x + 1, W - 1)] - z[size_t(y) * W + std::max(x - 1, 0)]);
-            const float dzdr = 0.5f * (z[size_t(std::min(y + 1, H - 1)) * W + x] - z[size_t(std::max(y - 1, 0)) * W + x]);
+            float dzdx, dzdr;
+            slopes(x, y, dzdx, dzdr);
             // Normal of z(x, row): (−∂z/∂x, +∂z/∂row, 1) with y up.
-            const double nx = -dzdx, ny = dzdr, nn = std::sqrt(nx * nx + ny * ny + 1.0);
+            const double nx = -ex * dzdx, ny = ex * dzdr, nn = std::sqrt(nx * nx + ny * ny + 1.0);
             const double shade = std::max(0.0, (nx * lx + ny * ly + lz) / nn);
             const double t = hi > lo ? std::clamp((z[i] - lo) / (hi - lo), 0.0f, 1.0f) : 0.5;
             const double tint[3] = {0.35 + 0.65 * t, 0.55 + 0.25 * t, 1.0 - 0.6 * t};
@@ -52,6 +67,7 @@ void WritePreview(const std::string& path, const std::vector<float>& z, int W, i
                 img.at(x, y, c) = float(in ? (0.15 + 0.85 * shade) * tint[c] : 0.3 * shade);
         }
     WriteImageSrgb8(path, img);
+    return ex;
 }
 
 int RunShape(const ShapeArgs& a) {
@@ -184,8 +200,8 @@ int RunShape(const ShapeArgs& a) {
                     100.0 * rep.torn_fraction);
     std::printf("; %.2f %% of normals grazing or missing; %.1f s\n", 100.0 * rep.capped_fraction, secs);
     if (!a.preview.empty()) {
-        WritePreview(a.preview, z, W, H, mask);
-        std::printf("wrote %s (shaded relief)\n", a.preview.c_str());
+        const double ex = WritePreview(a.preview, z, W, H, mask);
+        std::printf("wrote %s (shaded relief, slopes exaggerated %.1fx)\n", a.preview.c_str(), ex);
     }
     if (!a.store.empty()) {
         StoreHeight(a.input, a.store, out.pixels, units, a.force);
