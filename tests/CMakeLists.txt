@@ -116,7 +116,7 @@ if(SCREENLIT_SANITIZE STREQUAL "address" AND SCREENLIT_BUILD_TOOLS)
                   OUTPUT_VARIABLE screenlit_libstdcxx OUTPUT_STRIP_TRAILING_WHITESPACE)
   get_property(screenlit_tests DIRECTORY PROPERTY TESTS)
   foreach(t ${screenlit_tests})
-    if(t MATCHES "^(plugin|adapt|rti|color|faults)\\.")
+    if(t MATCHES "^(plugin|adapt|rti|shape|color|faults)\\.")
       set_property(TEST ${t} APPEND PROPERTY ENVIRONMENT
                    "LD_PRELOAD=${screenlit_libasan}:${screenlit_libstdcxx}" "ASAN_OPTIONS=detect_leaks=0:halt_on_error=1")
     endif()
