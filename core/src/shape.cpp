@@ -55,9 +55,11 @@ std::mutex& PlannerMutex() {
 
 // The DCT-II Poisson solver of one grid size: Solve(b) overwrites b with the zero-mean z of
 // L z = b (L the Neumann Laplacian); b must sum to zero (the normal equations' right side does).
+// The plans are in place and alignment-free (FFTW_UNALIGNED), so they run on the caller's
+// vector: no buffer of their own, no copies.
 class DctPoisson {
 public:
-    DctPoisson(int W, int H) : m_w(W), m_h(H), m_buf(size_t(W) * H) {
+    DctPoisson(int W, int H) : m_w(W), m_h(H) {
         std::lock_guard<std::mutex> lock(PlannerMutex());
         static bool threads = [] {
             fftwf_make_planner_thread_safe();
@@ -65,9 +67,11 @@ public:
         }();
         if (threads)
             fftwf_plan_with_nthreads(int(std::max(1u, std::thread::hardware_concurrency())));
-        float* p = m_buf.data();
-        m_fwd = fftwf_plan_r2r_2d(H, W, p, p, FFTW_REDFT10, FFTW_REDFT10, FFTW_ESTIMATE);
-        m_inv = fftwf_plan_r2r_2d(H, W, p, p, FFTW_REDFT01, FFTW_REDFT01, FFTW_ESTIMATE);
+        // FFTW_ESTIMATE plans without touching the array it is given.
+        std::vector<float> shape_only(size_t(W) * H);
+        float* p = shape_only.data();
+        m_fwd = fftwf_plan_r2r_2d(H, W, p, p, FFTW_REDFT10, FFTW_REDFT10, FFTW_ESTIMATE | FFTW_UNALIGNED);
+        m_inv = fftwf_plan_r2r_2d(H, W, p, p, FFTW_REDFT01, FFTW_REDFT01, FFTW_ESTIMATE | FFTW_UNALIGNED);
         if (!m_fwd || !m_inv)
             throw Error("cannot plan a " + std::to_string(W) + "x" + std::to_string(H) + " DCT");
         m_ex.resize(size_t(W));
@@ -86,23 +90,23 @@ public:
     DctPoisson& operator=(const DctPoisson&) = delete;
 
     void Solve(std::vector<float>& b) {
-        std::copy(b.begin(), b.end(), m_buf.begin());
-        fftwf_execute(m_fwd);
+        if (b.size() != size_t(m_w) * m_h)
+            throw Error("internal error: a DCT of the wrong size");
+        fftwf_execute_r2r(m_fwd, b.data(), b.data());
         const float scale = 1.0f / (4.0f * float(m_w) * float(m_h));
         ParallelFor(0, m_h, [&](int64_t l) {
-            float* row = &m_buf[size_t(l) * m_w];
+            float* row = &b[size_t(l) * m_w];
             for (int k = 0; k < m_w; ++k) {
                 const float e = m_ex[size_t(k)] + m_ey[size_t(l)];
                 row[k] = e > 0.0f ? row[k] * scale / e : 0.0f;
             }
         });
-        fftwf_execute(m_inv);
-        std::copy(m_buf.begin(), m_buf.end(), b.begin());
+        fftwf_execute_r2r(m_inv, b.data(), b.data());
     }
 
 private:
     int m_w, m_h;
-    std::vector<float> m_buf, m_ex, m_ey;
+    std::vector<float> m_ex, m_ey;
     fftwf_plan m_fwd = nullptr, m_inv = nullptr;
 };
 
@@ -249,10 +253,11 @@ int SolveWeighted(const Edges& e, const std::vector<float>& b, std::vector<float
     RemoveMean(r);
     const double bnorm = std::sqrt(std::max(1e-30, Dot(b, b)));
     auto precond = [&](const std::vector<float>& in, std::vector<float>& out) {
-        out = in;
+        std::copy(in.begin(), in.end(), out.begin());
         poisson.Solve(out);
+        const float inv = 1.0f / wmean;
         for (float& v : out)
-            v /= wmean;
+            v *= inv;
     };
     precond(r, s);
     d = s;
