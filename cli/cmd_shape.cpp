@@ -121,7 +121,7 @@ int RunShape(const ShapeArgs& a) {
     f.height = H;
     f.n = read_planes(kPartNormal);
     if (h.format != "rexr")
-        std::printf("note: %s stores no normals: they are derived from its %s model (the light of its brightest response)\n",
+        std::printf("note: %s stores no normals: they are derived from its %s model (a least-squares Lambertian fit of it over 37 light directions)\n",
                     a.input.c_str(), h.basis.c_str());
     ShapeOptions opt;
     opt.method = method;
