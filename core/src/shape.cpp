@@ -428,6 +428,25 @@ float Median(std::vector<float> v) {
     return v[v.size() / 2];
 }
 
+// A flood fill over 4-neighbours from the pixels on `stack`: every neighbour j for which
+// enter(j) is true (enter marks it, so it is entered once) is visited in turn. Returns how many
+// pixels were visited (the seeds included).
+template <class Enter>
+size_t Flood(std::vector<size_t>& stack, int W, int H, Enter enter) {
+    size_t count = 0;
+    while (!stack.empty()) {
+        const size_t i = stack.back();
+        stack.pop_back();
+        ++count;
+        const int x = int(i % W), y = int(i / W);
+        const size_t nb[4] = {x > 0 ? i - 1 : i, x + 1 < W ? i + 1 : i, y > 0 ? i - W : i, y + 1 < H ? i + W : i};
+        for (size_t j : nb)
+            if (enter(j))
+                stack.push_back(j);
+    }
+    return count;
+}
+
 }  // namespace
 
 std::vector<uint8_t> AutoMask(const NormalField& f, const std::vector<float>& albedo, const std::vector<float>& z,
@@ -480,17 +499,12 @@ std::vector<uint8_t> AutoMask(const NormalField& f, const std::vector<float>& al
             mask[i] = 0;
             stack.push_back(i);
         }
-    while (!stack.empty()) {
-        const size_t i = stack.back();
-        stack.pop_back();
-        const int x = int(i % W), y = int(i / W);
-        const size_t nb[4] = {x > 0 ? i - 1 : i, x + 1 < W ? i + 1 : i, y > 0 ? i - W : i, y + 1 < H ? i + W : i};
-        for (size_t j : nb)
-            if (mask[j] && !like[j]) {
-                mask[j] = 0;
-                stack.push_back(j);
-            }
-    }
+    Flood(stack, W, H, [&](size_t j) {
+        if (!mask[j] || like[j])
+            return false;
+        mask[j] = 0;
+        return true;
+    });
     // Keep the object's components of at least 0.5 % of the image: specks of texture are not objects.
     std::vector<int> comp(n, -1);
     std::vector<size_t> sizes;
@@ -498,22 +512,14 @@ std::vector<uint8_t> AutoMask(const NormalField& f, const std::vector<float>& al
         if (!mask[s0] || comp[s0] >= 0)
             continue;
         const int id = int(sizes.size());
-        size_t count = 0;
         stack.assign(1, s0);
         comp[s0] = id;
-        while (!stack.empty()) {
-            const size_t i = stack.back();
-            stack.pop_back();
-            ++count;
-            const int x = int(i % W), y = int(i / W);
-            const size_t nb[4] = {x > 0 ? i - 1 : i, x + 1 < W ? i + 1 : i, y > 0 ? i - W : i, y + 1 < H ? i + W : i};
-            for (size_t j : nb)
-                if (mask[j] && comp[j] < 0) {
-                    comp[j] = id;
-                    stack.push_back(j);
-                }
-        }
-        sizes.push_back(count);
+        sizes.push_back(Flood(stack, W, H, [&](size_t j) {
+            if (!mask[j] || comp[j] >= 0)
+                return false;
+            comp[j] = id;
+            return true;
+        }));
     }
     size_t kept = 0;
     const size_t min_size = std::max<size_t>(16, n / 200);
