@@ -25,6 +25,7 @@ struct EvalArgs {
 int RunEval(const EvalArgs& a) {
     const RelightMode mode = ParseRelightMode(a.mode);
     RexrReader reader(a.input);
+    CheckRelightMode(reader.Header(), mode, a.input);
     const LightSet set = ReadLightSet(a.test);
     for (const std::string& out : {a.csv, a.plot})
         if (!out.empty()) {

@@ -34,8 +34,7 @@ int RunRelight(const RelightArgs& a) {
         throw Error("--light: zero vector");
     l = Normalize(l);
     RefuseToOverwriteInput(a.output, {a.input});
-    if (mode == RelightMode::Height && !reader.Header().has_height)
-        throw Error(a.input + ": --mode height, but this relightable has no height layer (screenlit shape --store adds one)");
+    CheckRelightMode(reader.Header(), mode, a.input);
     Image img = RelightFile(reader, l, mode, a.intensity);
     const std::string ext = LowercaseExtension(a.output);
     PixelType type = PixelType::Float;

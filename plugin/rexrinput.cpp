@@ -158,9 +158,7 @@ bool RexrInput::open(const std::string& name, ImageSpec& newspec, const ImageSpe
     try {
         m_reader = screenlit::OpenRelightable(filename);
         ResolveRequest(filename, rest, config);
-        if (m_request.mode == screenlit::RelightMode::Height && !m_reader->Header().has_height)
-            throw screenlit::Error(filename + ": mode=height, but this relightable has no height layer "
-                                              "(screenlit shape --store adds one)");
+        screenlit::CheckRelightMode(m_reader->Header(), m_request.mode, filename);
     } catch (const std::exception& e) {
         errorfmt("{}", e.what());
         close();

@@ -24,6 +24,11 @@ RelightMode ParseRelightMode(const std::string& name) {
     throw Error("unknown mode '" + name + "' (known: relit, hsh, lambert, normal, albedo, height)");
 }
 
+void CheckRelightMode(const RexrHeader& h, RelightMode mode, const std::string& path) {
+    if (mode == RelightMode::Height && !h.has_height)
+        throw Error(path + ": mode height, but this relightable has no height layer (screenlit shape --store adds one)");
+}
+
 const char* RelightModeName(RelightMode m) {
     switch (m) {
     case RelightMode::Relit: return "relit";

@@ -15,6 +15,9 @@ namespace screenlit {
 /// Height: the stored height layer (R = G = B = Z, in the file's height units), not a light.
 enum class RelightMode { Relit, Hsh, Lambert, Normal, Albedo, Height };
 RelightMode ParseRelightMode(const std::string& name);  ///< Error on unknown names
+/// Error "PATH: …" when the file cannot give `mode` (height without a height layer): what every
+/// reader checks before it relights, so the message is the same in relight, eval and the plugin.
+void CheckRelightMode(const RexrHeader& h, RelightMode mode, const std::string& path);
 const char* RelightModeName(RelightMode m);
 
 /// The model's basis functions at light `l` (normalised) into w[0..h.Terms()): HSH in
