@@ -5,6 +5,9 @@ add_executable(screenlit
   cmd_plan.cpp
   cmd_simulate.cpp
   cmd_fit.cpp
+  fit_args.cpp
+  jobs.cpp
+  cmd_batch.cpp
   cmd_relight.cpp
   cmd_eval.cpp
   cmd_info.cpp

@@ -1,75 +1,44 @@
 // SPDX-License-Identifier: MIT
-// screenlit fit INPUT -o OUT.rexr [--order N|auto] [--input-colorspace NAME] …
+// screenlit fit INPUT -o OUT.rexr [--order N|auto] [--input-colorspace NAME] … [--tiles N [--local M | --slurm …]]
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <memory>
+#include <thread>
 
 #include <OpenImageIO/imageio.h>
 
 #include "command.h"
-#include "screenlit/ocio.h"
+#include "fit_args.h"
+#include "jobs.h"
 #include "progress.h"
+#include "screenlit/batch.h"
 #include "screenlit/error.h"
 #include "screenlit/fit.h"
+#include "screenlit/staged_output.h"
 
 namespace screenlit::cli {
 
+namespace fs = std::filesystem;
+
 namespace {
 
-struct FitArgs {
-    std::string input, output, order = "auto", colorspace, ocio_config, layout;  // layout "": compact, or full with --float
-    int threads = 0, components = 0;
-    double blend_width = 15.0, lambda = -1.0, lambert_prior = -1.0;
-    bool float_coeffs = false, force = false, no_depth = false;
+struct FitCmd {
+    std::string input, output;
+    FitArgs fit;
+    RunnerArgs run;
+    int tiles = 0;
+    bool force = false, keep_tiles = false;
+    // Set by the jobs this command (or batch) starts: docs/cluster.md.
+    std::string stage, work, record;
+    int tile = -1;
 };
 
-int RunFit(const FitArgs& a) {
-    FitOptions opt;
-    if (a.order != "auto") {
-        try {
-            size_t used = 0;
-            opt.order = std::stoi(a.order, &used);
-            if (used != a.order.size())
-                throw std::invalid_argument("");
-        } catch (const std::exception&) {
-            throw Error("--order: expected a number 1-5 or 'auto', got '" + a.order + "'");
-        }
-        if (opt.order < 1)
-            throw Error("--order: expected a number 1-5 or 'auto', got '" + a.order + "'");
-    }
-    if (a.output.size() < 5 || a.output.substr(a.output.size() - 5) != ".rexr")
-        throw Error(a.output + ": the output must be a .rexr file");
-    opt.lambda = a.lambda;
-    opt.lambert_prior = a.lambert_prior;
-    // Named colour spaces are checked before any file is read; without flags, the
-    // calibration the capture names (if any).
-    const bool flags = !a.ocio_config.empty() || !a.colorspace.empty();
-    if (flags)
-        opt.decode = MakeInputDecode(a.ocio_config, a.colorspace);
-    const LightSet set = ReadLightSet(a.input);
-    if (!flags)
-        opt.decode = MakeInputDecode("", "", set);
-    if (!opt.decode)
-        opt.encoding = ParseInputEncoding(a.colorspace);
-    opt.float_coefficients = a.float_coeffs;
-    opt.components = a.components;
-    if (a.components > 0 && (a.float_coeffs || a.layout == "full"))
-        throw Error("--components sets the compact layout's planes; it does not go with --layout full or --float");
-    if (a.float_coeffs && a.layout == "compact")
-        throw Error("--float keeps every coefficient as a float: it goes with --layout full, not compact");
-    opt.layout = !a.layout.empty() ? a.layout : a.float_coeffs ? "full" : "compact";
-    opt.depth = !a.no_depth;
-    opt.blend_width_deg = a.blend_width;
-    opt.force = a.force;
-    if (a.threads > 0)
-        OIIO::attribute("threads", a.threads);
-    const auto t0 = std::chrono::steady_clock::now();
-    FitReport rep;
-    {
-        ProgressBar bar("fit");
-        rep = FitCapture(set, opt, a.output, bar.Fn());
-    }
-    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+void PrintReport(const FitReport& rep, double secs, const std::string& out) {
     std::printf("fitted %zu photos (%dx%d, %s) with HSH order %d (%d terms), lambda %.4g, lambert prior %.4g\n",
                 rep.photos, rep.width, rep.height, rep.encoding.c_str(), rep.order, (rep.order + 1) * (rep.order + 1),
                 rep.lambda, rep.lambert_prior);
@@ -83,41 +52,292 @@ int RunFit(const FitArgs& a) {
     if (rep.depth_min_mm != rep.depth_max_mm)
         std::printf("near field: the light evaluated on the estimated surface, %.1f to %.1f mm about the object point\n",
                     rep.depth_min_mm, rep.depth_max_mm);
-    std::printf("wrote %s\n", a.output.c_str());
+    std::printf("wrote %s\n", out.c_str());
+}
+
+std::string Join(const std::vector<std::string>& v) {
+    std::string s;
+    for (const std::string& a : v)
+        s += (s.empty() ? "" : " ") + a;
+    return s;
+}
+
+std::string HostName() {
+    char h[256] = {};
+    gethostname(h, sizeof h - 1);
+    return h;
+}
+
+std::string JobName() {
+    const char* a = std::getenv("SLURM_ARRAY_JOB_ID");
+    const char* t = std::getenv("SLURM_ARRAY_TASK_ID");
+    const char* j = std::getenv("SLURM_JOB_ID");
+    if (a && t)
+        return std::string("slurm:") + a + "_" + t;
+    if (j)
+        return std::string("slurm:") + j;
+    return "local:" + std::to_string(getpid()) + "@" + HostName();
+}
+
+double PeakRssMiB() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return double(u.ru_maxrss) / 1024.0;  // KiB on Linux
+}
+
+std::string PartPath(const std::string& work, int i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "tile-%04d.part", i);
+    return (fs::path(work) / name).string();
+}
+
+void PhotoSize(const LightSet& set, int& W, int& H) {
+    const std::string first = set.Resolve(set.lights.at(0).file);
+    auto in = OIIO::ImageInput::open(first);
+    if (!in)
+        throw Error(first + ": cannot open: " + OIIO::geterror());
+    W = in->spec().width;
+    H = in->spec().height;
+}
+
+// Memory per job for Slurm's --mem: two bands of samples, two output bands, the decoders' row
+// buffers and the process itself (docs/cluster.md); the fit's peak RSS stays below it.
+size_t JobMemMiB(int W, int H, size_t N, int terms_or_planes) {
+    const FitOptions d;
+    const double band = std::min(double(d.band_bytes), double(N) * W * H * 12.0);
+    const double rows = std::max(16.0, band / (double(N) * W * 12.0));
+    const double out = rows * W * (terms_or_planes + 9) * 4.0;
+    const double decode = double(N) * W * 16 * 3 * 4.0;
+    const double bytes = 2 * band + 2 * out + decode + (384.0 * (1 << 20));
+    return size_t(1.5 * bytes / (1 << 20)) + 1;
+}
+
+// The common start of every job's command line: this fit, with its options.
+std::vector<std::string> JobArgv(const FitCmd& a, int threads) {
+    std::vector<std::string> v = {SelfExe(), "fit", fs::absolute(a.input).string(), "-o",
+                                  fs::absolute(a.output).string()};
+    for (const std::string& s : FitArgv(a.fit))
+        v.push_back(s);
+    if (a.force)
+        v.push_back("--force");
+    v.insert(v.end(), {"--threads", std::to_string(threads)});
+    return v;
+}
+
+// --tiles N: a plan, N tile jobs, an assembly; here or on Slurm. A rerun redoes only what is missing.
+int RunTiled(const FitCmd& a, const LightSet& set, const FitOptions& opt) {
+    const std::string work = fs::absolute(a.output + ".tiles").string();
+    fs::create_directories(fs::path(work) / "logs");
+    const std::string plan = (fs::path(work) / "plan.json").string();
+    const auto t0 = std::chrono::steady_clock::now();
+    const int cores = int(std::max(1u, std::thread::hardware_concurrency()));
+    auto stage_argv = [&](const std::string& stage, int threads) {
+        std::vector<std::string> v = JobArgv(a, threads);
+        v.insert(v.end(), {"--tiles", std::to_string(a.tiles), "--work", work, "--stage", stage});
+        if (a.keep_tiles)
+            v.push_back("--keep-tiles");
+        return v;
+    };
+    if (!a.run.slurm) {
+        const int workers = std::max(1, a.run.local);
+        const int H = FitPlanStage(set, opt, a.output, plan);
+        const auto ranges = TileRows(H, a.tiles);
+        std::vector<Job> jobs;
+        for (size_t i = 0; i < ranges.size(); ++i) {
+            std::vector<std::string> v = stage_argv("tile", std::max(1, cores / workers));
+            v.insert(v.end(), {"--tile", std::to_string(i)});
+            jobs.push_back(Job{"tile " + std::to_string(i), v, (fs::path(work) / "logs" / ("tile-" + std::to_string(i) + ".log")).string()});
+        }
+        const std::vector<int> rc = RunLocal(jobs, workers, "tiles");
+        for (size_t i = 0; i < rc.size(); ++i)
+            if (rc[i] != 0)
+                throw Error(a.output + ": tile " + std::to_string(i) + " failed (exit " + std::to_string(rc[i]) +
+                            "; its log: " + jobs[i].log + "); run the same command again to redo the failed tiles");
+        std::vector<std::string> parts;
+        for (size_t i = 0; i < ranges.size(); ++i)
+            parts.push_back(PartPath(work, int(i)));
+        FitReport rep;
+        {
+            ProgressBar bar("assemble");
+            rep = FitAssembleStage(plan, parts, a.output, a.force, bar.Fn());
+        }
+        if (!a.keep_tiles)
+            fs::remove_all(work);
+        PrintReport(rep, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), a.output);
+        return 0;
+    }
+    // Slurm: the plan job, then the tile array (afterok), then the assembly (afterok). With a
+    // current plan from an earlier run, only the tiles without a part are submitted.
+    const RunnerArgs& r = a.run;
+    int W = 0, H = 0;
+    PhotoSize(set, W, H);
+    const auto ranges = TileRows(H, a.tiles);
+    const size_t mem = JobMemMiB(W, H, set.lights.size(), 3 * 36);
+    const bool have_plan = FitPlanCurrent(set, opt, plan);
+    std::string after;
+    if (!have_plan)
+        after = SubmitSlurm({Job{"plan", stage_argv("plan", r.job_cpus), (fs::path(work) / "logs" / "plan.log").string()}},
+                            r, work, "plan", mem);
+    std::vector<Job> jobs;
+    for (size_t i = 0; i < ranges.size(); ++i) {
+        if (have_plan && TilePartDone(PartPath(work, int(i)), plan, int(i), a.tiles))
+            continue;
+        std::vector<std::string> v = stage_argv("tile", r.job_cpus);
+        v.insert(v.end(), {"--tile", std::to_string(i)});
+        jobs.push_back(Job{"tile " + std::to_string(i), v,
+                           (fs::path(work) / "logs" / ("tile-" + std::to_string(i) + ".log")).string()});
+    }
+    std::vector<std::string> ids;
+    if (!after.empty())
+        ids.push_back(after);
+    if (!jobs.empty()) {
+        after = SubmitSlurm(jobs, r, work, "tiles", mem, after);
+        ids.push_back(after);
+    }
+    std::vector<std::string> asm_argv = stage_argv("assemble", r.job_cpus);
+    asm_argv.push_back("--keep-tiles");  // the log is read here, then the folder removed
+    const std::string log = (fs::path(work) / "logs" / "assemble.log").string();
+    fs::remove(log);
+    ids.push_back(SubmitSlurm({Job{"assemble", asm_argv, log}}, r, work, "assemble", mem, after));
+    std::printf("submitted to Slurm: %s%zu of %zu tiles, the assembly (jobs %s; logs in %s/logs)\n",
+                have_plan ? "" : "the plan, ", jobs.size(), ranges.size(), Join(ids).c_str(), work.c_str());
+    std::fflush(stdout);
+    SlurmWait(ids, "tiles", ranges.size(), [&] {
+        size_t n = 0;
+        for (size_t i = 0; i < ranges.size(); ++i)
+            n += fs::exists(PartPath(work, int(i))) ? 1 : 0;
+        return n;
+    });
+    std::ifstream in(log);
+    std::vector<std::string> lines;
+    for (std::string line; std::getline(in, line);)
+        lines.push_back(line);
+    const bool ok = !lines.empty() && lines.back().rfind("wrote ", 0) == 0 && fs::exists(a.output);
+    if (!ok)
+        throw Error(a.output + ": the Slurm jobs did not finish it (logs in " + work +
+                    "/logs); run the same command again to redo what failed");
+    for (const std::string& l : lines)
+        if (l.find('\r') == std::string::npos)
+            std::printf("%s\n", l.c_str());
+    if (!a.keep_tiles)
+        fs::remove_all(work);
     return 0;
+}
+
+// One stage of a tiled fit, as its job runs it.
+int RunStage(const FitCmd& a, const LightSet& set, const FitOptions& opt) {
+    if (a.work.empty() || a.tiles < 1)
+        throw Error("--stage needs --work DIR and --tiles N");
+    const std::string plan = (fs::path(a.work) / "plan.json").string();
+    if (a.stage == "plan") {
+        FitPlanStage(set, opt, a.output, plan);
+        std::printf("wrote %s\n", plan.c_str());
+        return 0;
+    }
+    if (a.stage == "tile") {
+        const std::string part = PartPath(a.work, a.tile);
+        const bool did = FitTileStage(set, opt, plan, a.tile, a.tiles, part);
+        std::printf("%s %s\n", did ? "wrote" : "kept (already done)", part.c_str());
+        return 0;
+    }
+    const int H = FitPlanStage(set, opt, a.output, plan);  // the plan there (checked, not redone)
+    std::vector<std::string> parts;
+    for (size_t i = 0; i < TileRows(H, a.tiles).size(); ++i)
+        parts.push_back(PartPath(a.work, int(i)));
+    const auto t0 = std::chrono::steady_clock::now();
+    const FitReport rep = FitAssembleStage(plan, parts, a.output, a.force);
+    PrintReport(rep, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), a.output);
+    if (!a.keep_tiles)
+        fs::remove_all(a.work);
+    return 0;
+}
+
+int RunFit(const FitCmd& a) {
+    if (a.output.size() < 5 || a.output.substr(a.output.size() - 5) != ".rexr")
+        throw Error(a.output + ": the output must be a .rexr file");
+    if ((a.run.slurm || a.run.local > 0) && a.tiles < 1 && a.stage.empty())
+        throw Error("--local and --slurm run a tiled fit's jobs: give --tiles N (for many captures: screenlit batch)");
+    if (!a.stage.empty() && a.stage != "plan" && a.stage != "tile" && a.stage != "assemble")
+        throw Error("--stage: expected plan, tile or assemble");
+    const auto t0 = std::chrono::steady_clock::now();
+    BatchRecord rec;
+    if (!a.record.empty()) {  // a batch job: its record beside the output
+        rec.name = fs::path(a.record).stem().string();
+        rec.input = a.input;
+        rec.output = a.output;
+        rec.status = "running";
+        rec.options_hash = TextHash(Join(FitArgv(a.fit)));
+        rec.job = JobName();
+        rec.host = HostName();
+        rec.started = UtcNow();
+        WriteBatchRecord(a.record, rec);
+    }
+    try {
+        const LightSet set = ReadLightSet(a.input);
+        FitOptions opt = MakeFitOptions(a.fit, set);
+        opt.force = a.force;
+        if (a.fit.threads > 0)
+            OIIO::attribute("threads", a.fit.threads);
+        if (!rec.name.empty())
+            rec.inputs_hash = InputsHash(set);
+        if (!a.stage.empty())
+            return RunStage(a, set, opt);
+        if (a.tiles > 0)
+            return RunTiled(a, set, opt);
+        FitReport rep;
+        {
+            ProgressBar bar("fit");
+            rep = FitCapture(set, opt, a.output, bar.Fn());
+        }
+        const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        PrintReport(rep, secs, a.output);
+        if (!rec.name.empty()) {
+            rec.status = "done";
+            rec.finished = UtcNow();
+            rec.wall_s = secs;
+            rec.peak_rss_mib = PeakRssMiB();
+            rec.fit_rmse = rep.rmse;
+            std::error_code ec;
+            rec.bytes = uint64_t(fs::file_size(a.output, ec));
+            rec.width = rep.width;
+            rec.height = rep.height;
+            rec.photos = int(rep.photos);
+            rec.order = rep.order;
+            WriteBatchRecord(a.record, rec);
+        }
+        return 0;
+    } catch (const std::exception& e) {
+        if (!rec.name.empty()) {
+            rec.status = "failed";
+            rec.reason = WithFinalNames(e.what());
+            rec.finished = UtcNow();
+            rec.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            rec.peak_rss_mib = PeakRssMiB();
+            WriteBatchRecord(a.record, rec);
+        }
+        throw;
+    }
 }
 
 }  // namespace
 
 RunFn SetupFit(CLI::App& cmd) {
-    auto a = std::make_shared<FitArgs>();
+    auto a = std::make_shared<FitCmd>();
     cmd.add_option("input", a->input, "capture.json or .lp file (image paths relative to it)")->required();
     cmd.add_option("-o,--output", a->output, "the relightable EXR to write (.rexr)")->required();
-    cmd.add_option("--order", a->order, "HSH order 1-5, or auto (leave-one-out cross-validation)")
-        ->capture_default_str();
-    cmd.add_option("--lambda", a->lambda, "ridge regularisation weight on high orders (default: auto)");
-    cmd.add_option("--lambert-prior", a->lambert_prior,
-                   "weight of the pull towards each pixel's Lambertian lobe (0 = off; default: auto, by leave-one-out error)")
-        ->check(CLI::Range(0.0, 10.0));
-    cmd.add_option("--input-colorspace", a->colorspace,
-                   "decode the photos as sRGB, linear, or a colour space of --ocio-config (default: 8/16-bit "
-                   "sRGB, float linear)");
-    cmd.add_option("--ocio-config", a->ocio_config, "an OCIO config (e.g. from screenlit graycard)");
-    cmd.add_option("--threads", a->threads, "worker threads (default: all cores)")->check(CLI::Range(0, 256));
-    cmd.add_option("--blend-width", a->blend_width, "degrees over which relit blends HSH into Lambert")
-        ->check(CLI::Range(0.0, 90.0))->capture_default_str();
-    cmd.add_option("--layout", a->layout,
-                   "compact: a per-image basis of quantised planes, a few bytes per pixel (the default); full: every "
-                   "coefficient, lossless (archival, research)")
-        ->check(CLI::IsMember({"compact", "full"}));
-    cmd.add_option("--components", a->components,
-                   "compact layout: keep K planes (1-64; more: closer to the full model, larger and slower to open); "
-                   "default: chosen from the signal they would leave out")
-        ->check(CLI::Range(1, 64));
-    cmd.add_flag("--float", a->float_coeffs, "the full layout with float coefficients (default half)");
-    cmd.add_flag("--no-depth", a->no_depth,
-                 "near field: evaluate the light on the plane z = 0, not on the surface estimated from the normals");
+    AddFitOptions(cmd, a->fit);
     cmd.add_flag("--force", a->force, "replace an existing output");
+    cmd.add_option("--tiles", a->tiles,
+                   "split the image into N row ranges fitted as separate jobs (with --local M or --slurm), "
+                   "assembled into the same file a single fit writes")
+        ->check(CLI::Range(1, 4096));
+    AddRunnerOptions(cmd, a->run, false);
+    cmd.add_flag("--keep-tiles", a->keep_tiles, "keep OUT.rexr.tiles/ (the plan, the parts, the logs) after assembly");
+    // What the jobs of --tiles and of `screenlit batch` are started with (docs/cluster.md).
+    cmd.add_option("--stage", a->stage, "a tiled fit's stage: plan, tile or assemble (its jobs)")->group("");
+    cmd.add_option("--tile", a->tile, "the tile of --stage tile")->group("");
+    cmd.add_option("--work", a->work, "the tiles' folder of --stage")->group("");
+    cmd.add_option("--record", a->record, "a batch job's JSON record (status, time, memory, RMSE, hashes)")->group("");
     return [a] { return RunFit(*a); };
 }
 

@@ -28,5 +28,6 @@ RunFn SetupAdapt(CLI::App& cmd);
 RunFn SetupConvert(CLI::App& cmd);
 RunFn SetupCapture(CLI::App& cmd);
 RunFn SetupShape(CLI::App& cmd);
+RunFn SetupBatch(CLI::App& cmd);
 
 }  // namespace screenlit::cli

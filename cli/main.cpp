@@ -38,6 +38,8 @@ const CommandEntry kCommands[] = {
     {"adapt", "adaptive capture: fit, measure, add smaller patches and a higher order until good enough",
      screenlit::cli::SetupAdapt},
     {"shape", "height map (and mesh) from a relightable's normals", screenlit::cli::SetupShape},
+    {"batch", "fit many captures (a folder of outputs, resumable) here or on a Slurm cluster",
+     screenlit::cli::SetupBatch},
     {"bench", "fit and decode times, bytes per pixel, the compact layout's error, relit reads through the OIIO plugin",
      screenlit::cli::SetupBench},
 };

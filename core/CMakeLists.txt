@@ -1,10 +1,12 @@
 # screenlit core: the library every part links (math, geometry, file formats, simulator).
 add_library(screenlit_core STATIC
   src/adapt.cpp
+  src/batch.cpp
   src/capture_config.cpp
   src/convert.cpp
   src/evaluate.cpp
   src/fit.cpp
+  src/fit_plan.cpp
   src/compact_basis.cpp
   src/height_grid.cpp
   src/hsh_fit.cpp

@@ -20,6 +20,7 @@
 #include <numeric>
 
 #include "compact_basis.h"
+#include "fit_plan.h"
 #include "height_grid.h"
 #include "hsh_fit.h"
 #include "model_choice.h"
@@ -332,12 +333,6 @@ CompactChoice BuildCompactLayout(const RexrHeader& hdr, const ModelSample& s, co
 
 // ---- 6. the band pipeline -------------------------------------------------------------------------
 
-struct BandStats {
-    double sq_fit = 0.0;     ///< the file's model against its photos (every 4th row)
-    double sq_full = 0.0;    ///< the full model's (compact layout: its coefficients before encoding)
-    double sq_added = 0.0;   ///< compact: the relit difference between the two at the sampled lights
-};
-
 struct BandFitter {
     const RexrHeader& hdr;
     const LightField& field;
@@ -348,19 +343,15 @@ struct BandFitter {
     double mu;
     std::vector<double> bdef;   // the HSH basis at the default light (the full layout's preview)
 
-    // Fits rows [y0, y0 + rows) of `samples` (a band of every photo) into `band`.
-    void Fit(const std::vector<float>& samples, int y0, int rows, RexrBand& band, BandStats& stats) const {
+    // Fits rows [y0, y0 + rows) of `samples` (a band of every photo) into `band`; each row's
+    // squared residuals into sq[0..rows) (summed later in row order, so that the statistics do
+    // not depend on the bands, the threads or the tiles).
+    void Fit(const std::vector<float>& samples, int y0, int rows, RexrBand& band, RowSq* sq) const {
         const bool compact = enc != nullptr;
         const int K = compact ? enc->model.components : 0;
         band.Resize(y0, rows, W, T, K, compact ? kPartPlanes | kPartNormal | kPartAlbedo | kPartPreview : kPartAll);
         const size_t px = size_t(W) * rows, cols = px * 3;
         Eigen::Map<const RowMatrixF> M(samples.data(), Eigen::Index(N), Eigen::Index(cols));
-        std::atomic<double> sq_fit{0.0}, sq_full{0.0}, sq_added{0.0};
-        auto add = [](std::atomic<double>& a, double v) {
-            double cur = a.load();
-            while (!a.compare_exchange_weak(cur, cur + v)) {
-            }
-        };
         ParallelFor(0, rows, [&](int64_t r) {
             // Per-thread workspaces, kept across rows and bands: fresh multi-megabyte buffers per
             // row cost an mmap, page faults and zeroing each time.
@@ -475,49 +466,77 @@ struct BandFitter {
             }
             if (!compact)
                 l_fit = l_full;
-            add(sq_fit, l_fit);
-            add(sq_full, l_full);
-            add(sq_added, l_added);
+            sq[r] = RowSq{l_fit, l_full, l_added};
         });
         if (compact)
             FinishCompactBand(hdr, band, true);  // every value quantised above: the preview from them
-        stats.sq_fit += sq_fit.load();
-        stats.sq_full += sq_full.load();
-        stats.sq_added += sq_added.load();
     }
 };
 
-// A three-stage pipeline: while band k is fitted, band k+1 is read and decoded and band k-1 is
-// converted and compressed into the file (two sample buffers, two output bands).
-BandStats FitBands(FitInputs& in, const BandFitter& fitter, SampleBuf bufs[2], RexrWriter& writer,
-                   const ProgressFn& progress) {
-    BandStats stats;
+// A three-stage pipeline over rows [ya, yb): while band k is fitted, band k+1 is read and
+// decoded and band k-1 is handed to `sink` (converted and compressed into the file, or into a
+// tile part) — two sample buffers, two output bands. bufs[0] holds the band at ya. Each row's
+// squared residuals go to sq[y − ya].
+using BandSink = std::function<void(const RexrBand& band, const RowSq* sq)>;
+
+void FitBands(FitInputs& in, const BandFitter& fitter, SampleBuf bufs[2], int ya, int yb, std::vector<RowSq>& sq,
+              const BandSink& sink, const ProgressFn& progress) {
+    sq.assign(size_t(yb - ya), RowSq{});
     RexrBand bands[2];
     std::future<void> reading, writing;
     size_t done_rows = 0;
     int k = 0;
-    for (int y0 = 0; y0 < in.H; y0 += in.band_rows, ++k) {
-        const int rows = std::min(in.band_rows, in.H - y0);
+    for (int y0 = ya; y0 < yb; y0 += in.band_rows, ++k) {
+        const int rows = std::min(in.band_rows, yb - y0);
         if (reading.valid())
             reading.get();
         const std::vector<float>& samples = bufs[k % 2].samples;
-        if (y0 + rows < in.H) {
-            const int y1 = y0 + rows, rows1 = std::min(in.band_rows, in.H - y1);
+        if (y0 + rows < yb) {
+            const int y1 = y0 + rows, rows1 = std::min(in.band_rows, yb - y1);
             SampleBuf& nb = bufs[(k + 1) % 2];
             reading = std::async(std::launch::async, [&in, &nb, y1, rows1] { in.ReadBand(nb, y1, rows1); });
         }
         RexrBand& band = bands[k % 2];
-        fitter.Fit(samples, y0, rows, band, stats);
+        RowSq* band_sq = &sq[size_t(y0 - ya)];
+        fitter.Fit(samples, y0, rows, band, band_sq);
         if (writing.valid())
             writing.get();
-        writing = std::async(std::launch::async, [&writer, &band] { writer.WriteBand(band); });
+        writing = std::async(std::launch::async, [&sink, &band, band_sq] { sink(band, band_sq); });
         done_rows += size_t(rows);
         if (progress)
-            progress(done_rows, size_t(in.H));
+            progress(done_rows, size_t(yb - ya));
     }
     if (writing.valid())
         writing.get();
-    return stats;
+}
+
+// Copies rows [from, from + n) of `src` to rows [to, to + n) of `dst` (same width and parts),
+// plane by plane (a band's vectors are planar: [plane][row][x]).
+void CopyRows(const RexrBand& src, int from, RexrBand& dst, int to, int n) {
+    const size_t W = size_t(src.width);
+    for (auto [s, d] : {std::pair{&src.coeff, &dst.coeff}, {&src.planes, &dst.planes}, {&src.normal, &dst.normal},
+                        {&src.albedo, &dst.albedo}, {&src.preview, &dst.preview}}) {
+        if (s->empty())
+            continue;
+        const size_t planes = s->size() / (size_t(src.rows) * W);
+        for (size_t k = 0; k < planes; ++k)
+            std::copy_n(s->begin() + ptrdiff_t((k * size_t(src.rows) + size_t(from)) * W), size_t(n) * W,
+                        d->begin() + ptrdiff_t((k * size_t(dst.rows) + size_t(to)) * W));
+    }
+}
+
+// The fit statistics from every row's squared residuals, summed in row order.
+void AddRowStats(const std::vector<RowSq>& sq, size_t photos, int W, int H, FitReport& rep) {
+    double fit = 0.0, full = 0.0, added = 0.0;
+    for (const RowSq& r : sq) {
+        fit += r.fit;
+        full += r.full;
+        added += r.added;
+    }
+    const double measured = double(photos) * W * double((H + 3) / 4) * 3;
+    rep.rmse = 255.0 * std::sqrt(fit / measured);
+    rep.full_rmse = 255.0 * std::sqrt(full / measured);
+    rep.compact_rmse_added = 255.0 * std::sqrt(added / measured);
 }
 
 RexrHeader MakeHeader(const FitInputs& in, const ModelChoice& choice, const FitOptions& opt) {
@@ -547,32 +566,26 @@ RexrHeader MakeHeader(const FitInputs& in, const ModelChoice& choice, const FitO
     return hdr;
 }
 
-}  // namespace
-
-FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::string& out, const ProgressFn& progress) {
-    // 1. The request and the photos.
-    FitInputs in(set, opt, CheckFitRequest(set, opt, out));
+// Stages 2–5 on the open photos (bufs[0] gets the first band): every choice made once for the
+// whole image, as a plan (fit_plan.h) that tile jobs can share.
+FitPlan MakePlan(FitInputs& in, const FitOptions& opt, SampleBuf& first) {
+    const LightSet& set = in.set;
     const int W = in.W, H = in.H;
     const size_t N = in.N;
-    SampleBuf bufs[2];
-    in.ReadBand(bufs[0], 0, in.band_rows);
-    if (progress)
-        progress(0, size_t(H));
-    FitReport rep;
-    rep.width = W;
-    rep.height = H;
-    rep.photos = N;
-    rep.encoding = in.stack.EncodingName(0);
-    rep.layout = opt.layout;
+    in.ReadBand(first, 0, in.band_rows);
+    FitPlan p;
+    p.photos = N;
+    p.band_rows = in.band_rows;
+    p.encoding = in.stack.EncodingName(0);
+    p.key = FitPlanKey(set, opt, W, H, p.encoding);
 
     // 2. The pixels the choices look at; order, λ and μ by leave-one-out cross-validation.
     const bool depth = set.geometry != nullptr && opt.depth;
-    const ModelSample sample = ReadModelSample(in, depth, bufs[0]);
+    const ModelSample sample = ReadModelSample(in, depth, first);
     const ModelChoice choice = ChooseModel(in.dirs, sample.choice, opt.order, opt.lambda, opt.lambert_prior);
-    rep.order = choice.order;
-    rep.lambda = choice.lambda;
-    rep.lambert_prior = choice.mu;
-    rep.loocv_rmse = choice.loocv * 255.0;
+    p.lambda = choice.lambda;
+    p.mu = choice.mu;
+    p.loocv = choice.loocv;
 
     // 3. Near field: the light at each point of the object, on its estimated surface.
     std::vector<float> heights;
@@ -581,51 +594,273 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
         const double pixel_mm = set.geometry->config.camera.field_width_mm / W;
         for (double z : EstimateHeights(plane, sample.grid, N, sample.gx, sample.gy, W, H, pixel_mm))
             heights.push_back(float(z));
-        rep.depth_min_mm = *std::min_element(heights.begin(), heights.end());
-        rep.depth_max_mm = *std::max_element(heights.begin(), heights.end());
+        p.depth_min_mm = *std::min_element(heights.begin(), heights.end());
+        p.depth_max_mm = *std::max_element(heights.begin(), heights.end());
     }
-    const LightField field(set, W, H, 17, 13, HeightGridFunction(heights, sample.gx, sample.gy, W, H));
-
-    // 4. One projection per node of the light field (one node in the far field).
-    NodeProjections np = BuildNodeProjections(field, choice, N);
-    RexrHeader hdr = MakeHeader(in, choice, opt);
+    p.hdr = MakeHeader(in, choice, opt);
     if (!heights.empty()) {
-        hdr.height_grid_w = sample.gx;
-        hdr.height_grid_h = sample.gy;
-        hdr.height_grid_mm = heights;
+        p.hdr.height_grid_w = sample.gx;
+        p.hdr.height_grid_h = sample.gy;
+        p.hdr.height_grid_mm = heights;
     }
+    const RexrHeader& h = p.hdr;
+    const LightField field(set, W, H, 17, 13,
+                           HeightGridFunction(h.height_grid_mm, h.height_grid_w, h.height_grid_h, W, H));
 
-    // 5. The compact layout's basis, K and steps.
-    std::unique_ptr<CompactChoice> cc;
+    // 4–5. The projections of the light field's nodes; the compact layout's basis, K and steps.
     if (opt.layout == "compact") {
-        cc = std::make_unique<CompactChoice>(BuildCompactLayout(hdr, sample, choice, np, field, N, opt.components));
-        hdr.layout = "compact";
-        hdr.compact = cc->encoder.model;
-        AddCompactEncoder(np, cc->encoder);
-        rep.components = hdr.compact.components;
-        rep.compact_step = hdr.compact.step;
-        rep.noise_sigma = cc->noise_sigma;
-        rep.signal_tail = cc->signal_tail;
-        rep.quant_error = cc->quant_error;
+        const NodeProjections np = BuildNodeProjections(field, choice, N);
+        const CompactChoice cc = BuildCompactLayout(p.hdr, sample, choice, np, field, N, opt.components);
+        p.compact = true;
+        p.hdr.layout = "compact";
+        p.hdr.compact = cc.encoder.model;
+        p.encoder = cc.encoder;
+        p.noise_sigma = cc.noise_sigma;
+        p.signal_tail = cc.signal_tail;
+        p.quant_error = cc.quant_error;
     }
+    return p;
+}
 
-    // 6. The bands. Pixels share a node blend over spans of a row: in the near field at most 64
-    // spans per row (the light changes by well under 0.5° across a span on a 5 cm object at
-    // 30 cm); in the far field 256 pixels, so that a span's samples stay in the L2 cache.
-    BandFitter fitter{hdr, field, np, cc ? &cc->encoder : nullptr, N, W, HshTerms(choice.order),
-                      field.NearField() ? std::max(1, (W + 63) / 64) : std::min(W, 256), choice.mu, {}};
-    fitter.bdef.resize(size_t(fitter.T));
-    HshBasis(choice.order, hdr.default_light, fitter.bdef.data());
-    RexrWriter writer(out, hdr, opt.force);
-    const BandStats st = FitBands(in, fitter, bufs, writer, progress);
-    const double measured = double(N) * W * double((H + 3) / 4) * 3;
-    rep.rmse = 255.0 * std::sqrt(st.sq_fit / measured);
-    rep.full_rmse = 255.0 * std::sqrt(st.sq_full / measured);
-    rep.compact_rmse_added = 255.0 * std::sqrt(st.sq_added / measured);
+// What the band fit needs beyond the plan: the light field on the plan's surface, one
+// projection per node (one node in the far field), the fitter. Built the same way from a plan
+// read back from disk as from the plan just made, so every tile fits as the whole image would.
+struct BandEngine {
+    LightField field;
+    NodeProjections np;
+    std::unique_ptr<BandFitter> fitter;
+
+    BandEngine(const LightSet& set, const FitPlan& p)
+        : field(set, p.hdr.width, p.hdr.height, 17, 13,
+                HeightGridFunction(p.hdr.height_grid_mm, p.hdr.height_grid_w, p.hdr.height_grid_h, p.hdr.width,
+                                   p.hdr.height)) {
+        ModelChoice choice;
+        choice.order = p.hdr.order;
+        choice.lambda = p.lambda;
+        choice.mu = p.mu;
+        choice.loocv = p.loocv;
+        np = BuildNodeProjections(field, choice, p.photos);
+        if (p.compact)
+            AddCompactEncoder(np, p.encoder);
+        // Pixels share a node blend over spans of a row: in the near field at most 64 spans per
+        // row (the light changes by well under 0.5° across a span on a 5 cm object at 30 cm); in
+        // the far field 256 pixels, so that a span's samples stay in the L2 cache.
+        const int W = p.hdr.width;
+        fitter.reset(new BandFitter{p.hdr, field, np, p.compact ? &p.encoder : nullptr, p.photos, W,
+                                    HshTerms(choice.order), field.NearField() ? std::max(1, (W + 63) / 64) : std::min(W, 256),
+                                    choice.mu, {}});
+        fitter->bdef.resize(size_t(fitter->T));
+        HshBasis(choice.order, p.hdr.default_light, fitter->bdef.data());
+    }
+};
+
+void FillReport(const FitPlan& p, FitReport& rep) {
+    rep.width = p.hdr.width;
+    rep.height = p.hdr.height;
+    rep.photos = p.photos;
+    rep.encoding = p.encoding;
+    rep.layout = p.compact ? "compact" : "full";
+    rep.order = p.hdr.order;
+    rep.lambda = p.lambda;
+    rep.lambert_prior = p.mu;
+    rep.loocv_rmse = p.loocv * 255.0;
+    rep.depth_min_mm = p.depth_min_mm;
+    rep.depth_max_mm = p.depth_max_mm;
+    if (p.compact) {
+        rep.components = p.hdr.compact.components;
+        rep.compact_step = p.hdr.compact.step;
+        rep.noise_sigma = p.noise_sigma;
+        rep.signal_tail = p.signal_tail;
+        rep.quant_error = p.quant_error;
+    }
+}
+
+void CheckPlanFits(const FitPlan& p, const FitInputs& in, const FitOptions& opt, const std::string& plan_path) {
+    if (p.key != FitPlanKey(in.set, opt, in.W, in.H, in.stack.EncodingName(0)))
+        throw Error(plan_path + ": made for another capture or other options than " + in.set.source +
+                    " with these (remove the tiles' folder to start again)");
+}
+
+}  // namespace
+
+FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::string& out, const ProgressFn& progress) {
+    FitInputs in(set, opt, CheckFitRequest(set, opt, out));
+    SampleBuf bufs[2];
+    if (progress)
+        progress(0, size_t(in.H));
+    const FitPlan plan = MakePlan(in, opt, bufs[0]);
+    FitReport rep;
+    FillReport(plan, rep);
+    const BandEngine engine(set, plan);
+    // 6. The bands.
+    RexrWriter writer(out, plan.hdr, opt.force);
+    std::vector<RowSq> sq;
+    FitBands(in, *engine.fitter, bufs, 0, in.H, sq, [&writer](const RexrBand& b, const RowSq*) { writer.WriteBand(b); },
+             progress);
+    AddRowStats(sq, in.N, in.W, in.H, rep);
     writer.SetFitRmse(rep.rmse);
     writer.SetCompactRmse(rep.compact_rmse_added);
     writer.Finish();
     return rep;
+}
+
+namespace {
+
+bool PlanCurrent(const FitInputs& in, const FitOptions& opt, const std::string& plan_path) {
+    std::error_code ec;
+    if (!std::filesystem::exists(plan_path, ec))
+        return false;
+    try {
+        return ReadFitPlan(plan_path).key == FitPlanKey(in.set, opt, in.W, in.H, in.stack.EncodingName(0));
+    } catch (const Error&) {
+        return false;
+    }
+}
+
+bool PartDone(const std::string& part, uint64_t id, const RexrHeader& hdr, int y0, int y1) {
+    std::error_code ec;
+    if (!std::filesystem::exists(part, ec))
+        return false;
+    try {
+        const TilePartReader done(part, id, hdr);
+        return done.Y0() == y0 && done.Y1() == y1;
+    } catch (const Error&) {
+        return false;
+    }
+}
+
+std::vector<std::string> PhotoFiles(const LightSet& set) {
+    std::vector<std::string> files;
+    for (const LightSample& l : set.lights)
+        files.push_back(set.Resolve(l.file));
+    return files;
+}
+
+}  // namespace
+
+bool FitPlanCurrent(const LightSet& set, const FitOptions& opt, const std::string& plan) {
+    const FitInputs in(set, opt, PhotoFiles(set));
+    return PlanCurrent(in, opt, plan);
+}
+
+bool TilePartDone(const std::string& part, const std::string& plan_path, int tile, int tiles) {
+    try {
+        const FitPlan plan = ReadFitPlan(plan_path);
+        const auto ranges = TileRows(plan.hdr.height, tiles);
+        if (tile < 0 || size_t(tile) >= ranges.size())
+            return false;
+        return PartDone(part, FitPlanId(plan_path), plan.hdr, ranges[size_t(tile)].first, ranges[size_t(tile)].second);
+    } catch (const Error&) {
+        return false;
+    }
+}
+
+int FitPlanStage(const LightSet& set, const FitOptions& opt, const std::string& out, const std::string& plan_path) {
+    FitInputs in(set, opt, CheckFitRequest(set, opt, out));
+    if (PlanCurrent(in, opt, plan_path))  // a rerun: keep the plan its parts were made with
+        return in.H;
+    SampleBuf first;
+    WriteFitPlan(MakePlan(in, opt, first), plan_path);
+    return in.H;
+}
+
+bool FitTileStage(const LightSet& set, const FitOptions& opt, const std::string& plan_path, int tile, int tiles,
+                  const std::string& part, const ProgressFn& progress) {
+    const std::vector<std::string> files = PhotoFiles(set);
+    FitInputs in(set, opt, files);
+    const FitPlan plan = ReadFitPlan(plan_path);
+    CheckPlanFits(plan, in, opt, plan_path);
+    const std::vector<std::pair<int, int>> ranges = TileRows(in.H, tiles);
+    if (tile < 0 || size_t(tile) >= ranges.size())
+        throw Error(part + ": tile " + std::to_string(tile) + " of " + std::to_string(ranges.size()) +
+                    " (the image has " + std::to_string(in.H) + " rows)");
+    const int y0 = ranges[size_t(tile)].first, y1 = ranges[size_t(tile)].second;
+    RefuseToOverwriteInput(part, files);
+    const uint64_t id = FitPlanId(plan_path);
+    if (PartDone(part, id, plan.hdr, y0, y1))
+        return false;
+    const BandEngine engine(set, plan);
+    SampleBuf bufs[2];
+    in.ReadBand(bufs[0], y0, std::min(in.band_rows, y1 - y0));
+    TilePartWriter writer(part, id, plan.hdr, y0, y1);
+    std::vector<RowSq> sq;
+    FitBands(in, *engine.fitter, bufs, y0, y1, sq, [&writer](const RexrBand& b, const RowSq* r) { writer.Write(b, r); },
+             progress);
+    writer.Finish();
+    return true;
+}
+
+FitReport FitAssembleStage(const std::string& plan_path, const std::vector<std::string>& parts, const std::string& out,
+                           bool force, const ProgressFn& progress) {
+    const FitPlan plan = ReadFitPlan(plan_path);
+    const uint64_t id = FitPlanId(plan_path);
+    FitReport rep;
+    FillReport(plan, rep);
+    const int H = plan.hdr.height;
+    // The parts, in row order, must cover the image exactly once; each is checked before a pixel is written.
+    std::vector<std::unique_ptr<TilePartReader>> readers;
+    for (const std::string& p : parts)
+        readers.push_back(std::make_unique<TilePartReader>(p, id, plan.hdr));
+    std::sort(readers.begin(), readers.end(), [](const auto& a, const auto& b) { return a->Y0() < b->Y0(); });
+    int next = 0;
+    for (size_t i = 0; i < readers.size(); ++i) {
+        if (readers[i]->Y0() != next)
+            throw Error(out + ": the tile parts do not cover rows " + std::to_string(next) + ".." +
+                        std::to_string(readers[i]->Y0()) + " (a tile is missing or two overlap)");
+        next = readers[i]->Y1();
+    }
+    if (next != H)
+        throw Error(out + ": the tile parts end at row " + std::to_string(next) + " of " + std::to_string(H));
+    // The parts' bands regrouped into the single fit's bands (plan.band_rows from row 0).
+    RexrWriter writer(out, plan.hdr, force);
+    std::vector<RowSq> sq, band_sq;
+    RexrBand in_band, out_band;
+    const bool compact = plan.compact;
+    const unsigned parts_mask = compact ? kPartPlanes | kPartNormal | kPartAlbedo | kPartPreview : kPartAll;
+    const int K = compact ? plan.hdr.compact.components : 0, T = plan.hdr.Terms(), W = plan.hdr.width;
+    int filled = 0;
+    auto start_band = [&](int y0) {
+        out_band.Resize(y0, std::min(plan.band_rows, H - y0), W, T, K, parts_mask);
+        filled = 0;
+    };
+    start_band(0);
+    for (auto& r : readers)
+        while (r->Next(in_band, band_sq)) {
+            sq.insert(sq.end(), band_sq.begin(), band_sq.end());
+            for (int taken = 0; taken < in_band.rows;) {
+                const int n = std::min(in_band.rows - taken, out_band.rows - filled);
+                CopyRows(in_band, taken, out_band, filled, n);
+                taken += n;
+                filled += n;
+                if (filled == out_band.rows) {
+                    writer.WriteBand(out_band);
+                    if (progress)
+                        progress(size_t(out_band.y0 + out_band.rows), size_t(H));
+                    if (out_band.y0 + out_band.rows < H)
+                        start_band(out_band.y0 + out_band.rows);
+                }
+            }
+        }
+    AddRowStats(sq, plan.photos, plan.hdr.width, H, rep);
+    writer.SetFitRmse(rep.rmse);
+    writer.SetCompactRmse(rep.compact_rmse_added);
+    writer.Finish();
+    return rep;
+}
+
+std::vector<std::pair<int, int>> TileRows(int height, int tiles) {
+    if (tiles < 1)
+        throw Error("--tiles: expected at least 1, got " + std::to_string(tiles));
+    // Boundaries on multiples of 16 rows (a JPEG's MCU rows decode once), as even as that allows.
+    const int units = (height + 15) / 16;
+    const int n = std::min(tiles, units);
+    std::vector<std::pair<int, int>> r;
+    for (int i = 0; i < n; ++i) {
+        const int a = std::min(height, int(int64_t(units) * i / n) * 16);
+        const int b = i + 1 == n ? height : std::min(height, int(int64_t(units) * (i + 1) / n) * 16);
+        r.emplace_back(a, b);
+    }
+    return r;
 }
 
 }  // namespace screenlit

@@ -6,6 +6,7 @@
 
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "screenlit/light_set.h"
@@ -72,5 +73,29 @@ double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, con
 /// The whole fit, streamed into `out` (.rexr). Throws Error on bad input.
 FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::string& out,
                      const ProgressFn& progress = nullptr);
+
+// A fit split into row ranges, for jobs on other machines (docs/cluster.md): the stages of
+// FitCapture, with what passes between them written to files in a shared folder.
+/// Stage 1: every choice made once for the whole image (order, λ, μ, the depth grid, the
+/// sampled region, the compact layout's basis and steps), written to `plan` (JSON); checks the
+/// request as FitCapture would for `out`. A plan already there for this capture and these
+/// options is kept (its parts stay valid). Returns the image height.
+int FitPlanStage(const LightSet& set, const FitOptions& opt, const std::string& out, const std::string& plan);
+/// Stage 2: the rows of tile `tile` of `tiles` (TileRows) fitted with the plan into the tile part
+/// `part` (written whole or not at all). The plan must have been made for this capture with
+/// these options. Returns false when `part` already holds that tile of that plan (nothing done).
+bool FitTileStage(const LightSet& set, const FitOptions& opt, const std::string& plan, int tile, int tiles,
+                  const std::string& part, const ProgressFn& progress = nullptr);
+/// Whether `plan` exists and was made for this capture with these options.
+bool FitPlanCurrent(const LightSet& set, const FitOptions& opt, const std::string& plan);
+/// Whether `part` holds tile `tile` of `tiles` of that plan (parts appear whole: they are staged).
+bool TilePartDone(const std::string& part, const std::string& plan, int tile, int tiles);
+/// Stage 3: the .rexr from the parts (together covering every row once), equal in every header
+/// value and pixel to FitCapture's of the same capture and options.
+FitReport FitAssembleStage(const std::string& plan, const std::vector<std::string>& parts, const std::string& out,
+                           bool force, const ProgressFn& progress = nullptr);
+/// The row ranges [first, second) of `tiles` tiles over `height` rows: on multiples of 16 rows,
+/// as even as that allows (fewer tiles than asked when the image has fewer 16-row units).
+std::vector<std::pair<int, int>> TileRows(int height, int tiles);
 
 }  // namespace screenlit

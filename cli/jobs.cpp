@@ -1,0 +1,338 @@
+// SPDX-License-Identifier: MIT
+// Running screenlit jobs here or on Slurm (jobs.h).
+#include "jobs.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdlib>
+#include <functional>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "progress.h"
+#include "screenlit/error.h"
+
+extern char** environ;
+
+namespace screenlit::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::vector<char*> CArgv(const std::vector<std::string>& argv) {
+    std::vector<char*> v;
+    for (const std::string& s : argv)
+        v.push_back(const_cast<char*>(s.c_str()));
+    v.push_back(nullptr);
+    return v;
+}
+
+int ExitStatus(int status) {
+    if (WIFEXITED(status))
+        return WEXITSTATUS(status);
+    if (WIFSIGNALED(status))
+        return 128 + WTERMSIG(status);
+    return 1;
+}
+
+// Single-quoted for sh: ' becomes '\''.
+std::string ShellQuote(const std::string& s) {
+    std::string q = "'";
+    for (char c : s)
+        q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    return q + "'";
+}
+
+std::vector<std::string> Lines(const std::string& s) {
+    std::vector<std::string> v;
+    std::istringstream in(s);
+    std::string line;
+    while (std::getline(in, line))
+        if (!line.empty())
+            v.push_back(line);
+    return v;
+}
+
+bool HaveCommand(const char* name) {
+    const char* path = std::getenv("PATH");
+    std::istringstream in(path ? path : "/usr/bin:/bin");
+    std::string dir;
+    while (std::getline(in, dir, ':'))
+        if (!dir.empty() && access((dir + "/" + name).c_str(), X_OK) == 0)
+            return true;
+    return false;
+}
+
+volatile sig_atomic_t g_stop = 0;
+void OnStop(int) { g_stop = 1; }
+
+}  // namespace
+
+std::string SelfExe() {
+    std::error_code ec;
+    const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+    if (ec)
+        throw Error("cannot find the screenlit executable (/proc/self/exe)");
+    return p.string();
+}
+
+int RunCommand(const std::vector<std::string>& argv, std::string* out, bool quiet) {
+    int fd[2] = {-1, -1};
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    if (quiet)
+        posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
+    if (out) {
+        if (pipe(fd) != 0)
+            throw Error("cannot run " + argv[0] + ": no pipe");
+        posix_spawn_file_actions_adddup2(&fa, fd[1], 1);
+        posix_spawn_file_actions_addclose(&fa, fd[0]);
+        posix_spawn_file_actions_addclose(&fa, fd[1]);
+    }
+    pid_t pid = 0;
+    std::vector<char*> args = CArgv(argv);
+    const int rc = posix_spawnp(&pid, argv[0].c_str(), &fa, nullptr, args.data(), environ);
+    posix_spawn_file_actions_destroy(&fa);
+    if (out) {
+        close(fd[1]);
+        if (rc == 0) {
+            char buf[4096];
+            ssize_t n;
+            while ((n = read(fd[0], buf, sizeof buf)) > 0)
+                out->append(buf, size_t(n));
+        }
+        close(fd[0]);
+    }
+    if (rc != 0)
+        return 127;
+    int status = 0;
+    while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+    }
+    return ExitStatus(status);
+}
+
+std::vector<int> RunLocal(const std::vector<Job>& jobs, int workers, const std::string& label) {
+    std::vector<int> result(jobs.size(), -1);
+    std::map<pid_t, size_t> running;
+    size_t next = 0, finished = 0;
+    struct sigaction sa {}, old_int {}, old_term {};
+    sa.sa_handler = OnStop;
+    sigaction(SIGINT, &sa, &old_int);
+    sigaction(SIGTERM, &sa, &old_term);
+    g_stop = 0;
+    ProgressBar bar(label);
+    bar.Update(0, jobs.size());
+    while (finished < jobs.size()) {
+        while (!g_stop && running.size() < size_t(std::max(1, workers)) && next < jobs.size()) {
+            const Job& j = jobs[next];
+            posix_spawn_file_actions_t fa;
+            posix_spawn_file_actions_init(&fa);
+            if (!j.log.empty()) {
+                fs::create_directories(fs::path(j.log).parent_path());
+                posix_spawn_file_actions_addopen(&fa, 1, j.log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+                posix_spawn_file_actions_adddup2(&fa, 1, 2);
+            }
+            pid_t pid = 0;
+            std::vector<char*> args = CArgv(j.argv);
+            const int rc = posix_spawn(&pid, j.argv[0].c_str(), &fa, nullptr, args.data(), environ);
+            posix_spawn_file_actions_destroy(&fa);
+            if (rc != 0) {
+                result[next] = 127;
+                ++finished;
+            } else {
+                running[pid] = next;
+            }
+            ++next;
+        }
+        if (running.empty()) {
+            if (g_stop)
+                break;
+            continue;
+        }
+        int status = 0;
+        const pid_t pid = waitpid(-1, &status, 0);
+        if (pid < 0) {
+            if (errno == EINTR && g_stop)
+                for (const auto& r : running)
+                    kill(r.first, SIGTERM);
+            continue;
+        }
+        auto it = running.find(pid);
+        if (it == running.end())
+            continue;
+        result[it->second] = ExitStatus(status);
+        running.erase(it);
+        ++finished;
+        bar.Update(finished, jobs.size());
+    }
+    sigaction(SIGINT, &old_int, nullptr);
+    sigaction(SIGTERM, &old_term, nullptr);
+    if (g_stop)
+        throw Error(label + ": interrupted; " + std::to_string(finished) + " of " + std::to_string(jobs.size()) +
+                    " jobs ended (run the same command again to do the rest)");
+    return result;
+}
+
+std::string SubmitSlurm(const std::vector<Job>& jobs, const RunnerArgs& r, const std::string& work_dir,
+                        const std::string& name, size_t mem_mib, const std::string& after) {
+    if (!HaveCommand("sbatch"))
+        throw Error("--slurm: sbatch is not on PATH (install Slurm's client, or use --local N)");
+    if (jobs.empty())
+        throw Error("--slurm: internal error: no jobs");
+    fs::create_directories(fs::path(work_dir) / "logs");
+    // One script per submission: task i runs job i, its output appended to the job's log.
+    const std::string stamp = std::to_string(getpid()) + "-" +
+                              std::to_string(std::chrono::system_clock::now().time_since_epoch().count());
+    const fs::path script = fs::path(work_dir) / ("sbatch-" + name + "-" + stamp + ".sh");
+    {
+        std::ofstream s(script);
+        s << "#!/bin/sh\n# screenlit: " << jobs.size() << " jobs (" << name << "), one per array task\n";
+        s << "case \"$SLURM_ARRAY_TASK_ID\" in\n";
+        for (size_t i = 0; i < jobs.size(); ++i) {
+            s << i << ") exec";
+            for (const std::string& a : jobs[i].argv)
+                s << ' ' << ShellQuote(a);
+            if (!jobs[i].log.empty())
+                s << " >>" << ShellQuote(jobs[i].log) << " 2>&1";
+            s << " ;;\n";
+        }
+        s << "esac\necho \"screenlit: no job for array task $SLURM_ARRAY_TASK_ID\" >&2\nexit 2\n";
+        if (!s)
+            throw Error(script.string() + ": cannot write");
+    }
+    std::string array = "--array=0-" + std::to_string(jobs.size() - 1);
+    if (r.max_running > 0)
+        array += "%" + std::to_string(r.max_running);
+    std::vector<std::string> argv = {"sbatch", "--parsable", array, "--job-name=screenlit-" + name,
+                                     "--output=" + (fs::path(work_dir) / "logs" / "slurm-%A_%a.out").string(),
+                                     "--chdir=" + fs::current_path().string(),
+                                     "--cpus-per-task=" + std::to_string(std::max(1, r.job_cpus)),
+                                     "--mem=" + std::to_string(mem_mib) + "M"};
+    if (!r.partition.empty())
+        argv.push_back("--partition=" + r.partition);
+    if (!after.empty())
+        argv.push_back("--dependency=afterok:" + after);
+    for (const std::string& a : r.sbatch_args)
+        argv.push_back(a);
+    argv.push_back(script.string());
+    std::string out;
+    const int rc = RunCommand(argv, &out);
+    const std::vector<std::string> lines = Lines(out);
+    if (rc != 0 || lines.empty())
+        throw Error("sbatch failed (exit " + std::to_string(rc) + ") for " + script.string() +
+                    " (its message is above)");
+    std::string id = lines.back();
+    id = id.substr(0, id.find(';'));  // "jobid;cluster"
+    if (id.empty() || id.find_first_not_of("0123456789") != std::string::npos)
+        throw Error("sbatch: unexpected answer '" + lines.back() + "'");
+    return id;
+}
+
+std::vector<SchedulerState> SlurmStates(const std::vector<std::string>& ids) {
+    std::vector<SchedulerState> v;
+    if (ids.empty() || !HaveCommand("squeue"))
+        return v;
+    std::string list;
+    for (const std::string& id : ids)
+        list += (list.empty() ? "" : ",") + id;
+    std::string out;
+    // One id at a time: squeue fails for a list that holds a job the controller has forgotten.
+    // -r lists every array task on its own line ("7_3").
+    for (const std::string& id : ids)
+        RunCommand({"squeue", "-h", "-r", "-o", "%i|%T|%r", "-j", id}, &out, true);
+    {
+        for (const std::string& line : Lines(out)) {
+            SchedulerState s;
+            std::istringstream in(line);
+            std::getline(in, s.id, '|');
+            std::getline(in, s.state, '|');
+            std::getline(in, s.reason, '|');
+            v.push_back(s);
+        }
+    }
+    std::set<std::string> known;
+    for (const SchedulerState& s : v)
+        known.insert(s.id);
+    // Ended jobs: scontrol keeps them for MinJobAge (300 s by default); sacct where accounting is on.
+    for (const std::string& id : ids) {
+        out.clear();
+        if (RunCommand({"scontrol", "-o", "show", "job", id}, &out, true) != 0)
+            continue;
+        for (const std::string& line : Lines(out)) {
+            auto field = [&](const std::string& key) {
+                const size_t at = line.find(key + "=");
+                if (at == std::string::npos)
+                    return std::string();
+                const size_t b = at + key.size() + 1;
+                return line.substr(b, line.find(' ', b) - b);
+            };
+            SchedulerState s;
+            const std::string task = field("ArrayTaskId");
+            s.id = field("ArrayJobId").empty() ? field("JobId") : field("ArrayJobId") + "_" + task;
+            s.state = field("JobState");
+            s.reason = field("Reason");
+            if (!s.id.empty() && !known.count(s.id) && task.find('[') == std::string::npos &&
+                task.find('-') == std::string::npos) {
+                known.insert(s.id);
+                v.push_back(s);
+            }
+        }
+    }
+    if (HaveCommand("sacct")) {
+        out.clear();
+        if (RunCommand({"sacct", "-n", "-P", "-X", "-o", "JobID,State", "-j", list}, &out, true) == 0)
+            for (const std::string& line : Lines(out)) {
+                SchedulerState s;
+                std::istringstream in(line);
+                std::getline(in, s.id, '|');
+                std::getline(in, s.state, '|');
+                s.state = s.state.substr(0, s.state.find(' '));  // "CANCELLED by 0"
+                if (!s.id.empty() && !known.count(s.id) && s.id.find('[') == std::string::npos) {
+                    known.insert(s.id);
+                    v.push_back(s);
+                }
+            }
+    }
+    return v;
+}
+
+void SlurmWait(const std::vector<std::string>& ids, const std::string& label, size_t total,
+               const std::function<size_t()>& done) {
+    ProgressBar bar(label);
+    for (;;) {
+        // One id at a time: squeue fails (and prints nothing) for a job the controller forgot.
+        std::string out;
+        for (const std::string& id : ids)
+            RunCommand({"squeue", "-h", "-o", "%i|%T|%r", "-j", id}, &out, true);
+        const std::vector<std::string> lines = Lines(out);
+        if (done)
+            bar.Update(std::min(total, done()), total);
+        if (lines.empty())
+            return;
+        std::vector<std::string> stuck;
+        for (const std::string& l : lines)
+            if (l.find("DependencyNeverSatisfied") != std::string::npos)
+                stuck.push_back(l.substr(0, l.find('|')));
+        if (stuck.size() == lines.size()) {
+            for (const std::string& id : stuck)
+                RunCommand({"scancel", id}, nullptr, true);
+            return;
+        }
+        std::this_thread::sleep_for(std::chrono::seconds(1));
+    }
+}
+
+}  // namespace screenlit::cli
