@@ -179,12 +179,16 @@ std::vector<Row> Survey(const std::string& dir) {
     return rows;
 }
 
-int PrintStatus(const std::string& dir, bool as_json) {
+// The table (or JSON) of the folder's captures, or of `only` when given; 0 when all are done.
+int PrintStatus(const std::string& dir, bool as_json, const std::set<std::string>& only = {}) {
     if (!fs::is_directory(dir))
         throw Error(dir + ": no such folder");
     if (!fs::exists(StatePath(dir)))
         throw Error(dir + ": not a batch folder (no .batch/state.json)");
-    const std::vector<Row> rows = Survey(dir);
+    std::vector<Row> rows;
+    for (Row& r : Survey(dir))
+        if (only.empty() || only.count(r.name))
+            rows.push_back(std::move(r));
     std::map<std::string, int> count;
     for (const Row& r : rows)
         ++count[r.status];
@@ -333,7 +337,10 @@ int RunBatch(const BatchArgs& a) {
     } else if (a.run.slurm && !a.run.wait) {
         return refused ? 1 : 0;
     }
-    const int rc = PrintStatus(dir, a.json);
+    std::set<std::string> these;
+    for (const BatchCapture& c : caps)
+        these.insert(c.name);
+    const int rc = PrintStatus(dir, a.json, these);
     return rc != 0 || refused ? 1 : 0;
 }
 

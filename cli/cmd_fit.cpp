@@ -144,6 +144,8 @@ int RunTiled(const FitCmd& a, const LightSet& set, const FitOptions& opt) {
         const auto ranges = TileRows(H, a.tiles);
         std::vector<Job> jobs;
         for (size_t i = 0; i < ranges.size(); ++i) {
+            if (TilePartDone(PartPath(work, int(i)), plan, int(i), a.tiles))
+                continue;  // done by an earlier run
             std::vector<std::string> v = stage_argv("tile", std::max(1, cores / workers));
             v.insert(v.end(), {"--tile", std::to_string(i)});
             jobs.push_back(Job{"tile " + std::to_string(i), v, (fs::path(work) / "logs" / ("tile-" + std::to_string(i) + ".log")).string()});
@@ -151,7 +153,7 @@ int RunTiled(const FitCmd& a, const LightSet& set, const FitOptions& opt) {
         const std::vector<int> rc = RunLocal(jobs, workers, "tiles");
         for (size_t i = 0; i < rc.size(); ++i)
             if (rc[i] != 0)
-                throw Error(a.output + ": tile " + std::to_string(i) + " failed (exit " + std::to_string(rc[i]) +
+                throw Error(a.output + ": " + jobs[i].name + " failed (exit " + std::to_string(rc[i]) +
                             "; its log: " + jobs[i].log + "); run the same command again to redo the failed tiles");
         std::vector<std::string> parts;
         for (size_t i = 0; i < ranges.size(); ++i)

@@ -12,6 +12,7 @@ PACKAGES=(
   libeigen3-dev libjpeg-dev libfftw3-dev libcpp-httplib-dev catch2 nlohmann-json3-dev libcli11-dev
   xvfb x11-apps xdotool netpbm fonts-dejavu-core
   chromium
+  slurm-wlm munge
 )
 # The web capture test drives Chromium from Node (puppeteer-core, fetched by npm into the
 # build tree): Debian's nodejs and npm unless a Node is already there.

@@ -95,6 +95,15 @@ if(SCREENLIT_BUILD_TOOLS)
                      $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
   endforeach()
   set_tests_properties(faults.kill PROPERTIES TIMEOUT 1200)
+  # Many captures and tiled fits: here (--local) and through a real single-node Slurm
+  # (tests/slurm/cluster.sh; .ci/run starts one; skipped, 77, without Slurm and root).
+  foreach(case local slurm errors)
+    add_test(NAME batch.${case}
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_batch.py
+                     $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case}
+                     ${PROJECT_SOURCE_DIR})
+  endforeach()
+  set_tests_properties(batch.slurm PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE TIMEOUT 900)
   # Gray card → OCIO config → calibrated fit, through ociocheck and oiiotool.
   foreach(case card fit sim errors)
     add_test(NAME color.${case}
@@ -116,7 +125,7 @@ if(SCREENLIT_SANITIZE STREQUAL "address" AND SCREENLIT_BUILD_TOOLS)
                   OUTPUT_VARIABLE screenlit_libstdcxx OUTPUT_STRIP_TRAILING_WHITESPACE)
   get_property(screenlit_tests DIRECTORY PROPERTY TESTS)
   foreach(t ${screenlit_tests})
-    if(t MATCHES "^(plugin|adapt|rti|shape|color|faults)\\.")
+    if(t MATCHES "^(plugin|adapt|rti|shape|color|faults|batch)\\.")
       set_property(TEST ${t} APPEND PROPERTY ENVIRONMENT
                    "LD_PRELOAD=${screenlit_libasan}:${screenlit_libstdcxx}" "ASAN_OPTIONS=detect_leaks=0:halt_on_error=1")
     endif()
