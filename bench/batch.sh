@@ -5,7 +5,8 @@
 #    after another (`screenlit fit`, all cores each) against `screenlit batch --local 2`; the
 #    issue's target is a ratio <= 0.6 on two cores.
 # 2. The 12 MP capture of bench/fit_speed.sh, when it is there (WORKDIR/../bench-fit/photos):
-#    one fit against `fit --tiles 4 --local 2`, the two files compared byte for byte.
+#    one fit against `fit --tiles 4 --local 2` (wall, and CPU of all jobs: the issue's target is
+#    <= 1.15x a single fit's), the two files compared byte for byte; and --tiles 16.
 # 3. With SLURM_CONF of a running cluster: the batch through Slurm (--wait), its overhead.
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
@@ -51,14 +52,23 @@ printf "batch --local 2 / sequential, median of %d pairs: %.3f (target <= 0.6)\n
 peak=$(/usr/bin/python3 -c 'import json,glob,sys; r=[json.load(open(f)) for f in glob.glob(sys.argv[1]+"/*.json")]; print("%.0f" % max(x["peakRssMiB"] for x in r))' "$WORK/par")
 echo "batch jobs' largest peak RSS: $peak MiB"
 
+# Wall and CPU seconds (user + system, the command and every process it waited for) of a command.
+timed_cpu() {
+  /usr/bin/python3 -c 'import resource, subprocess, sys, time
+t = time.time(); subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL, check=True)
+r = resource.getrusage(resource.RUSAGE_CHILDREN)
+print("%.2f %.2f" % (time.time() - t, r.ru_utime + r.ru_stime))' "$@"
+}
 BIG="$WORK/../bench-fit/photos/lights.lp"
 if [ -f "$BIG" ]; then
   rm -f "$WORK/big-one.rexr" "$WORK/big-tiled.rexr"
-  t0=$(now); "$SL" fit "$BIG" -o "$WORK/big-one.rexr" > /dev/null; t1=$(now)
-  "$SL" fit "$BIG" -o "$WORK/big-tiled.rexr" --tiles 4 --local 2 > /dev/null; t2=$(now)
+  read -r w1 c1 < <(timed_cpu "$SL" fit "$BIG" -o "$WORK/big-one.rexr")
+  read -r w2 c2 < <(timed_cpu "$SL" fit "$BIG" -o "$WORK/big-tiled.rexr" --tiles 4 --local 2)
   cmp -s "$WORK/big-one.rexr" "$WORK/big-tiled.rexr" && same=yes || same=no
-  printf "12 MP (41 JPEGs): one fit %.1f s, --tiles 4 --local 2 %.1f s (ratio %.2f), byte-equal: %s\n" \
-    "$(calc "$t1 - $t0")" "$(calc "$t2 - $t1")" "$(calc "($t2 - $t1) / ($t1 - $t0)")" "$same"
+  printf "12 MP (41 JPEGs): one fit %.1f s wall, %.1f s CPU; --tiles 4 --local 2 %.1f s wall, %.1f s CPU (all jobs): CPU ratio %.3f (target <= 1.15), byte-equal: %s\n" \
+    "$w1" "$c1" "$w2" "$c2" "$(calc "$c2 / $c1")" "$same"
+  read -r w3 c3 < <(timed_cpu "$SL" fit "$BIG" -o "$WORK/big-tiled.rexr" --tiles 16 --local 2 --force)
+  printf "12 MP --tiles 16 --local 2: %.1f s wall, %.1f s CPU: CPU ratio %.3f\n" "$w3" "$c3" "$(calc "$c3 / $c1")"
 else
   echo "12 MP tiled fit: skipped (run bench/fit_speed.sh first to make $BIG)"
 fi

@@ -220,25 +220,6 @@ int PrintStatus(const std::string& dir, bool as_json, const std::set<std::string
     return count["done"] == int(rows.size()) ? 0 : 1;
 }
 
-size_t MemMiBFor(const LightSet& set) {
-    // As fit's JobMemMiB for the largest layout (order 5, full): the photo's size from its header.
-    const FitOptions d;
-    int W = 0, H = 0;
-    {
-        const std::string first = set.Resolve(set.lights.at(0).file);
-        auto in = OIIO::ImageInput::open(first);
-        if (!in)
-            return 1024;
-        W = in->spec().width;
-        H = in->spec().height;
-    }
-    const size_t N = set.lights.size();
-    const double band = std::min(double(d.band_bytes), double(N) * W * H * 12.0);
-    const double rows = std::max(16.0, band / (double(N) * W * 12.0));
-    const double bytes = 2 * band + 2 * rows * W * (108 + 9) * 4.0 + double(N) * W * 16 * 12.0 + 384.0 * (1 << 20);
-    return size_t(1.5 * bytes / (1 << 20)) + 1;
-}
-
 int RunBatch(const BatchArgs& a) {
     if (!a.status_dir.empty())
         return PrintStatus(a.status_dir, a.json);
@@ -248,6 +229,15 @@ int RunBatch(const BatchArgs& a) {
         throw Error("batch: no captures given");
     const std::vector<BatchCapture> caps = ResolveCaptures(a.captures);
     const std::string dir = fs::absolute(a.out).lexically_normal().string();
+    std::error_code ec;
+    // Never write into a folder of someone else's files: a new or empty folder, or a batch's.
+    if (fs::is_directory(dir, ec) && !fs::is_empty(dir, ec) && !fs::exists(StatePath(dir), ec))
+        throw Error(dir + ": holds files that are not a screenlit batch's (no .batch/state.json): give a new or empty "
+                          "folder");
+    if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
+        throw Error(dir + ": not a folder");
+    if (a.run.slurm)
+        CheckSlurmReachable();  // before anything is written
     fs::create_directories(fs::path(dir) / "logs");
     BatchState st = ReadState(dir);
     for (const BatchCapture& c : caps) {
@@ -262,7 +252,7 @@ int RunBatch(const BatchArgs& a) {
     const int threads = a.fit.threads > 0 ? a.fit.threads : a.run.slurm ? a.run.job_cpus : std::max(1, cores / workers);
     std::vector<Job> jobs;
     std::vector<std::string> names;
-    size_t mem = 512, skipped = 0, refused = 0, running = 0;
+    size_t mem = 512, skipped = 0, refused = 0, running = 0, stale = 0;
     const std::vector<Row> before = Survey(dir);
     std::map<std::string, Row> prev;
     for (const Row& r : before)
@@ -281,21 +271,28 @@ int RunBatch(const BatchArgs& a) {
         try {
             const LightSet set = ReadLightSet(c.manifest);
             hash = InputsHash(set);
-            m = MemMiBFor(set);
+            int W = 0, H = 0;
+            PhotoSize(set, W, H);
+            m = JobMemMiB(W, H, set.lights.size());
         } catch (const Error& e) {
             hash.clear();  // the job reports it in its record
         }
-        std::error_code ec;
         const bool exists = fs::exists(out, ec);
         if (exists && !a.force) {
-            if (p.has_rec && p.rec.status == "done" && p.rec.inputs_hash == hash && p.rec.options_hash == options_hash) {
+            const bool ours = p.has_rec && p.rec.status == "done";
+            if (ours && p.rec.inputs_hash == hash && p.rec.options_hash == options_hash) {
                 ++skipped;
                 continue;
             }
-            std::printf("%s: %s exists but was made from other inputs or options: kept (--force to refit)\n",
-                        c.name.c_str(), out.c_str());
-            ++refused;
-            continue;
+            if (!ours) {  // not a record of ours says what it is: someone else's file
+                std::printf("%s: %s exists without a record of its fit: kept (--force to replace it)\n",
+                            c.name.c_str(), out.c_str());
+                ++refused;
+                continue;
+            }
+            std::printf("%s: %s changed since %s.rexr was fitted: refitting\n", c.name.c_str(),
+                        p.rec.inputs_hash != hash ? "its photos or manifest" : "the fit options", c.name.c_str());
+            ++stale;
         }
         mem = std::max(mem, m);
         std::vector<std::string> argv = {SelfExe(), "fit", c.manifest, "-o", out};
@@ -303,12 +300,13 @@ int RunBatch(const BatchArgs& a) {
             argv.push_back(s);
         argv.insert(argv.end(), {"--threads", std::to_string(threads), "--record", rec_path});
         if (exists)
-            argv.push_back("--force");
+            argv.push_back("--force");  // stale (said above) or --force
         jobs.push_back(Job{c.name, argv, (fs::path(dir) / "logs" / (c.name + ".log")).string()});
         names.push_back(c.name);
     }
-    std::printf("batch: %zu captures: %zu to fit, %zu already done, %zu running or pending, %zu kept\n", caps.size(),
-                jobs.size(), skipped, running, refused);
+    const std::string changed = stale ? " (" + std::to_string(stale) + " of them changed since fitted)" : "";
+    std::printf("batch: %zu captures: %zu to fit%s, %zu already done, %zu running or pending, %zu kept\n", caps.size(),
+                jobs.size(), changed.c_str(), skipped, running, refused);
     std::fflush(stdout);
     if (!jobs.empty()) {
         if (a.run.slurm) {

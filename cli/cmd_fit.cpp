@@ -19,6 +19,7 @@
 #include "screenlit/batch.h"
 #include "screenlit/error.h"
 #include "screenlit/fit.h"
+#include "screenlit/ocio.h"
 #include "screenlit/staged_output.h"
 
 namespace screenlit::cli {
@@ -91,27 +92,6 @@ std::string PartPath(const std::string& work, int i) {
     return (fs::path(work) / name).string();
 }
 
-void PhotoSize(const LightSet& set, int& W, int& H) {
-    const std::string first = set.Resolve(set.lights.at(0).file);
-    auto in = OIIO::ImageInput::open(first);
-    if (!in)
-        throw Error(first + ": cannot open: " + OIIO::geterror());
-    W = in->spec().width;
-    H = in->spec().height;
-}
-
-// Memory per job for Slurm's --mem: two bands of samples, two output bands, the decoders' row
-// buffers and the process itself (docs/cluster.md); the fit's peak RSS stays below it.
-size_t JobMemMiB(int W, int H, size_t N, int terms_or_planes) {
-    const FitOptions d;
-    const double band = std::min(double(d.band_bytes), double(N) * W * H * 12.0);
-    const double rows = std::max(16.0, band / (double(N) * W * 12.0));
-    const double out = rows * W * (terms_or_planes + 9) * 4.0;
-    const double decode = double(N) * W * 16 * 3 * 4.0;
-    const double bytes = 2 * band + 2 * out + decode + (384.0 * (1 << 20));
-    return size_t(1.5 * bytes / (1 << 20)) + 1;
-}
-
 // The common start of every job's command line: this fit, with its options.
 std::vector<std::string> JobArgv(const FitCmd& a, int threads) {
     std::vector<std::string> v = {SelfExe(), "fit", fs::absolute(a.input).string(), "-o",
@@ -126,6 +106,11 @@ std::vector<std::string> JobArgv(const FitCmd& a, int threads) {
 
 // --tiles N: a plan, N tile jobs, an assembly; here or on Slurm. A rerun redoes only what is missing.
 int RunTiled(const FitCmd& a, const LightSet& set, const FitOptions& opt) {
+    std::error_code ec;
+    if (!a.force && fs::exists(a.output, ec))  // before any job is started
+        throw Error(a.output + ": already exists (use --force to replace it)");
+    if (a.run.slurm)
+        CheckSlurmReachable();
     const std::string work = fs::absolute(a.output + ".tiles").string();
     fs::create_directories(fs::path(work) / "logs");
     const std::string plan = (fs::path(work) / "plan.json").string();
@@ -174,7 +159,7 @@ int RunTiled(const FitCmd& a, const LightSet& set, const FitOptions& opt) {
     int W = 0, H = 0;
     PhotoSize(set, W, H);
     const auto ranges = TileRows(H, a.tiles);
-    const size_t mem = JobMemMiB(W, H, set.lights.size(), 3 * 36);
+    const size_t mem = JobMemMiB(W, H, set.lights.size());
     const bool have_plan = FitPlanCurrent(set, opt, plan);
     std::string after;
     if (!have_plan)
@@ -275,6 +260,8 @@ int RunFit(const FitCmd& a) {
         WriteBatchRecord(a.record, rec);
     }
     try {
+        if (!a.fit.ocio_config.empty() || !a.fit.colorspace.empty())
+            MakeInputDecode(a.fit.ocio_config, a.fit.colorspace);  // named colour spaces checked before any file is read
         const LightSet set = ReadLightSet(a.input);
         FitOptions opt = MakeFitOptions(a.fit, set);
         opt.force = a.force;

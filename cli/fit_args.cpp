@@ -2,6 +2,9 @@
 // The options of a fit and of where its jobs run (fit_args.h).
 #include "fit_args.h"
 
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
 #include <cstdio>
 
 #include "screenlit/error.h"
@@ -112,6 +115,24 @@ void AddRunnerOptions(CLI::App& cmd, RunnerArgs& r, bool wait_option) {
         ->needs(slurm);
     if (wait_option)
         cmd.add_flag("--wait", r.wait, "Slurm: wait until every job has ended, then summarise");
+}
+
+void PhotoSize(const LightSet& set, int& W, int& H) {
+    const std::string first = set.Resolve(set.lights.at(0).file);
+    auto in = OIIO::ImageInput::open(first);
+    if (!in)
+        throw Error(first + ": cannot open: " + OIIO::geterror());
+    W = in->spec().width;
+    H = in->spec().height;
+}
+
+size_t JobMemMiB(int W, int H, size_t N) {
+    // Two bands of samples, two output bands of 3·36 + 9 floats per pixel, the JPEG decoders'
+    // 16-row buffers, the process (OpenImageIO and its libraries); times 1.5.
+    const double band = std::min(double(FitOptions{}.band_bytes), double(N) * W * H * 12.0);
+    const double rows = std::max(16.0, band / (double(N) * W * 12.0));
+    const double bytes = 2 * band + 2 * rows * W * (3 * 36 + 9) * 4.0 + double(N) * W * 16 * 12.0 + 384.0 * (1 << 20);
+    return size_t(1.5 * bytes / (1 << 20)) + 1;
 }
 
 }  // namespace screenlit::cli

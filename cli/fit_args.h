@@ -41,4 +41,10 @@ struct RunnerArgs {
 };
 void AddRunnerOptions(CLI::App& cmd, RunnerArgs& r, bool wait_option);
 
+/// The photos' size, from the first photo's header. Throws Error.
+void PhotoSize(const LightSet& set, int& width, int& height);
+/// Memory per fit job (MiB) for Slurm's --mem, for the largest layout (order 5, full):
+/// docs/cluster.md has the formula; the fit's peak RSS stays below it.
+size_t JobMemMiB(int width, int height, size_t photos);
+
 }  // namespace screenlit::cli

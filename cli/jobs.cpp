@@ -89,7 +89,7 @@ std::string SelfExe() {
     return p.string();
 }
 
-int RunCommand(const std::vector<std::string>& argv, std::string* out, bool quiet) {
+int RunCommand(const std::vector<std::string>& argv, std::string* out, bool quiet, bool merge) {
     int fd[2] = {-1, -1};
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
@@ -99,6 +99,8 @@ int RunCommand(const std::vector<std::string>& argv, std::string* out, bool quie
         if (pipe(fd) != 0)
             throw Error("cannot run " + argv[0] + ": no pipe");
         posix_spawn_file_actions_adddup2(&fa, fd[1], 1);
+        if (merge)
+            posix_spawn_file_actions_adddup2(&fa, fd[1], 2);
         posix_spawn_file_actions_addclose(&fa, fd[0]);
         posix_spawn_file_actions_addclose(&fa, fd[1]);
     }
@@ -186,10 +188,33 @@ std::vector<int> RunLocal(const std::vector<Job>& jobs, int workers, const std::
     return result;
 }
 
+namespace {
+
+// The line of a Slurm command's answer that says what went wrong (else its last line).
+std::string ErrorLine(const std::string& out) {
+    const std::vector<std::string> lines = Lines(out);
+    for (const std::string& l : lines)
+        if (l.find("error") != std::string::npos)
+            return l;
+    return lines.empty() ? std::string("no message") : lines.back();
+}
+
+}  // namespace
+
+void CheckSlurmReachable() {
+    if (!HaveCommand("sbatch") || !HaveCommand("squeue"))
+        throw Error("--slurm: Slurm's commands (sbatch, squeue) are not on PATH: install Slurm's client, or run the "
+                    "jobs here with --local N");
+    std::string out;
+    if (RunCommand({"squeue", "-h", "-o", "%i", "-j", "1"}, &out, false, true) != 0 &&
+        out.find("Invalid job id") == std::string::npos)
+        throw Error("--slurm: the Slurm controller does not answer (" + ErrorLine(out) +
+                    "); check slurmctld and SLURM_CONF, or run the jobs here with --local N");
+}
+
 std::string SubmitSlurm(const std::vector<Job>& jobs, const RunnerArgs& r, const std::string& work_dir,
                         const std::string& name, size_t mem_mib, const std::string& after) {
-    if (!HaveCommand("sbatch"))
-        throw Error("--slurm: sbatch is not on PATH (install Slurm's client, or use --local N)");
+    CheckSlurmReachable();
     if (jobs.empty())
         throw Error("--slurm: internal error: no jobs");
     fs::create_directories(fs::path(work_dir) / "logs");
@@ -229,11 +254,10 @@ std::string SubmitSlurm(const std::vector<Job>& jobs, const RunnerArgs& r, const
         argv.push_back(a);
     argv.push_back(script.string());
     std::string out;
-    const int rc = RunCommand(argv, &out);
+    const int rc = RunCommand(argv, &out, false, true);
     const std::vector<std::string> lines = Lines(out);
     if (rc != 0 || lines.empty())
-        throw Error("sbatch failed (exit " + std::to_string(rc) + ") for " + script.string() +
-                    " (its message is above)");
+        throw Error("--slurm: sbatch could not submit " + script.string() + ": " + ErrorLine(out));
     std::string id = lines.back();
     id = id.substr(0, id.find(';'));  // "jobid;cluster"
     if (id.empty() || id.find_first_not_of("0123456789") != std::string::npos)

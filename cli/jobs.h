@@ -21,8 +21,14 @@ struct Job {
 std::string SelfExe();
 
 /// Runs `argv`, its standard output into `out` (stderr passes through); returns its exit status
-/// (128 + signal when killed, 127 when it could not start). `quiet`: its stderr to /dev/null.
-int RunCommand(const std::vector<std::string>& argv, std::string* out = nullptr, bool quiet = false);
+/// (128 + signal when killed, 127 when it could not start). `quiet`: its stderr to /dev/null;
+/// `merge`: its stderr into `out` too.
+int RunCommand(const std::vector<std::string>& argv, std::string* out = nullptr, bool quiet = false,
+               bool merge = false);
+
+/// Throws an Error (one line, naming --local as the alternative) when Slurm's commands are
+/// missing or its controller does not answer.
+void CheckSlurmReachable();
 
 /// Runs the jobs here, `workers` at a time, with a progress bar titled `label`; returns each
 /// job's exit status. SIGINT/SIGTERM stops the workers (their outputs are staged: nothing half-written).

@@ -142,7 +142,7 @@ TEST_CASE("A damaged plan is refused before it sizes anything", "[batch][tiles][
     CHECK_FALSE(std::filesystem::exists(dir / "y.rexr"));
 }
 
-TEST_CASE("Batch captures: files, folders, lists; one name each", "[batch]") {
+TEST_CASE("Batch captures: files, folders, lists, one name each", "[batch]") {
     test::ScratchDir dir;
     namespace fs = std::filesystem;
     fs::create_directories(dir / "a");
@@ -153,12 +153,13 @@ TEST_CASE("Batch captures: files, folders, lists; one name each", "[batch]") {
     std::ofstream(dir / "c/one.lp") << "0\n";
     std::ofstream(dir / "c/two.lp") << "0\n";
     std::ofstream(dir / "list.txt") << "# two captures\na\n\n  b/shoot.lp  \n";
-    const auto caps = ResolveCaptures({"@" + (dir / "list.txt"), dir / "c/one.lp", dir / "a"});
-    REQUIRE(caps.size() == 3);  // a twice: one entry
+    const auto caps = ResolveCaptures({"@" + (dir / "list.txt"), dir / "c/one.lp"});
+    REQUIRE(caps.size() == 3);
     CHECK(caps[0].name == "a");
     CHECK(caps[0].manifest == fs::path(dir / "a/capture.json").lexically_normal().string());
     CHECK(caps[1].name == "shoot");
     CHECK(caps[2].name == "one");
+    CHECK_THROWS_WITH(ResolveCaptures({"@" + (dir / "list.txt"), dir / "a/capture.json"}), Catch::Contains("listed twice"));
     CHECK_THROWS_WITH(ResolveCaptures({dir / "c"}), Catch::Contains("2 .lp files and no capture.json"));
     CHECK_THROWS_WITH(ResolveCaptures({dir / "nope"}), Catch::Contains("no such capture"));
     fs::create_directories(dir / "d/a");
@@ -166,7 +167,7 @@ TEST_CASE("Batch captures: files, folders, lists; one name each", "[batch]") {
     CHECK_THROWS_WITH(ResolveCaptures({dir / "a", dir / "d/a"}), Catch::Contains("has the name 'a'"));
 }
 
-TEST_CASE("Inputs' fingerprint follows the photos' bytes; records round-trip", "[batch]") {
+TEST_CASE("Inputs' fingerprint follows the photos' bytes, records round-trip", "[batch]") {
     test::ScratchDir dir;
     Simulate(dir.Path(), 32, 16, SceneKind::Relief);
     const LightSet set = ReadLightSet(dir / "lights.lp");

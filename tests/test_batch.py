@@ -5,7 +5,8 @@
 local:  4 simulated captures, one broken (a truncated photo), --local 2: the 3 .rexr byte-equal
         to direct `screenlit fit` runs, the broken one failed with its reason in its record and
         in --status (table and --json), exit 1; a rerun submits nothing; a removed output is
-        the only one refitted; a changed photo keeps the old output (said) until --force;
+        the only one refitted; a changed photo or other options refit (and say so); an output
+        without a record (someone else's) kept until --force;
         `fit --tiles 4 --local 2` byte-equal to the single fit, a removed tile part the only
         one redone.
 slurm:  the same against a real Slurm (SLURM_CONF of a running cluster; else, as root, a
@@ -13,8 +14,9 @@ slurm:  the same against a real Slurm (SLURM_CONF of a running cluster; else, as
         the batch through a job array (the scheduler's states in --status), scancel of a running
         job then a rerun that fits only what is missing, a rerun with nothing missing that submits
         nothing, `fit --tiles 4 --slurm` byte-equal to the single fit, a lost part redone alone.
-errors: a missing capture, two captures with one name, --status of a folder that is not a
-        batch's, --tiles without a runner's jobs to run, a damaged tile part: one-line errors.
+errors: a missing capture, two captures with one name, one listed twice, an output folder of
+        someone else's files, --slurm with no Slurm to reach, --status of a folder that is not a
+        batch's, --local without --tiles, a damaged tile part: one-line errors.
 """
 import filecmp
 import glob
@@ -114,16 +116,26 @@ def case_local():
     check("1 to fit, 2 already done" in r.stdout, "local: a removed output is the only one refitted")
     check(all(os.stat(os.path.join(out, n + ".rexr")).st_mtime_ns == stamps[n] for n in ("relief", "stone")),
           "local: finished outputs not rewritten")
-    # A changed photo: the old output kept, said, until --force.
+    # A changed photo: that capture refitted, and said; the others not.
     photo = sorted(glob.glob(caps[2] + "/images/*.png"))[0]
     shutil.copy(sorted(glob.glob(caps[0] + "/images/*.png"))[0], photo)
-    r = run([SL, "batch"] + caps + ["--out", out], ok=False)
-    check(r.returncode == 1 and "stone" in r.stdout and "--force" in r.stdout and
-          os.stat(os.path.join(out, "stone.rexr")).st_mtime_ns == stamps["stone"],
-          "local: changed inputs: the finished output kept and said (--force to refit)")
-    r = run([SL, "batch"] + caps + ["--out", out, "--force"])
-    check("3 to fit" in r.stdout and os.stat(os.path.join(out, "stone.rexr")).st_mtime_ns != stamps["stone"],
-          "local: --force refits")
+    r = run([SL, "batch"] + caps + ["--out", out])
+    check("stone: its photos or manifest changed since stone.rexr was fitted: refitting" in r.stdout and
+          "1 to fit (1 of them changed since fitted)" in r.stdout and
+          os.stat(os.path.join(out, "stone.rexr")).st_mtime_ns != stamps["stone"] and
+          os.stat(os.path.join(out, "relief.rexr")).st_mtime_ns == stamps["relief"],
+          "local: changed inputs: that capture refitted and said so, the others kept")
+    r = run([SL, "batch"] + caps + ["--out", out, "--order", "2"])
+    check("3 to fit (3 of them changed since fitted)" in r.stdout and "the fit options changed" in r.stdout,
+          "local: other fit options: refitted and said so")
+    r = run([SL, "batch"] + caps + ["--out", out, "--order", "2", "--force"])
+    check("3 to fit, 0 already done" in r.stdout, "local: --force refits the done ones too")
+    # An output without a record (someone else's file) is never replaced without --force.
+    shutil.copy(os.path.join(out, "relief.rexr"), os.path.join(out, "orphan.rexr"))
+    orphan = simulate("orphan", "relief")
+    r = run([SL, "batch", orphan, "--out", out], ok=False)
+    check(r.returncode == 1 and "exists without a record of its fit: kept" in r.stdout,
+          "local: an output without a record is kept (--force to replace it)")
     # @list and a folder's manifest; the table names every capture.
     lst = os.path.join(TMP, "list.txt")
     with open(lst, "w") as f:
@@ -225,6 +237,20 @@ def case_errors():
     shutil.copytree(cap, os.path.join(TMP, "b", "relief"))
     r = run([SL, "batch", cap, os.path.join(TMP, "b", "relief"), "--out", os.path.join(TMP, "o")], ok=False)
     check(r.returncode == 1 and "name" in r.stderr and r.stderr.count("\n") == 1, "errors: two captures with one name: " + r.stderr.strip())
+    r = run([SL, "batch", cap, "--out", TMP], ok=False)
+    check(r.returncode == 1 and "not a screenlit batch's" in r.stderr and r.stderr.count("\n") == 1,
+          "errors: an output folder of someone else's files: " + r.stderr.strip())
+    r = run([SL, "batch", cap, cap + "/capture.json", "--out", os.path.join(TMP, "o")], ok=False)
+    check(r.returncode == 1 and "listed twice" in r.stderr, "errors: a capture listed twice: " + r.stderr.strip())
+    env = dict(checks.ENV, SLURM_CONF=os.path.join(TMP, "no-slurm.conf"), PATH=checks.ENV["PATH"] + ":/usr/sbin")
+    r = run([SL, "batch", cap, "--out", os.path.join(TMP, "o3"), "--slurm"], ok=False, env=env)
+    check(r.returncode == 1 and "--local" in r.stderr and r.stderr.count("\n") == 1 and
+          not os.path.exists(os.path.join(TMP, "o3")),
+          "errors: --slurm without a reachable Slurm: " + r.stderr.strip())
+    r = run([SL, "fit", cap + "/capture.json", "-o", os.path.join(TMP, "s.rexr"), "--tiles", "2", "--slurm"],
+            ok=False, env=env)
+    check(r.returncode == 1 and "--local" in r.stderr and r.stderr.count("\n") == 1,
+          "errors: fit --tiles --slurm without a reachable Slurm: " + r.stderr.strip())
     r = run([SL, "batch", "--status", TMP], ok=False)
     check(r.returncode == 1 and "not a batch folder" in r.stderr, "errors: --status of another folder: " + r.stderr.strip())
     r = run([SL, "fit", cap + "/capture.json", "-o", os.path.join(TMP, "x.rexr"), "--local", "2"], ok=False)

@@ -117,6 +117,7 @@ std::vector<BatchCapture> ResolveCaptures(const std::vector<std::string>& args) 
         if (it->second != c.manifest)
             throw Error(c.manifest + ": has the name '" + c.name + "' of " + it->second +
                         " (each capture's output is DIR/NAME.rexr: rename a folder or a manifest)");
+        throw Error(c.manifest + ": listed twice (each capture once, please: it would be fitted once)");
     }
     if (unique.empty())
         throw Error("batch: no captures given");

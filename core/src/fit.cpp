@@ -566,13 +566,15 @@ RexrHeader MakeHeader(const FitInputs& in, const ModelChoice& choice, const FitO
     return hdr;
 }
 
-// Stages 2–5 on the open photos (bufs[0] gets the first band): every choice made once for the
-// whole image, as a plan (fit_plan.h) that tile jobs can share.
+// Stages 2–5 on the open photos: every choice made once for the whole image, as a plan
+// (fit_plan.h) that tile jobs can share. When one band holds the whole image it is read into
+// `first` (the choices read their rows from it; the band fit then starts from it).
 FitPlan MakePlan(FitInputs& in, const FitOptions& opt, SampleBuf& first) {
     const LightSet& set = in.set;
     const int W = in.W, H = in.H;
     const size_t N = in.N;
-    in.ReadBand(first, 0, in.band_rows);
+    if (in.band_rows >= H)
+        in.ReadBand(first, 0, in.band_rows);
     FitPlan p;
     p.photos = N;
     p.band_rows = in.band_rows;
@@ -689,6 +691,8 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     if (progress)
         progress(0, size_t(in.H));
     const FitPlan plan = MakePlan(in, opt, bufs[0]);
+    if (in.band_rows < in.H)
+        in.ReadBand(bufs[0], 0, in.band_rows);
     FitReport rep;
     FillReport(plan, rep);
     const BandEngine engine(set, plan);

@@ -20,7 +20,8 @@ struct BatchCapture {
 /// The captures named by `args`: capture.json or .lp files, folders holding one (capture.json
 /// first, else a single .lp), and "@FILE" lists of such (one per line; blank lines and lines
 /// starting with # skipped; relative to the list's folder). Names are the manifest's stem
-/// (capture.json: its folder's name); two captures with one name are an Error naming both.
+/// (capture.json: its folder's name); two captures with one name, or one capture named twice,
+/// are an Error naming them.
 std::vector<BatchCapture> ResolveCaptures(const std::vector<std::string>& args);
 
 /// A fingerprint (hex) of everything a fit reads: the manifest's bytes, every photo's, the
