@@ -34,7 +34,7 @@ struct BatchArgs {
     std::string out, status_dir;
     FitArgs fit;
     RunnerArgs run;
-    bool force = false, json = false;
+    bool force = false, json = false, worker = false;
 };
 
 std::string Join(const std::vector<std::string>& v) {
@@ -221,6 +221,8 @@ int PrintStatus(const std::string& dir, bool as_json, const std::set<std::string
 }
 
 int RunBatch(const BatchArgs& a) {
+    if (a.worker)
+        return RunJobWorker();
     if (!a.status_dir.empty())
         return PrintStatus(a.status_dir, a.json);
     if (a.out.empty())
@@ -354,6 +356,7 @@ RunFn SetupBatch(CLI::App& cmd) {
     cmd.add_flag("--force", a->force, "refit captures whose output exists");
     AddFitOptions(cmd, a->fit);
     AddRunnerOptions(cmd, a->run, true);
+    cmd.add_flag("--worker", a->worker, "run jobs read from stdin (what --local starts)")->group("");
     return [a] { return RunBatch(*a); };
 }
 

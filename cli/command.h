@@ -15,6 +15,10 @@ namespace screenlit::cli {
 
 using RunFn = std::function<int()>;
 
+/// A whole `screenlit` command line (argv[0] the program), parsed and run as main() runs it:
+/// errors printed as one line, the exit status returned. A local worker runs its jobs with it.
+int RunScreenlit(int argc, char** argv);
+
 RunFn SetupPlan(CLI::App& cmd);
 RunFn SetupSimulate(CLI::App& cmd);
 RunFn SetupFit(CLI::App& cmd);

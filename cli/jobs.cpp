@@ -3,6 +3,7 @@
 #include "jobs.h"
 
 #include <fcntl.h>
+#include <poll.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -20,7 +21,11 @@
 #include <set>
 #include <sstream>
 #include <thread>
+#include <iostream>
 
+#include <nlohmann/json.hpp>
+
+#include "command.h"
 #include "progress.h"
 #include "screenlit/error.h"
 
@@ -126,62 +131,173 @@ int RunCommand(const std::vector<std::string>& argv, std::string* out, bool quie
     return ExitStatus(status);
 }
 
+// ---- local jobs: N worker processes, each running jobs one after another ------------------------
+//
+// A worker is `screenlit batch --worker`: it reads jobs from its stdin, one JSON line each
+// ({"i": index, "argv": [...], "log": path}), runs the command line in its own process
+// (RunScreenlit, as `screenlit` would), its output appended to the job's log, and answers
+// "index status" on its stdout. One process per worker slot, not per job: starting `screenlit`
+// costs ~0.4 s of CPU (loading OpenImageIO's libraries), a third of a small capture's fit. A job
+// that crashes its worker is reported with the signal; a new worker takes the jobs left.
+
+int RunJobWorker() {
+    signal(SIGPIPE, SIG_DFL);
+    const int results = dup(1), err = dup(2);
+    std::string line;
+    while (std::getline(std::cin, line)) {
+        nlohmann::json j;
+        try {
+            j = nlohmann::json::parse(line);
+        } catch (const std::exception& e) {
+            std::fprintf(stderr, "screenlit: worker: a job it cannot read: %s\n", e.what());
+            return 2;
+        }
+        const long index = j.at("i").get<long>();
+        std::vector<std::string> argv = j.at("argv").get<std::vector<std::string>>();
+        const std::string log = j.at("log").get<std::string>();
+        int status = 1;
+        const int fd = log.empty() ? -1 : open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+        if (fd >= 0) {
+            dup2(fd, 1);
+            dup2(fd, 2);
+            close(fd);
+        }
+        {
+            std::vector<char*> args = CArgv(argv);
+            status = RunScreenlit(int(argv.size()), args.data());
+        }
+        std::fflush(stdout);
+        std::cout.flush();
+        std::cerr.flush();
+        dup2(results, 1);
+        dup2(err, 2);
+        const std::string answer = std::to_string(index) + " " + std::to_string(status) + "\n";
+        if (write(1, answer.data(), answer.size()) != ssize_t(answer.size()))
+            return 1;
+    }
+    return 0;
+}
+
 std::vector<int> RunLocal(const std::vector<Job>& jobs, int workers, const std::string& label) {
     std::vector<int> result(jobs.size(), -1);
-    std::map<pid_t, size_t> running;
-    size_t next = 0, finished = 0;
-    struct sigaction sa {}, old_int {}, old_term {};
+    struct Worker {
+        pid_t pid = -1;
+        int to = -1, from = -1;
+        long job = -1;
+        std::string buf;
+    };
+    std::vector<Worker> pool(size_t(std::max(1, std::min<int>(workers, int(jobs.size())))));
+    const std::string self = SelfExe();
+    struct sigaction sa {}, old_int {}, old_term {}, old_pipe {};
     sa.sa_handler = OnStop;
     sigaction(SIGINT, &sa, &old_int);
     sigaction(SIGTERM, &sa, &old_term);
+    struct sigaction ign {};
+    ign.sa_handler = SIG_IGN;
+    sigaction(SIGPIPE, &ign, &old_pipe);  // a worker that died: its pipe's write fails, we read its end
     g_stop = 0;
+    auto start = [&](Worker& w) {
+        int in[2], out[2];
+        if (pipe2(in, O_CLOEXEC) != 0 || pipe2(out, O_CLOEXEC) != 0)
+            throw Error(label + ": cannot start a worker (no pipe)");
+        posix_spawn_file_actions_t fa;
+        posix_spawn_file_actions_init(&fa);
+        posix_spawn_file_actions_adddup2(&fa, in[0], 0);
+        posix_spawn_file_actions_adddup2(&fa, out[1], 1);
+        const std::vector<std::string> argv = {self, "batch", "--worker"};
+        std::vector<char*> args = CArgv(argv);
+        const int rc = posix_spawn(&w.pid, self.c_str(), &fa, nullptr, args.data(), environ);
+        posix_spawn_file_actions_destroy(&fa);
+        close(in[0]);
+        close(out[1]);
+        if (rc != 0)
+            throw Error(label + ": cannot start " + self);
+        w.to = in[1];
+        w.from = out[0];
+        w.job = -1;
+        w.buf.clear();
+    };
+    for (Worker& w : pool)
+        start(w);
+    size_t next = 0, finished = 0;
     ProgressBar bar(label);
     bar.Update(0, jobs.size());
-    while (finished < jobs.size()) {
-        while (!g_stop && running.size() < size_t(std::max(1, workers)) && next < jobs.size()) {
-            const Job& j = jobs[next];
-            posix_spawn_file_actions_t fa;
-            posix_spawn_file_actions_init(&fa);
-            if (!j.log.empty()) {
-                fs::create_directories(fs::path(j.log).parent_path());
-                posix_spawn_file_actions_addopen(&fa, 1, j.log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-                posix_spawn_file_actions_adddup2(&fa, 1, 2);
+    while (finished < jobs.size() && !g_stop) {
+        for (Worker& w : pool)
+            if (w.pid > 0 && w.job < 0 && next < jobs.size()) {
+                const Job& j = jobs[next];
+                if (!j.log.empty())
+                    fs::create_directories(fs::path(j.log).parent_path());
+                const std::string line = nlohmann::json{{"i", next}, {"argv", j.argv}, {"log", j.log}}.dump() + "\n";
+                w.job = long(next++);
+                if (write(w.to, line.data(), line.size()) != ssize_t(line.size())) {
+                    // the worker is gone: its read end tells us below
+                }
             }
-            pid_t pid = 0;
-            std::vector<char*> args = CArgv(j.argv);
-            const int rc = posix_spawn(&pid, j.argv[0].c_str(), &fa, nullptr, args.data(), environ);
-            posix_spawn_file_actions_destroy(&fa);
-            if (rc != 0) {
-                result[next] = 127;
+        std::vector<pollfd> fds;
+        for (const Worker& w : pool)
+            if (w.pid > 0)
+                fds.push_back(pollfd{w.from, POLLIN, 0});
+        if (fds.empty())
+            break;
+        if (poll(fds.data(), fds.size(), -1) < 0)
+            continue;  // EINTR: g_stop is looked at above
+        for (Worker& w : pool) {
+            if (w.pid <= 0)
+                continue;
+            auto f = std::find_if(fds.begin(), fds.end(), [&](const pollfd& p) { return p.fd == w.from; });
+            if (f == fds.end() || !(f->revents & (POLLIN | POLLHUP | POLLERR)))
+                continue;
+            char buf[256];
+            const ssize_t n = read(w.from, buf, sizeof buf);
+            if (n > 0) {
+                w.buf.append(buf, size_t(n));
+                size_t eol;
+                while ((eol = w.buf.find('\n')) != std::string::npos) {
+                    long idx = -1;
+                    int status = 1;
+                    if (std::sscanf(w.buf.substr(0, eol).c_str(), "%ld %d", &idx, &status) == 2 && idx == w.job) {
+                        result[size_t(idx)] = status;
+                        ++finished;
+                        w.job = -1;
+                        bar.Update(finished, jobs.size());
+                    }
+                    w.buf.erase(0, eol + 1);
+                }
+                continue;
+            }
+            // The worker ended: a job it held gets its fate; a new worker takes the rest.
+            int status = 0;
+            while (waitpid(w.pid, &status, 0) < 0 && errno == EINTR) {
+            }
+            close(w.to);
+            close(w.from);
+            w.pid = -1;
+            if (w.job >= 0) {
+                result[size_t(w.job)] = WIFSIGNALED(status) ? 128 + WTERMSIG(status) : std::max(1, ExitStatus(status));
                 ++finished;
-            } else {
-                running[pid] = next;
+                bar.Update(finished, jobs.size());
             }
-            ++next;
+            if (next < jobs.size() && !g_stop)
+                start(w);
         }
-        if (running.empty()) {
-            if (g_stop)
-                break;
-            continue;
-        }
-        int status = 0;
-        const pid_t pid = waitpid(-1, &status, 0);
-        if (pid < 0) {
-            if (errno == EINTR && g_stop)
-                for (const auto& r : running)
-                    kill(r.first, SIGTERM);
-            continue;
-        }
-        auto it = running.find(pid);
-        if (it == running.end())
-            continue;
-        result[it->second] = ExitStatus(status);
-        running.erase(it);
-        ++finished;
-        bar.Update(finished, jobs.size());
     }
+    for (Worker& w : pool)
+        if (w.pid > 0) {
+            if (g_stop)
+                kill(w.pid, SIGTERM);
+            close(w.to);  // EOF: the worker ends
+        }
+    for (Worker& w : pool)
+        if (w.pid > 0) {
+            int status = 0;
+            while (waitpid(w.pid, &status, 0) < 0 && errno == EINTR) {
+            }
+            close(w.from);
+        }
     sigaction(SIGINT, &old_int, nullptr);
     sigaction(SIGTERM, &old_term, nullptr);
+    sigaction(SIGPIPE, &old_pipe, nullptr);
     if (g_stop)
         throw Error(label + ": interrupted; " + std::to_string(finished) + " of " + std::to_string(jobs.size()) +
                     " jobs ended (run the same command again to do the rest)");
@@ -205,6 +321,11 @@ void CheckSlurmReachable() {
     if (!HaveCommand("sbatch") || !HaveCommand("squeue"))
         throw Error("--slurm: Slurm's commands (sbatch, squeue) are not on PATH: install Slurm's client, or run the "
                     "jobs here with --local N");
+    const char* conf = std::getenv("SLURM_CONF");
+    std::error_code ec;
+    if (conf && *conf && !fs::exists(conf, ec))  // Slurm's commands would retry it for a minute
+        throw Error(std::string("--slurm: SLURM_CONF names ") + conf +
+                    ", which does not exist; set it to the cluster's slurm.conf, or run the jobs here with --local N");
     std::string out;
     if (RunCommand({"squeue", "-h", "-o", "%i", "-j", "1"}, &out, false, true) != 0 &&
         out.find("Invalid job id") == std::string::npos)

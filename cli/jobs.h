@@ -30,9 +30,13 @@ int RunCommand(const std::vector<std::string>& argv, std::string* out = nullptr,
 /// missing or its controller does not answer.
 void CheckSlurmReachable();
 
-/// Runs the jobs here, `workers` at a time, with a progress bar titled `label`; returns each
-/// job's exit status. SIGINT/SIGTERM stops the workers (their outputs are staged: nothing half-written).
+/// Runs the jobs here, `workers` at a time (that many worker processes, each running `screenlit`
+/// command lines one after another), with a progress bar titled `label`; returns each job's exit
+/// status (128 + signal for a job that crashed its worker). SIGINT/SIGTERM stops the workers
+/// (their outputs are staged: nothing half-written). Every job's argv[0] is this executable.
 std::vector<int> RunLocal(const std::vector<Job>& jobs, int workers, const std::string& label);
+/// The worker's side (`screenlit batch --worker`): jobs from stdin, statuses to stdout.
+int RunJobWorker();
 
 /// Submits the jobs as one Slurm job array (task i runs jobs[i]) with `mem_mib` per task,
 /// after `after` (a job id whose success it waits for: "afterok"), the script and the

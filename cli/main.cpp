@@ -46,9 +46,7 @@ const CommandEntry kCommands[] = {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-    // An interrupted run removes its temporaries; a file-size limit is an error, not a kill.
-    screenlit::InstallTemporaryCleanup();
+int screenlit::cli::RunScreenlit(int argc, char** argv) {
     CLI::App app{"screenlit — relightable images captured with computer monitors"};
     app.name("screenlit");
     app.set_version_flag("--version", std::string("screenlit ") + SCREENLIT_VERSION);
@@ -86,4 +84,10 @@ int main(int argc, char** argv) {
         }
     }
     return 1;
+}
+
+int main(int argc, char** argv) {
+    // An interrupted run removes its temporaries; a file-size limit is an error, not a kill.
+    screenlit::InstallTemporaryCleanup();
+    return screenlit::cli::RunScreenlit(argc, argv);
 }

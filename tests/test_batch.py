@@ -58,6 +58,19 @@ def captures():
     return caps, broken, direct
 
 
+def big_captures():
+    """Three captures of 640x480 (a fit of a few seconds: long enough to be caught running), one
+    simulated and copied (the simulator is the slow part)."""
+    cfg = json.load(open(CONFIG))
+    cfg["camera"]["resolution_px"] = [640, 480]
+    big_cfg = os.path.join(TMP, "big.json")
+    json.dump(cfg, open(big_cfg, "w"))
+    first = simulate("big0", "relief", big_cfg)
+    for i in (1, 2):
+        shutil.copytree(first, os.path.join(TMP, "big%d" % i))
+    return [os.path.join(TMP, "big%d" % i) for i in range(3)]
+
+
 def status(out):
     r = run([SL, "batch", "--status", out, "--json"], ok=False)
     return {c["name"]: c for c in json.loads(r.stdout)["captures"]}, r.returncode
@@ -145,6 +158,29 @@ def case_local():
     r = run([SL, "batch", "--status", out], ok=False)
     check("relief" in r.stdout and "done" in r.stdout and "failed" in r.stdout, "local: --status table")
     tiles_case(caps[0], ["--local", "2"], "local")
+    # A worker killed while it fits (a crash): that capture reported, the rest fitted by a new worker.
+    big = big_captures()
+    out = os.path.join(TMP, "out-crash")
+    p = subprocess.Popen([SL, "batch"] + big + ["--out", out, "--local", "1"], env=checks.ENV,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    killed = False
+    t0 = time.time()
+    while p.poll() is None and time.time() - t0 < 300 and not killed:
+        try:
+            if json.load(open(os.path.join(out, "big1.json")))["status"] == "running":
+                pid = int(json.load(open(os.path.join(out, "big1.json")))["job"].split(":")[1].split("@")[0])
+                os.kill(pid, 9)
+                killed = True
+        except (OSError, ValueError, KeyError):
+            time.sleep(0.02)
+    so, se = p.communicate()
+    st, rc = status(out)
+    check(killed and p.returncode == 1 and st["big0"]["status"] == "done" and st["big2"]["status"] == "done" and
+          st["big1"]["status"] == "failed" and "killed" in st["big1"]["reason"],
+          "local: a worker killed mid-fit: that capture failed (%s), the others done" % st["big1"]["reason"])
+    r = run([SL, "batch"] + big + ["--out", out, "--local", "1"])
+    check("1 to fit, 2 already done" in r.stdout and not [f for f in os.listdir(out) if ".tmp-" in f],
+          "local: the rerun fits the killed one alone and clears its temporary")
 
 
 def slurm_up(env):
@@ -188,12 +224,8 @@ def slurm_cases():
     check("0 to fit" in r.stdout and glob.glob(out + "/.batch/sbatch-*.sh") == scripts and
           "submitted" not in r.stdout, "slurm: a rerun with nothing missing submits nothing")
 
-    # scancel of a running job: larger captures (768x576), one at a time.
-    cfg = json.load(open(CONFIG))
-    cfg["camera"]["resolution_px"] = [768, 576]
-    big_cfg = os.path.join(TMP, "big.json")
-    json.dump(cfg, open(big_cfg, "w"))
-    big = [simulate("big%d" % i, s, big_cfg) for i, s in enumerate(("relief", "sphere", "stone"))]
+    # scancel of a running job: larger captures, one at a time.
+    big = big_captures()
     out = os.path.join(TMP, "out-cancel")
     r = run([SL, "batch"] + big + ["--out", out, "--slurm", "--max-running", "1"])
     array = r.stdout.split("submitted job array ")[1].split()[0]
@@ -243,6 +275,17 @@ def case_errors():
     r = run([SL, "batch", cap, cap + "/capture.json", "--out", os.path.join(TMP, "o")], ok=False)
     check(r.returncode == 1 and "listed twice" in r.stderr, "errors: a capture listed twice: " + r.stderr.strip())
     env = dict(checks.ENV, SLURM_CONF=os.path.join(TMP, "no-slurm.conf"), PATH=checks.ENV["PATH"] + ":/usr/sbin")
+    if shutil.which("squeue", path=env["PATH"]):
+        # A cluster whose controller is not running (Slurm's client retries for ~20 s).
+        dead = os.path.join(TMP, "dead.conf")
+        with open(dead, "w") as f:
+            f.write("ClusterName=dead\nSlurmctldHost=localhost\nSlurmctldPort=6999\nAuthType=auth/munge\n"
+                    "NodeName=localhost CPUs=1\nPartitionName=p Nodes=ALL Default=YES\n")
+        r = run([SL, "batch", cap, "--out", os.path.join(TMP, "o3"), "--slurm"], ok=False,
+                env=dict(env, SLURM_CONF=dead))
+        check(r.returncode == 1 and "does not answer" in r.stderr and "--local" in r.stderr and
+              r.stderr.count("\n") == 1 and not os.path.exists(os.path.join(TMP, "o3")),
+              "errors: --slurm with its controller down: " + r.stderr.strip())
     r = run([SL, "batch", cap, "--out", os.path.join(TMP, "o3"), "--slurm"], ok=False, env=env)
     check(r.returncode == 1 and "--local" in r.stderr and r.stderr.count("\n") == 1 and
           not os.path.exists(os.path.join(TMP, "o3")),
