@@ -37,13 +37,6 @@ struct BatchArgs {
     bool force = false, json = false, worker = false;
 };
 
-std::string Join(const std::vector<std::string>& v) {
-    std::string s;
-    for (const std::string& a : v)
-        s += (s.empty() ? "" : " ") + a;
-    return s;
-}
-
 // DIR/.batch/state.json: every capture the folder's batches named (name → manifest) and the
 // scheduler job of its last submission (name → "slurm:A_T").
 struct BatchState {
@@ -72,14 +65,7 @@ BatchState ReadState(const std::string& dir) {
 
 void WriteState(const std::string& dir, const BatchState& s) {
     fs::create_directories(fs::path(dir) / ".batch");
-    StagedFile staged(StatePath(dir), true);
-    {
-        std::ofstream out(staged.Path());
-        out << json{{"manifest", s.manifest}, {"job", s.job}}.dump(1) << '\n';
-        if (!out)
-            throw Error(StatePath(dir) + ": cannot write");
-    }
-    staged.Commit();
+    WriteTextFile(StatePath(dir), json{{"manifest", s.manifest}, {"job", s.job}}.dump(1) + "\n");
 }
 
 std::string Record(const std::string& dir, const std::string& name) { return (fs::path(dir) / (name + ".json")).string(); }
@@ -248,7 +234,7 @@ int RunBatch(const BatchArgs& a) {
             throw Error(c.manifest + ": " + dir + " already holds a capture named '" + c.name + "' from " + it->second);
     }
     WriteState(dir, st);
-    const std::string options_hash = TextHash(Join(FitArgv(a.fit)));
+    const std::string options_hash = FitOptionsHash(a.fit);
     const int workers = a.run.slurm ? 0 : std::max(1, a.run.local);
     const int cores = int(std::max(1u, std::thread::hardware_concurrency()));
     const int threads = a.fit.threads > 0 ? a.fit.threads : a.run.slurm ? a.run.job_cpus : std::max(1, cores / workers);

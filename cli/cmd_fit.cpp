@@ -253,7 +253,7 @@ int RunFit(const FitCmd& a) {
         rec.input = a.input;
         rec.output = a.output;
         rec.status = "running";
-        rec.options_hash = TextHash(Join(FitArgv(a.fit)));
+        rec.options_hash = FitOptionsHash(a.fit);
         rec.job = JobName();
         rec.host = HostName();
         rec.started = UtcNow();

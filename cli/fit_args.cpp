@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cstdio>
 
+#include "screenlit/batch.h"
 #include "screenlit/error.h"
 #include "screenlit/ocio.h"
 
@@ -96,6 +97,13 @@ std::vector<std::string> FitArgv(const FitArgs& a) {
     if (a.no_depth)
         v.push_back("--no-depth");
     return v;
+}
+
+std::string FitOptionsHash(const FitArgs& a) {
+    std::string text;
+    for (const std::string& s : FitArgv(a))
+        text += s + ' ';
+    return TextHash(text);
 }
 
 void AddRunnerOptions(CLI::App& cmd, RunnerArgs& r, bool wait_option) {

@@ -28,6 +28,8 @@ FitOptions MakeFitOptions(const FitArgs& a, const LightSet& set);
 /// The options as `screenlit fit` arguments (without --threads), in a fixed order: a job's
 /// command line, and the text whose hash says whether a finished output was made with them.
 std::vector<std::string> FitArgv(const FitArgs& a);
+/// The hash of FitArgv (a batch record's optionsHash).
+std::string FitOptionsHash(const FitArgs& a);
 
 /// Where jobs run: N workers here, or Slurm.
 struct RunnerArgs {

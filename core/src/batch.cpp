@@ -167,15 +167,7 @@ void WriteBatchRecord(const std::string& path, const BatchRecord& r) {
                         {"height", r.height},
                         {"photos", r.photos},
                         {"order", r.order}};
-    StagedFile staged(path, true);
-    {
-        std::ofstream out(staged.Path(), std::ios::binary);
-        out << j.dump(1) << '\n';
-        out.close();
-        if (!out)
-            throw Error(path + ": cannot write");
-    }
-    staged.Commit();
+    WriteTextFile(path, j.dump(1) + "\n");
 }
 
 bool ReadBatchRecord(const std::string& path, BatchRecord& r) {

@@ -133,15 +133,7 @@ void WriteFitPlan(const FitPlan& p, const std::string& path) {
                         {"signalTail", p.signal_tail},
                         {"quantError", p.quant_error}};
     }
-    StagedFile staged(path, true);
-    {
-        std::ofstream out(staged.Path(), std::ios::binary);
-        out << j.dump(1) << '\n';
-        out.close();
-        if (!out)
-            throw Error(path + ": cannot write");
-    }
-    staged.Commit();
+    WriteTextFile(path, j.dump(1) + "\n");
 }
 
 FitPlan ReadFitPlan(const std::string& path) {
@@ -208,13 +200,8 @@ FitPlan ReadFitPlan(const std::string& path) {
 }
 
 uint64_t FitPlanId(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in)
-        throw Error(path + ": cannot open file");
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    const std::string s = ss.str();
-    return HashBytes(s.data(), s.size(), 0x5c7ee111u);
+    const std::vector<uint8_t> bytes = ReadFileBytes(path, uint64_t(64) << 20);  // JsonReader's limit too
+    return HashBytes(bytes.data(), bytes.size(), 0x5c7ee111u);
 }
 
 // ---- tile parts ----------------------------------------------------------------------------------
