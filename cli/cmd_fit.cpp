@@ -227,7 +227,7 @@ int RunStage(const FitCmd& a, const LightSet& set, const FitOptions& opt) {
         std::printf("%s %s\n", did ? "wrote" : "kept (already done)", part.c_str());
         return 0;
     }
-    const int H = FitPlanStage(set, opt, a.output, plan);  // the plan there (checked, not redone)
+    const int H = FitPlanHeight(plan);  // the plan the tiles were fitted with (their parts are stamped with it)
     std::vector<std::string> parts;
     for (size_t i = 0; i < TileRows(H, a.tiles).size(); ++i)
         parts.push_back(PartPath(a.work, int(i)));

@@ -12,7 +12,6 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <functional>
@@ -746,6 +745,8 @@ bool FitPlanCurrent(const LightSet& set, const FitOptions& opt, const std::strin
     const FitInputs in(set, opt, PhotoFiles(set));
     return PlanCurrent(in, opt, plan);
 }
+
+int FitPlanHeight(const std::string& plan) { return ReadFitPlan(plan).hdr.height; }
 
 bool TilePartDone(const std::string& part, const std::string& plan_path, int tile, int tiles) {
     try {

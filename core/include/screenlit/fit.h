@@ -88,6 +88,8 @@ bool FitTileStage(const LightSet& set, const FitOptions& opt, const std::string&
                   const std::string& part, const ProgressFn& progress = nullptr);
 /// Whether `plan` exists and was made for this capture with these options.
 bool FitPlanCurrent(const LightSet& set, const FitOptions& opt, const std::string& plan);
+/// The image height of a plan (its tiles' rows: TileRows). Throws Error.
+int FitPlanHeight(const std::string& plan);
 /// Whether `part` holds tile `tile` of `tiles` of that plan (parts appear whole: they are staged).
 bool TilePartDone(const std::string& part, const std::string& plan, int tile, int tiles);
 /// Stage 3: the .rexr from the parts (together covering every row once), equal in every header
