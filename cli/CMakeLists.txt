@@ -8,6 +8,8 @@ add_executable(screenlit
   fit_args.cpp
   jobs.cpp
   cmd_batch.cpp
+  cmd_lights.cpp
+  lights_args.cpp
   cmd_relight.cpp
   cmd_eval.cpp
   cmd_info.cpp

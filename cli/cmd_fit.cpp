@@ -15,6 +15,7 @@
 #include "command.h"
 #include "fit_args.h"
 #include "jobs.h"
+#include "lights_args.h"
 #include "progress.h"
 #include "screenlit/batch.h"
 #include "screenlit/error.h"
@@ -31,6 +32,7 @@ namespace {
 struct FitCmd {
     std::string input, output;
     FitArgs fit;
+    LightsArgs lights;  // --spheres: the lights from spheres in the photos first
     RunnerArgs run;
     int tiles = 0;
     bool force = false, keep_tiles = false;
@@ -262,7 +264,19 @@ int RunFit(const FitCmd& a) {
     try {
         if (!a.fit.ocio_config.empty() || !a.fit.colorspace.empty())
             MakeInputDecode(a.fit.ocio_config, a.fit.colorspace);  // named colour spaces checked before any file is read
-        const LightSet set = ReadLightSet(a.input);
+        std::string manifest = a.input;
+        if (!a.lights.spheres.empty()) {  // photos and spheres: the lights first, written beside the output
+            if (!a.stage.empty() || a.tiles > 0 || !a.record.empty())
+                throw Error("--spheres: run screenlit lights first, then fit its .lp (a tiled or batch fit reads one manifest)");
+            const std::vector<std::string> photos = CollectPhotos({a.input});
+            const std::string lp = a.output.substr(0, a.output.size() - 5) + ".lights.lp";
+            if (!a.force && fs::exists(lp))
+                throw Error(lp + ": exists (use --force to replace it)");
+            const LightsResult lr = EstimateAndWriteLights(photos, a.lights, lp, "");
+            PrintLightsSummary(lr, photos);
+            manifest = lr.manifest.empty() ? lr.lp : lr.manifest;
+        }
+        const LightSet set = ReadLightSet(manifest);
         FitOptions opt = MakeFitOptions(a.fit, set);
         opt.force = a.force;
         if (a.fit.threads > 0)
@@ -312,9 +326,14 @@ int RunFit(const FitCmd& a) {
 
 RunFn SetupFit(CLI::App& cmd) {
     auto a = std::make_shared<FitCmd>();
-    cmd.add_option("input", a->input, "capture.json or .lp file (image paths relative to it)")->required();
+    cmd.add_option("input", a->input,
+                   "capture.json or .lp file (image paths relative to it); with --spheres, photos (a folder)")
+        ->required();
     cmd.add_option("-o,--output", a->output, "the relightable EXR to write (.rexr)")->required();
     AddFitOptions(cmd, a->fit);
+    AddLightsOptions(cmd, a->lights, "--spheres");
+    for (const char* name : {"--spheres", "--sphere-exact", "--camera", "--sphere-mm", "--intensity-roi", "--drop-bad"})
+        cmd.get_option(name)->group("Lights from spheres (INPUT: photos; screenlit lights)");
     cmd.add_flag("--force", a->force, "replace an existing output");
     cmd.add_option("--tiles", a->tiles,
                    "split the image into N row ranges fitted as separate jobs (with --local M or --slurm), "

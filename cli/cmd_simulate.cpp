@@ -20,13 +20,83 @@ namespace screenlit::cli {
 namespace {
 
 struct SimulateArgs {
-    std::string config, scene = "relief", material = "glossy", out, output, light, photo_format = "exr";
+    std::string dome, config, scene = "relief", material = "glossy", out, output, light, photo_format = "exr";
     double noise = 0.0, ambient = 0.0, specular = 0.35, shininess = 60.0;
     bool quantize = false, force = false;
     uint64_t seed = 1;
 };
 
+// A highlight-RTI rig (spheres on a table, lights nobody measured): the photos as a camera
+// writes them and the truth (lights.lp at the table's origin, lights_truth.json with the
+// positions and the spheres' circles in pixels).
+int RunSimulateDome(const SimulateArgs& a) {
+    if (a.out.empty())
+        throw Error("simulate --dome: give --out DIR");
+    DomeScene s = LoadDomeScene(a.dome);
+    if (a.noise > 0.0)
+        s.noise_sigma = a.noise;
+    s.quantize8 = s.quantize8 || a.quantize || a.photo_format == "png";
+    RefuseToOverwriteInput(a.out, {a.dome});
+    StagedDir dir(a.out, a.force);
+    namespace fs = std::filesystem;
+    fs::create_directories(fs::path(dir.Path()) / "images");
+    const bool png = a.photo_format == "png";
+    nlohmann::json shots = nlohmann::json::array();
+    std::string lp = std::to_string(s.lights.size()) + "\n";
+    {
+        ProgressBar bar("simulate");
+        for (size_t i = 0; i < s.lights.size(); ++i) {
+            char name[64];
+            std::snprintf(name, sizeof name, "images/%03zu.%s", i, png ? "png" : "exr");
+            const Image img = RenderDome(s, s.lights[i], i + 1);
+            if (png)
+                WriteImageSrgb8(dir.Path() + "/" + name, img);
+            else
+                WriteImage(dir.Path() + "/" + name, img, PixelType::Float);
+            const Vec3 d = DomeLightDirection(s.lights[i], Vec3());
+            char line[256];
+            std::snprintf(line, sizeof line, "%s %.9f %.9f %.9f\n", name, d.x, d.y, d.z);
+            lp += line;
+            nlohmann::json shot = {{"file", name}, {"direction", {d.x, d.y, d.z}}};
+            if (s.lights[i].point)
+                shot["position_mm"] = {s.lights[i].vec.x, s.lights[i].vec.y, s.lights[i].vec.z};
+            shots.push_back(shot);
+            bar.Update(i + 1, s.lights.size());
+        }
+    }
+    // The spheres' silhouettes as the camera sees them (orthographic: exact circles).
+    nlohmann::json balls = nlohmann::json::array();
+    const DomeCamera& c = s.camera;
+    for (const DomeBall& b : s.balls) {
+        nlohmann::json jb = {{"center_mm", {b.x_mm, b.y_mm, b.radius_mm}}, {"radius_mm", b.radius_mm},
+                             {"material", b.kind == BallKind::Chrome ? "chrome" : "black"}};
+        if (!c.Perspective()) {
+            const double mm = c.field_width_mm / c.width_px;
+            jb["circle_px"] = {(b.x_mm + c.field_width_mm / 2) / mm, (c.field_width_mm * c.height_px / c.width_px / 2 - b.y_mm) / mm,
+                               b.radius_mm / mm};
+        }
+        balls.push_back(jb);
+    }
+    WriteTextFile(dir.Path() + "/lights.lp", lp);
+    nlohmann::json truth = {{"dome_file", a.dome},
+                            {"camera", {{"resolution", {c.width_px, c.height_px}}, {"distance_mm", c.distance_mm},
+                                        {"focal_mm", c.focal_mm}, {"sensor_mm", c.sensor_mm},
+                                        {"table_width_mm", c.TableWidthMm()}}},
+                            {"spheres", balls},
+                            {"shots", shots}};
+    WriteTextFile(dir.Path() + "/lights_truth.json", truth.dump(2) + "\n");
+    dir.Commit();
+    std::printf("simulated %zu photos of %zu sphere(s) (%dx%d px, %s camera)\n", s.lights.size(), s.balls.size(),
+                c.width_px, c.height_px, c.Perspective() ? "pinhole" : "orthographic");
+    std::printf("wrote %s/{images/, lights.lp, lights_truth.json}\n", a.out.c_str());
+    return 0;
+}
+
 int RunSimulate(const SimulateArgs& a) {
+    if (!a.dome.empty())
+        return RunSimulateDome(a);
+    if (a.config.empty())
+        throw Error("simulate: give --config CFG (a monitor capture) or --dome SPEC (a highlight-RTI rig)");
     if (a.out.empty() == a.output.empty())
         throw Error("simulate: give either --out DIR (a whole capture) or --light x,y,z -o FILE");
     if (!a.output.empty() && a.light.empty())
@@ -113,7 +183,9 @@ int RunSimulate(const SimulateArgs& a) {
 
 RunFn SetupSimulate(CLI::App& cmd) {
     auto a = std::make_shared<SimulateArgs>();
-    cmd.add_option("--config", a->config, "capture configuration (JSON)")->required();
+    cmd.add_option("--config", a->config, "capture configuration (JSON)");
+    cmd.add_option("--dome", a->dome,
+                   "instead: a highlight-RTI rig (JSON: camera, glossy black or chrome spheres, lights; docs/simulator.md)");
     cmd.add_option("--scene", a->scene, "scene: sphere | relief | stone (a rough carved slab with cast shadows) | step (a slab split by a crack, one side lifted by up to 2.5 mm)")->capture_default_str();
     cmd.add_option("--material", a->material, "material: matte | glossy")->capture_default_str();
     cmd.add_option("--out", a->out, "write a whole capture into this folder");

@@ -33,5 +33,6 @@ RunFn SetupConvert(CLI::App& cmd);
 RunFn SetupCapture(CLI::App& cmd);
 RunFn SetupShape(CLI::App& cmd);
 RunFn SetupBatch(CLI::App& cmd);
+RunFn SetupLights(CLI::App& cmd);
 
 }  // namespace screenlit::cli

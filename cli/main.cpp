@@ -25,6 +25,8 @@ const CommandEntry kCommands[] = {
     {"plan", "plan a monitor capture: patterns, capture.json, lights.lp", screenlit::cli::SetupPlan},
     {"simulate", "render a monitor capture (or a distant-light truth image) of a synthetic scene",
      screenlit::cli::SetupSimulate},
+    {"lights", "light directions (and positions) from glossy spheres in the photos: an .lp for highlight RTI",
+     screenlit::cli::SetupLights},
     {"fit", "fit HSH + photometric stereo to a capture and write a relightable EXR (.rexr)", screenlit::cli::SetupFit},
     {"relight", "render a .rexr (or .rti, .ptm, relight web folder) under a light direction", screenlit::cli::SetupRelight},
     {"eval", "RMSE of a .rexr's relit images against held-out photos", screenlit::cli::SetupEval},

@@ -33,6 +33,8 @@ add_library(screenlit_core STATIC
   src/plan.cpp
   src/plot.cpp
   src/simulator.cpp
+  src/dome_sim.cpp
+  src/sphere_lights.cpp
   src/staged_output.cpp
   src/shape.cpp
   src/study.cpp

@@ -14,6 +14,7 @@ add_executable(test_core
   test_ptm_jpeg.cpp
   test_shape.cpp
   test_batch.cpp
+  test_lights.cpp
 )
 target_link_libraries(test_core PRIVATE screenlit::core Catch2::Catch2WithMain screenlit_warnings)
 target_compile_definitions(test_core PRIVATE

@@ -13,22 +13,8 @@ namespace screenlit {
 
 namespace {
 
-// A typo in a key must not silently fall back to a default.
-void CheckKeys(const JsonReader& r, std::initializer_list<const char*> known) {
-    if (!r.Raw().is_object())
-        r.Fail("expected an object");
-    for (auto it = r.Raw().begin(); it != r.Raw().end(); ++it) {
-        if (std::none_of(known.begin(), known.end(), [&](const char* k) { return it.key() == k; })) {
-            std::string list;
-            for (const char* k : known)
-                list += std::string(list.empty() ? "" : ", ") + k;
-            r.Fail("unknown key '" + it.key() + "' (known: " + list + ")");
-        }
-    }
-}
-
 Monitor ParseMonitor(const JsonReader& m) {
-    CheckKeys(m, {"size_mm", "resolution_px", "center_mm", "normal", "up", "white_level",
+    m.CheckKeys({"size_mm", "resolution_px", "center_mm", "normal", "up", "white_level",
                   "display_gamma", "black_level", "profile_exponent", "white_rgb", "name"});
     Monitor mon;
     auto size = m.At("size_mm").Numbers<2>(1.0, 10000.0);
@@ -83,7 +69,7 @@ PixelRect ParseRect(const JsonReader& r, const Monitor& mon) {
 }
 
 void ParsePatches(const JsonReader& p, CaptureConfig& cfg) {
-    CheckKeys(p, {"grid", "list"});
+    p.CheckKeys({"grid", "list"});
     if (p.Has("grid") == p.Has("list"))
         p.Fail("give exactly one of 'grid' or 'list'");
     if (p.Has("list")) {
@@ -92,7 +78,7 @@ void ParsePatches(const JsonReader& p, CaptureConfig& cfg) {
             list.Fail("empty patch list");
         for (size_t i = 0; i < list.Size(); ++i) {
             JsonReader e = list.At(i);
-            CheckKeys(e, {"monitor", "rect_px"});
+            e.CheckKeys({"monitor", "rect_px"});
             PatchSpec ps;
             ps.monitor = e.Int("monitor", 0, 0, int(cfg.monitors.size()) - 1);
             ps.rect = ParseRect(e.At("rect_px"), cfg.monitors[ps.monitor]);
@@ -101,7 +87,7 @@ void ParsePatches(const JsonReader& p, CaptureConfig& cfg) {
         return;
     }
     JsonReader g = p.At("grid");
-    CheckKeys(g, {"rows", "cols", "fill", "size_px", "monitors"});
+    g.CheckKeys({"rows", "cols", "fill", "size_px", "monitors"});
     const int rows = g.At("rows").Int(1, 64), cols = g.At("cols").Int(1, 64);
     const double fill = g.Number("fill", 1.0, 1e-3, 1.0);
     std::vector<int> mons;
@@ -149,7 +135,7 @@ void ParsePatches(const JsonReader& p, CaptureConfig& cfg) {
 CaptureConfig ParseCaptureConfig(const std::string& json_text, const std::string& source) {
     nlohmann::json j = JsonReader::ParseText(json_text, source);
     JsonReader r(j, source);
-    CheckKeys(r, {"name", "monitors", "camera", "patches", "black_frame", "light_model",
+    r.CheckKeys({"name", "monitors", "camera", "patches", "black_frame", "light_model",
                   "photo_extension", "irradiance_unit", "gray_card", "color", "comment"});
     CaptureConfig cfg;
     cfg.source = source;
@@ -162,7 +148,7 @@ CaptureConfig ParseCaptureConfig(const std::string& json_text, const std::string
         cfg.monitors.push_back(ParseMonitor(mons.At(i)));
     if (r.Has("camera")) {
         JsonReader c = r.At("camera");
-        CheckKeys(c, {"position_mm", "resolution_px", "field_width_mm"});
+        c.CheckKeys({"position_mm", "resolution_px", "field_width_mm"});
         if (c.Has("position_mm")) {
             cfg.camera.position_mm = c.At("position_mm").Vector3();
             if (cfg.camera.position_mm.z <= 0.0)
@@ -192,7 +178,7 @@ CaptureConfig ParseCaptureConfig(const std::string& json_text, const std::string
     cfg.irradiance_unit = r.Number("irradiance_unit", 0.0, 1e-12, 1e6);
     if (r.Has("gray_card")) {
         JsonReader g = r.At("gray_card");
-        CheckKeys(g, {"roi_px", "reflectance"});
+        g.CheckKeys({"roi_px", "reflectance"});
         auto a = g.At("roi_px").Numbers<4>(0, 16384);
         for (int k = 0; k < 4; ++k) {
             cfg.gray_card.roi[k] = int(a[k]);
@@ -209,7 +195,7 @@ CaptureConfig ParseCaptureConfig(const std::string& json_text, const std::string
     }
     if (r.Has("color")) {
         JsonReader c = r.At("color");
-        CheckKeys(c, {"ocio_config", "input_colorspace"});
+        c.CheckKeys({"ocio_config", "input_colorspace"});
         cfg.color.ocio_config = c.String("ocio_config", "");
         cfg.color.input_colorspace = c.String("input_colorspace", "");
         if (cfg.color.input_colorspace.empty())

@@ -83,6 +83,8 @@ std::string FitPlanKey(const LightSet& set, const FitOptions& opt, int width, in
         for (const Quad& q : set.geometry->corners_mm)
             for (const Vec3& c : q)
                 h = HashBytes(&c, sizeof c, h);
+        for (const Vec3& x : set.geometry->point_mm)
+            h = HashBytes(&x, sizeof x, h);
     }
     char hex[17];
     std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));

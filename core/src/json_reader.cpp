@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: MIT
 #include "json_reader.h"
 
+#include <algorithm>
+
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -102,6 +104,19 @@ std::string JsonReader::String() const {
 Vec3 JsonReader::Vector3() const {
     auto a = Numbers<3>(-1e9, 1e9);
     return {a[0], a[1], a[2]};
+}
+
+void JsonReader::CheckKeys(std::initializer_list<const char*> known) const {
+    if (!m_j.is_object())
+        Fail("expected an object");
+    for (auto it = m_j.begin(); it != m_j.end(); ++it) {
+        if (std::none_of(known.begin(), known.end(), [&](const char* k) { return it.key() == k; })) {
+            std::string list;
+            for (const char* k : known)
+                list += std::string(list.empty() ? "" : ", ") + k;
+            Fail("unknown key '" + it.key() + "' (known: " + list + ")");
+        }
+    }
 }
 
 }  // namespace screenlit

@@ -5,6 +5,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <initializer_list>
 #include <string>
 
 #include "screenlit/error.h"
@@ -51,6 +52,10 @@ public:
     std::string String(const char* key, const std::string& def) const {
         return Has(key) ? At(key).String() : def;
     }
+
+    /// Error on a member not in `known` (a typo must not silently fall back to a default),
+    /// or when this is not an object.
+    void CheckKeys(std::initializer_list<const char*> known) const;
 
     [[noreturn]] void Fail(const std::string& problem) const;
     const std::string& Path() const { return m_path; }

@@ -39,6 +39,10 @@ Vec3 LightVectorAt(const LightSet& set, size_t i, Vec3 p) {
     const LightGeometry* g = set.geometry.get();
     if (!g)
         return set.lights.at(i).direction;
+    if (!g->point_mm.empty()) {  // an isotropic point: direction and 1/d² about the origin's
+        const Vec3 x = g->point_mm.at(i), s = x - p;
+        return Normalize(Normalize(s) + (set.lights[i].direction - Normalize(x))) * (Dot(x, x) / Dot(s, s));
+    }
     const Monitor& mon = g->config.monitors[size_t(g->monitor.at(i))];
     const Vec3 s0 = PatchLightVector(mon, g->corners_mm[i], Vec3(), g->config.light_model);
     const double len0 = Length(s0);

@@ -173,6 +173,28 @@ LightSet ReadCaptureJson(const std::string& path) {
         }
         set.geometry = g;
     }
+    // Point lights (screenlit lights with positions): every shot's position and the camera.
+    bool points = !set.geometry && r.Has("camera");
+    for (size_t i = 0; points && i < shots.Size(); ++i)
+        points = shots.At(i).At("light").Has("position_mm");
+    if (points) {
+        auto g = std::make_shared<LightGeometry>();
+        JsonReader c = r.At("camera");
+        auto res = c.At("resolution").Numbers<2>(1, 1 << 20);
+        g->config.camera.width_px = int(res[0]);
+        g->config.camera.height_px = int(res[1]);
+        g->config.camera.field_width_mm = c.At("field_width_mm").Number(0.01, 1e6);
+        g->config.camera.position_mm = c.At("position_mm").Vector3();
+        g->config.source = path;
+        for (size_t i = 0; i < shots.Size(); ++i) {
+            JsonReader p = shots.At(i).At("light").At("position_mm");
+            const Vec3 x = p.Vector3();
+            if (!IsFinite(x) || x.z <= 0.0 || Length(x) > 1e6)
+                p.Fail("a light above the table (z > 0) and within 1 km expected");
+            g->point_mm.push_back(x);
+        }
+        set.geometry = g;
+    }
     return set;
 }
 
@@ -184,10 +206,13 @@ LightSet SubsetLights(const LightSet& set, const std::vector<size_t>& idx) {
         g = std::make_shared<LightGeometry>(*set.geometry);
         g->monitor.clear();
         g->corners_mm.clear();
+        g->point_mm.clear();
     }
     for (size_t i : idx) {
         out.lights.push_back(set.lights.at(i));
-        if (g) {
+        if (g && !set.geometry->point_mm.empty()) {
+            g->point_mm.push_back(set.geometry->point_mm.at(i));
+        } else if (g) {
             g->monitor.push_back(set.geometry->monitor.at(i));
             g->corners_mm.push_back(set.geometry->corners_mm.at(i));
         }

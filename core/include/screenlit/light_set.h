@@ -25,6 +25,9 @@ struct LightGeometry {
     double irradiance_unit = 1.0; ///< S/π of intensity 1
     std::vector<int> monitor;     ///< per light
     std::vector<Quad> corners_mm; ///< per light: the lit patch
+    /// Point lights instead of patches (a manifest of `screenlit lights` with positions, whose
+    /// config has the camera only): per light its position, isotropic, 1/d² fall-off.
+    std::vector<Vec3> point_mm;
 };
 
 struct LightSet {

@@ -124,3 +124,66 @@ private:
 };
 
 }  // namespace screenlit
+
+// ---------------------------------------------------------------------------------------
+// A highlight-RTI rig (docs/simulator.md): lights nobody measured, glossy spheres in the
+// frame. A table (the plane z = 0, matte, faintly textured, with an optional white label)
+// seen by an orthographic or a pinhole camera looking straight down from distance_mm;
+// spheres resting on the table, glossy black (diffuse 0.03 plus a sharp normalised
+// Blinn–Phong lobe) or chrome (a mirror of the light's disc, a static lamp and a dim room);
+// a distant or a point light (isotropic, 1/d²); cast shadows of the spheres on the table;
+// 4×4 samples per pixel on the spheres; noise, clipping at 1 and 8-bit quantisation like a
+// camera. Light vectors and positions use the object frame: x right, y up, z towards the
+// camera, the origin on the table under the image centre.
+namespace screenlit {
+
+enum class BallKind { Black, Chrome };
+
+struct DomeBall {
+    double x_mm = 0, y_mm = 0, radius_mm = 12.5;  ///< resting on the table: centre at z = radius
+    BallKind kind = BallKind::Black;
+    double shininess = 500.0;                    ///< black: the lobe's exponent
+};
+
+struct DomeCamera {
+    int width_px = 640, height_px = 480;
+    double distance_mm = 600.0;     ///< camera height above the table
+    double focal_mm = 0.0;          ///< 0 = orthographic
+    double sensor_mm = 36.0;        ///< sensor width (perspective)
+    double field_width_mm = 200.0;  ///< orthographic: the table width seen
+    bool Perspective() const { return focal_mm > 0.0; }
+    /// The table width the image spans (perspective: at the table).
+    double TableWidthMm() const { return Perspective() ? sensor_mm * distance_mm / focal_mm : field_width_mm; }
+};
+
+struct DomeLight {
+    Vec3 vec{0, 0, 1};          ///< distant: direction; point: position (mm)
+    bool point = false;
+    double intensity = 1.0;     ///< irradiance (normal incidence) it gives at the origin
+};
+
+struct DomeScene {
+    DomeCamera camera;
+    std::vector<DomeBall> balls;
+    bool label = false;                ///< a white matte card on the table
+    double label_mm[4] = {0, 0, 0, 0}; ///< x, y (centre), w, h
+    bool lamp = true;                  ///< a static bright lamp the chrome mirrors in every photo
+    Vec3 lamp_direction{0.35, 0.55, 0.76};
+    double source_deg = 1.0;           ///< the light's angular radius as the chrome sees it (distant)
+    double source_mm = 10.0;           ///< the light's radius (point lights)
+    double gain = 1.0;                 ///< exposure: values above 1 clip
+    double noise_sigma = 0.0;
+    bool quantize8 = false;
+    uint64_t seed = 1;
+    std::vector<DomeLight> lights;
+};
+
+/// Reads a rig description (docs/simulator.md, "highlight RTI"): camera, spheres, label,
+/// lights (explicit, or generated: count, zenith range, distance). Error naming the file.
+DomeScene LoadDomeScene(const std::string& path);
+/// The photo under `light` (linear RGB, clipped to [0, 1]); `stream` seeds its noise.
+Image RenderDome(const DomeScene& scene, const DomeLight& light, uint64_t stream);
+/// The light's direction seen from a point of the object frame.
+Vec3 DomeLightDirection(const DomeLight& light, Vec3 point_mm);
+
+}  // namespace screenlit

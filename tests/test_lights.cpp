@@ -1,0 +1,203 @@
+// SPDX-License-Identifier: MIT
+// Light directions from spheres in the photos, against the highlight-RTI simulator's truth.
+// Targets (issue "Lights from the photos"): one sphere of radius >= 40 px, lights 10-80°
+// zenith, noise and clipped highlights: median error <= 0.5°, worst <= 1.5°; two spheres
+// and a pinhole camera: light positions within 3 % of their distance.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "screenlit/error.h"
+#include "screenlit/image_io.h"
+#include "screenlit/simulator.h"
+#include "screenlit/sphere_lights.h"
+#include "test_util.h"
+
+using namespace screenlit;
+using Catch::Matchers::Contains;
+
+namespace {
+
+std::vector<std::string> RenderAll(const DomeScene& s, const test::ScratchDir& dir, const std::string& prefix = "img") {
+    std::vector<std::string> files;
+    for (size_t i = 0; i < s.lights.size(); ++i) {
+        char name[64];
+        std::snprintf(name, sizeof name, "%s_%03zu.png", prefix.c_str(), i);
+        files.push_back(dir / name);
+        WriteImageSrgb8(files.back(), RenderDome(s, s.lights[i], i + 1));
+    }
+    return files;
+}
+
+std::vector<DomeLight> Spiral(int n, double zmin, double zmax, double dist) {
+    std::vector<DomeLight> out;
+    for (int i = 0; i < n; ++i) {
+        const double th = (zmin + (zmax - zmin) * (i + 0.5) / n) * kPi / 180, ph = i * 2.399963229728653;
+        const Vec3 d(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
+        out.push_back({dist > 0 ? d * dist : d, dist > 0, 1.0});
+    }
+    return out;
+}
+
+struct Errors {
+    double median = 0, worst = 0;
+};
+
+Errors DirectionErrors(const SphereLightsResult& r, const DomeScene& s, Vec3 at) {
+    std::vector<double> e;
+    for (size_t i = 0; i < s.lights.size(); ++i)
+        e.push_back(AngleDeg(r.directions[i], DomeLightDirection(s.lights[i], at)));
+    std::sort(e.begin(), e.end());
+    return {e[e.size() / 2], e.back()};
+}
+
+DomeScene OrthoScene(BallKind kind) {
+    DomeScene s;
+    s.camera.width_px = 400;
+    s.camera.height_px = 300;
+    s.camera.field_width_mm = 200;  // 0.5 mm per pixel: a 25 mm ball is 25 px in radius...
+    s.balls.push_back({-40, 20, 22, kind});  // ...this one 44 px
+    s.label = true;                          // a white card on the table must not be a sphere
+    s.label_mm[0] = 50;
+    s.label_mm[1] = -30;
+    s.label_mm[2] = 40;
+    s.label_mm[3] = 25;
+    s.noise_sigma = 0.004;
+    s.quantize8 = true;
+    s.lights = Spiral(36, 10, 80, 0);
+    return s;
+}
+
+}  // namespace
+
+TEST_CASE("one glossy black sphere, orthographic: directions within 0.5° median, 1.5° worst", "[lights]") {
+    test::ScratchDir dir;
+    DomeScene s = OrthoScene(BallKind::Black);
+    const auto files = RenderAll(s, dir);
+    SphereLightsOptions opt;
+    const SphereLightsResult r = EstimateLights(files, opt);
+    REQUIRE(r.spheres.size() == 1);  // the white label is not a sphere
+    // The silhouette: centre and radius within a quarter pixel of the truth (0.5 mm/px).
+    CHECK(std::abs(r.spheres[0].circle.x - 120.0) < 0.25);
+    CHECK(std::abs(r.spheres[0].circle.y - 110.0) < 0.25);
+    CHECK(std::abs(r.spheres[0].circle.r - 44.0) < 0.25);
+    size_t clipped = 0;
+    for (size_t i = 0; i < files.size(); ++i) {
+        INFO(files[i] << ": " << r.problems[i]);
+        REQUIRE(r.problems[i].empty());
+        clipped += r.highlights[i][0].clipped;
+    }
+    CHECK(clipped > files.size() / 2);  // the test is about clipped highlights
+    const Errors e = DirectionErrors(r, s, Vec3());
+    INFO("median " << e.median << "°, worst " << e.worst << "°");
+    CHECK(e.median <= 0.5);
+    CHECK(e.worst <= 1.5);
+}
+
+TEST_CASE("a chrome sphere with a static lamp in it: the moving highlight is the light", "[lights]") {
+    test::ScratchDir dir;
+    // A 2° light (a small softbox at a metre) mirrored on a 44 px ball is a clipped blob of
+    // 1.5 px, which a centroid places to ~0.2 px: about 0.5° of light. At 80 px it is 3 px.
+    DomeScene s = OrthoScene(BallKind::Chrome);
+    s.camera.field_width_mm = 110;  // 0.275 mm/px: the 22 mm ball is 80 px in radius
+    s.balls[0].x_mm = -20;
+    s.balls[0].y_mm = 10;
+    s.label_mm[0] = 30;
+    s.label_mm[1] = -20;
+    s.source_deg = 2.0;
+    const auto files = RenderAll(s, dir);
+    const SphereLightsResult r = EstimateLights(files, SphereLightsOptions{});
+    REQUIRE(r.spheres.size() == 1);
+    for (size_t i = 0; i < files.size(); ++i) {
+        INFO(files[i] << ": " << r.problems[i]);
+        REQUIRE(r.problems[i].empty());
+    }
+    const Errors e = DirectionErrors(r, s, Vec3());
+    INFO("median " << e.median << "°, worst " << e.worst << "°");
+    CHECK(e.median <= 0.5);
+    CHECK(e.worst <= 1.5);
+}
+
+TEST_CASE("two spheres, pinhole camera, near lights: positions within 3 % of their distance", "[lights]") {
+    test::ScratchDir dir;
+    DomeScene s;
+    s.camera.width_px = 640;
+    s.camera.height_px = 426;
+    s.camera.distance_mm = 500;
+    s.camera.focal_mm = 50;
+    s.camera.sensor_mm = 36;  // 360 mm of table across the image
+    s.balls.push_back({-120, 60, 20, BallKind::Black});
+    s.balls.push_back({120, -60, 20, BallKind::Black});
+    s.noise_sigma = 0.003;
+    s.quantize8 = true;
+    s.lights = Spiral(24, 15, 70, 350);  // a dome of 35 cm radius around the origin
+    const auto files = RenderAll(s, dir);
+    SphereLightsOptions opt;
+    opt.focal_mm = 50;
+    opt.sensor_mm = 36;
+    opt.sphere_diameter_mm = 40;
+    const SphereLightsResult r = EstimateLights(files, opt);
+    REQUIRE(r.spheres.size() == 2);
+    INFO(r.positions_note);
+    REQUIRE(r.has_positions);
+    CHECK(std::abs(r.camera_distance_mm - 500.0) < 5.0);
+    double worst = 0.0, worst_dir = 0.0;
+    for (size_t i = 0; i < files.size(); ++i) {
+        const Vec3 truth = s.lights[i].vec;
+        worst = std::max(worst, Length(r.positions_mm[i] - truth) / Length(truth));
+        worst_dir = std::max(worst_dir, AngleDeg(r.directions[i], Normalize(truth)));
+    }
+    INFO("worst position error " << 100 * worst << " % of the distance, direction " << worst_dir << "°");
+    CHECK(worst <= 0.03);
+    CHECK(worst_dir <= 1.5);
+}
+
+TEST_CASE("lights: bad input is named", "[lights]") {
+    test::ScratchDir dir;
+    SECTION("no sphere") {
+        DomeScene s = OrthoScene(BallKind::Black);
+        s.balls.clear();
+        s.lights = Spiral(8, 10, 80, 0);
+        const auto files = RenderAll(s, dir);
+        CHECK_THROWS_WITH(EstimateLights(files, {}), Contains("no sphere found") && Contains("--sphere"));
+    }
+    SECTION("a sphere at the image edge") {
+        DomeScene s = OrthoScene(BallKind::Black);
+        s.balls[0].x_mm = -90;  // 20 px from the left edge, 44 px radius
+        s.lights = Spiral(12, 10, 80, 0);
+        const auto files = RenderAll(s, dir);
+        CHECK_THROWS_WITH(EstimateLights(files, {}), Contains("crosses the image edge"));
+    }
+    SECTION("photos of different sizes") {
+        DomeScene s = OrthoScene(BallKind::Black);
+        s.lights = Spiral(6, 10, 80, 0);
+        auto files = RenderAll(s, dir);
+        s.camera.width_px = 200;
+        s.camera.height_px = 150;
+        WriteImageSrgb8(files[3], RenderDome(s, s.lights[3], 4));
+        CHECK_THROWS_WITH(EstimateLights(files, {}), Contains(files[3]));
+    }
+    SECTION("a photo without a highlight and one with two") {
+        DomeScene s = OrthoScene(BallKind::Black);
+        s.lights = Spiral(12, 10, 80, 0);
+        auto files = RenderAll(s, dir);
+        DomeScene dark = s;
+        dark.lights[5].intensity = 0.0;  // the flash did not fire
+        WriteImageSrgb8(files[5], RenderDome(dark, dark.lights[5], 6));
+        // Two lights at once: the sum of two photos.
+        Image a = RenderDome(s, s.lights[7], 8), b = RenderDome(s, s.lights[2], 3);
+        for (size_t k = 0; k < a.pixels.size(); ++k)
+            a.pixels[k] = std::min(1.0f, a.pixels[k] + b.pixels[k]);
+        WriteImageSrgb8(files[7], a);
+        const SphereLightsResult r = EstimateLights(files, {});
+        CHECK_THAT(r.problems[5], Contains("no highlight"));
+        CHECK_THAT(r.problems[7], Contains("two highlights"));
+        for (size_t i = 0; i < files.size(); ++i)
+            if (i != 5 && i != 7)
+                CHECK(r.problems[i].empty());
+    }
+}
