@@ -78,6 +78,12 @@ if(SCREENLIT_BUILD_TOOLS)
                      $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case}
                      $<TARGET_FILE_DIR:rexr_imageio>)
   endforeach()
+  # Lights from spheres in the photos (highlight RTI), on the simulator's rigs.
+  foreach(case cli errors)
+    add_test(NAME lights.${case}
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_lights.py
+                     $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs ${case})
+  endforeach()
   # .rti / .ptm / relight web: read as RTIViewer renders, convert, bad files.
   foreach(case viewer roundtrip errors)
     add_test(NAME rti.${case}

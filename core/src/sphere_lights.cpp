@@ -717,16 +717,43 @@ SphereLightsResult EstimateLights(const std::vector<std::string>& photos, const 
                              ") and (" + Fmt("%.0f, %.0f", c.x0 + b.idx % c.w + 0.5, c.y0 + b.idx / c.w + 0.5) + ")";
                 return;
             }
+            // The blob's extent for its centre: grown from the half-peak component down to a
+            // fifth of the peak (or 4 sigma), so that the partly lit pixels at its edge, which
+            // place a small blob to a fraction of a pixel, count with their values.
+            const double tau2 = std::max(0.2 * peak, 4.0 * sigma);
+            std::vector<uint8_t> in(disk.size(), 0);
+            std::vector<size_t> st;
+            for (size_t k = 0; k < disk.size(); ++k)
+                if (comp[k] == main) {
+                    in[k] = 1;
+                    st.push_back(k);
+                }
+            while (!st.empty()) {
+                const size_t k = st.back();
+                st.pop_back();
+                const int x = disk[k].idx % c.w, y = disk[k].idx / c.w;
+                for (int dy = -1; dy <= 1; ++dy)
+                    for (int dx = -1; dx <= 1; ++dx) {
+                        const int xx = x + dx, yy = y + dy;
+                        if (xx < 0 || yy < 0 || xx >= c.w || yy >= c.h)
+                            continue;
+                        const int w = where[size_t(yy) * c.w + xx];
+                        if (w >= 0 && !in[size_t(w)] && D[size_t(w)] > tau2) {
+                            in[size_t(w)] = 1;
+                            st.push_back(size_t(w));
+                        }
+                    }
+            }
             Vec3 acc;
             size_t at_clip = 0;
             bool rim = false;
             for (size_t k = 0; k < disk.size(); ++k) {
-                if (comp[k] != main)
+                if (!in[k])
                     continue;
                 rim = rim || disk[k].rim;
                 at_clip += img[disk[k].idx] >= 0.995f * clip;
                 // Per solid angle of normals: the image area of a pixel is cos(n, v) of it.
-                acc += disk[k].n * ((D[k] - tau) / std::max(0.1, Dot(disk[k].n, disk[k].v)));
+                acc += disk[k].n * ((D[k] - tau2) / std::max(0.1, Dot(disk[k].n, disk[k].v)));
             }
             if (rim) {
                 hl.problem = "highlight on the rim";
