@@ -1,0 +1,44 @@
+#!/bin/bash
+# SPDX-License-Identifier: MIT
+# Lights from spheres against the simulator's truth (the issue's targets: one sphere of radius
+# >= 40 px, lights 10-80 deg, noise, clipped highlights: median <= 0.5 deg, worst <= 1.5 deg; two
+# spheres in a pinhole camera: positions within 3 % of their distance). Prints one line per rig,
+# with the wall time of `screenlit lights`.
+#   bench/lights.sh [BUILD_DIR]
+set -euo pipefail
+HERE=$(cd "$(dirname "$0")/.." && pwd)
+SL=${1:-$HERE/build}/cli/screenlit
+OUT=$(mktemp -d /tmp/screenlit-bench-lights.XXXXXX)
+trap 'rm -rf "$OUT"' EXIT
+export SCREENLIT_NO_PROGRESS=1
+direction_errors() {  # truth.lp estimate.lp
+  /usr/bin/python3 - "$1" "$2" <<'P'
+import math, sys
+def rd(p):
+    L = open(p).read().split('\n')
+    return [tuple(map(float, l.split()[-3:])) for l in L[1:1 + int(L[0])]]
+e = sorted(math.degrees(math.acos(min(1, sum(x * y for x, y in zip(a, b))))) for a, b in zip(rd(sys.argv[1]), rd(sys.argv[2])))
+print("median %.3f deg, worst %.3f deg over %d lights" % (e[len(e) // 2], e[-1], len(e)), end="")
+P
+}
+for rig in dome_black_sphere dome_chrome_sphere; do
+  "$SL" simulate --dome "$HERE/sample_configs/$rig.json" --out "$OUT/$rig" --photo-format png >/dev/null
+  t0=$(date +%s.%N)
+  "$SL" lights "$OUT/$rig/images" -o "$OUT/$rig/est.lp" >/dev/null
+  t1=$(date +%s.%N)
+  printf "%-20s " "$rig"; direction_errors "$OUT/$rig/lights.lp" "$OUT/$rig/est.lp"
+  awk -v a="$t0" -v b="$t1" 'BEGIN { printf "; %.2f s\n", b - a }'
+done
+rig=dome_two_spheres
+"$SL" simulate --dome "$HERE/sample_configs/$rig.json" --out "$OUT/$rig" --photo-format png >/dev/null
+t0=$(date +%s.%N)
+"$SL" lights "$OUT/$rig/images" --camera focal_mm=50,sensor_mm=36 --sphere-mm 40 -o "$OUT/$rig/est.lp" >/dev/null
+t1=$(date +%s.%N)
+printf "%-20s " "$rig"; direction_errors "$OUT/$rig/lights.lp" "$OUT/$rig/est.lp"
+/usr/bin/python3 - "$OUT/$rig" <<'P'
+import json, math, sys
+t = json.load(open(sys.argv[1] + "/lights_truth.json")); e = json.load(open(sys.argv[1] + "/est.json"))
+r = sorted(math.dist(a["position_mm"], b["light"]["position_mm"]) / math.hypot(*a["position_mm"]) for a, b in zip(t["shots"], e["shots"]))
+print("; positions: median %.2f %%, worst %.2f %% of the distance" % (100 * r[len(r) // 2], 100 * r[-1]), end="")
+P
+awk -v a="$t0" -v b="$t1" 'BEGIN { printf "; %.2f s\n", b - a }'
