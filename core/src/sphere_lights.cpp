@@ -642,6 +642,8 @@ SphereLightsResult EstimateLights(const std::vector<std::string>& photos, const 
                 where[size_t(y) * c.w + x] = int(disk.size());
                 disk.push_back({y * c.w + x, n, v, rim});
             }
+        if (disk.size() < 9)
+            throw Error(photos[0] + Fmt(": the sphere at (%.1f, %.1f) of radius %.1f px covers too few pixels", s.circle.x, s.circle.y, s.circle.r));
         // What does not move: the per-pixel median.
         std::vector<float> med(disk.size());
         {
