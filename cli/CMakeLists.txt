@@ -9,6 +9,7 @@ add_executable(screenlit
   jobs.cpp
   cmd_batch.cpp
   cmd_lights.cpp
+  cmd_calibrate.cpp
   lights_args.cpp
   cmd_relight.cpp
   cmd_eval.cpp

@@ -21,7 +21,7 @@ namespace {
 
 struct SimulateArgs {
     std::string dome, config, scene = "relief", material = "glossy", out, output, light, photo_format = "exr";
-    double noise = 0.0, ambient = 0.0, specular = 0.35, shininess = 60.0;
+    double noise = 0.0, ambient = 0.0, specular = 0.35, shininess = 60.0, albedo_scale = 1.0;
     bool quantize = false, force = false;
     uint64_t seed = 1;
 };
@@ -107,6 +107,7 @@ int RunSimulate(const SimulateArgs& a) {
     mat.kind = ParseMaterialKind(a.material);
     mat.specular = a.specular;
     mat.shininess = a.shininess;
+    mat.albedo_scale = a.albedo_scale;
     SimulateOptions opt;
     opt.noise_sigma = a.noise;
     opt.quantize8 = a.quantize;
@@ -160,6 +161,7 @@ int RunSimulate(const SimulateArgs& a) {
                             {"scene", a.scene},
                             {"material", a.material},
                             {"specular", a.specular},
+                            {"albedo_scale", a.albedo_scale},
                             {"shininess", a.shininess},
                             {"noise", a.noise},
                             {"quantize8", a.quantize},
@@ -203,6 +205,10 @@ RunFn SetupSimulate(CLI::App& cmd) {
         ->capture_default_str();
     cmd.add_option("--shininess", a->shininess, "glossy: Blinn-Phong exponent")
         ->check(CLI::Range(1.0, 10000.0))->capture_default_str();
+    cmd.add_option("--albedo-scale", a->albedo_scale,
+                   "the object's albedo times this (e.g. --scene sphere --albedo-scale 0.04 --specular 1: a glossy "
+                   "black calibration sphere)")
+        ->check(CLI::Range(0.0, 1.0))->capture_default_str();
     cmd.add_option("--seed", a->seed, "noise seed")->capture_default_str();
     cmd.add_flag("--force", a->force, "replace an existing output");
     return [a] { return RunSimulate(*a); };

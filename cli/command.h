@@ -34,5 +34,6 @@ RunFn SetupCapture(CLI::App& cmd);
 RunFn SetupShape(CLI::App& cmd);
 RunFn SetupBatch(CLI::App& cmd);
 RunFn SetupLights(CLI::App& cmd);
+RunFn SetupCalibrate(CLI::App& cmd);
 
 }  // namespace screenlit::cli

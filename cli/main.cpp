@@ -27,6 +27,8 @@ const CommandEntry kCommands[] = {
      screenlit::cli::SetupSimulate},
     {"lights", "light directions (and positions) from glossy spheres in the photos: an .lp for highlight RTI",
      screenlit::cli::SetupLights},
+    {"calibrate", "a monitor rig's poses and the camera's field width fitted to a glossy sphere's highlights",
+     screenlit::cli::SetupCalibrate},
     {"fit", "fit HSH + photometric stereo to a capture and write a relightable EXR (.rexr)", screenlit::cli::SetupFit},
     {"relight", "render a .rexr (or .rti, .ptm, relight web folder) under a light direction", screenlit::cli::SetupRelight},
     {"eval", "RMSE of a .rexr's relit images against held-out photos", screenlit::cli::SetupEval},

@@ -35,6 +35,7 @@ add_library(screenlit_core STATIC
   src/simulator.cpp
   src/dome_sim.cpp
   src/sphere_lights.cpp
+  src/calibrate.cpp
   src/staged_output.cpp
   src/shape.cpp
   src/study.cpp

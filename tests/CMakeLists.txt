@@ -79,7 +79,7 @@ if(SCREENLIT_BUILD_TOOLS)
                      $<TARGET_FILE_DIR:rexr_imageio>)
   endforeach()
   # Lights from spheres in the photos (highlight RTI), on the simulator's rigs.
-  foreach(case cli errors)
+  foreach(case cli errors calibrate)
     add_test(NAME lights.${case}
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_lights.py
                      $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs ${case})

@@ -1,12 +1,17 @@
 #!/usr/bin/python3
 # SPDX-License-Identifier: MIT
 """`screenlit lights` and `fit --spheres`, end to end on the highlight-RTI simulator. Run by ctest:
-    test_lights.py SCREENLIT_EXE SAMPLE_CONFIGS_DIR CASE        (CASE: cli | errors)
+    test_lights.py SCREENLIT_EXE SAMPLE_CONFIGS_DIR CASE        (CASE: cli | errors | calibrate)
 cli:    a pinhole camera, two black spheres, near lights (35 cm): the .lp's directions within
         1.5° of the truth at the object point, the manifest's positions within 3 % of their distance
         (the issue's target), the debug crops and polar plot; `fit FOLDER --spheres auto` writes the
         lights beside the .rexr and fits the near field, which explains the photos better than the
         same directions as distant lights; an .lp given as input keeps its photo names.
+calibrate: a monitor rig perturbed by 30 mm and 5°, calibrated from a simulated glossy black sphere
+        at the object point: the monitor's pose within 2 mm and 0.5° of the truth, the planned
+        lights within 0.3°, and a relief fitted with the calibrated rig's lights relights as the
+        one fitted with the true rig's (within the photo noise), where the perturbed rig's does not;
+        a shoot that fits no pose: the residual said, nothing written.
 errors: an existing output, a bad --camera, photos without a sphere, a photo without a highlight
         (named, nothing written; --drop-bad leaves it out and says so).
 """
@@ -139,6 +144,118 @@ def case_errors():
           "--drop-bad: the .lp without it, and said")
 
 
-{"cli": case_cli, "errors": case_errors}[CASE]()
+def rotate(v, axis, deg):
+    a = math.radians(deg)
+    n = math.sqrt(sum(x * x for x in axis))
+    k = [x / n for x in axis]
+    c = [k[1] * v[2] - k[2] * v[1], k[2] * v[0] - k[0] * v[2], k[0] * v[1] - k[1] * v[0]]
+    d = sum(x * y for x, y in zip(k, v))
+    return [v[i] * math.cos(a) + c[i] * math.sin(a) + k[i] * d * (1 - math.cos(a)) for i in range(3)]
+
+
+def relit_rms(a, b, lights):
+    import numpy as np
+    import OpenImageIO as oiio
+    out = []
+    for i, l in enumerate(lights):
+        pa, pb = os.path.join(TMP, "ra%d.exr" % i), os.path.join(TMP, "rb%d.exr" % i)
+        run([SL, "relight", a, "--light", l, "-o", pa, "--force"])
+        run([SL, "relight", b, "--light", l, "-o", pb, "--force"])
+        x = oiio.ImageBuf(pa).get_pixels(oiio.FLOAT)
+        y = oiio.ImageBuf(pb).get_pixels(oiio.FLOAT)
+        out.append(float(np.sqrt(np.mean((x - y) ** 2))) * 255)
+    return max(out)
+
+
+def case_calibrate():
+    rig = json.load(open(os.path.join(CONFIGS, "single_monitor.json")))
+    rig["photo_extension"] = "exr"  # as the simulator writes them
+    rig_p = os.path.join(TMP, "rig.json")
+    json.dump(rig, open(rig_p, "w"))
+    true = os.path.join(TMP, "true.json")
+    shoot_rig = dict(rig, patches={"grid": {"rows": 4, "cols": 6, "fill": 0.3}})  # small patches for the shoot
+    json.dump(shoot_rig, open(true, "w"))
+    bad = json.loads(json.dumps(rig))
+    m = bad["monitors"][0]
+    m["center_mm"] = [m["center_mm"][0] + 20, m["center_mm"][1] - 15, m["center_mm"][2] + 16.6]  # 30.0 mm
+    m["normal"], m["up"] = rotate(m["normal"], [1, 2, 0.5], 5), rotate(m["up"], [1, 2, 0.5], 5)
+    perturbed = os.path.join(TMP, "perturbed.json")
+    json.dump(bad, open(perturbed, "w"))
+    shoot = os.path.join(TMP, "shoot")
+    # A glossy black ball (4 % diffuse, a 5 % specular lobe) at the object point.
+    run([SL, "simulate", "--config", true, "--scene", "sphere", "--material", "glossy", "--specular", "0.05",
+         "--shininess", "300", "--albedo-scale", "0.04", "--noise", "0.003", "--quantize", "--photo-format", "png",
+         "--out", shoot])
+    cal = os.path.join(TMP, "calibrated.json")
+    r = run([SL, "calibrate", "--config", perturbed, "--capture", shoot, "--sphere-mm", "48", "-o", cal])
+    print(r.stdout)
+    got, want = json.load(open(cal))["monitors"][0], rig["monitors"][0]
+    moved = math.dist(got["center_mm"], want["center_mm"])
+    turned = max(angle(got["normal"], want["normal"]), angle(got["up"], want["up"]))
+    check(moved <= 2.0 and turned <= 0.5, "monitor pose within 2 mm and 0.5 deg of the truth (%.2f mm, %.3f deg)" % (moved, turned))
+    check(abs(json.load(open(cal))["camera"]["field_width_mm"] - 80) < 0.8, "the field width from the sphere's size")
+    # The planned lights of the calibrated rig against the true rig's.
+    plans = {}
+    for name, cfg in (("true", rig_p), ("cal", cal), ("bad", perturbed)):
+        plans[name] = os.path.join(TMP, "plan_" + name)
+        run([SL, "plan", "--config", cfg, "--out", plans[name]])
+    lights = {k: read_lp(v + "/lights.lp") for k, v in plans.items()}
+    worst = max(angle(a[1], b[1]) for a, b in zip(lights["true"], lights["cal"]))
+    check(worst <= 0.3, "lights of the calibrated rig within 0.3 deg of the truth (worst %.3f)" % worst)
+    # A relief shot on the true rig, fitted with each rig's lights.
+    photos = os.path.join(TMP, "relief")
+    run([SL, "simulate", "--config", rig_p, "--scene", "relief", "--material",
+         "matte", "--noise", "0.003", "--out", photos])
+    fits = {}
+    for name, d in plans.items():
+        shutil.rmtree(os.path.join(d, "images"), ignore_errors=True)
+        shutil.copytree(os.path.join(photos, "images"), os.path.join(d, "images"))
+        fits[name] = os.path.join(TMP, name + ".rexr")
+        run([SL, "fit", d + "/capture.json", "-o", fits[name]])
+    probe = ["0.3,0.2,0.93", "-0.5,0.1,0.86", "0.1,-0.6,0.8"]
+    d_cal, d_bad = relit_rms(fits["true"], fits["cal"], probe), relit_rms(fits["true"], fits["bad"], probe)
+    check(d_cal <= 0.77 and d_cal < 0.25 * d_bad,
+          "relit from the calibrated rig as from the true rig: %.3f of 255 (the photo noise 0.77), the perturbed rig %.2f" %
+          (d_cal, d_bad))
+    # Two monitors flanking the camera, both moved: each its own pose.
+    dual = json.load(open(os.path.join(CONFIGS, "dual_monitor.json")))
+    dual["patches"] = {"grid": {"rows": 3, "cols": 4, "fill": 0.3}}
+    for mon in dual["monitors"]:  # the configured defaults, explicit
+        n = [-x / math.hypot(*mon["center_mm"]) for x in mon["center_mm"]]
+        u = mon.get("up", [0, 1, 0])
+        d = sum(a * b for a, b in zip(u, n))
+        u = [a - d * b for a, b in zip(u, n)]
+        mon["normal"], mon["up"] = n, [x / math.hypot(*u) for x in u]
+    dual_true = os.path.join(TMP, "dual_true.json")
+    json.dump(dual, open(dual_true, "w"))
+    moved = json.loads(json.dumps(dual))
+    for mon, dv, ax in zip(moved["monitors"], ([20, -15, 16.6], [-10, 25, -12]), ([1, 2, 0.5], [-2, 1, 1])):
+        mon["center_mm"] = [a + b for a, b in zip(mon["center_mm"], dv)]
+        mon["normal"], mon["up"] = rotate(mon["normal"], ax, 5), rotate(mon["up"], ax, 5)
+    dual_bad = os.path.join(TMP, "dual_bad.json")
+    json.dump(moved, open(dual_bad, "w"))
+    dshoot = os.path.join(TMP, "dual_shoot")
+    run([SL, "simulate", "--config", dual_true, "--scene", "sphere", "--material", "glossy", "--specular", "0.05",
+         "--shininess", "300", "--albedo-scale", "0.04", "--noise", "0.003", "--quantize", "--photo-format", "png",
+         "--out", dshoot])
+    dcal = os.path.join(TMP, "dual_cal.json")
+    run([SL, "calibrate", "--config", dual_bad, "--capture", dshoot, "--sphere-mm", "48", "-o", dcal])
+    for i, (g, w) in enumerate(zip(json.load(open(dcal))["monitors"], dual["monitors"])):
+        mm, deg = math.dist(g["center_mm"], w["center_mm"]), max(angle(g["normal"], w["normal"]), angle(g["up"], w["up"]))
+        check(mm <= 2.0 and deg <= 0.5, "two monitors: monitor %d within 2 mm and 0.5 deg (%.2f mm, %.3f deg)" % (i, mm, deg))
+
+    # Photos that are not where the plan put its patches (shuffled): the highlights fit no pose.
+    mixed = os.path.join(TMP, "mixed")
+    shutil.copytree(shoot, mixed)
+    files = sorted(f for f in os.listdir(mixed + "/images") if f != "black.png")
+    for a, b in zip(files, files[7:] + files[:7]):
+        shutil.copy(os.path.join(shoot, "images", b), os.path.join(mixed, "images", a))
+    out = os.path.join(TMP, "mixed_cal.json")
+    r = run([SL, "calibrate", "--config", perturbed, "--capture", mixed, "--sphere-mm", "48", "-o", out], ok=False)
+    check(one_line_error(r, "fit no pose", "deg RMS") and not os.path.exists(out),
+          "shuffled photos: the residual said, nothing written (%s)" % r.stderr.strip())
+
+
+{"cli": case_cli, "errors": case_errors, "calibrate": case_calibrate}[CASE]()
 shutil.rmtree(TMP, ignore_errors=True)
 checks.finish()

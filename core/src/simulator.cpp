@@ -311,6 +311,8 @@ bool Scene::Visible(int x, int y, Vec3 dir) const {
 Simulator::Simulator(const CapturePlan& plan, SceneKind scene, Material material, SimulateOptions opt)
     : m_plan(plan), m_scene(std::make_unique<Scene>(scene, plan.config.camera)), m_material(material),
       m_opt(opt) {
+    if (material.albedo_scale != 1.0)
+        m_scene->ScaleObjectAlbedo(material.albedo_scale);
     if (plan.config.gray_card.present)
         m_scene->PlaceGrayCard(plan.config.gray_card, plan.config.source);
     for (const Monitor& mon : plan.config.monitors)
@@ -481,6 +483,13 @@ Image Simulator::NormalMap() const {
             img.at(x, y, 2) = float(n.z);
         }
     return img;
+}
+
+void Scene::ScaleObjectAlbedo(double k) {
+    for (size_t i = 0; i < m_object.size(); ++i)
+        if (m_object[i])
+            for (int c = 0; c < 3; ++c)
+                m_albedo[i * 3 + c] = float(m_albedo[i * 3 + c] * k);
 }
 
 Image Simulator::AlbedoMap() const {

@@ -539,7 +539,17 @@ SphereLightsResult EstimateLights(const std::vector<std::string>& photos, const 
                 rejected.push_back(Fmt("(%.0f, %.0f)", c.guess.x, c.guess.y) + ": no round silhouette around its highlights");
                 continue;
             }
-            spheres.push_back(s);
+            // Two trails on one sphere (two monitors flanking the camera light its two sides):
+            // the same circle twice; the better fit stays.
+            bool same = false;
+            for (SphereFit& o : spheres)
+                if (std::hypot(o.circle.x - s.circle.x, o.circle.y - s.circle.y) < std::max(o.circle.r, s.circle.r)) {
+                    same = true;
+                    if (s.edge_rms_px < o.edge_rms_px)
+                        o = s;
+                }
+            if (!same)
+                spheres.push_back(s);
         }
         if (spheres.empty())
             throw Error(photos[0] + " (and the other " + std::to_string(N - 1) +
@@ -644,15 +654,18 @@ SphereLightsResult EstimateLights(const std::vector<std::string>& photos, const 
             }
         if (disk.size() < 9)
             throw Error(photos[0] + Fmt(": the sphere at (%.1f, %.1f) of radius %.1f px covers too few pixels", s.circle.x, s.circle.y, s.circle.r));
-        // What does not move: the per-pixel median.
+        // What does not move: the second-darkest value per pixel, not the median: a broad
+        // highlight (a large monitor patch, a soft lobe) covers a pixel in most photos of a
+        // shoot. The second, so that one photo whose light did not fire leaves it as it is.
         std::vector<float> med(disk.size());
         {
             std::vector<float> vals(N);
+            const size_t q = N >= 6 ? 1 : 0;
             for (size_t k = 0; k < disk.size(); ++k) {
                 for (size_t i = 0; i < N; ++i)
                     vals[i] = c.y[i * c.w * c.h + size_t(disk[k].idx)];
-                std::nth_element(vals.begin(), vals.begin() + long(N / 2), vals.end());
-                med[k] = vals[N / 2];
+                std::nth_element(vals.begin(), vals.begin() + long(q), vals.end());
+                med[k] = vals[q];
             }
         }
         std::vector<double> peaks(N, 0.0);

@@ -46,6 +46,7 @@ struct Material {
     MaterialKind kind = MaterialKind::Matte;
     double specular = 0.35;   ///< ks of the Blinn–Phong lobe (glossy only)
     double shininess = 60.0;  ///< exponent e
+    double albedo_scale = 1.0;///< the object's diffuse albedo × this (0.05: a glossy black calibration sphere)
 };
 
 struct SimulateOptions {
@@ -77,6 +78,8 @@ public:
     /// Lays a neutral matte card of the given reflectance on the table (Error if the
     /// rectangle leaves the image or covers the object; `source` names the config).
     void PlaceGrayCard(const GrayCardSpec& card, const std::string& source);
+    /// Multiplies the object's albedo (not the table's) by k.
+    void ScaleObjectAlbedo(double k);
 
 private:
     SceneKind m_kind;
