@@ -201,3 +201,33 @@ TEST_CASE("lights: bad input is named", "[lights]") {
                 CHECK(r.problems[i].empty());
     }
 }
+
+TEST_CASE("relative intensities from a matte region of the table", "[lights]") {
+    test::ScratchDir dir;
+    DomeScene s = OrthoScene(BallKind::Black);
+    s.label = false;
+    s.lights = Spiral(16, 10, 70, 0);
+    // A flash whose output varies from shot to shot, by up to ±40 %.
+    for (size_t i = 0; i < s.lights.size(); ++i)
+        s.lights[i].intensity = 0.6 + 0.8 * std::fmod(0.618034 * double(i + 1), 1.0);
+    const auto files = RenderAll(s, dir);
+    SphereLightsOptions opt;
+    // 60 x 40 px of table right of the ball, beyond its shadows (the ball's 44 px at x = 120).
+    opt.intensity_roi[0] = 280;
+    opt.intensity_roi[1] = 60;
+    opt.intensity_roi[2] = 60;
+    opt.intensity_roi[3] = 40;
+    const SphereLightsResult r = EstimateLights(files, opt);
+    std::vector<double> truth;
+    for (const DomeLight& l : s.lights)
+        truth.push_back(l.intensity);
+    std::vector<double> sorted = truth;
+    std::sort(sorted.begin(), sorted.end());
+    const double med = sorted[sorted.size() / 2];
+    double worst = 0.0;
+    for (size_t i = 0; i < files.size(); ++i)
+        worst = std::max(worst, std::abs(r.intensities[i] / (truth[i] / med) - 1.0));
+    // 8-bit quantisation of a mid-grey table and the directions' own error: 1 % is ample.
+    INFO("worst relative intensity error " << 100 * worst << " %");
+    CHECK(worst <= 0.01);
+}

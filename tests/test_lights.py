@@ -83,6 +83,23 @@ def case_cli():
     pngs = [f for f in os.listdir(dbg) if f.endswith(".png")]
     check(len(pngs) == 24 * 2 + 2 and "lights_polar.png" in pngs, "debug: a crop per sphere and photo, the polar plot")
 
+    # The same photos as a camera's JPEGs with EXIF (a 50 mm lens, 35 mm equivalent): the pinhole from it.
+    import OpenImageIO as oiio
+    jpg = os.path.join(TMP, "jpg")
+    os.makedirs(jpg)
+    for f in sorted(os.listdir(d + "/images")):
+        buf = oiio.ImageBuf(os.path.join(d, "images", f))
+        buf.specmod().attribute("Exif:FocalLength", 50.0)
+        buf.specmod().attribute("Exif:FocalLengthIn35mmFilm", 50)
+        buf.specmod().attribute("compression", "jpeg:97")
+        check(buf.write(os.path.join(jpg, f.replace(".png", ".jpg"))), "wrote a JPEG with EXIF")
+    r = run([SL, "lights", jpg, "--sphere-mm", "40", "-o", os.path.join(TMP, "exif.lp")])
+    man = json.load(open(os.path.join(TMP, "exif.json")))
+    errs = [math.dist(m["light"]["position_mm"], s["position_mm"]) / math.hypot(*s["position_mm"])
+            for m, s in zip(man["shots"], truth["shots"])]
+    check("EXIF" in r.stdout and max(errs) <= 0.03,
+          "the camera from EXIF: positions within 3 %% (worst %.2f %%; %s)" % (100 * max(errs), r.stdout.split("\n")[0]))
+
     # One step: photos plus spheres; the lights written beside the output, the near field fitted.
     out = os.path.join(TMP, "auto.rexr")
     r = run([SL, "fit", d + "/images", "--spheres", "auto", "--camera", "focal_mm=50,sensor_mm=36", "--sphere-mm", "40",
