@@ -43,6 +43,14 @@ std::vector<DomeLight> Spiral(int n, double zmin, double zmax, double dist) {
     return out;
 }
 
+// Every photo has its light.
+void RequireAllLit(const SphereLightsResult& r, const std::vector<std::string>& files) {
+    for (size_t i = 0; i < files.size(); ++i) {
+        INFO(files[i] << ": " << r.problems[i]);
+        REQUIRE(r.problems[i].empty());
+    }
+}
+
 struct Errors {
     double median = 0, worst = 0;
 };
@@ -85,12 +93,10 @@ TEST_CASE("one glossy black sphere, orthographic: directions within 0.5° median
     CHECK(std::abs(r.spheres[0].circle.x - 120.0) < 0.25);
     CHECK(std::abs(r.spheres[0].circle.y - 110.0) < 0.25);
     CHECK(std::abs(r.spheres[0].circle.r - 44.0) < 0.25);
+    RequireAllLit(r, files);
     size_t clipped = 0;
-    for (size_t i = 0; i < files.size(); ++i) {
-        INFO(files[i] << ": " << r.problems[i]);
-        REQUIRE(r.problems[i].empty());
+    for (size_t i = 0; i < files.size(); ++i)
         clipped += r.highlights[i][0].clipped;
-    }
     CHECK(clipped > files.size() / 2);  // the test is about clipped highlights
     const Errors e = DirectionErrors(r, s, Vec3());
     INFO("median " << e.median << "°, worst " << e.worst << "°");
@@ -112,10 +118,7 @@ TEST_CASE("a chrome sphere with a static lamp in it: the moving highlight is the
     const auto files = RenderAll(s, dir);
     const SphereLightsResult r = EstimateLights(files, SphereLightsOptions{});
     REQUIRE(r.spheres.size() == 1);
-    for (size_t i = 0; i < files.size(); ++i) {
-        INFO(files[i] << ": " << r.problems[i]);
-        REQUIRE(r.problems[i].empty());
-    }
+    RequireAllLit(r, files);
     const Errors e = DirectionErrors(r, s, Vec3());
     INFO("median " << e.median << "°, worst " << e.worst << "°");
     CHECK(e.median <= 0.5);

@@ -184,6 +184,23 @@ def relit_rms(a, b, lights):
     return max(out)
 
 
+def moved_rig(cfg, moves):
+    """The rig with monitor i's centre moved by moves[i][0] (mm) and its normal and up turned 5 deg
+    about the axis moves[i][1]."""
+    out = json.loads(json.dumps(cfg))
+    for mon, (dv, ax) in zip(out["monitors"], moves):
+        mon["center_mm"] = [a + b for a, b in zip(mon["center_mm"], dv)]
+        mon["normal"], mon["up"] = rotate(mon["normal"], ax, 5), rotate(mon["up"], ax, 5)
+    return out
+
+
+def ball_shoot(rig_path, out):
+    """A glossy black ball (4 % diffuse, a 5 % specular lobe) at the object point, shot on the rig."""
+    run([SL, "simulate", "--config", rig_path, "--scene", "sphere", "--material", "glossy", "--specular", "0.05",
+         "--shininess", "300", "--albedo-scale", "0.04", "--noise", "0.003", "--quantize", "--photo-format", "png",
+         "--out", out])
+
+
 def case_calibrate():
     rig = json.load(open(os.path.join(CONFIGS, "single_monitor.json")))
     rig["photo_extension"] = "exr"  # as the simulator writes them
@@ -192,17 +209,10 @@ def case_calibrate():
     true = os.path.join(TMP, "true.json")
     shoot_rig = dict(rig, patches={"grid": {"rows": 4, "cols": 6, "fill": 0.3}})  # small patches for the shoot
     json.dump(shoot_rig, open(true, "w"))
-    bad = json.loads(json.dumps(rig))
-    m = bad["monitors"][0]
-    m["center_mm"] = [m["center_mm"][0] + 20, m["center_mm"][1] - 15, m["center_mm"][2] + 16.6]  # 30.0 mm
-    m["normal"], m["up"] = rotate(m["normal"], [1, 2, 0.5], 5), rotate(m["up"], [1, 2, 0.5], 5)
     perturbed = os.path.join(TMP, "perturbed.json")
-    json.dump(bad, open(perturbed, "w"))
+    json.dump(moved_rig(rig, [([20, -15, 16.6], [1, 2, 0.5])]), open(perturbed, "w"))  # 30.0 mm, 5 deg
     shoot = os.path.join(TMP, "shoot")
-    # A glossy black ball (4 % diffuse, a 5 % specular lobe) at the object point.
-    run([SL, "simulate", "--config", true, "--scene", "sphere", "--material", "glossy", "--specular", "0.05",
-         "--shininess", "300", "--albedo-scale", "0.04", "--noise", "0.003", "--quantize", "--photo-format", "png",
-         "--out", shoot])
+    ball_shoot(true, shoot)
     cal = os.path.join(TMP, "calibrated.json")
     r = run([SL, "calibrate", "--config", perturbed, "--capture", shoot, "--sphere-mm", "48", "-o", cal])
     print(r.stdout)
@@ -245,16 +255,10 @@ def case_calibrate():
         mon["normal"], mon["up"] = n, [x / math.hypot(*u) for x in u]
     dual_true = os.path.join(TMP, "dual_true.json")
     json.dump(dual, open(dual_true, "w"))
-    moved = json.loads(json.dumps(dual))
-    for mon, dv, ax in zip(moved["monitors"], ([20, -15, 16.6], [-10, 25, -12]), ([1, 2, 0.5], [-2, 1, 1])):
-        mon["center_mm"] = [a + b for a, b in zip(mon["center_mm"], dv)]
-        mon["normal"], mon["up"] = rotate(mon["normal"], ax, 5), rotate(mon["up"], ax, 5)
     dual_bad = os.path.join(TMP, "dual_bad.json")
-    json.dump(moved, open(dual_bad, "w"))
+    json.dump(moved_rig(dual, [([20, -15, 16.6], [1, 2, 0.5]), ([-10, 25, -12], [-2, 1, 1])]), open(dual_bad, "w"))
     dshoot = os.path.join(TMP, "dual_shoot")
-    run([SL, "simulate", "--config", dual_true, "--scene", "sphere", "--material", "glossy", "--specular", "0.05",
-         "--shininess", "300", "--albedo-scale", "0.04", "--noise", "0.003", "--quantize", "--photo-format", "png",
-         "--out", dshoot])
+    ball_shoot(dual_true, dshoot)
     dcal = os.path.join(TMP, "dual_cal.json")
     run([SL, "calibrate", "--config", dual_bad, "--capture", dshoot, "--sphere-mm", "48", "-o", dcal])
     for i, (g, w) in enumerate(zip(json.load(open(dcal))["monitors"], dual["monitors"])):

@@ -461,6 +461,36 @@ std::vector<Candidate> FindTrails(const Gray& M, const Gray& A, size_t n_photos)
     return out;
 }
 
+// A pixel of a sphere's crop inside its silhouette: its index in the crop, the sphere's normal
+// and the view vector there, and whether it lies within 1.5 px of the silhouette.
+struct DiskPx {
+    int idx;
+    Vec3 n, v;
+    bool rim;
+};
+
+// 8-connected flood over the disk from `seeds` (already marked by the caller): each neighbour k
+// with take(k) is visited once, visit(k) for every pixel reached, seeds included.
+template <class Take, class Visit>
+void FloodDisk(std::vector<size_t> stack, const std::vector<DiskPx>& disk, const std::vector<int>& where, int w, int h,
+               Take take, Visit visit) {
+    while (!stack.empty()) {
+        const size_t k = stack.back();
+        stack.pop_back();
+        visit(k);
+        const int x = disk[k].idx % w, y = disk[k].idx / w;
+        for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+                const int xx = x + dx, yy = y + dy;
+                if (xx < 0 || yy < 0 || xx >= w || yy >= h)
+                    continue;
+                const int n = where[size_t(yy) * w + xx];
+                if (n >= 0 && take(size_t(n)))
+                    stack.push_back(size_t(n));
+            }
+    }
+}
+
 }  // namespace
 
 SphereLightsResult EstimateLights(const std::vector<std::string>& photos, const SphereLightsOptions& opt,
@@ -632,11 +662,6 @@ SphereLightsResult EstimateLights(const std::vector<std::string>& photos, const 
         const SphereFit& s = spheres[si];
         const Crop& c = crops[si];
         // The disk: pixels whose centre is inside the silhouette, with their normal and weight.
-        struct DiskPx {
-            int idx;
-            Vec3 n, v;
-            bool rim;
-        };
         std::vector<DiskPx> disk;
         std::vector<int> where(size_t(c.w) * c.h, -1);
         for (int y = 0; y < c.h; ++y)
@@ -698,29 +723,17 @@ SphereLightsResult EstimateLights(const std::vector<std::string>& photos, const 
                 comp_peak.push_back(D[k0]);
                 comp_size.push_back(0);
                 comp_at.push_back(k0);
-                std::vector<size_t> st{k0};
                 comp[k0] = id;
-                while (!st.empty()) {
-                    const size_t k = st.back();
-                    st.pop_back();
-                    ++comp_size[size_t(id)];
-                    if (D[k] > comp_peak[size_t(id)]) {
-                        comp_peak[size_t(id)] = D[k];
-                        comp_at[size_t(id)] = k;
-                    }
-                    const int x = disk[k].idx % c.w, y = disk[k].idx / c.w;
-                    for (int dy = -1; dy <= 1; ++dy)
-                        for (int dx = -1; dx <= 1; ++dx) {
-                            const int xx = x + dx, yy = y + dy;
-                            if (xx < 0 || yy < 0 || xx >= c.w || yy >= c.h)
-                                continue;
-                            const int w = where[size_t(yy) * c.w + xx];
-                            if (w >= 0 && comp[size_t(w)] < 0 && D[size_t(w)] > tau) {
-                                comp[size_t(w)] = id;
-                                st.push_back(size_t(w));
-                            }
+                FloodDisk(
+                    {k0}, disk, where, c.w, c.h,
+                    [&](size_t k) { return comp[k] < 0 && D[k] > tau ? (comp[k] = id, true) : false; },
+                    [&](size_t k) {
+                        ++comp_size[size_t(id)];
+                        if (D[k] > comp_peak[size_t(id)]) {
+                            comp_peak[size_t(id)] = D[k];
+                            comp_at[size_t(id)] = k;
                         }
-                }
+                    });
             }
             const int main = comp[pk];
             for (size_t id = 0; id < comp_peak.size(); ++id) {
@@ -737,28 +750,15 @@ SphereLightsResult EstimateLights(const std::vector<std::string>& photos, const 
             // place a small blob to a fraction of a pixel, count with their values.
             const double tau2 = std::max(0.2 * peak, 4.0 * sigma);
             std::vector<uint8_t> in(disk.size(), 0);
-            std::vector<size_t> st;
+            std::vector<size_t> seeds;
             for (size_t k = 0; k < disk.size(); ++k)
                 if (comp[k] == main) {
                     in[k] = 1;
-                    st.push_back(k);
+                    seeds.push_back(k);
                 }
-            while (!st.empty()) {
-                const size_t k = st.back();
-                st.pop_back();
-                const int x = disk[k].idx % c.w, y = disk[k].idx / c.w;
-                for (int dy = -1; dy <= 1; ++dy)
-                    for (int dx = -1; dx <= 1; ++dx) {
-                        const int xx = x + dx, yy = y + dy;
-                        if (xx < 0 || yy < 0 || xx >= c.w || yy >= c.h)
-                            continue;
-                        const int w = where[size_t(yy) * c.w + xx];
-                        if (w >= 0 && !in[size_t(w)] && D[size_t(w)] > tau2) {
-                            in[size_t(w)] = 1;
-                            st.push_back(size_t(w));
-                        }
-                    }
-            }
+            FloodDisk(
+                seeds, disk, where, c.w, c.h, [&](size_t k) { return !in[k] && D[k] > tau2 ? (in[k] = 1, true) : false; },
+                [](size_t) {});
             Vec3 acc;
             size_t at_clip = 0;
             bool rim = false;
