@@ -565,7 +565,9 @@ SphereLightsResult EstimateLights(const std::vector<std::string>& photos, const 
         for (const Candidate& c : FindTrails(M, A, N)) {
             SphereFit s = RefineSphere(M, cam, c.guess, 2.0 * c.search);
             const double tol = std::max(1.0, 0.03 * s.circle.r);
-            if (s.edge_points < 32 || s.edge_rms_px > tol) {
+            if (s.edge_points < 32 || s.edge_rms_px > tol || s.circle.r < 8.0) {
+                // (Under 8 px a "circle" is the edge of a highlight itself, and a sphere that
+                // small would give directions no better than a few degrees.)
                 rejected.push_back(Fmt("(%.0f, %.0f)", c.guess.x, c.guess.y) + ": no round silhouette around its highlights");
                 continue;
             }
@@ -573,7 +575,8 @@ SphereLightsResult EstimateLights(const std::vector<std::string>& photos, const 
             // the same circle twice; the better fit stays.
             bool same = false;
             for (SphereFit& o : spheres)
-                if (std::hypot(o.circle.x - s.circle.x, o.circle.y - s.circle.y) < std::max(o.circle.r, s.circle.r)) {
+                if (std::hypot(o.circle.x - s.circle.x, o.circle.y - s.circle.y) < 0.5 * std::min(o.circle.r, s.circle.r) &&
+                    std::abs(o.circle.r - s.circle.r) < 0.2 * std::max(o.circle.r, s.circle.r)) {
                     same = true;
                     if (s.edge_rms_px < o.edge_rms_px)
                         o = s;
