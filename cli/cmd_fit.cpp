@@ -270,9 +270,7 @@ int RunFit(const FitCmd& a) {
                 throw Error("--spheres: run screenlit lights first, then fit its .lp (a tiled or batch fit reads one manifest)");
             const std::vector<std::string> photos = CollectPhotos({a.input});
             const std::string lp = a.output.substr(0, a.output.size() - 5) + ".lights.lp";
-            if (!a.force && fs::exists(lp))
-                throw Error(lp + ": exists (use --force to replace it)");
-            const LightsResult lr = EstimateAndWriteLights(photos, a.lights, lp, "");
+            const LightsResult lr = EstimateAndWriteLights(photos, a.lights, lp, "", {a.input}, a.force);
             PrintLightsSummary(lr, photos);
             manifest = lr.manifest.empty() ? lr.lp : lr.manifest;
         }

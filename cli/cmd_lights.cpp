@@ -32,12 +32,7 @@ int RunLights(const LightsCmd& a) {
     if (ext != ".lp" && ext != ".json")
         throw Error("-o " + a.output + ": name an .lp (with a .json manifest beside when positions are known) or a .json");
     const std::vector<std::string> photos = CollectPhotos(a.photos);
-    RefuseToOverwriteInput(a.output, photos);
-    for (const std::string& p : a.photos)
-        RefuseToOverwriteInput(a.output, {p});
-    if (!a.force && fs::exists(a.output))
-        throw Error(a.output + ": exists (use --force to replace it)");
-    const LightsResult r = EstimateAndWriteLights(photos, a.lights, a.output, a.debug);
+    const LightsResult r = EstimateAndWriteLights(photos, a.lights, a.output, a.debug, a.photos, a.force);
     PrintLightsSummary(r, photos);
     return 0;
 }

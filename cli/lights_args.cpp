@@ -95,7 +95,19 @@ SphereLightsOptions MakeOptions(const LightsArgs& a, const std::vector<std::stri
 }  // namespace
 
 LightsResult EstimateAndWriteLights(const std::vector<std::string>& photos, const LightsArgs& a,
-                                    const std::string& output, const std::string& debug_dir) {
+                                    const std::string& output, const std::string& debug_dir,
+                                    const std::vector<std::string>& inputs, bool force) {
+    const bool json_out = fs::path(output).extension() == ".json";
+    // Both files this may write, checked before any work.
+    std::vector<std::string> targets{output};
+    if (!json_out)
+        targets.push_back(fs::path(output).replace_extension(".json").string());
+    for (const std::string& t : targets) {
+        RefuseToOverwriteInput(t, photos);
+        RefuseToOverwriteInput(t, inputs);
+    }
+    if (!force && fs::exists(output))
+        throw Error(output + ": exists (use --force to replace it)");
     LightsResult out;
     const SphereLightsOptions opt = MakeOptions(a, photos, out.camera);
     {
@@ -126,16 +138,8 @@ LightsResult EstimateAndWriteLights(const std::vector<std::string>& photos, cons
     if (out.kept.size() < 3)
         throw Error(photos[0] + ": only " + std::to_string(out.kept.size()) + " photos with a light; a fit needs at least 3");
 
-    const bool json_out = fs::path(output).extension() == ".json";
     const bool roi = !a.intensity_roi.empty();
     const std::string dir = fs::path(output).parent_path().string();
-    if (!json_out) {
-        LightSet set;
-        for (size_t i : out.kept)
-            set.lights.push_back({Rel(photos[i], dir), r.directions[i], 1.0});
-        WriteTextFile(output, LpText(set));
-        out.lp = output;
-    }
     if (json_out || r.has_positions || roi) {
         nlohmann::json shots = nlohmann::json::array();
         for (size_t i : out.kept) {
@@ -162,10 +166,18 @@ LightsResult EstimateAndWriteLights(const std::vector<std::string>& photos, cons
                            {"field_width_mm", r.field_width_mm},
                            {"position_mm", {0.0, 0.0, r.camera_distance_mm > 0 ? r.camera_distance_mm : 1000.0}}};
         }
-        std::string path = json_out ? output : fs::path(output).replace_extension(".json").string();
-        RefuseToOverwriteInput(path, photos);
+        const std::string path = targets.back();
+        if (!force && !json_out && fs::exists(path))
+            throw Error(path + ": exists (use --force to replace it); nothing written");
         WriteTextFile(path, j.dump(2) + "\n");
         out.manifest = path;
+    }
+    if (!json_out) {  // after the manifest, so that a refused manifest leaves no .lp either
+        LightSet set;
+        for (size_t i : out.kept)
+            set.lights.push_back({Rel(photos[i], dir), r.directions[i], 1.0});
+        WriteTextFile(output, LpText(set));
+        out.lp = output;
     }
     return out;
 }

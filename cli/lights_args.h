@@ -32,10 +32,12 @@ struct LightsResult {
 };
 
 /// Estimates the lights of `photos` and writes `output` (.lp: with OUTPUT.json beside when
-/// positions or intensities are known; .json: the manifest alone), staged. A photo without a
+/// positions or intensities are known; .json: the manifest alone), staged. Neither file may be
+/// one of `inputs` (the command line's) or a photo, nor exist without `force`. A photo without a
 /// direction is an Error naming it (all of them, up to five) unless --drop-bad.
 LightsResult EstimateAndWriteLights(const std::vector<std::string>& photos, const LightsArgs& a,
-                                    const std::string& output, const std::string& debug_dir);
+                                    const std::string& output, const std::string& debug_dir,
+                                    const std::vector<std::string>& inputs, bool force);
 void PrintLightsSummary(const LightsResult& r, const std::vector<std::string>& photos);
 
 }  // namespace screenlit::cli

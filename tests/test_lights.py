@@ -64,7 +64,7 @@ def fit_rmse(out):
 def case_cli():
     d = simulate("dome_two_spheres.json", "two")
     truth = json.load(open(d + "/lights_truth.json"))
-    lp = os.path.join(TMP, "two.lp")
+    lp = os.path.join(TMP, "two_lights.lp")  # (two.json is the rig: the manifest beside must not be it)
     dbg = os.path.join(TMP, "debug")
     r = run([SL, "lights", d + "/images", "--camera", "focal_mm=50,sensor_mm=36", "--sphere-mm", "40", "-o", lp,
              "--debug", dbg])
@@ -74,7 +74,7 @@ def case_cli():
     check(len(got) == 24, "an .lp of the 24 photos")
     worst = max(angle(g[1], s["direction"]) for g, s in zip(got, truth["shots"]))
     check(worst <= 1.5, "directions at the object point within 1.5 deg of the truth (worst %.2f)" % worst)
-    man = json.load(open(os.path.join(TMP, "two.json")))
+    man = json.load(open(os.path.join(TMP, "two_lights.json")))
     errs = [math.dist(m["light"]["position_mm"], s["position_mm"]) / math.hypot(*s["position_mm"])
             for m, s in zip(man["shots"], truth["shots"])]
     check(max(errs) <= 0.03, "positions within 3 %% of their distance (worst %.2f %%)" % (100 * max(errs)))
@@ -144,6 +144,16 @@ def case_errors():
     check(one_line_error(r, out, "--force"), "an existing output: refused (%s)" % r.stderr.strip())
     r = run([SL, "lights", o + "/images", "--camera", "fisheye", "-o", os.path.join(TMP, "x.lp")], ok=False)
     check(one_line_error(r, "--camera"), "a bad --camera named (%s)" % r.stderr.strip())
+
+    r = run([SL, "lights", o + "/lights.lp", "-o", o + "/lights.lp", "--force"], ok=False)
+    check(one_line_error(r, "lights.lp"), "the input .lp as the output: refused (%s)" % r.stderr.strip())
+    # The manifest beside the .lp exists (someone's): refused before anything is written.
+    with open(os.path.join(TMP, "m.json"), "w") as f:
+        f.write("{}\n")
+    r = run([SL, "lights", o + "/images", "--intensity-roi", "300,40,60,40", "-o", os.path.join(TMP, "m.lp")], ok=False)
+    check(one_line_error(r, "m.json", "--force") and not os.path.exists(os.path.join(TMP, "m.lp"))
+          and open(os.path.join(TMP, "m.json")).read() == "{}\n",
+          "an existing manifest beside the .lp: kept, no .lp written (%s)" % r.stderr.strip())
 
     e = simulate("dome_black_sphere.json", "empty", lambda s: (s.update(spheres=[]), s["lights"].update(count=8)))
     r = run([SL, "lights", e + "/images", "-o", os.path.join(TMP, "e.lp")], ok=False)
