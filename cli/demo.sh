@@ -73,6 +73,12 @@ echo "== convert: the same image for RTIViewer (.rti) and relight's web viewer, 
 "$SL" relight "$OUT/coin.rti" --light 0.4,0.3,0.866 -o "$OUT/rti_relit.png" > /dev/null
 "$SL" relight "$OUT/coin.rexr" --light 0.4,0.3,0.866 -o "$OUT/rexr_relit.png" > /dev/null
 oiiotool "$OUT/rexr_relit.png" "$OUT/rti_relit.png" --mosaic:pad=4 2x1 -o "$OUT/rexr_vs_rti.png"
+
+echo "== lights: highlight RTI — two glossy black balls in the photos, the lights found from them, then the fit"
+"$SL" simulate --dome "$SRC/sample_configs/dome_two_spheres.json" --out "$OUT/dome" --photo-format png > /dev/null
+"$SL" lights "$OUT/dome/images" --camera focal_mm=50,sensor_mm=36 --sphere-mm 40 -o "$OUT/dome_lights.lp" \
+    --debug "$OUT/dome_debug"
+"$SL" fit "$OUT/dome_lights.json" -o "$OUT/dome.rexr" > /dev/null
 echo
 echo "demo: patterns       $OUT/plan/patterns/ (show them full screen, one per photo)"
 echo "demo: capture        $OUT/capture/ (images/*.exr, capture.json, lights.lp, truth/)"
@@ -81,4 +87,5 @@ echo "demo: look at        $OUT/relit_sheet.png (8 azimuths; rows: truth and rel
 echo "demo:                $OUT/normals.png (fitted) vs $OUT/true_normals.png, and $OUT/capture_sheet.png"
 echo "demo: shape        $OUT/shape.png (shaded relief of $OUT/height.exr), $OUT/coin.ply (mesh with albedo colours)"
 echo "demo: RTI tools     $OUT/coin.rti (RTIViewer), $OUT/coin_web/ (relight); $OUT/rexr_vs_rti.png compares them"
+echo "demo: lights       $OUT/dome_lights.lp and .json (positions), $OUT/dome_debug/ (each ball's highlight, lights_polar.png), $OUT/dome.rexr"
 echo "demo: in any OIIO app: OIIO_LIBRARY_PATH=$DIST/lib/screenlit/oiio-plugins iv \"$OUT/coin.rexr?light=0.5,0.3,0.8\""
