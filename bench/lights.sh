@@ -42,3 +42,21 @@ r = sorted(math.dist(a["position_mm"], b["light"]["position_mm"]) / math.hypot(*
 print("; positions: median %.2f %%, worst %.2f %% of the distance" % (100 * r[len(r) // 2], 100 * r[-1]), end="")
 P
 awk -v a="$t0" -v b="$t1" 'BEGIN { printf "; %.2f s\n", b - a }'
+
+# LARGE=1: the same two-ball rig at 12 MP (4608x2592, 24 JPEG photos; simulating takes ~3 min here),
+# the wall time and peak memory of `screenlit lights`.
+if [ "${LARGE:-0}" = 1 ]; then
+  /usr/bin/python3 - "$HERE/sample_configs/dome_two_spheres.json" "$OUT/big.json" <<'P'
+import json, sys
+s = json.load(open(sys.argv[1]))
+s["camera"]["resolution"] = [4608, 2592]
+json.dump(s, open(sys.argv[2], "w"))
+P
+  "$SL" simulate --dome "$OUT/big.json" --out "$OUT/big" --photo-format png >/dev/null
+  mkdir -p "$OUT/big/jpg"
+  for f in "$OUT"/big/images/*.png; do oiiotool "$f" --compression jpeg:95 -o "$OUT/big/jpg/$(basename "$f" .png).jpg"; done
+  /usr/bin/time -f "%e %M" -o "$OUT/time" "$SL" lights "$OUT/big/jpg" --camera focal_mm=50,sensor_mm=36 --sphere-mm 40 \
+      -o "$OUT/big/est.lp" >/dev/null
+  printf "%-20s " "12 MP two balls"; direction_errors "$OUT/big/lights.lp" "$OUT/big/est.lp"
+  awk '{ printf "; %.2f s, peak %.0f MiB\n", $1, $2 / 1024 }' "$OUT/time"
+fi
