@@ -10,7 +10,7 @@ PACKAGES=(
   libopenexr-dev openexr python3-imath
   libopencolorio-dev opencolorio-tools
   libeigen3-dev libjpeg-dev libfftw3-dev libcpp-httplib-dev catch2 nlohmann-json3-dev libcli11-dev
-  xvfb x11-apps xdotool netpbm fonts-dejavu-core
+  xvfb x11-apps xdotool netpbm fonts-dejavu-core time
   chromium
   slurm-wlm munge
 )
