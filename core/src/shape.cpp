@@ -30,6 +30,7 @@
 #include <thread>
 
 #include "parallel.h"
+#include "raster.h"
 #include "screenlit/error.h"
 #include "screenlit/image_io.h"
 #include "screenlit/rexr.h"
@@ -419,36 +420,6 @@ std::vector<float> IntegrateNormals(const NormalField& f, const ShapeOptions& op
 
 // ---------------------------------------------------------------------------------------------
 
-namespace {
-
-float Median(std::vector<float> v) {
-    if (v.empty())
-        return 0.0f;
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    return v[v.size() / 2];
-}
-
-// A flood fill over 4-neighbours from the pixels on `stack`: every neighbour j for which
-// enter(j) is true (enter marks it, so it is entered once) is visited in turn. Returns how many
-// pixels were visited (the seeds included).
-template <class Enter>
-size_t Flood(std::vector<size_t>& stack, int W, int H, Enter enter) {
-    size_t count = 0;
-    while (!stack.empty()) {
-        const size_t i = stack.back();
-        stack.pop_back();
-        ++count;
-        const int x = int(i % W), y = int(i / W);
-        const size_t nb[4] = {x > 0 ? i - 1 : i, x + 1 < W ? i + 1 : i, y > 0 ? i - W : i, y + 1 < H ? i + W : i};
-        for (size_t j : nb)
-            if (enter(j))
-                stack.push_back(j);
-    }
-    return count;
-}
-
-}  // namespace
-
 std::vector<uint8_t> AutoMask(const NormalField& f, const std::vector<float>& albedo, const std::vector<float>& z,
                               std::string* note) {
     const int W = f.width, H = f.height;
@@ -499,7 +470,7 @@ std::vector<uint8_t> AutoMask(const NormalField& f, const std::vector<float>& al
             mask[i] = 0;
             stack.push_back(i);
         }
-    Flood(stack, W, H, [&](size_t j) {
+    Flood(stack, W, H, false, [&](size_t j) {
         if (!mask[j] || like[j])
             return false;
         mask[j] = 0;
@@ -514,7 +485,7 @@ std::vector<uint8_t> AutoMask(const NormalField& f, const std::vector<float>& al
         const int id = int(sizes.size());
         stack.assign(1, s0);
         comp[s0] = id;
-        sizes.push_back(Flood(stack, W, H, [&](size_t j) {
+        sizes.push_back(Flood(stack, W, H, false, [&](size_t j) {
             if (!mask[j] || comp[j] >= 0)
                 return false;
             comp[j] = id;

@@ -18,6 +18,7 @@
 #include "screenlit/sphere_lights.h"
 
 #include "parallel.h"
+#include "raster.h"
 
 #include <Eigen/Dense>
 #include <OpenImageIO/imageio.h>
@@ -53,14 +54,6 @@ struct Gray {
 };
 
 inline float Luma(const float* p) { return 0.2126f * p[0] + 0.7152f * p[1] + 0.0722f * p[2]; }
-
-double Median(std::vector<double> v) {
-    if (v.empty())
-        return 0.0;
-    const size_t m = v.size() / 2;
-    std::nth_element(v.begin(), v.begin() + long(m), v.end());
-    return v[m];
-}
 
 std::string Fmt(const char* f, double a, double b, double c = 0) {
     char buf[160];
@@ -397,22 +390,7 @@ std::vector<Candidate> FindTrails(const Gray& M, const Gray& A, size_t n_photos)
             continue;
         std::vector<size_t> stack{i};
         label[i] = nlab;
-        while (!stack.empty()) {
-            const size_t j = stack.back();
-            stack.pop_back();
-            const int x = int(j % cw), y = int(j / cw);
-            for (int dy = -1; dy <= 1; ++dy)
-                for (int dx = -1; dx <= 1; ++dx) {
-                    const int xx = x + dx, yy = y + dy;
-                    if (xx < 0 || yy < 0 || xx >= cw || yy >= ch)
-                        continue;
-                    const size_t k = size_t(yy) * cw + xx;
-                    if (dil[k] && label[k] < 0) {
-                        label[k] = nlab;
-                        stack.push_back(k);
-                    }
-                }
-        }
+        Flood(stack, cw, ch, true, [&](size_t k) { return dil[k] && label[k] < 0 ? (label[k] = nlab, true) : false; });
         ++nlab;
     }
     std::vector<std::vector<Pt>> groups(static_cast<size_t>(nlab));
@@ -468,28 +446,6 @@ struct DiskPx {
     Vec3 n, v;
     bool rim;
 };
-
-// 8-connected flood over the disk from `seeds` (already marked by the caller): each neighbour k
-// with take(k) is visited once, visit(k) for every pixel reached, seeds included.
-template <class Take, class Visit>
-void FloodDisk(std::vector<size_t> stack, const std::vector<DiskPx>& disk, const std::vector<int>& where, int w, int h,
-               Take take, Visit visit) {
-    while (!stack.empty()) {
-        const size_t k = stack.back();
-        stack.pop_back();
-        visit(k);
-        const int x = disk[k].idx % w, y = disk[k].idx / w;
-        for (int dy = -1; dy <= 1; ++dy)
-            for (int dx = -1; dx <= 1; ++dx) {
-                const int xx = x + dx, yy = y + dy;
-                if (xx < 0 || yy < 0 || xx >= w || yy >= h)
-                    continue;
-                const int n = where[size_t(yy) * w + xx];
-                if (n >= 0 && take(size_t(n)))
-                    stack.push_back(size_t(n));
-            }
-    }
-}
 
 }  // namespace
 
@@ -547,7 +503,7 @@ SphereLightsResult EstimateLights(const std::vector<std::string>& photos, const 
     if (!opt.spheres.empty()) {
         for (const SphereCircle& c : opt.spheres) {
             if (!(c.r >= 4.0))
-                throw Error(Fmt("--sphere %.1f,%.1f,%.1f: the radius must be at least 4 pixels", c.x, c.y) + "");
+                throw Error(Fmt("--sphere %.1f,%.1f,%.1f: the radius must be at least 4 pixels", c.x, c.y, c.r));
             SphereFit s;
             s.circle = c;
             if (!opt.exact)
@@ -727,10 +683,16 @@ SphereLightsResult EstimateLights(const std::vector<std::string>& photos, const 
                 comp_size.push_back(0);
                 comp_at.push_back(k0);
                 comp[k0] = id;
-                FloodDisk(
-                    {k0}, disk, where, c.w, c.h,
-                    [&](size_t k) { return comp[k] < 0 && D[k] > tau ? (comp[k] = id, true) : false; },
-                    [&](size_t k) {
+                // Over the crop's grid; where[] maps it to the disk (−1 outside the silhouette).
+                std::vector<size_t> stack{size_t(disk[k0].idx)};
+                Flood(
+                    stack, c.w, c.h, true,
+                    [&](size_t j) {
+                        const int k = where[j];
+                        return k >= 0 && comp[size_t(k)] < 0 && D[size_t(k)] > tau ? (comp[size_t(k)] = id, true) : false;
+                    },
+                    [&](size_t j) {
+                        const size_t k = size_t(where[j]);
                         ++comp_size[size_t(id)];
                         if (D[k] > comp_peak[size_t(id)]) {
                             comp_peak[size_t(id)] = D[k];
@@ -757,11 +719,12 @@ SphereLightsResult EstimateLights(const std::vector<std::string>& photos, const 
             for (size_t k = 0; k < disk.size(); ++k)
                 if (comp[k] == main) {
                     in[k] = 1;
-                    seeds.push_back(k);
+                    seeds.push_back(size_t(disk[k].idx));
                 }
-            FloodDisk(
-                seeds, disk, where, c.w, c.h, [&](size_t k) { return !in[k] && D[k] > tau2 ? (in[k] = 1, true) : false; },
-                [](size_t) {});
+            Flood(seeds, c.w, c.h, true, [&](size_t j) {
+                const int k = where[j];
+                return k >= 0 && !in[size_t(k)] && D[size_t(k)] > tau2 ? (in[size_t(k)] = 1, true) : false;
+            });
             Vec3 acc;
             size_t at_clip = 0;
             bool rim = false;
