@@ -18,7 +18,7 @@ namespace fs = std::filesystem;
 namespace {
 
 struct CalibrateCmd {
-    std::string config, capture, output, camera = "ortho";
+    std::string config, capture, output;
     std::vector<std::string> spheres;
     bool exact = false, force = false;
     double sphere_mm = 0.0, max_residual = 0.5;
@@ -42,8 +42,6 @@ int RunCalibrate(const CalibrateCmd& a) {
     opt.lights.exact = a.exact;
     opt.lights.sphere_diameter_mm = a.sphere_mm;
     opt.max_rms_deg = a.max_residual;
-    if (a.camera != "ortho")
-        throw Error("--camera " + a.camera + ": a monitor rig's camera is orthographic here (docs/lights.md)");
     CalibrateResult r;
     {
         ProgressBar bar("calibrate");
@@ -87,7 +85,6 @@ RunFn SetupCalibrate(CLI::App& cmd) {
         ->check(CLI::Range(0.1, 10000.0));
     cmd.add_option("--max-residual", a->max_residual, "refuse a calibration whose RMS residual (deg) is above this")
         ->check(CLI::Range(0.01, 90.0))->capture_default_str();
-    cmd.add_option("--camera", a->camera, "ortho (the rig's camera model)")->capture_default_str();
     cmd.add_flag("--force", a->force, "replace an existing output");
     return [a] { return RunCalibrate(*a); };
 }

@@ -48,11 +48,10 @@ struct Model {
     const std::vector<ShotObs>* obs;
     SphereCircle circle;
     int W, H;
-    bool fit_field;
-    double field_fixed;
-    int Params() const { return int(cfg->monitors.size()) * 6 + (fit_field ? 1 : 0); }
+    double field;  // the camera's field width (mm)
+    int Params() const { return int(cfg->monitors.size()) * 6; }
 
-    void Apply(const Eigen::VectorXd& x, std::vector<Monitor>& mons, double& field) const {
+    void Apply(const Eigen::VectorXd& x, std::vector<Monitor>& mons) const {
         mons = cfg->monitors;
         for (size_t m = 0; m < mons.size(); ++m) {
             const double* p = x.data() + 6 * m;
@@ -61,11 +60,10 @@ struct Model {
             mons[m].normal = Normalize(Rotate(cfg->monitors[m].normal, w));
             mons[m].up = Normalize(Rotate(cfg->monitors[m].up, w));
         }
-        field = fit_field ? cfg->camera.field_width_mm * std::exp(x[x.size() - 1]) : field_fixed;
     }
 
     // The model's light direction at shot k's highlight.
-    Vec3 Direction(const std::vector<Monitor>& mons, double field, const ShotObs& o) const {
+    Vec3 Direction(const std::vector<Monitor>& mons, const ShotObs& o) const {
         const double mm = field / W;
         const double R = circle.r * mm;
         const Vec3 S((circle.x - W / 2.0) * mm, (H / 2.0 - circle.y) * mm, -R);
@@ -76,11 +74,10 @@ struct Model {
 
     Eigen::VectorXd Residuals(const Eigen::VectorXd& x) const {
         std::vector<Monitor> mons;
-        double field;
-        Apply(x, mons, field);
+        Apply(x, mons);
         Eigen::VectorXd r(3 * obs->size());
         for (size_t k = 0; k < obs->size(); ++k) {
-            const Vec3 c = Cross((*obs)[k].l, Direction(mons, field, (*obs)[k]));
+            const Vec3 c = Cross((*obs)[k].l, Direction(mons, (*obs)[k]));
             r[3 * k] = c.x;
             r[3 * k + 1] = c.y;
             r[3 * k + 2] = c.z;
@@ -90,11 +87,10 @@ struct Model {
 
     std::vector<double> AnglesDeg(const Eigen::VectorXd& x) const {
         std::vector<Monitor> mons;
-        double field;
-        Apply(x, mons, field);
+        Apply(x, mons);
         std::vector<double> a;
         for (const ShotObs& o : *obs)
-            a.push_back(AngleDeg(o.l, Direction(mons, field, o)));
+            a.push_back(AngleDeg(o.l, Direction(mons, o)));
         return a;
     }
 };
@@ -167,21 +163,21 @@ CalibrateResult CalibrateRig(const CaptureConfig& cfg, const std::string& captur
     // from the monitors' distance (a fit of both on a simulated shoot reached the same 0.01°
     // residual with the field 56 % wide and the monitor 8 mm near). The sphere's diameter
     // measures it; without it the configured one stays.
-    Model model{&cfg, &obs, res.sphere.circle, sl.width, sl.height, false, cfg.camera.field_width_mm};
+    Model model{&cfg, &obs, res.sphere.circle, sl.width, sl.height, cfg.camera.field_width_mm};
     if (opt.lights.sphere_diameter_mm > 0.0) {
-        model.field_fixed = opt.lights.sphere_diameter_mm / 2.0 / res.sphere.circle.r * sl.width;
+        model.field = opt.lights.sphere_diameter_mm / 2.0 / res.sphere.circle.r * sl.width;
         res.field_measured = true;
     }
     const int np = model.Params();
     Eigen::VectorXd x = Eigen::VectorXd::Zero(np);
     {
         Model as_configured = model;
-        as_configured.field_fixed = cfg.camera.field_width_mm;
+        as_configured.field = cfg.camera.field_width_mm;
         res.residual_before_deg = as_configured.AnglesDeg(x);
         res.rms_before_deg = Rms(res.residual_before_deg);
     }
-    // Levenberg–Marquardt. Steps: 1e-3 mm, 1e-6 rad, 1e-6 in log field.
-    auto step_of = [&](int i) { return i < int(cfg.monitors.size()) * 6 && i % 6 < 3 ? 1e-3 : 1e-6; };
+    // Levenberg–Marquardt. Steps: 1e-3 mm, 1e-6 rad.
+    auto step_of = [](int i) { return i % 6 < 3 ? 1e-3 : 1e-6; };
     Eigen::VectorXd rv = model.Residuals(x);
     double cost = rv.squaredNorm(), lambda = 1e-3;
     for (int it = 0; it < 100; ++it) {
@@ -235,8 +231,8 @@ CalibrateResult CalibrateRig(const CaptureConfig& cfg, const std::string& captur
 
     // The calibrated configuration: the input's JSON with the poses and field width replaced.
     std::vector<Monitor> mons;
-    double field;
-    model.Apply(x, mons, field);
+    model.Apply(x, mons);
+    const double field = model.field;
     nlohmann::json cj = JsonReader::ParseText(cfg.json, cfg.source);
     for (size_t m = 0; m < mons.size(); ++m) {
         MonitorChange ch;
