@@ -99,7 +99,7 @@ double Shade(const DomeScene& s, const DomeLight& L, const Ray& r) {
     const Vec3 l = DomeLightDirection(L, p);
     const double dist = L.point ? Length(L.vec - p) : 1e300;
     double E = L.intensity * (L.point ? Dot(L.vec, L.vec) / (dist * dist) : 1.0);
-    const bool lit = Dot(n, l) > 0.0 && !Shadowed(s, p, l, dist, ball);
+    const bool shadowed = Shadowed(s, p, l, dist, ball), lit = Dot(n, l) > 0.0 && !shadowed;
     if (b.kind == BallKind::Black) {
         if (!lit)
             return 0.0;
@@ -114,10 +114,10 @@ double Shade(const DomeScene& s, const DomeLight& L, const Ray& r) {
     double Lr = 0.03;  // a dim room
     if (m.z < 0.0)
         Lr = 0.06;     // the table
-    if (lit || Dot(m, l) > 0.0) {
+    if (!shadowed && (lit || Dot(m, l) > 0.0)) {
         // A disc of this angular radius gives irradiance E at normal incidence.
         const double radiance = E / (kPi * std::sin(radius) * std::sin(radius));
-        Lr += radiance * Disc(m, l, radius) * (Shadowed(s, p, l, dist, ball) ? 0.0 : 1.0);
+        Lr += radiance * Disc(m, l, radius);
     }
     if (s.lamp)
         Lr += 3.0 * Disc(m, Normalize(s.lamp_direction), 4.0 * kPi / 180.0);
