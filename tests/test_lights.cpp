@@ -63,6 +63,14 @@ Errors DirectionErrors(const SphereLightsResult& r, const DomeScene& s, Vec3 at)
     return {e[e.size() / 2], e.back()};
 }
 
+// The issue's targets for one sphere: median <= 0.5°, worst <= 1.5° against the truth at the origin.
+void CheckDirectionTargets(const SphereLightsResult& r, const DomeScene& s) {
+    const Errors e = DirectionErrors(r, s, Vec3());
+    INFO("median " << e.median << "°, worst " << e.worst << "°");
+    CHECK(e.median <= 0.5);
+    CHECK(e.worst <= 1.5);
+}
+
 DomeScene OrthoScene(BallKind kind) {
     DomeScene s;
     s.camera.width_px = 400;
@@ -98,10 +106,7 @@ TEST_CASE("one glossy black sphere, orthographic: directions within 0.5° median
     for (size_t i = 0; i < files.size(); ++i)
         clipped += r.highlights[i][0].clipped;
     CHECK(clipped > files.size() / 2);  // the test is about clipped highlights
-    const Errors e = DirectionErrors(r, s, Vec3());
-    INFO("median " << e.median << "°, worst " << e.worst << "°");
-    CHECK(e.median <= 0.5);
-    CHECK(e.worst <= 1.5);
+    CheckDirectionTargets(r, s);
 }
 
 TEST_CASE("a chrome sphere with a static lamp in it: the moving highlight is the light", "[lights]") {
@@ -119,10 +124,7 @@ TEST_CASE("a chrome sphere with a static lamp in it: the moving highlight is the
     const SphereLightsResult r = EstimateLights(files, SphereLightsOptions{});
     REQUIRE(r.spheres.size() == 1);
     RequireAllLit(r, files);
-    const Errors e = DirectionErrors(r, s, Vec3());
-    INFO("median " << e.median << "°, worst " << e.worst << "°");
-    CHECK(e.median <= 0.5);
-    CHECK(e.worst <= 1.5);
+    CheckDirectionTargets(r, s);
 }
 
 TEST_CASE("two spheres, pinhole camera, near lights: positions within 3 % of their distance", "[lights]") {
