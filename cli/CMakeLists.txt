@@ -16,6 +16,8 @@ add_executable(screenlit
   cmd_info.cpp
   cmd_convert.cpp
   cmd_capture.cpp
+  cmd_view.cpp
+  local_server.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp
   cmd_bench.cpp
   cmd_study.cpp
@@ -23,15 +25,16 @@ add_executable(screenlit
   cmd_graycard.cpp
   cmd_shape.cpp
 )
-# The capture page (web/) embedded into the executable: regenerated when a file changes.
+# The capture and viewer pages (web/) embedded into the executable: regenerated when a file changes.
 set(SCREENLIT_WEB_FILES ${PROJECT_SOURCE_DIR}/web/index.html ${PROJECT_SOURCE_DIR}/web/capture.js
-    ${PROJECT_SOURCE_DIR}/web/style.css)
+    ${PROJECT_SOURCE_DIR}/web/style.css ${PROJECT_SOURCE_DIR}/web/view.html ${PROJECT_SOURCE_DIR}/web/view.js
+    ${PROJECT_SOURCE_DIR}/web/view.css)
 string(REPLACE ";" "|" _web_files "${SCREENLIT_WEB_FILES}")  # a list does not survive COMMAND
 add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp
   COMMAND ${CMAKE_COMMAND} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp "-DFILES=${_web_files}"
           -DNAMESPACE=screenlit::cli -P ${PROJECT_SOURCE_DIR}/cmake/EmbedFiles.cmake
   DEPENDS ${SCREENLIT_WEB_FILES} ${PROJECT_SOURCE_DIR}/cmake/EmbedFiles.cmake
-  COMMENT "Embedding the capture page (web/)" VERBATIM)
+  COMMENT "Embedding the web pages (web/)" VERBATIM)
 target_include_directories(screenlit PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)

@@ -10,17 +10,13 @@
 // gets); one browser at a time holds the shoot (a session id, released 10 s after its last
 // request); uploads are bounded in size, named by the server (the client sends an index),
 // and a finished shoot is never written again.
-#include <httplib.h>
-
 #include <atomic>
 #include <chrono>
-#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <memory>
 #include <mutex>
-#include <random>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -30,7 +26,7 @@
 #include "screenlit/ocio.h"
 #include "screenlit/shoot.h"
 #include "screenlit/staged_output.h"
-#include "web_assets.h"
+#include "local_server.h"
 
 namespace screenlit::cli {
 
@@ -46,56 +42,6 @@ struct CaptureArgs {
     double threshold = 4.0;
     int max_samples = 120, max_order = 5;
 };
-
-std::atomic<httplib::Server*> g_server{nullptr};
-void OnSignal(int) {
-    if (httplib::Server* s = g_server.load())
-        s->stop();
-}
-
-std::string RandomToken() {
-    std::random_device rd;
-    std::string t;
-    const char* hex = "0123456789abcdef";
-    for (int i = 0; i < 32; ++i)
-        t.push_back(hex[rd() % 16]);
-    return t;
-}
-
-bool SameToken(const std::string& a, const std::string& b) {  // constant time in the length
-    if (a.size() != b.size())
-        return false;
-    unsigned d = 0;
-    for (size_t i = 0; i < a.size(); ++i)
-        d |= unsigned(a[i] ^ b[i]);
-    return d == 0;
-}
-
-std::string CookieToken(const httplib::Request& req) {
-    const std::string c = req.get_header_value("Cookie");
-    const std::string key = "screenlit_token=";
-    const size_t at = c.find(key);
-    if (at == std::string::npos)
-        return "";
-    const size_t end = c.find(';', at);
-    return c.substr(at + key.size(), end == std::string::npos ? std::string::npos : end - at - key.size());
-}
-
-void Json(httplib::Response& res, const nlohmann::json& j, int status = 200) {
-    res.status = status;
-    res.set_header("Cache-Control", "no-store");
-    res.set_content(j.dump(), "application/json");
-}
-
-void Fail(httplib::Response& res, int status, const std::string& message) { Json(res, {{"error", message}}, status); }
-
-// Shell-quotes a path for the camera command ('…' with embedded quotes closed and escaped).
-std::string ShellQuote(const std::string& s) {
-    std::string q = "'";
-    for (char c : s)
-        q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-    return q + "'";
-}
 
 std::vector<std::string> SetupSteps(const CaptureConfig& cfg, bool webcam) {
     const Monitor& m = cfg.monitors[0];
@@ -150,44 +96,19 @@ int RunCapture(const CaptureArgs& a) {
         so.fit.encoding = ParseInputEncoding(a.colorspace);
     Shoot shoot(cfg, a.out, so);
 
-    const std::string token = RandomToken();
     std::mutex session_mu;
     std::string session;
     Clock::time_point last_seen{};
     std::thread worker;
     std::atomic<bool> working{false};
 
-    httplib::Server svr;
-    svr.set_payload_max_length(so.max_upload_bytes + (1 << 20));
-    // A browser keeps several keep-alive connections, each holding a server thread while it
-    // lasts: more threads than httplib's default 8, so that a second tab or a script is served.
-    svr.new_task_queue = [] { return new httplib::ThreadPool(32); };
-    svr.set_pre_routing_handler([&](const httplib::Request& req, httplib::Response& res) {
-        std::string t = req.get_param_value("token");
-        if (t.empty())
-            t = req.get_header_value("X-Screenlit-Token");
-        if (t.empty())
-            t = CookieToken(req);
-        if (!SameToken(t, token)) {
-            res.status = 403;
-            res.set_content("403: this URL needs the token screenlit capture printed\n", "text/plain");
-            return httplib::Server::HandlerResponse::Handled;
-        }
+    LocalServer server("screenlit capture", so.max_upload_bytes + (1 << 20));
+    httplib::Server& svr = server.Http();
+    server.OnRequest([&](const httplib::Request& req) {
         const std::string s = req.get_header_value("X-Screenlit-Session");
         std::lock_guard<std::mutex> lock(session_mu);
         if (!s.empty() && s == session)
             last_seen = Clock::now();
-        return httplib::Server::HandlerResponse::Unhandled;
-    });
-    svr.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
-        std::string what = "internal error";
-        try {
-            std::rethrow_exception(ep);
-        } catch (const std::exception& e) {
-            what = e.what();
-        } catch (...) {
-        }
-        Fail(res, 500, what);
     });
     // The session that holds the shoot; other browsers get 409 while it is alive.
     auto holds = [&](const httplib::Request& req, httplib::Response& res) {
@@ -199,17 +120,7 @@ int RunCapture(const CaptureArgs& a) {
         return true;
     };
 
-    for (size_t i = 0; i < kWebAssetCount; ++i) {
-        const WebAsset& asset = kWebAssets[i];
-        auto serve = [&asset, &token](const httplib::Request&, httplib::Response& res) {
-            res.set_header("Set-Cookie", "screenlit_token=" + token + "; Path=/; SameSite=Strict; HttpOnly");
-            res.set_header("Cache-Control", "no-store");
-            res.set_content(reinterpret_cast<const char*>(asset.data), asset.size, asset.type);
-        };
-        svr.Get("/" + std::string(asset.name), serve);
-        if (std::string(asset.name) == "index.html")
-            svr.Get("/", serve);
-    }
+    server.ServeAssets("index.html", {"index.html", "capture.js", "style.css"});
     svr.Post("/api/claim", [&](const httplib::Request& req, httplib::Response& res) {
         std::lock_guard<std::mutex> lock(session_mu);
         const std::string mine = req.get_header_value("X-Screenlit-Session");
@@ -357,24 +268,14 @@ int RunCapture(const CaptureArgs& a) {
                                  });
     });
 
-    const int port = a.port == 0 ? svr.bind_to_any_port(a.listen) : (svr.bind_to_port(a.listen, a.port) ? a.port : -1);
-    if (port < 0)
-        throw Error(a.listen + ":" + std::to_string(a.port) + ": cannot listen (port in use? try --port 0)");
-    const std::string host = a.listen == "0.0.0.0" ? "127.0.0.1" : a.listen;
-    const std::string url = "http://" + host + ":" + std::to_string(port) + "/?token=" + token;
+    const std::string url = server.Bind(a.listen, a.port);
     std::printf("screenlit: open %s\n", url.c_str());
     std::printf("screenlit: shoot in %s (%d photos in round %d); Ctrl-C stops the server, the photos stay\n",
                 a.out.c_str(), shoot.Status().total, shoot.Status().round);
     std::fflush(stdout);
     if (a.open)
         std::system(("xdg-open " + ShellQuote(url) + " >/dev/null 2>&1 &").c_str());
-    g_server = &svr;
-    // Stop serving and finish cleanly (main's handlers would end the process at once;
-    // SIGXFSZ is already ignored there: a file-size limit fails a write with EFBIG).
-    std::signal(SIGINT, OnSignal);
-    std::signal(SIGTERM, OnSignal);
-    svr.listen_after_bind();
-    g_server = nullptr;
+    server.Run();
     if (worker.joinable())
         worker.join();
     const ShootStatus st = shoot.Status();

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <memory>
 
 #include "command.h"
@@ -21,12 +22,16 @@ namespace {
 
 struct RelightArgs {
     std::string input, output, light, mode = "relit", ocio_config, display, view;
+    std::map<std::string, std::string> params;  // --kd … --tile, as given
     double intensity = 1.0;
     bool force = false;
 };
 
 int RunRelight(const RelightArgs& a) {
     const RelightMode mode = ParseRelightMode(a.mode);
+    ModeParams params;
+    for (const auto& [name, value] : a.params)
+        SetModeParam(params, mode, name, value, "--" + name);
     const std::unique_ptr<RelightableReader> source = OpenRelightable(a.input);
     RelightableReader& reader = *source;
     Vec3 l = a.light.empty() ? reader.Header().default_light : ParseVec3(a.light, "--light");
@@ -35,33 +40,28 @@ int RunRelight(const RelightArgs& a) {
     l = Normalize(l);
     RefuseToOverwriteInput(a.output, {a.input});
     CheckRelightMode(reader.Header(), mode, a.input);
-    Image img = RelightFile(reader, l, mode, a.intensity);
+    Image img = RelightFile(reader, l, mode, a.intensity, params);
     const std::string ext = LowercaseExtension(a.output);
     PixelType type = PixelType::Float;
     if (ext != ".exr") {
-        // Display files: normals as (n+1)/2, everything else display-encoded: through the
-        // OCIO config's display/view when one is named, else sRGB.
-        if (mode == RelightMode::Height) {
-            // Heights for the eye: the file's range stretched to 0..1.
-            const auto mm = std::minmax_element(img.pixels.begin(), img.pixels.end());
-            const float lo = *mm.first, span = std::max(1e-12f, *mm.second - *mm.first);
-            for (float& v : img.pixels)
-                v = (v - lo) / span;
-        } else if (reader.Header().DisplayEncoded() && mode != RelightMode::Normal) {
-            // .rti/.ptm values are display-encoded already (what RTIViewer shows).
-        } else if (!a.ocio_config.empty() && mode != RelightMode::Normal) {
+        // Display files: through the OCIO config's display/view when one is named, else what
+        // EncodeForDisplay (and the viewer) does: sRGB, normals as (n+1)/2, heights stretched.
+        const bool scene_linear = !reader.Header().DisplayEncoded() && mode != RelightMode::Normal &&
+                                  mode != RelightMode::Height;
+        if (!a.ocio_config.empty() && scene_linear) {
             OcioDisplayEncoder(a.ocio_config, a.display, a.view).Apply(img.pixels.data(), img.pixels.size() / 3);
             for (float& v : img.pixels)
                 v = std::clamp(v, 0.0f, 1.0f);
         } else {
-            for (float& v : img.pixels)
-                v = mode == RelightMode::Normal ? std::clamp(0.5f * (v + 1.0f), 0.0f, 1.0f) : LinearToSrgb(v);
+            EncodeForDisplay(reader.Header(), mode, img.pixels.data(), img.pixels.size());
         }
         type = (ext == ".tif" || ext == ".tiff" || ext == ".png16") ? PixelType::UInt16 : PixelType::UInt8;
     }
     WriteImage(a.output, img, type, a.force);
-    std::printf("wrote %s (%s, light %.4f,%.4f,%.4f, blend alpha %.2f)\n", a.output.c_str(), RelightModeName(mode), l.x,
-                l.y, l.z, mode == RelightMode::Relit ? BlendAlpha(reader.Header(), l) : 0.0);
+    const std::string ps = ModeParamString(params, mode);
+    std::printf("wrote %s (%s%s%s, light %.4f,%.4f,%.4f, blend alpha %.2f)\n", a.output.c_str(), RelightModeName(mode),
+                ps.empty() ? "" : " ", ps.c_str(), l.x, l.y, l.z,
+                mode == RelightMode::Relit ? BlendAlpha(reader.Header(), l) : 0.0);
     return 0;
 }
 
@@ -71,7 +71,22 @@ RunFn SetupRelight(CLI::App& cmd) {
     auto a = std::make_shared<RelightArgs>();
     cmd.add_option("input", a->input, "a relightable EXR (.rexr)")->required();
     cmd.add_option("--light", a->light, "light direction x,y,z (default: the file's default light)");
-    cmd.add_option("--mode", a->mode, "relit | hsh | lambert | normal | albedo | height (the stored height layer; display files stretch its range)")->capture_default_str();
+    cmd.add_option("--mode", a->mode,
+                   "relit | hsh | lambert | normal | albedo | height (the stored height layer; display files stretch "
+                   "its range) | the enhancements: specular | diffuse-gain | normal-unsharp | image-unsharp | "
+                   "luminance-unsharp | coefficient-unsharp | multi-light (docs/viewer.md)")
+        ->capture_default_str();
+    const std::pair<const char*, const char*> params[] = {
+        {"kd", "specular: diffuse weight 0-1 (0.4)"},
+        {"ks", "specular: specular weight 0-1 (0.7)"},
+        {"exp", "specular: highlight exponent 1-150 (75)"},
+        {"gain", "diffuse-gain 1-10 (2); normal-, image-, luminance-unsharp 0.01-4 (1); coefficient-unsharp 0.01-6 (1)"},
+        {"env", "normal-unsharp: environment term 0.1-2 (0.5)"},
+        {"samples", "multi-light: candidate lights 9, 25 or 49 (25)"},
+        {"tile", "multi-light: tile size 8, 16 or 32 px (8)"}};
+    for (const auto& [name, help] : params)
+        cmd.add_option_function<std::string>(
+            std::string("--") + name, [a, n = std::string(name)](const std::string& v) { a->params[n] = v; }, help);
     cmd.add_option("--intensity", a->intensity, "scale")->check(CLI::Range(0.0, 1e6))->capture_default_str();
     cmd.add_option("-o,--output", a->output, "output image (.exr linear float; .png/.jpg/.tif display-encoded)")
         ->required();

@@ -31,6 +31,7 @@ RunFn SetupGraycard(CLI::App& cmd);
 RunFn SetupAdapt(CLI::App& cmd);
 RunFn SetupConvert(CLI::App& cmd);
 RunFn SetupCapture(CLI::App& cmd);
+RunFn SetupView(CLI::App& cmd);
 RunFn SetupShape(CLI::App& cmd);
 RunFn SetupBatch(CLI::App& cmd);
 RunFn SetupLights(CLI::App& cmd);

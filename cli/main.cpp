@@ -31,6 +31,8 @@ const CommandEntry kCommands[] = {
      screenlit::cli::SetupCalibrate},
     {"fit", "fit HSH + photometric stereo to a capture and write a relightable EXR (.rexr)", screenlit::cli::SetupFit},
     {"relight", "render a .rexr (or .rti, .ptm, relight web folder) under a light direction", screenlit::cli::SetupRelight},
+    {"view", "an interactive relighting viewer in the browser (every mode, zoom, snapshot) for any relightable",
+     screenlit::cli::SetupView},
     {"eval", "RMSE of a .rexr's relit images against held-out photos", screenlit::cli::SetupEval},
     {"info", "describe a .rexr, .rti, .ptm or relight web folder", screenlit::cli::SetupInfo},
     {"convert", "convert among .rexr, .rti, .ptm and relight's web format", screenlit::cli::SetupConvert},

@@ -16,6 +16,8 @@ add_library(screenlit_core STATIC
   src/hsh.cpp
   src/photo_stack.cpp
   src/relight.cpp
+  src/enhance.cpp
+  src/view_pyramid.cpp
   src/rti_formats.cpp
   src/ptm_jpeg.cpp
   src/sampled_region.cpp

@@ -16,6 +16,7 @@
 #include <OpenImageIO/strutil.h>
 
 #include <cstdlib>
+#include <algorithm>
 #include <cstring>
 #include <map>
 #include <memory>
@@ -37,6 +38,7 @@ constexpr int kBandRows = 64;
 struct Request {
     screenlit::Vec3 light;
     screenlit::RelightMode mode = screenlit::RelightMode::Relit;
+    screenlit::ModeParams params;  // the enhancement modes' (?ks=0.7&exp=75, screenlit:ks …)
     double intensity = 1.0;
     std::string source;  // config | filename | environment | file default
 };
@@ -83,6 +85,8 @@ private:
     screenlit::RexrBand m_band;
     int m_band_y0 = -1, m_band_subimage = -1;
     std::vector<float> m_pixels;  // relit rows of the cached band
+    std::vector<float> m_whole;   // an enhancement mode's whole image (subimage 0 only)
+    int m_whole_subimage = -1;
 };
 
 bool RexrInput::valid_file(const std::string& filename) const {
@@ -116,6 +120,15 @@ bool RexrInput::ResolveRequest(const std::string& filename, const std::map<std::
         r.mode = screenlit::ParseRelightMode(it->second);
     if (auto it = rest.find("intensity"); it != rest.end())
         r.intensity = screenlit::ParseNumber(it->second, filename + ": intensity");
+    // Mode parameters, after the mode (each checked against it): the file name's, then the config's.
+    if (const ParamValue* p = config.find_attribute("screenlit:mode"))
+        r.mode = screenlit::ParseRelightMode(p->get_string());
+    screenlit::SetModeParams(r.params, r.mode, rest, filename);
+    for (const std::string& n : screenlit::ModeParamNames(r.mode))
+        if (const ParamValue* p = config.find_attribute("screenlit:" + n))
+            screenlit::SetModeParam(r.params, r.mode, n,
+                                    p->type() == TypeString ? p->get_string() : Strutil::fmt::format("{}", p->get_float()),
+                                    "screenlit:" + n);
     if (const ParamValue* p = config.find_attribute("screenlit:light")) {
         const TypeDesc t = p->type();
         if (t.basetype == TypeDesc::FLOAT && t.basevalues() == 3) {  // float[3], vector, point, normal, color
@@ -129,8 +142,6 @@ bool RexrInput::ResolveRequest(const std::string& filename, const std::map<std::
         }
         r.source = "config";
     }
-    if (const ParamValue* p = config.find_attribute("screenlit:mode"))
-        r.mode = screenlit::ParseRelightMode(p->get_string());
     if (const ParamValue* p = config.find_attribute("screenlit:intensity"))
         r.intensity = p->get_float(1.0f);
     if (!screenlit::IsFinite(r.light) || screenlit::Length(r.light) < 1e-9)
@@ -203,6 +214,8 @@ void RexrInput::MakeSpec(int subimage) {
     const float l[3] = {float(v.light.x), float(v.light.y), float(v.light.z)};
     m_spec.attribute("screenlit:light", TypeVector, l);
     m_spec.attribute("screenlit:mode", screenlit::RelightModeName(v.mode));
+    if (subimage == 0 && screenlit::IsEnhancement(v.mode))
+        m_spec.attribute("screenlit:modeParams", screenlit::ModeParamString(m_request.params, v.mode));
     m_spec.attribute("screenlit:lightSource", subimage == 0 ? m_request.source : std::string("sweep"));
     m_spec.attribute("screenlit:intensity", float(subimage == 0 ? m_request.intensity : 1.0));
     m_spec.attribute("oiio:subimagename", v.name);
@@ -232,6 +245,20 @@ bool RexrInput::FillBand(int y0, float* dest) {
     const int rows = std::min(kBandRows, h.height - y0);
     const screenlit::RelightView& v = m_views[size_t(m_subimage)];
     try {
+        if (screenlit::IsEnhancement(v.mode)) {
+            // Enhancement modes filter neighbourhoods (and multi-light relights many times): the
+            // whole image, once, then bands copied out of it.
+            if (m_whole_subimage != m_subimage) {
+                m_whole = screenlit::RelightFile(*m_reader, v.light, v.mode, m_request.intensity, m_request.params)
+                              .pixels;
+                m_whole_subimage = m_subimage;
+            }
+            if (!dest) {
+                m_pixels.resize(size_t(rows) * h.width * 3);
+                dest = m_pixels.data();
+            }
+            std::copy_n(&m_whole[size_t(y0) * h.width * 3], size_t(rows) * h.width * 3, dest);
+        } else {
         // Only the parts this view needs: a compact file's planes (and albedo) inside the sampled
         // region, the normal and albedo where the Lambertian model contributes, one map for a map.
         m_reader->ReadBand(y0, rows, m_band, screenlit::RelightParts(h, v.light, v.mode));
@@ -240,6 +267,7 @@ bool RexrInput::FillBand(int y0, float* dest) {
             dest = m_pixels.data();
         }
         screenlit::RelightBand(h, m_band, v.light, v.mode, m_subimage == 0 ? m_request.intensity : 1.0, dest);
+        }
     } catch (const std::exception& e) {
         errorfmt("{}", e.what());
         m_band_y0 = -1;
@@ -317,6 +345,9 @@ bool RexrInput::close() {
     m_band_y0 = m_band_subimage = -1;
     m_pixels.clear();
     m_pixels.shrink_to_fit();
+    m_whole.clear();
+    m_whole.shrink_to_fit();
+    m_whole_subimage = -1;
     m_band = screenlit::RexrBand();
     return true;
 }

@@ -15,6 +15,7 @@ add_executable(test_core
   test_shape.cpp
   test_batch.cpp
   test_lights.cpp
+  test_enhance.cpp
 )
 target_link_libraries(test_core PRIVATE screenlit::core Catch2::Catch2WithMain screenlit_warnings)
 target_compile_definitions(test_core PRIVATE
@@ -93,9 +94,16 @@ if(SCREENLIT_BUILD_TOOLS)
   endforeach()
   # The web capture page in headless Chromium (skipped, exit 77, without chromium/node/npm).
   add_test(NAME web.capture
-           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/web/run.sh $<TARGET_FILE:screenlit>
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/web/run.sh capture_test.cjs $<TARGET_FILE:screenlit>
                    ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${CMAKE_BINARY_DIR}/web-test)
   set_tests_properties(web.capture PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE TIMEOUT 900)
+  # The viewer (`screenlit view`) in headless Chromium: canvas vs relight, every mode, snapshot,
+  # link, zoom with levels read on demand, token and loopback, bad and removed files.
+  add_test(NAME web.view
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/web/run.sh view_test.cjs $<TARGET_FILE:screenlit>
+                   ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${CMAKE_BINARY_DIR}/web-test
+                   $<TARGET_FILE_DIR:rexr_imageio>)
+  set_tests_properties(web.view PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE TIMEOUT 900)
   # Fault injection: SIGKILL during fit, a full disk, broken and changing inputs.
   foreach(case kill disk inputs)
     add_test(NAME faults.${case}

@@ -15,13 +15,22 @@
 namespace screenlit {
 
 RelightMode ParseRelightMode(const std::string& name) {
-    if (name == "relit") return RelightMode::Relit;
-    if (name == "hsh") return RelightMode::Hsh;
-    if (name == "lambert") return RelightMode::Lambert;
-    if (name == "normal") return RelightMode::Normal;
-    if (name == "albedo") return RelightMode::Albedo;
-    if (name == "height") return RelightMode::Height;
-    throw Error("unknown mode '" + name + "' (known: relit, hsh, lambert, normal, albedo, height)");
+    for (RelightMode m : AllRelightModes())
+        if (name == RelightModeName(m))
+            return m;
+    std::string known;
+    for (RelightMode m : AllRelightModes())
+        known += (known.empty() ? "" : ", ") + std::string(RelightModeName(m));
+    throw Error("unknown mode '" + name + "' (known: " + known + ")");
+}
+
+const std::vector<RelightMode>& AllRelightModes() {
+    static const std::vector<RelightMode> all{
+        RelightMode::Relit,        RelightMode::Hsh,           RelightMode::Lambert,          RelightMode::Normal,
+        RelightMode::Albedo,       RelightMode::Height,        RelightMode::Specular,         RelightMode::DiffuseGain,
+        RelightMode::NormalUnsharp, RelightMode::ImageUnsharp, RelightMode::LuminanceUnsharp, RelightMode::CoefficientUnsharp,
+        RelightMode::MultiLight};
+    return all;
 }
 
 void CheckRelightMode(const RexrHeader& h, RelightMode mode, const std::string& path) {
@@ -36,9 +45,16 @@ const char* RelightModeName(RelightMode m) {
     case RelightMode::Lambert: return "lambert";
     case RelightMode::Normal: return "normal";
     case RelightMode::Albedo: return "albedo";
-    case RelightMode::Height: break;
+    case RelightMode::Height: return "height";
+    case RelightMode::Specular: return "specular";
+    case RelightMode::DiffuseGain: return "diffuse-gain";
+    case RelightMode::NormalUnsharp: return "normal-unsharp";
+    case RelightMode::ImageUnsharp: return "image-unsharp";
+    case RelightMode::LuminanceUnsharp: return "luminance-unsharp";
+    case RelightMode::CoefficientUnsharp: return "coefficient-unsharp";
+    case RelightMode::MultiLight: break;
     }
-    return "height";
+    return "multi-light";
 }
 
 void ModelBasis(const RexrHeader& h, Vec3 l, double* w) {
@@ -75,6 +91,7 @@ unsigned RelightParts(const RexrHeader& h, Vec3 l, RelightMode mode) {
     case RelightMode::Lambert: return kPartNormal | kPartAlbedo;
     case RelightMode::Hsh: return kPartPlanes;
     case RelightMode::Relit: break;
+    default: return kPartPlanes | kPartNormal | kPartAlbedo;  // the enhancements
     }
     const double alpha = BlendAlpha(h, l);
     if (alpha >= 1.0)
@@ -157,6 +174,8 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
     if (!IsFinite(l) || Length(l) < 1e-9)
         throw Error("light direction must be a non-zero vector");
     l = Normalize(l);
+    if (IsEnhancement(mode))
+        throw Error(std::string("internal error: mode ") + RelightModeName(mode) + " needs a whole region");
     const size_t px = b.Pixels();
     if (mode == RelightMode::Height) {
         // The stored height (docs/shape.md) as a grey image, in its units: data, not light.
@@ -238,9 +257,114 @@ std::vector<RelightView> StandardViews(Vec3 light, RelightMode mode) {
     return v;
 }
 
-Image RelightFile(RelightableReader& reader, Vec3 l, RelightMode mode, double intensity) {
+void RelightRegion(const RexrHeader& h, const RexrBand& band, Vec3 l, RelightMode mode, const ModeParams& params,
+                   double intensity, float* rgb) {
+    if (!IsEnhancement(mode))
+        return RelightBand(h, band, l, mode, intensity, rgb);
+    RegionMaps maps;
+    maps.width = band.width;
+    maps.height = band.rows;
+    maps.normal = band.normal.empty() ? nullptr : band.normal.data();
+    maps.albedo = band.albedo.empty() ? nullptr : band.albedo.data();
+    Enhance(h, maps, l, mode, params, intensity,
+            [&](Vec3 light, float* out) { RelightBand(h, band, light, RelightMode::Relit, 1.0, out); }, rgb);
+}
+
+void EncodeForDisplay(const RexrHeader& h, RelightMode mode, float* rgb, size_t values) {
+    if (mode == RelightMode::Height && values > 0) {
+        // Heights for the eye: the range stretched to 0..1.
+        const auto mm = std::minmax_element(rgb, rgb + values);
+        const float lo = *mm.first, span = std::max(1e-12f, *mm.second - *mm.first);
+        for (size_t i = 0; i < values; ++i)
+            rgb[i] = (rgb[i] - lo) / span;
+        return;
+    }
+    for (size_t i = 0; i < values; ++i) {
+        const float v = rgb[i];
+        rgb[i] = mode == RelightMode::Normal ? std::clamp(0.5f * (v + 1.0f), 0.0f, 1.0f)
+                 : h.DisplayEncoded()        ? std::clamp(v, 0.0f, 1.0f)
+                                             : LinearToSrgb(v);
+    }
+}
+
+namespace {
+
+inline uint8_t Code8(float v) { return uint8_t(std::clamp(v, 0.0f, 1.0f) * 255.0f + 0.5f); }
+
+// The sRGB codes without a pow per value: thresholds[k] is the smallest linear value whose
+// code is ≥ k + 1 (bisection on LinearToSrgb itself, so the codes are exactly
+// Code8(LinearToSrgb(v))); a 2¹⁶-bucket table over [0, 1] holds each bucket's first code and
+// the one threshold inside it, if any (codes change at most once a bucket: the steepest
+// stretch, 12.92 × 255 codes per unit, is a code per 3·10⁻⁴, a bucket 1.5·10⁻⁵).
+struct SrgbTable {
+    static constexpr int kBuckets = 1 << 16;
+    std::vector<uint8_t> code;
+    std::vector<float> next;  // the threshold of code + 1 within the bucket, else 2
+    SrgbTable() : code(kBuckets + 1), next(kBuckets + 1, 2.0f) {
+        std::vector<float> th(255);
+        for (int k = 0; k < 255; ++k) {
+            float lo = 0.0f, hi = 1.0f;
+            for (int it = 0; it < 60; ++it) {
+                const float mid = 0.5f * (lo + hi);
+                if (mid == lo || mid == hi)
+                    break;
+                (Code8(LinearToSrgb(mid)) >= k + 1 ? hi : lo) = mid;
+            }
+            th[size_t(k)] = hi;
+        }
+        for (int i = 0; i <= kBuckets; ++i) {
+            const float start = float(i) / kBuckets, end = float(i + 1) / kBuckets;
+            const int c = int(std::upper_bound(th.begin(), th.end(), start) - th.begin());
+            code[size_t(i)] = uint8_t(c);
+            if (c < 255 && th[size_t(c)] < end)
+                next[size_t(i)] = th[size_t(c)];
+        }
+    }
+    uint8_t operator()(float v) const {
+        if (!(v > 0.0f))
+            return 0;
+        if (v >= 1.0f)
+            return 255;
+        const size_t i = size_t(v * kBuckets);
+        return uint8_t(code[i] + (v >= next[i] ? 1 : 0));
+    }
+};
+
+}  // namespace
+
+void EncodeForDisplay8(const RexrHeader& h, RelightMode mode, const float* rgb, size_t pixels, uint8_t* rgba) {
+    const bool srgb = mode != RelightMode::Normal && mode != RelightMode::Height && !h.DisplayEncoded();
+    if (!srgb) {
+        std::vector<float> tmp(rgb, rgb + pixels * 3);
+        EncodeForDisplay(h, mode, tmp.data(), tmp.size());
+        for (size_t i = 0; i < pixels; ++i) {
+            for (int c = 0; c < 3; ++c)
+                rgba[i * 4 + c] = Code8(tmp[i * 3 + c]);
+            rgba[i * 4 + 3] = 255;
+        }
+        return;
+    }
+    static const SrgbTable table;
+    ParallelFor(0, int64_t((pixels + 4095) / 4096), [&](int64_t b) {
+        for (size_t i = size_t(b) * 4096; i < std::min(pixels, size_t(b + 1) * 4096); ++i) {
+            for (int c = 0; c < 3; ++c) {
+                rgba[i * 4 + c] = table(rgb[i * 3 + c]);
+            }
+            rgba[i * 4 + 3] = 255;
+        }
+    });
+}
+
+Image RelightFile(RelightableReader& reader, Vec3 l, RelightMode mode, double intensity, const ModeParams& params) {
     const RexrHeader& h = reader.Header();
     Image img(h.width, h.height, 3);
+    if (IsEnhancement(mode)) {
+        // Neighbourhoods and several lights: the whole file's parts at once.
+        RexrBand whole;
+        reader.ReadBand(0, h.height, whole, RelightParts(h, l, mode));
+        RelightRegion(h, whole, l, mode, params, intensity, img.pixels.data());
+        return img;
+    }
     const int band_rows = 64;
     RexrBand band;
     const unsigned parts = RelightParts(h, l, mode);

@@ -1,17 +1,23 @@
 #!/usr/bin/env bash
-# ctest wrapper for the web capture test: needs Debian's chromium and Node (with npm, to
-# fetch puppeteer-core once into the build tree). Exit 77 = skipped, with the reason.
-#   usage: run.sh SCREENLIT_EXE CONFIG WORKDIR
+# ctest wrapper for the browser tests: needs Debian's chromium and Node (with npm, to fetch
+# puppeteer-core once into the build tree). Exit 77 = skipped, with the reason.
+#   usage: run.sh TEST.cjs SCREENLIT_EXE CONFIG WORKDIR [MORE...]
+#   (the test gets SCREENLIT_EXE CONFIG WORKDIR CHROMIUM MORE...)
 set -uo pipefail
-SL=$1 CONFIG=$2 WORK=$3
+TEST=$1 SL=$2 CONFIG=$3 WORK=$4
+shift 4
 HERE=$(cd "$(dirname "$0")" && pwd)
 CHROMIUM=${SCREENLIT_CHROMIUM:-/usr/bin/chromium}
 [ -x "$CHROMIUM" ] || { echo "SKIP: $CHROMIUM not installed (apt-get install chromium)"; exit 77; }
 command -v node >/dev/null || { echo "SKIP: node not installed"; exit 77; }
 mkdir -p "$WORK"
+# One npm install at a time (the capture and view tests share the folder).
+exec 9>"$WORK/.npm.lock"
+flock 9
 if [ ! -d "$WORK/node_modules/puppeteer-core" ]; then
   cp "$HERE/package.json" "$WORK/"
   (cd "$WORK" && npm install --no-audit --no-fund --loglevel=error) ||
     { echo "SKIP: npm could not install puppeteer-core"; exit 77; }
 fi
-NODE_PATH="$WORK/node_modules" exec node "$HERE/capture_test.cjs" "$SL" "$CONFIG" "$WORK" "$CHROMIUM"
+flock -u 9
+NODE_PATH="$WORK/node_modules" exec node "$HERE/$TEST" "$SL" "$CONFIG" "$WORK" "$CHROMIUM" "$@"

@@ -4,17 +4,25 @@
 // evaluation tools and (later) the OIIO plugin alike.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
+#include "screenlit/enhance.h"
 #include "screenlit/image_io.h"
 #include "screenlit/rexr.h"
 
 namespace screenlit {
 
 /// Height: the stored height layer (R = G = B = Z, in the file's height units), not a light.
-enum class RelightMode { Relit, Hsh, Lambert, Normal, Albedo, Height };
+/// From Specular on: the enhancement modes (enhance.h), which need whole regions (RelightRegion).
+enum class RelightMode {
+    Relit, Hsh, Lambert, Normal, Albedo, Height,
+    Specular, DiffuseGain, NormalUnsharp, ImageUnsharp, LuminanceUnsharp, CoefficientUnsharp, MultiLight
+};
 RelightMode ParseRelightMode(const std::string& name);  ///< Error on unknown names
+/// Every mode, in the order the viewer's menu and the docs list them.
+const std::vector<RelightMode>& AllRelightModes();
 /// Error "PATH: …" when the file cannot give `mode` (height without a height layer): what every
 /// reader checks before it relights, so the message is the same in relight, eval and the plugin.
 void CheckRelightMode(const RexrHeader& h, RelightMode mode, const std::string& path);
@@ -47,16 +55,30 @@ inline void RelitPixel(const RexrBand& b, size_t p, const double* w, double ndl,
 
 /// The parts of a band (rexr.h) that RelightBand needs for light `l` and `mode`: the
 /// coefficients (a compact file's planes) unless the mode is pure Lambert or a map, the normal
-/// and albedo where the Lambertian model contributes (α > 0), only the map of a map mode.
+/// and albedo where the Lambertian model contributes (α > 0), only the map of a map mode; an
+/// enhancement mode needs the planes, the normal and the albedo.
 unsigned RelightParts(const RexrHeader& h, Vec3 l, RelightMode mode);
 
 /// Relights one band into interleaved RGB (band.rows × width × 3), times `intensity`; the band
 /// holds at least RelightParts (a compact band's planes are used as they are, never expanded).
 /// Normal mode returns the unit normal XYZ; albedo mode the Lambertian albedo.
 /// Display-encoded files (RexrHeader::DisplayEncoded) are clamped to [0, 1], as the RTI
-/// viewers clamp to 0..255.
+/// viewers clamp to 0..255. Enhancement modes are refused (they need RelightRegion).
 void RelightBand(const RexrHeader& h, const RexrBand& band, Vec3 l, RelightMode mode, double intensity,
                  float* rgb);
+
+/// A whole region (band = every row of it, holding RelightParts) in any mode, enhancement
+/// modes included: their filters see the region's pixels only. RelightBand for the others.
+void RelightRegion(const RexrHeader& h, const RexrBand& band, Vec3 l, RelightMode mode, const ModeParams& params,
+                   double intensity, float* rgb);
+
+/// What a display file (PNG, JPEG, the viewer's canvas) shows of relit values, in place:
+/// normals as (n + 1)/2, heights stretched from their range to 0..1, display-encoded files
+/// (.rti/.ptm) as they are, everything else scene-linear → sRGB; clamped to [0, 1].
+void EncodeForDisplay(const RexrHeader& h, RelightMode mode, float* rgb, size_t values);
+/// The same, rounded to 8 bits (round(v·255)), into RGBA (alpha 255): exactly the codes of
+/// EncodeForDisplay + rounding, without a pow per value (the viewer's repaint).
+void EncodeForDisplay8(const RexrHeader& h, RelightMode mode, const float* rgb, size_t pixels, uint8_t* rgba);
 
 /// A named view of a relightable image: what the OIIO plugin shows as a subimage.
 struct RelightView {
@@ -70,7 +92,9 @@ struct RelightView {
 /// normal map ("normal") and the albedo ("albedo").
 std::vector<RelightView> StandardViews(Vec3 light, RelightMode mode);
 
-/// Relights a whole file (streamed band by band into the output image).
-Image RelightFile(RelightableReader& reader, Vec3 l, RelightMode mode, double intensity = 1.0);
+/// Relights a whole file (streamed band by band into the output image). An enhancement mode
+/// reads the whole file's parts first (4·(K + 6) bytes a pixel for a compact file).
+Image RelightFile(RelightableReader& reader, Vec3 l, RelightMode mode, double intensity = 1.0,
+                  const ModeParams& params = ModeParams());
 
 }  // namespace screenlit

@@ -1,0 +1,224 @@
+// SPDX-License-Identifier: MIT
+// screenlit view FILE [--port P] [--open] [--memory-mb M]
+//
+// An interactive relighting viewer in the browser, on capture's local-server pattern
+// (local_server.h: loopback, token). The file's header is checked before the URL is printed
+// (a bad file is said in one line, nothing served); core's ViewPyramid reads its preview first, the
+// model on a thread while the page is served; each view is relit on
+// the server at the window's pixels by the same RelightRegion as `relight` and the plugin,
+// and sent as raw RGBA (docs/viewer.md: why the server, what it costs).
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include "command.h"
+#include "local_server.h"
+#include "screenlit/error.h"
+#include "screenlit/image_io.h"
+#include "screenlit/relight.h"
+#include "screenlit/rti_formats.h"
+#include "screenlit/staged_output.h"
+#include "screenlit/view_pyramid.h"
+
+namespace screenlit::cli {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct ViewArgs {
+    std::string input, listen = "127.0.0.1";
+    int port = 8643, memory_mb = 640;
+    bool open = false;
+};
+
+// A view from the query: x0, y0, scale, w, h, light, mode, the mode's parameters, intensity.
+ViewRequest ParseView(const httplib::Request& req, const RexrHeader& h) {
+    auto num = [&](const char* key, double def) {
+        return req.has_param(key) ? ParseNumber(req.get_param_value(key), key) : def;
+    };
+    ViewRequest v;
+    v.x0 = num("x0", 0);
+    v.y0 = num("y0", 0);
+    v.scale = num("scale", 1);
+    const double w = num("w", 0), hh = num("h", 0);
+    if (!(w >= 1 && w <= 8192 && hh >= 1 && hh <= 8192))
+        throw Error("w and h must be 1-8192");
+    v.out_w = int(w);
+    v.out_h = int(hh);
+    v.light = req.has_param("light") ? ParseVec3(req.get_param_value("light"), "light") : h.default_light;
+    if (Length(v.light) < 1e-9)
+        throw Error("light: zero vector");
+    v.light = Normalize(v.light);
+    v.mode = ParseRelightMode(req.has_param("mode") ? req.get_param_value("mode") : "relit");
+    std::map<std::string, std::string> keys;
+    for (const std::string& n : ModeParamNames(v.mode))
+        if (req.has_param(n.c_str()))
+            keys[n] = req.get_param_value(n.c_str());
+    SetModeParams(v.params, v.mode, keys, "view");
+    v.intensity = num("intensity", 1.0);
+    if (!(v.intensity >= 0 && v.intensity <= 1e6))
+        throw Error("intensity: outside 0-1e6");
+    return v;
+}
+
+int RunView(const ViewArgs& a) {
+    if (a.memory_mb < 64 || a.memory_mb > 1 << 20)
+        throw Error("--memory-mb " + std::to_string(a.memory_mb) + ": outside 64-1048576");
+    const std::string path = fs::absolute(a.input).lexically_normal().string();
+    const auto t0 = std::chrono::steady_clock::now();
+    ViewPyramid pyramid(OpenRelightable(a.input), a.input, uint64_t(a.memory_mb) << 20);
+    const RexrHeader& h = pyramid.Header();
+    // The preview first (what the first view shows at the default light), then the model on a
+    // thread of its own while the page is served.
+    std::mutex load_mu;
+    std::string load_error;
+    double load_s = 0;
+    std::thread loader([&] {
+        try {
+            pyramid.LoadPreview();
+            pyramid.Load();
+            std::lock_guard<std::mutex> lock(load_mu);
+            load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        } catch (const std::exception& e) {
+            std::lock_guard<std::mutex> lock(load_mu);
+            load_error = e.what();
+            std::fprintf(stderr, "screenlit: %s\n", e.what());
+        }
+    });
+    struct Joiner {
+        std::thread& t;
+        ~Joiner() { t.join(); }
+    } joiner{loader};
+
+    LocalServer server("screenlit view", 1 << 16);
+    httplib::Server& svr = server.Http();
+    server.ServeAssets("view.html", {"view.html", "view.js", "view.css"});
+    svr.Get("/api/info", [&](const httplib::Request&, httplib::Response& res) {
+        std::lock_guard<std::mutex> lock(load_mu);
+        nlohmann::json modes = nlohmann::json::array();
+        for (RelightMode m : AllRelightModes()) {
+            if (m == RelightMode::Height && !h.has_height)
+                continue;
+            nlohmann::json params = nlohmann::json::array();
+            for (const ModeParamSpec& p : ModeParamSpecs(m))
+                params.push_back({{"name", p.name}, {"lo", p.lo}, {"hi", p.hi}, {"value", p.value}});
+            modes.push_back({{"name", RelightModeName(m)}, {"params", params}});
+        }
+        Json(res, {{"path", path},
+                   {"name", fs::path(path).filename().string()},
+                   {"width", h.width},
+                   {"height", h.height},
+                   {"format", h.format},
+                   {"layout", h.layout},
+                   {"order", h.order},
+                   {"color_space", h.color_space},
+                   {"default_light", {h.default_light.x, h.default_light.y, h.default_light.z}},
+                   {"sampled_cone_deg", h.sampled_cone_deg},
+                   {"levels", pyramid.Levels()},
+                   {"kept_level", pyramid.FinestKept()},
+                   {"kept_mb", double(pyramid.KeptBytes()) / (1 << 20)},
+                   {"loaded", pyramid.Loaded()},
+                   {"loaded_rows", pyramid.LoadedRows()},
+                   {"load_s", load_s},
+                   {"error", load_error},
+                   {"modes", modes}});
+    });
+    svr.Get("/api/render", [&](const httplib::Request& req, httplib::Response& res) {
+        ViewRequest v;
+        try {
+            v = ParseView(req, h);
+        } catch (const Error& e) {
+            return Fail(res, 400, e.what());
+        }
+        const auto start = std::chrono::steady_clock::now();
+        ViewPixels px;
+        const bool loaded = pyramid.Loaded();
+        try {
+            px = pyramid.Render(v);
+        } catch (const Error& e) {
+            std::lock_guard<std::mutex> lock(load_mu);
+            // 503 while the model loads (the page asks again), 410 when it cannot be shown.
+            return Fail(res, loaded || !load_error.empty() ? 410 : 503, load_error.empty() ? e.what() : load_error);
+        }
+        const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+        res.set_header("Cache-Control", "no-store");
+        res.set_header("X-Screenlit-Level", std::to_string(px.level));
+        res.set_header("X-Screenlit-Ms", std::to_string(ms));
+        res.set_content(reinterpret_cast<const char*>(px.rgba.data()), px.rgba.size(), "application/octet-stream");
+    });
+    svr.Get("/api/snapshot.png", [&](const httplib::Request& req, httplib::Response& res) {
+        ViewRequest v;
+        try {
+            v = ParseView(req, h);
+        } catch (const Error& e) {
+            return Fail(res, 400, e.what());
+        }
+        ViewPixels px;
+        try {
+            px = pyramid.Render(v);
+        } catch (const Error& e) {
+            return Fail(res, 410, e.what());
+        }
+        // The view as an sRGB PNG, the light, mode and parameters in its text chunks.
+        Image img(px.width, px.height, 4);
+        for (size_t i = 0; i < px.rgba.size(); ++i)
+            img.pixels[i] = px.rgba[i] / 255.0f;
+        char light[96];
+        std::snprintf(light, sizeof light, "%.6f,%.6f,%.6f", v.light.x, v.light.y, v.light.z);
+        const fs::path dir = fs::temp_directory_path() / ("screenlit-view-" + RandomToken());
+        fs::create_directories(dir);
+        const std::string file = (dir / "snapshot.png").string();
+        std::vector<uint8_t> bytes;
+        try {
+            WriteImage(file, img, PixelType::UInt8, true, {"R", "G", "B", "A"},
+                       {{"Software", "screenlit view"},
+                        {"screenlit:source", path},
+                        {"screenlit:light", light},
+                        {"screenlit:mode", RelightModeName(v.mode)},
+                        {"screenlit:modeParams", ModeParamString(v.params, v.mode)}});
+            bytes = ReadFileBytes(file, uint64_t(1) << 30);
+        } catch (...) {
+            fs::remove_all(dir);
+            throw;
+        }
+        fs::remove_all(dir);
+        res.set_header("Cache-Control", "no-store");
+        res.set_header("Content-Disposition", "attachment; filename=\"" + fs::path(path).stem().string() + "_" +
+                                                  RelightModeName(v.mode) + ".png\"");
+        res.set_content(reinterpret_cast<const char*>(bytes.data()), bytes.size(), "image/png");
+    });
+
+    const std::string url = server.Bind(a.listen, a.port);
+    std::printf("screenlit: open %s\n", url.c_str());
+    std::printf("screenlit: %s, %d x %d (%s, %s); levels in memory from %d of %d (%.0f MiB), reading them now; "
+                "Ctrl-C stops the server\n",
+                a.input.c_str(), h.width, h.height, h.format.c_str(), h.layout.c_str(), pyramid.FinestKept(),
+                pyramid.Levels(), double(pyramid.KeptBytes()) / (1 << 20));
+    std::fflush(stdout);
+    if (a.open)
+        std::system(("xdg-open " + ShellQuote(url) + " >/dev/null 2>&1 &").c_str());
+    server.Run();
+    return 0;
+}
+
+}  // namespace
+
+RunFn SetupView(CLI::App& cmd) {
+    auto a = std::make_shared<ViewArgs>();
+    cmd.add_option("input", a->input, "a relightable: .rexr (any layout), .rti, .ptm or a relight web folder")
+        ->required();
+    cmd.add_option("--port", a->port, "TCP port (0 = any free one)")->check(CLI::Range(0, 65535))->capture_default_str();
+    cmd.add_option("--listen", a->listen, "address to listen on (default loopback only)");
+    cmd.add_option("--memory-mb", a->memory_mb,
+                   "keep pyramid levels in memory up to this size; finer levels are read from the file for the "
+                   "region in view")
+        ->capture_default_str();
+    cmd.add_flag("--open", a->open, "open the page in the default browser");
+    return [a] { return RunView(*a); };
+}
+
+}  // namespace screenlit::cli
