@@ -12,7 +12,8 @@ const state = { light: null, mode: "relit", params: {}, cx: 0, cy: 0, zoom: 0 };
 let info = null;
 // What the tests and the bench read: renders done, the last one's times and level.
 // firstViewMs: the first picture (perhaps the preview); firstExactMs: the first from the model.
-window.screenlit = { renders: 0, lastMs: 0, lastServerMs: 0, lastLevel: -1, firstViewMs: -1, firstExactMs: -1, error: "" };
+// coarse: the last view was a half-resolution one (a drag in progress).
+window.screenlit = { renders: 0, lastMs: 0, lastServerMs: 0, lastLevel: -1, firstViewMs: -1, firstExactMs: -1, error: "", coarse: false };
 
 function say(text, error) {
   const m = $("message");
@@ -26,14 +27,15 @@ const fmt = (v, d = 4) => Number(v).toFixed(d).replace(/\.?0+$/, "") || "0";
 function modeInfo(name) { return info.modes.find((m) => m.name === name); }
 
 // The query of a view: the server's /api/render and /api/snapshot.png take the same one.
-function viewQuery(w, h) {
+function viewQuery(W, H, k = 1) {
   const scale = 1 / state.zoom;
+  const w = Math.ceil(W / k), h = Math.ceil(H / k);
   // The window's origin on whole window pixels (at 1:1, on whole image pixels: crisp, and the
   // pixels relight gives).
   const snap = (v) => Math.round(v / scale) * scale;
   const q = new URLSearchParams({
-    token: TOKEN, w, h, scale: String(scale),
-    x0: String(snap(state.cx - (w / 2) * scale)), y0: String(snap(state.cy - (h / 2) * scale)),
+    token: TOKEN, w, h, scale: String(scale * k),
+    x0: String(snap(state.cx - (W / 2) * scale)), y0: String(snap(state.cy - (H / 2) * scale)),
     light: state.light.map((v) => fmt(v, 6)).join(","), mode: state.mode,
   });
   for (const p of modeInfo(state.mode).params) q.set(p.name, String(paramValue(p)));
@@ -128,15 +130,25 @@ function changed() {
   if (!inFlight) render();
 }
 
+// While a pointer drags (the light, the image, a slider) views are asked at half the window's
+// resolution, a quarter of the pixels to relight and send, and drawn scaled; the full one
+// follows when the pointer is let go.
+let interacting = false;
+const coarseCanvas = document.createElement("canvas");
+
 async function render() {
   if (!info) return;
   dirty = false;
   inFlight = true;
   const started = changedAt;
-  const [w, h] = canvasSize();
+  const [W, H] = canvasSize();
+  const k = interacting ? 2 : 1;
+  const w = Math.ceil(W / k), h = Math.ceil(H / k);
   try {
-    const query = viewQuery(w, h).toString();
+    const query = viewQuery(W, H, k).toString();
+    const tFetch = performance.now();
     const r = await fetch("/api/render?" + query, { cache: "no-store" });
+    const tHeaders = performance.now();
     if (!r.ok) {
       let text = "HTTP " + r.status;
       try { text = (await r.json()).error || text; } catch (e) { /* not JSON */ }
@@ -148,12 +160,24 @@ async function render() {
       }
     } else {
       const bytes = new Uint8ClampedArray(await r.arrayBuffer());
+      const tBody = performance.now();
       if (bytes.length === w * h * 4) {
-        if (canvas.width !== w || canvas.height !== h) { canvas.width = w; canvas.height = h; }
-        canvas.getContext("2d").putImageData(new ImageData(bytes, w, h), 0, 0);
+        if (canvas.width !== W || canvas.height !== H) { canvas.width = W; canvas.height = H; }
+        const g = canvas.getContext("2d");
+        if (k === 1) {
+          g.putImageData(new ImageData(bytes, w, h), 0, 0);
+        } else {
+          coarseCanvas.width = w; coarseCanvas.height = h;
+          coarseCanvas.getContext("2d").putImageData(new ImageData(bytes, w, h), 0, 0);
+          g.clearRect(0, 0, W, H);
+          g.imageSmoothingEnabled = true;
+          g.drawImage(coarseCanvas, 0, 0, w * k, h * k);
+        }
         const s = window.screenlit;
+        s.phases = [tHeaders - tFetch, tBody - tHeaders, performance.now() - tBody];
         s.renders++;
         s.lastQuery = query;
+        s.coarse = k > 1;
         s.lastMs = performance.now() - started;
         s.lastServerMs = Number(r.headers.get("X-Screenlit-Ms"));
         s.lastLevel = Number(r.headers.get("X-Screenlit-Level"));
@@ -268,6 +292,11 @@ canvas.addEventListener("pointermove", (ev) => {
   changed();
 });
 const release = (ev) => { pointers.delete(ev.pointerId); if (pointers.size < 2) pinchStart = null; };
+// Any drag: coarse views until the pointer is let go, then the full one.
+document.addEventListener("pointerdown", (ev) => {
+  if (ev.target === canvas || ev.target.id === "hemisphere" || ev.target.type === "range") interacting = true;
+}, true);
+document.addEventListener("pointerup", () => { if (interacting) { interacting = false; changed(); } }, true);
 canvas.addEventListener("pointerup", release);
 canvas.addEventListener("pointercancel", release);
 canvas.addEventListener("wheel", (ev) => {

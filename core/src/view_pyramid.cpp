@@ -363,7 +363,7 @@ ViewPixels ViewPyramid::Render(const ViewRequest& r) {
     const RexrBand* src = &m->level[size_t(L)];
     int ox = 0, oy = 0;
     if (L < m->kept) {
-        // A finer level than memory holds: the level-L pixels in view, and a quarter of the view
+        // A finer level than memory holds: the level-L pixels in view, and an eighth of the view
         // around them for small pans, read from the file.
         const int vx0 = std::clamp(int(std::floor(r.x0 / B)), 0, W), vy0 = std::clamp(int(std::floor(r.y0 / B)), 0, H);
         const int vx1 = std::clamp(int(std::ceil((r.x0 + r.out_w * r.scale) / B)), 0, W);
@@ -371,7 +371,7 @@ ViewPixels ViewPyramid::Render(const ViewRequest& r) {
         const bool have = m->region_level == L && vx0 >= m->rx0 && vy0 >= m->ry0 &&
                           vx1 <= m->rx0 + m->region.width && vy1 <= m->ry0 + m->region.rows;
         if (!have) {
-            const int mx = (vx1 - vx0) / 4 + 1, my = (vy1 - vy0) / 4 + 1;
+            const int mx = (vx1 - vx0) / 8 + 1, my = (vy1 - vy0) / 8 + 1;
             m->g_level = -1;
             m->LoadRegion(L, std::max(0, vx0 - mx), std::max(0, vy0 - my), std::min(W, vx1 + mx),
                           std::min(H, vy1 + my));

@@ -77,13 +77,13 @@ async function launch(userDir, w, h) {
     defaultViewport: { width: w, height: h },
   });
 }
-// Waits until the page has drawn from the model and no repaint is pending or coming.
+// Waits until the page has drawn from the model at full resolution and no repaint is pending.
 async function settled(page, after = 0) {
   await waitFor(() => page.evaluate((n) => window.screenlit.renders > n && window.screenlit.lastLevel >= 0, after), 60000, "a render");
   let last = -1;
   for (;;) {
-    const n = await page.evaluate(() => window.screenlit.renders);
-    if (n === last) return page.evaluate(() => Object.assign({}, window.screenlit));
+    const [n, coarse] = await page.evaluate(() => [window.screenlit.renders, window.screenlit.coarse]);
+    if (n === last && !coarse) return page.evaluate(() => Object.assign({}, window.screenlit));
     last = n;
     await sleep(400);
   }

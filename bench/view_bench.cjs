@@ -1,0 +1,89 @@
+// SPDX-License-Identifier: MIT
+// Driven by bench/view.sh: prints the viewer's figures (one run each; this machine is shared).
+//   node view_bench.cjs SCREENLIT FILE CHROMIUM WORKDIR
+"use strict";
+const { spawn } = require("child_process");
+const fs = require("fs");
+const path = require("path");
+const puppeteer = require("puppeteer-core");
+const [SL, FILE, CHROMIUM, WORK] = process.argv.slice(2);
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+fs.mkdirSync(WORK, { recursive: true });
+
+function peakMiB(pid) {
+  const s = fs.readFileSync("/proc/" + pid + "/status", "utf8").match(/VmHWM:\s+(\d+)/);
+  return s ? Number(s[1]) / 1024 : NaN;
+}
+async function waitFor(page, fn, arg, ms) {
+  const until = Date.now() + ms;
+  while (!(await page.evaluate(fn, arg))) { if (Date.now() > until) throw new Error("timeout"); await sleep(5); }
+}
+const median = (v) => { const s = [...v].sort((a, b) => a - b); return s[Math.floor(s.length / 2)]; };
+
+async function session(label, extra) {
+  const browser = await puppeteer.launch({
+    executablePath: CHROMIUM, headless: true,
+    args: ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--user-data-dir=" + path.join(WORK, "chrome-" + label),
+      "--window-size=2200,1080"],
+    defaultViewport: { width: 2180, height: 1080 },  // the canvas: 2180 − the 260 px panel ≈ 1900 × 1080
+  });
+  const page = await browser.newPage();
+  await page.goto("about:blank");
+  const t0 = Date.now();
+  const srv = spawn(SL, ["view", FILE, "--port", "0", ...extra], { stdio: ["ignore", "pipe", "inherit"] });
+  const url = await new Promise((resolve) => {
+    let text = "";
+    srv.stdout.on("data", (d) => { text += d; const m = text.match(/screenlit: open (http:\/\/\S+)/); if (m) resolve(m[1]); });
+  });
+  const tUrl = Date.now() - t0;
+  const nav = Date.now();
+  await page.goto(url);
+  await waitFor(page, () => window.screenlit.firstViewMs > 0, null, 60000);
+  const first = (await page.evaluate(() => window.screenlit.firstViewMs)) + (nav - t0);
+  await waitFor(page, () => window.screenlit.firstExactMs > 0, null, 120000);
+  const exact = (await page.evaluate(() => window.screenlit.firstExactMs)) + (nav - t0);
+  const size = await page.evaluate(() => [document.getElementById("view").width, document.getElementById("view").height]);
+  // Light moves: a drag on the hemisphere, each step waited for.
+  const hb = await (await page.$("#hemisphere")).boundingBox();
+  const moves = [], server = [];
+  await page.mouse.move(hb.x + hb.width * 0.55, hb.y + hb.height * 0.45);
+  await page.mouse.down();
+  for (let k = 0; k < 20; ++k) {
+    const n = await page.evaluate(() => window.screenlit.renders);
+    await page.mouse.move(hb.x + hb.width * (0.55 + 0.015 * k), hb.y + hb.height * (0.45 - 0.01 * k));
+    await waitFor(page, (n) => window.screenlit.renders > n, n, 30000);
+    const s = await page.evaluate(() => [window.screenlit.lastMs, window.screenlit.lastServerMs, window.screenlit.phases]);
+    moves.push(s[0]); server.push(s[1]);
+    if (process.env.PHASES) console.log("   phases " + s[2].map((v) => v.toFixed(0)).join(" ") + " total " + s[0].toFixed(0));
+  }
+  const u0 = Date.now(), nUp = await page.evaluate(() => window.screenlit.renders);
+  await page.mouse.up();
+  await waitFor(page, (n) => window.screenlit.renders > n && !window.screenlit.coarse, nUp, 30000);
+  const full = Date.now() - u0;
+  // A mode change (the model gathered already) and a zoom into the top-left corner.
+  const q = Object.fromEntries(new URLSearchParams(await page.evaluate(() => window.screenlit.lastQuery)));
+  const box = await (await page.$("#view")).boundingBox();
+  await page.mouse.move(box.x + (60 - q.x0) / q.scale, box.y + (60 - q.y0) / q.scale);
+  const z0 = Date.now();
+  for (let k = 0; k < 3; ++k) await page.mouse.wheel({ deltaY: -600 });
+  await waitFor(page, () => window.screenlit.lastLevel === 0, null, 120000);
+  const sharp = Date.now() - z0;
+  await page.screenshot({ path: path.join(WORK, "view_" + label + ".png") });
+  const peak = peakMiB(srv.pid);
+  const info = await page.evaluate(async () => (await fetch("/api/info" + location.search)).json());
+  await browser.close();
+  srv.kill("SIGTERM");
+  console.log(`${label}: ${info.width}x${info.height} ${info.layout}, canvas ${size[0]}x${size[1]}, levels in memory from ${info.kept_level} (${info.kept_mb.toFixed(0)} MiB)`);
+  console.log(`  URL printed            ${(tUrl / 1000).toFixed(2)} s after the command`);
+  console.log(`  first picture          ${(first / 1000).toFixed(2)} s (the file's preview, the model at the default light)`);
+  console.log(`  first view from model  ${(exact / 1000).toFixed(2)} s (model read in ${info.load_s.toFixed(2)} s)`);
+  console.log(`  light move → painted   median ${median(moves).toFixed(0)} ms, max ${Math.max(...moves).toFixed(0)} ms (server relight+encode median ${median(server).toFixed(0)} ms), 20 moves while dragging (half resolution)`);
+  console.log(`  let go → full view     ${full} ms (${size[0]}x${size[1]})`);
+  console.log(`  zoom → full resolution ${sharp} ms`);
+  console.log(`  server peak memory     ${peak.toFixed(0)} MiB`);
+}
+
+(async () => {
+  await session("default", []);
+  await session("memory-160", ["--memory-mb", "160"]);
+})().catch((e) => { console.log("FAIL " + e.stack); process.exit(1); });
