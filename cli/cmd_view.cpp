@@ -127,23 +127,31 @@ int RunView(const ViewArgs& a) {
                    {"error", load_error},
                    {"modes", modes}});
     });
-    svr.Get("/api/render", [&](const httplib::Request& req, httplib::Response& res) {
-        ViewRequest v;
+    // The view a request names, rendered; false (the response filled) when it cannot be: 400 for a
+    // bad query, 503 while the model loads (the page asks again), 410 when it cannot be shown.
+    auto render = [&](const httplib::Request& req, httplib::Response& res, ViewRequest& v, ViewPixels& px) {
         try {
             v = ParseView(req, h);
         } catch (const Error& e) {
-            return Fail(res, 400, e.what());
+            Fail(res, 400, e.what());
+            return false;
         }
-        const auto start = std::chrono::steady_clock::now();
-        ViewPixels px;
         const bool loaded = pyramid.Loaded();
         try {
             px = pyramid.Render(v);
         } catch (const Error& e) {
             std::lock_guard<std::mutex> lock(load_mu);
-            // 503 while the model loads (the page asks again), 410 when it cannot be shown.
-            return Fail(res, loaded || !load_error.empty() ? 410 : 503, load_error.empty() ? e.what() : load_error);
+            Fail(res, loaded || !load_error.empty() ? 410 : 503, load_error.empty() ? e.what() : load_error);
+            return false;
         }
+        return true;
+    };
+    svr.Get("/api/render", [&](const httplib::Request& req, httplib::Response& res) {
+        const auto start = std::chrono::steady_clock::now();
+        ViewRequest v;
+        ViewPixels px;
+        if (!render(req, res, v, px))
+            return;
         const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
         res.set_header("Cache-Control", "no-store");
         res.set_header("X-Screenlit-Level", std::to_string(px.level));
@@ -152,17 +160,9 @@ int RunView(const ViewArgs& a) {
     });
     svr.Get("/api/snapshot.png", [&](const httplib::Request& req, httplib::Response& res) {
         ViewRequest v;
-        try {
-            v = ParseView(req, h);
-        } catch (const Error& e) {
-            return Fail(res, 400, e.what());
-        }
         ViewPixels px;
-        try {
-            px = pyramid.Render(v);
-        } catch (const Error& e) {
-            return Fail(res, 410, e.what());
-        }
+        if (!render(req, res, v, px))
+            return;
         // The view as an sRGB PNG, the light, mode and parameters in its text chunks.
         Image img(px.width, px.height, 4);
         for (size_t i = 0; i < px.rgba.size(); ++i)

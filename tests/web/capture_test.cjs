@@ -10,14 +10,9 @@ const { spawn, execFileSync } = require("child_process");
 const fs = require("fs");
 const path = require("path");
 const puppeteer = require("puppeteer-core");
+const { failures, check, sleep, waitFor, stop, base, tokenOf, get } = require("./lib.cjs");
 
 const [SL, CONFIG, WORK, CHROMIUM] = process.argv.slice(2);
-const failures = [];
-function check(cond, what) {
-  console.log((cond ? "ok   " : "FAIL ") + what);
-  if (!cond) failures.push(what);
-}
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
 function startServer(out, extra = []) {
   return new Promise((resolve, reject) => {
@@ -34,26 +29,7 @@ function startServer(out, extra = []) {
     p.on("exit", (code) => { p.code = code; p.stderrText = err; if (!p.url) reject(new Error("server exited " + code + ": " + err)); });
   });
 }
-const base = (url) => url.split("/?")[0];
-const tokenOf = (url) => new URL(url).searchParams.get("token");
-async function get(url, opts) { const r = await fetch(url, opts); return { status: r.status, body: Buffer.from(await r.arrayBuffer()) }; }
 async function status(srv) { return JSON.parse((await get(base(srv.url) + "/status?token=" + tokenOf(srv.url))).body); }
-async function waitFor(fn, ms, what) {
-  const until = Date.now() + ms;
-  for (;;) {
-    const v = await fn();
-    if (v) return v;
-    if (Date.now() > until) throw new Error("timed out waiting for " + what);
-    await sleep(200);
-  }
-}
-function stop(srv) {
-  return new Promise((resolve) => {
-    if (srv.code !== undefined) return resolve(srv.code);
-    srv.on("exit", (code) => resolve(code));
-    srv.kill("SIGTERM");
-  });
-}
 
 async function launch(userDir, fakeUi = true) {
   return puppeteer.launch({

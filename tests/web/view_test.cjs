@@ -12,14 +12,9 @@ const fs = require("fs");
 const os = require("os");
 const path = require("path");
 const puppeteer = require("puppeteer-core");
+const { failures, check, sleep, waitFor, stop, base, tokenOf, get } = require("./lib.cjs");
 
 const [SL, CONFIG, WORK, CHROMIUM, PLUGIN_DIR] = process.argv.slice(2);
-const failures = [];
-function check(cond, what) {
-  console.log((cond ? "ok   " : "FAIL ") + what);
-  if (!cond) failures.push(what);
-}
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 const run = (args, opts = {}) => execFileSync(args[0], args.slice(1), Object.assign({ encoding: "utf8" }, opts));
 
 function startView(file, extra = []) {
@@ -34,25 +29,6 @@ function startView(file, extra = []) {
     p.stderr.on("data", (d) => { err += d; });
     p.on("exit", (code) => { p.code = code; p.stderrText = err; if (!p.url) reject(new Error("view exited " + code + ": " + err)); });
   });
-}
-function stop(srv) {
-  return new Promise((resolve) => {
-    if (srv.code !== undefined) return resolve(srv.code);
-    srv.on("exit", (code) => resolve(code));
-    srv.kill("SIGTERM");
-  });
-}
-const base = (url) => url.split("/?")[0];
-const tokenOf = (url) => new URL(url).searchParams.get("token");
-async function get(url) { const r = await fetch(url); return { status: r.status, body: Buffer.from(await r.arrayBuffer()) }; }
-async function waitFor(fn, ms, what) {
-  const until = Date.now() + ms;
-  for (;;) {
-    const v = await fn();
-    if (v) return v;
-    if (Date.now() > until) throw new Error("timed out waiting for " + what);
-    await sleep(100);
-  }
 }
 // The largest difference between two images (0..1), by oiiotool --diff; crops "WxH+X+Y" first.
 // (oiiotool says only PASS for identical images.) cropB: a crop of b alone.
