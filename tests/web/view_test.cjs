@@ -252,6 +252,24 @@ async function canvasPng(page, file, q, w, h) {
     await stop(s);
   }
 
+  // ---- the other layouts and formats: the full layout, a .ptm, an .rti ---------------------------
+  run([SL, "convert", f("relief.rexr"), "--layout", "full", "-o", f("full.rexr")]);
+  run([SL, "convert", f("relief.rexr"), "-o", f("relief.ptm")]);
+  run([SL, "convert", f("relief.rexr"), "-o", f("relief.rti")]);
+  for (const name of ["full.rexr", "relief.ptm", "relief.rti"]) {
+    const s = await startView(f(name));
+    const B2 = base(s.url), T2 = tokenOf(s.url);
+    await waitFor(async () => JSON.parse((await get(B2 + "/api/info?token=" + T2)).body).loaded, 30000, name + " loaded");
+    for (const mode of ["relit", "normal", "specular"]) {
+      const r = await get(B2 + "/api/snapshot.png?token=" + T2 + "&x0=0&y0=0&scale=1&w=" + W + "&h=" + H + "&light=0.4,-0.3,0.87&mode=" + mode);
+      fs.writeFileSync(f("snap_" + name + "_" + mode + ".png"), r.body);
+      run([SL, "relight", f(name), "--light", "0.4,-0.3,0.87", "--mode", mode, "-o", f("cli_" + name + "_" + mode + ".png")]);
+      d = maxDiff(f("snap_" + name + "_" + mode + ".png"), f("cli_" + name + "_" + mode + ".png"));
+      check(r.status === 200 && d.max <= codes(2), name + " " + mode + ": the viewer's view vs relight: max " + (d.max * 255).toFixed(2) + "/255");
+    }
+    await stop(s);
+  }
+
   // ---- a file removed while served: a message on the page, not a hang ---------------------------
   {
     fs.copyFileSync(f("relief.rexr"), f("gone.rexr"));
