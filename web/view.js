@@ -22,7 +22,8 @@ function say(text, error) {
   window.screenlit.error = error ? text : "";
 }
 
-const fmt = (v, d = 4) => Number(v).toFixed(d).replace(/\.?0+$/, "") || "0";
+// v to d decimals, trailing zeros after the point dropped ("0.5", "100", never "1" for 100).
+const fmt = (v, d = 4) => { const t = Number(v).toFixed(d); return t.includes(".") ? t.replace(/\.?0+$/, "") : t; };
 
 function modeInfo(name) { return info.modes.find((m) => m.name === name); }
 
