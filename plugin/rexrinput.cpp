@@ -15,8 +15,8 @@
 #include <OpenImageIO/imageio.h>
 #include <OpenImageIO/strutil.h>
 
-#include <cstdlib>
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
 #include <map>
 #include <memory>
@@ -245,6 +245,10 @@ bool RexrInput::FillBand(int y0, float* dest) {
     const int rows = std::min(kBandRows, h.height - y0);
     const screenlit::RelightView& v = m_views[size_t(m_subimage)];
     try {
+        if (!dest) {
+            m_pixels.resize(size_t(rows) * h.width * 3);
+            dest = m_pixels.data();
+        }
         if (screenlit::IsEnhancement(v.mode)) {
             // Enhancement modes filter neighbourhoods (and multi-light relights many times): the
             // whole image, once, then bands copied out of it.
@@ -253,20 +257,12 @@ bool RexrInput::FillBand(int y0, float* dest) {
                               .pixels;
                 m_whole_subimage = m_subimage;
             }
-            if (!dest) {
-                m_pixels.resize(size_t(rows) * h.width * 3);
-                dest = m_pixels.data();
-            }
             std::copy_n(&m_whole[size_t(y0) * h.width * 3], size_t(rows) * h.width * 3, dest);
         } else {
-        // Only the parts this view needs: a compact file's planes (and albedo) inside the sampled
-        // region, the normal and albedo where the Lambertian model contributes, one map for a map.
-        m_reader->ReadBand(y0, rows, m_band, screenlit::RelightParts(h, v.light, v.mode));
-        if (!dest) {
-            m_pixels.resize(size_t(rows) * h.width * 3);
-            dest = m_pixels.data();
-        }
-        screenlit::RelightBand(h, m_band, v.light, v.mode, m_subimage == 0 ? m_request.intensity : 1.0, dest);
+            // Only the parts this view needs: a compact file's planes (and albedo) inside the sampled
+            // region, the normal and albedo where the Lambertian model contributes, one map for a map.
+            m_reader->ReadBand(y0, rows, m_band, screenlit::RelightParts(h, v.light, v.mode));
+            screenlit::RelightBand(h, m_band, v.light, v.mode, m_subimage == 0 ? m_request.intensity : 1.0, dest);
         }
     } catch (const std::exception& e) {
         errorfmt("{}", e.what());

@@ -271,8 +271,10 @@ void ViewPyramid::Load(const ProgressFn& progress) {
 namespace {
 
 void CheckView(const ViewRequest& r) {
-    if (r.out_w <= 0 || r.out_h <= 0 || r.out_w > 8192 || r.out_h > 8192)
-        throw Error("view size " + std::to_string(r.out_w) + "x" + std::to_string(r.out_h) + ": outside 1-8192");
+    // A 4K window at most: the gathered model holds ~30 floats a window pixel (1 GB there).
+    if (r.out_w <= 0 || r.out_h <= 0 || r.out_w > 8192 || r.out_h > 8192 || int64_t(r.out_w) * r.out_h > 3840 * 2160)
+        throw Error("view size " + std::to_string(r.out_w) + "x" + std::to_string(r.out_h) +
+                    ": outside 1-8192 a side and 3840x2160 pixels");
     if (!(r.scale > 0) || r.scale > 1e5 || !std::isfinite(r.x0) || !std::isfinite(r.y0) || std::abs(r.x0) > 1e7 ||
         std::abs(r.y0) > 1e7)
         throw Error("view: invalid position or scale");
