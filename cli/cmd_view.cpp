@@ -46,7 +46,8 @@ ViewRequest ParseView(const httplib::Request& req, const RexrHeader& h) {
     v.scale = num("scale", 1);
     const double w = num("w", 0), hh = num("h", 0);
     if (!(w >= 1 && w <= 8192 && hh >= 1 && hh <= 8192))
-        throw Error("w and h must be 1-8192");
+        throw Error("view size " + req.get_param_value("w") + "x" + req.get_param_value("h") +
+                    ": outside 1-8192 a side and 3840x2160 pixels");
     v.out_w = int(w);
     v.out_h = int(hh);
     v.light = req.has_param("light") ? ParseVec3(req.get_param_value("light"), "light") : h.default_light;
@@ -62,6 +63,7 @@ ViewRequest ParseView(const httplib::Request& req, const RexrHeader& h) {
     v.intensity = num("intensity", 1.0);
     if (!(v.intensity >= 0 && v.intensity <= 1e6))
         throw Error("intensity: outside 0-1e6");
+    CheckViewRequest(v);
     return v;
 }
 

@@ -268,9 +268,7 @@ void ViewPyramid::Load(const ProgressFn& progress) {
     loaded_ = true;
 }
 
-namespace {
-
-void CheckView(const ViewRequest& r) {
+void CheckViewRequest(const ViewRequest& r) {
     // A 4K window at most: the gathered model holds ~30 floats a window pixel (1 GB there).
     if (r.out_w <= 0 || r.out_h <= 0 || r.out_w > 8192 || r.out_h > 8192 || int64_t(r.out_w) * r.out_h > 3840 * 2160)
         throw Error("view size " + std::to_string(r.out_w) + "x" + std::to_string(r.out_h) +
@@ -279,8 +277,6 @@ void CheckView(const ViewRequest& r) {
         std::abs(r.y0) > 1e7)
         throw Error("view: invalid position or scale");
 }
-
-}  // namespace
 
 // The model at the window's pixels: the nearest level-L pixel of each window pixel's centre,
 // from `src` (level-L pixels from (ox, oy)); `inside` marks the pixels on the image. Pixels off
@@ -331,7 +327,7 @@ ViewPixels ViewPyramid::Impl::Finish(const RexrHeader& h, const ViewRequest& r, 
 }
 
 ViewPixels ViewPyramid::RenderPreview(const ViewRequest& r) {
-    CheckView(r);
+    CheckViewRequest(r);
     RexrBand g;
     g.Resize(0, r.out_h, r.out_w, m->terms, 0, kPartPreview);
     m->Gather(m->preview, m->kept, 0, 0, r, g);
@@ -357,7 +353,7 @@ ViewPixels ViewPyramid::Render(const ViewRequest& r) {
     }
     if (!(StampOf(m->path) == m->stamp))
         throw Error(m->path + ": the file changed while it was being viewed; reopen it (screenlit view)");
-    CheckView(r);
+    CheckViewRequest(r);
     CheckRelightMode(h, r.mode, m->path);
     const int L = std::clamp(int(std::floor(std::log2(r.scale) + 1e-9)), 0, Levels() - 1);
     const double B = double(1 << L);

@@ -118,6 +118,12 @@ async function canvasPng(page, file, q, w, h) {
   } else {
     console.log("skip: no non-loopback address to try");
   }
+  for (const [qs, want] of [["w=100000&h=100000", "outside 1-8192 a side"], ["w=8000&h=8000", "3840x2160 pixels"],
+    ["w=100&h=100&scale=0", "invalid position or scale"], ["w=100&h=100&mode=x", "unknown mode 'x'"],
+    ["w=100&h=100&mode=specular&ks=2", "ks=2 is outside 0-1 for mode specular"]]) {
+    const r = await get(B + "/api/render?token=" + T + "&" + qs);
+    check(r.status === 400 && r.body.toString().includes(want), "a bad view (" + qs + "): 400, " + r.body.toString().slice(0, 80));
+  }
   const browser = await launch(f("chrome"), 1280, 800);
   const page = await browser.newPage();
   const pageErrors = [];

@@ -30,6 +30,10 @@ struct ViewRequest {
     double intensity = 1.0;
 };
 
+/// Error unless the window is 1–8192 a side and at most 3840×2160 pixels, and the position
+/// and scale are finite and sane (what Render checks first; a server checks it to answer 400).
+void CheckViewRequest(const ViewRequest& r);
+
 /// The rendered view: display-encoded RGBA8 (EncodeForDisplay; alpha 0 outside the image),
 /// and the pyramid level it came from (-1: the file's preview, while the model loads).
 struct ViewPixels {
