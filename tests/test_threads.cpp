@@ -1,13 +1,16 @@
 // SPDX-License-Identifier: MIT
 // The plugin inside a multi-threaded host: 8 threads read relit, normal and sweep subimages of
 // several REST-named views of one .rexr through a shared OIIO ImageCache small enough to evict
-// tiles while others read them; every pixel must equal a single-threaded ImageInput read.
+// tiles while others read them; every pixel must equal a single-threaded ImageInput read. Then
+// the viewer's pyramid: the model read on one thread while four others ask for views (the
+// preview, or "loading", until it is in), every view after it equal to a serial render.
 // Built into the normal suite and, by `make tsan`, under ThreadSanitizer.
 //   usage: test_threads PLUGIN_DIR SCRATCH_DIR
 #include <OpenImageIO/imagecache.h>
 #include <OpenImageIO/imageio.h>
 
 #include <atomic>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -16,7 +19,11 @@
 #include <thread>
 #include <vector>
 
+#include "screenlit/error.h"
+#include "screenlit/relight.h"
 #include "screenlit/rexr.h"
+#include "screenlit/rti_formats.h"
+#include "screenlit/view_pyramid.h"
 
 namespace {
 
@@ -91,6 +98,8 @@ int main(int argc, char** argv) {
                                {file + "?light=0.3,0.2,0.93", 0, {}},
                                {file + "?light=-0.8,0.1,0.4&intensity=1.5", 0, {}},
                                {file + "?light=0,0,1&mode=normal", 0, {}},
+                               {file + "?light=0.3,0.2,0.93&mode=specular&ks=0.5", 0, {}},  // whole-image modes
+                               {file + "?light=-0.2,0.3,0.9&mode=image-unsharp&gain=2", 0, {}},
                                {file, 1, {}},
                                {file, 17, {}},
                                {file, 18, {}}};
@@ -157,6 +166,72 @@ int main(int argc, char** argv) {
                 long(pixels_read), views.size());
     Check(errors == 0, "no read failed (" + std::to_string(errors) + " errors)");
     Check(mismatches == 0, "every row equals the serial read (" + std::to_string(mismatches) + " rows differ)");
+
+    // The viewer: Load on a thread, views asked meanwhile and after.
+    {
+        ViewPyramid pyramid(OpenRelightable(file), file, 64u << 20);
+        const RexrHeader& h = pyramid.Header();
+        auto request = [&](int k) {
+            ViewRequest r;
+            r.x0 = -7.0 * k;
+            r.y0 = 3.0 * k;
+            r.scale = k % 2 ? 1.0 : 2.5;
+            r.out_w = 120 + k;
+            r.out_h = 90;
+            r.light = k % 3 ? Normalize(Vec3(0.1 * k, 0.2, 1.0)) : h.default_light;
+            r.mode = k % 4 == 3 ? RelightMode::Specular : RelightMode::Relit;
+            return r;
+        };
+        std::atomic<int> before{0}, loading{0}, bad{0};
+        std::thread loader([&] {
+            pyramid.LoadPreview();
+            pyramid.Load();
+        });
+        std::vector<std::thread> viewers;
+        std::vector<std::vector<ViewPixels>> seen(4);
+        for (int t = 0; t < 4; ++t)
+            viewers.emplace_back([&, t] {
+                // Until the model is in (a millisecond apart), then 40 more.
+                for (int k = 0, after = 0; after < 40; ++k) {
+                    const bool done = pyramid.Loaded();
+                    if (done)
+                        ++after;
+                    else
+                        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+                    try {
+                        ViewPixels px = pyramid.Render(request(k % 40));
+                        if (!done && px.level < 0)
+                            ++before;
+                        if (done)
+                            seen[size_t(t)].push_back(std::move(px));
+                    } catch (const Error& e) {
+                        if (std::string(e.what()).find("loading") != std::string::npos)
+                            ++loading;
+                        else
+                            ++bad;
+                    }
+                }
+            });
+        loader.join();
+        for (auto& th : viewers)
+            th.join();
+        // After the load, every view equals the same view rendered alone.
+        int differ = 0, compared = 0;
+        for (int t = 0; t < 4; ++t)
+            for (const ViewPixels& px : seen[size_t(t)]) {
+                int k = 0;
+                while (k < 40 && request(k).out_w != px.width)
+                    ++k;
+                const ViewPixels again = pyramid.Render(request(k));
+                differ += again.rgba != px.rgba;
+                ++compared;
+            }
+        std::printf("viewer: %d views from the preview, %d 'loading' answers while the model loaded; %d after it\n",
+                    int(before), int(loading), compared);
+        Check(bad == 0, "viewer: no view failed otherwise (" + std::to_string(int(bad)) + ")");
+        Check(pyramid.Loaded() && differ == 0, "viewer: views rendered during others equal serial renders (" +
+                                                   std::to_string(differ) + " of " + std::to_string(compared) + " differ)");
+    }
     std::filesystem::remove_all(dir);
     return g_failures == 0 ? 0 : 1;
 }
