@@ -16,6 +16,7 @@
 
 #include "command.h"
 #include "local_server.h"
+#include "progress.h"
 #include "screenlit/error.h"
 #include "screenlit/image_io.h"
 #include "screenlit/relight.h"
@@ -82,7 +83,8 @@ int RunView(const ViewArgs& a) {
     std::thread loader([&] {
         try {
             pyramid.LoadPreview();
-            pyramid.Load();
+            ProgressBar bar("view: reading the model");  // on a terminal only
+            pyramid.Load(bar.Fn());
             std::lock_guard<std::mutex> lock(load_mu);
             load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         } catch (const std::exception& e) {
