@@ -266,6 +266,9 @@ void ViewPyramid::Load(const ProgressFn& progress) {
     for (int k = L; k + 1 < Levels(); ++k)
         m->Halve(k);
     loaded_ = true;
+    // The preview served only while the model loaded (a render of it may still be running).
+    std::lock_guard<std::mutex> lock(m->render_mu);
+    m->preview = RexrBand();
 }
 
 void CheckViewRequest(const ViewRequest& r) {
