@@ -74,6 +74,14 @@ echo "== convert: the same image for RTIViewer (.rti) and relight's web viewer, 
 "$SL" relight "$OUT/coin.rexr" --light 0.4,0.3,0.866 -o "$OUT/rexr_relit.png" > /dev/null
 oiiotool "$OUT/rexr_relit.png" "$OUT/rti_relit.png" --mosaic:pad=4 2x1 -o "$OUT/rexr_vs_rti.png"
 
+echo "== the RTI viewers' enhancement modes (docs/viewer.md): relit, specular, normal unsharp masking, multi-light detail"
+modes=()
+for m in relit specular normal-unsharp multi-light; do
+  "$SL" relight "$OUT/coin.rexr" --light 0.6,0.2,0.77 --mode "$m" -o "$OUT/mode_$m.png" --force > /dev/null
+  modes+=("$OUT/mode_$m.png")
+done
+oiiotool "${modes[@]}" --mosaic:pad=4 4x1 -o "$OUT/modes_sheet.png"
+
 echo "== lights: highlight RTI — two glossy black balls in the photos, the lights found from them, then the fit"
 "$SL" simulate --dome "$SRC/sample_configs/dome_two_spheres.json" --out "$OUT/dome" --photo-format png > /dev/null
 "$SL" lights "$OUT/dome/images" --camera focal_mm=50,sensor_mm=36 --sphere-mm 40 -o "$OUT/dome_lights.lp" \
@@ -88,4 +96,6 @@ echo "demo:                $OUT/normals.png (fitted) vs $OUT/true_normals.png, a
 echo "demo: shape        $OUT/shape.png (shaded relief of $OUT/height.exr), $OUT/coin.ply (mesh with albedo colours)"
 echo "demo: RTI tools     $OUT/coin.rti (RTIViewer), $OUT/coin_web/ (relight); $OUT/rexr_vs_rti.png compares them"
 echo "demo: lights       $OUT/dome_lights.lp and .json (positions), $OUT/dome_debug/ (each ball's highlight, lights_polar.png), $OUT/dome.rexr"
+echo "demo: modes        $OUT/modes_sheet.png (relit, specular, normal-unsharp, multi-light under one light)"
+echo "demo: viewer       $DIST/bin/screenlit view $OUT/coin.rexr   (open the URL it prints: drag the light, every mode)"
 echo "demo: in any OIIO app: OIIO_LIBRARY_PATH=$DIST/lib/screenlit/oiio-plugins iv \"$OUT/coin.rexr?light=0.5,0.3,0.8\""
