@@ -16,6 +16,7 @@ add_executable(test_core
   test_batch.cpp
   test_lights.cpp
   test_enhance.cpp
+  test_view.cpp
 )
 target_link_libraries(test_core PRIVATE screenlit::core Catch2::Catch2WithMain screenlit_warnings)
 target_compile_definitions(test_core PRIVATE
