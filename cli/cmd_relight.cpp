@@ -69,7 +69,7 @@ int RunRelight(const RelightArgs& a) {
 
 RunFn SetupRelight(CLI::App& cmd) {
     auto a = std::make_shared<RelightArgs>();
-    cmd.add_option("input", a->input, "a relightable EXR (.rexr)")->required();
+    cmd.add_option("input", a->input, "a relightable: .rexr, .rti, .ptm or a relight web folder")->required();
     cmd.add_option("--light", a->light, "light direction x,y,z (default: the file's default light)");
     cmd.add_option("--mode", a->mode,
                    "relit | hsh | lambert | normal | albedo | height (the stored height layer; display files stretch "
