@@ -24,6 +24,7 @@
 #include "screenlit/rexr.h"
 #include "screenlit/rti_formats.h"
 #include "screenlit/view_pyramid.h"
+#include "smooth_rexr.h"
 
 namespace {
 
@@ -35,41 +36,6 @@ void Check(bool ok, const std::string& what) {
     std::printf("%s: %s\n", ok ? "ok" : "FAIL", what.c_str());
     if (!ok)
         ++g_failures;
-}
-
-// A .rexr with smooth, spatially varying coefficients (order 3, half), 320 x 256: 5 x 4
-// ImageCache tiles of 64 x 64, with partial edge tiles.
-void WriteRexr(const std::string& path) {
-    RexrHeader h;
-    h.width = 320;
-    h.height = 256;
-    h.order = 3;
-    h.light_directions = {Vec3(0, 0, 1), Normalize(Vec3(0.4, 0.1, 0.9)), Normalize(Vec3(-0.3, 0.4, 0.85))};
-    h.sampled_cone_deg = 35;
-    h.blend_width_deg = 15;
-    h.default_light = Normalize(Vec3(0.1, 0.2, 1));
-    RexrBand b;
-    b.Resize(0, h.height, h.width, h.Terms());
-    const size_t n = b.Pixels();
-    for (int q = 0; q < h.Terms() * 3; ++q)
-        for (size_t p = 0; p < n; ++p) {
-            const double x = double(p % size_t(h.width)) / h.width, y = double(p / size_t(h.width)) / h.height;
-            b.coeff[size_t(q) * n + p] = float((q == 0 ? 0.5 : 0.08) * std::sin(3.1 * x * (q + 1) + 2.3 * y) + (q == 0 ? 0.6 : 0.0));
-        }
-    for (size_t p = 0; p < n; ++p) {
-        const double x = double(p % size_t(h.width)) / h.width - 0.5, y = double(p / size_t(h.width)) / h.height - 0.5;
-        const Vec3 nn = Normalize(Vec3(x, -y, 1.0));
-        b.normal[p] = float(nn.x);
-        b.normal[n + p] = float(nn.y);
-        b.normal[2 * n + p] = float(nn.z);
-        for (int c = 0; c < 3; ++c) {
-            b.albedo[c * n + p] = float(0.3 + 0.2 * c + 0.1 * x);
-            b.preview[c * n + p] = float(0.4 + 0.1 * y);
-        }
-    }
-    RexrWriter w(path, h, true);
-    w.WriteBand(b);
-    w.Finish();
 }
 
 struct View {
@@ -90,7 +56,7 @@ int main(int argc, char** argv) {
     const std::string dir = argv[2];
     std::filesystem::create_directories(dir);
     const std::string file = dir + "/threads.rexr";
-    WriteRexr(file);
+    WriteSmoothRexr(file, 320, 256, 3);  // 5 x 4 ImageCache tiles of 64 x 64, partial edge tiles
 
     // Views: the default light, three REST lights (one outside the sampled cone: the blend),
     // and subimages 1 (sweep), 17 (normal), 18 (albedo) of the default.

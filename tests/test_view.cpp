@@ -12,45 +12,17 @@
 #include "screenlit/relight.h"
 #include "screenlit/rti_formats.h"
 #include "screenlit/view_pyramid.h"
+#include "smooth_rexr.h"
 
 using namespace screenlit;
 
 namespace {
 
-// A 300×200 full-layout order-2 file with smooth coefficients, tilted normals, varying albedo.
+// A 300×200 order-2 file (smooth_rexr.h).
 std::string WriteFile(const std::filesystem::path& dir) {
     std::filesystem::create_directories(dir);
-    RexrHeader h;
-    h.width = 300;
-    h.height = 200;
-    h.order = 2;
-    h.light_directions = {Vec3(0, 0, 1), Normalize(Vec3(0.3, 0.1, 0.9)), Normalize(Vec3(-0.3, 0.3, 0.9))};
-    h.sampled_cone_deg = 30;
-    h.blend_width_deg = 15;
-    h.default_light = Normalize(Vec3(0.05, 0.1, 1));
-    RexrBand b;
-    b.Resize(0, h.height, h.width, h.Terms());
-    const size_t n = b.Pixels();
-    for (int q = 0; q < h.Terms() * 3; ++q)
-        for (size_t p = 0; p < n; ++p) {
-            const double x = double(p % 300) / 300, y = double(p / 300) / 200;
-            b.coeff[size_t(q) * n + p] = float((q < 3 ? 0.7 : 0.05) * (1 + 0.5 * std::sin(9 * x * (q % 5 + 1) + 4 * y)));
-        }
-    for (size_t p = 0; p < n; ++p) {
-        const double x = double(p % 300) / 300 - 0.5, y = double(p / 300) / 200 - 0.5;
-        const Vec3 nn = Normalize(Vec3(0.6 * std::sin(20 * x), -0.4 * y, 1.0));
-        b.normal[p] = float(nn.x);
-        b.normal[n + p] = float(nn.y);
-        b.normal[2 * n + p] = float(nn.z);
-        for (int c = 0; c < 3; ++c) {
-            b.albedo[c * n + p] = float(0.3 + 0.15 * c + 0.2 * x);
-            b.preview[c * n + p] = float(0.4 + 0.1 * y);
-        }
-    }
     const std::string path = (dir / "v.rexr").string();
-    RexrWriter w(path, h, true);
-    w.WriteBand(b);
-    w.Finish();
+    WriteSmoothRexr(path, 300, 200, 2);
     return path;
 }
 
