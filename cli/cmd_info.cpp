@@ -64,6 +64,12 @@ RunFn SetupInfo(CLI::App& cmd) {
                     h.version >= 2 ? "one part each:" : "one part:",
                     h.has_height ? (h.height_units == "mm" ? "; height Z (mm)" : "; height Z (px)") : "",
                     ec ? 0.0 : bytes / (double(h.width) * h.height));
+        if (h.overview_level > 0) {
+            const int L = h.overview_level;
+            std::printf("  overview        level %d: %d x %d, the model's 2^%d-block means (what screenlit view shows "
+                        "first)\n",
+                        L, int((int64_t(h.width) + (1 << L) - 1) >> L), int((int64_t(h.height) + (1 << L) - 1) >> L), L);
+        }
         if (h.pixel_mm > 0.0)
             std::printf("  pixel size      %.4g mm on the object\n", h.pixel_mm);
         std::printf("  sampled lights  %zu, zenith %.1f-%.1f deg\n", h.light_directions.size(), zmin, zmax);

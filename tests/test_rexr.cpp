@@ -577,3 +577,139 @@ TEST_CASE("Headers claiming huge sizes fail at once, before anything large is al
             CHECK(g_largest_allocation < 64 * 1024);  // file names and messages; no pixel, offset or tile buffers
     }
 }
+
+namespace {
+
+// Rows [y0, y0+rows) of `all` as a band of its own (every member the band holds).
+RexrBand Rows(const RexrBand& all, int y0, int rows) {
+    RexrBand b;
+    b.Resize(y0, rows, all.width, all.terms, all.components,
+             (all.coeff.empty() ? 0u : unsigned(kPartCoefficients)) | (all.planes.empty() ? 0u : unsigned(kPartPlanes)) |
+                 kPartNormal | kPartAlbedo | kPartPreview);
+    const size_t n = all.Pixels(), bn = b.Pixels(), off = size_t(y0) * all.width;
+    for (auto mem : {&RexrBand::coeff, &RexrBand::planes, &RexrBand::normal, &RexrBand::albedo, &RexrBand::preview}) {
+        const size_t planes = (all.*mem).size() / std::max<size_t>(1, n);
+        for (size_t c = 0; c < planes; ++c)
+            std::copy_n((all.*mem).begin() + c * n + off, bn, (b.*mem).begin() + c * bn);
+    }
+    return b;
+}
+
+std::string Bytes(const std::filesystem::path& p) {
+    std::ifstream f(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(f), {});
+}
+
+}  // namespace
+
+TEST_CASE("The overview part: 2^L-block means of the stored values, the same however the bands arrive",
+          "[rexr][overview]") {
+    CHECK(RexrOverviewLevel(1280, 1280) == 0);
+    CHECK(RexrOverviewLevel(1281, 10) == 2);     // 321 px
+    CHECK(RexrOverviewLevel(4608, 2592) == 2);   // 1152 × 648: a 12 MP capture, 1/16 more pixels
+    CHECK(RexrOverviewLevel(5121, 1) == 3);      // 5121/4 = 1281 > 1280
+    CHECK(RexrOverviewLevel(12000, 8000) == 4);  // 100 MP: 750 × 500
+    CHECK(RexrOverviewLevel(65536, 65536) == 6);
+
+    test::ScratchDir d;
+    for (const bool compact : {true, false}) {
+        INFO((compact ? "compact" : "full, float coefficients"));
+        RexrHeader h = compact ? CompactHeader() : SmallHeader(true);
+        h.width = 1283;  // the last column of blocks 3 wide, the last row of blocks (37 = 9·4 + 1) one high
+        RexrBand all;
+        if (compact) {
+            FillCompact(h, all);
+        } else {
+            all.Resize(0, h.height, h.width, h.Terms());
+            Fill(all);
+        }
+        // One band, and bands of 5, 7, 13 and 12 rows (a block split across bands).
+        {
+            RexrWriter w(d / "one.rexr", h, true);
+            w.WriteBand(all);
+            w.Finish();
+        }
+        {
+            RexrWriter w(d / "bands.rexr", h, true);
+            int y = 0;
+            for (int rows : {5, 7, 13, 12}) {
+                w.WriteBand(Rows(all, y, rows));
+                y += rows;
+            }
+            w.Finish();
+        }
+        CHECK(Bytes(d / "one.rexr") == Bytes(d / "bands.rexr"));
+
+        RexrReader r(d / "bands.rexr");
+        REQUIRE(r.Header().overview_level == 2);
+        const unsigned model = (compact ? kPartPlanes : kPartCoefficients) | kPartNormal | kPartAlbedo;
+        RexrBand stored, ov;
+        r.ReadBand(0, h.height, stored, model);
+        r.ReadOverview(ov, model);
+        REQUIRE(ov.width == 321);
+        REQUIRE(ov.rows == 10);
+        // The block means of what the file holds, in double; normals unit again.
+        const int W = h.width, H = h.height, OW = 321, OH = 10;
+        double worst = 0;
+        for (auto mem : {&RexrBand::coeff, &RexrBand::planes, &RexrBand::normal, &RexrBand::albedo}) {
+            const std::vector<float>& s = stored.*mem;
+            const std::vector<float>& o = ov.*mem;
+            if (s.empty())
+                continue;
+            REQUIRE(o.size() == s.size() / (size_t(W) * H) * size_t(OW) * OH);
+            const size_t planes = s.size() / (size_t(W) * H);
+            std::vector<double> want(planes * OW * OH, 0.0);
+            for (size_t c = 0; c < planes; ++c)
+                for (int y = 0; y < H; ++y)
+                    for (int x = 0; x < W; ++x) {
+                        const int bw = std::min(4, W - (x / 4) * 4), bh = std::min(4, H - (y / 4) * 4);
+                        want[(c * OH + y / 4) * OW + x / 4] += s[(c * H + y) * W + x] / double(bw * bh);
+                    }
+            if (mem == &RexrBand::normal)
+                for (size_t p = 0; p < size_t(OW) * OH; ++p) {
+                    const double len = std::sqrt(want[p] * want[p] + want[OW * OH + p] * want[OW * OH + p] +
+                                                 want[2 * OW * OH + p] * want[2 * OW * OH + p]);
+                    for (int a = 0; a < 3; ++a)
+                        want[a * OW * OH + p] /= len;
+                }
+            // Half channels hold the mean to 11 bits (2^-11 relative); float coefficients to float's.
+            const double rel = (mem == &RexrBand::coeff) ? 1e-6 : 1.0 / 2048;
+            for (size_t i = 0; i < want.size(); ++i) {
+                const double err = std::abs(o[i] - want[i]) / (std::abs(want[i]) + 1e-4);
+                worst = std::max(worst, err / rel);
+                REQUIRE(std::abs(o[i] - want[i]) <= rel * std::abs(want[i]) + 1e-7);
+            }
+        }
+        INFO("worst error " << worst << " of its bound");
+        CHECK(worst > 0.0);  // the comparison saw values
+    }
+    // A small file has none; asking for it is an error naming the file.
+    {
+        RexrHeader h = SmallHeader(false);
+        RexrBand all;
+        all.Resize(0, h.height, h.width, h.Terms());
+        Fill(all);
+        RexrWriter w(d / "small.rexr", h, true);
+        w.WriteBand(all);
+        w.Finish();
+        RexrReader r(d / "small.rexr");
+        CHECK(r.Header().overview_level == 0);
+        RexrBand b;
+        CHECK_THROWS_WITH(r.ReadOverview(b, kPartNormal), Catch::StartsWith(d / "small.rexr") && Catch::Contains("no overview"));
+    }
+    // A level that does not make the overview's size, or out of range: one line before any pixel.
+    for (const int32_t level : {3, 0, 40}) {
+        std::filesystem::copy_file(d / "one.rexr", d / "bad.rexr", std::filesystem::copy_options::overwrite_existing);
+        PatchAttribute(d / "bad.rexr", "screenlit:overviewLevel", "int", &level, 4);
+        std::string what;
+        try {
+            RexrReader r(d / "bad.rexr");
+        } catch (const Error& e) {
+            what = e.what();
+        }
+        INFO("level " << level);
+        CHECK_THAT(what, Catch::StartsWith(d / "bad.rexr") &&
+                             Catch::Contains(level == 3 ? "part 'overview' is 321x10 from 0,0, not the 161x5 from 0,0 that screenlit:overviewLevel 3 makes of 1283x37"
+                                                        : "screenlit:overviewLevel"));
+    }
+}

@@ -27,6 +27,7 @@
 #include <fstream>
 #include <thread>
 
+#include "parallel.h"
 #include "screenlit/compact.h"
 #include "screenlit/error.h"
 #include "screenlit/light_set.h"
@@ -42,10 +43,14 @@ const char* const kXYZ[3] = {"X", "Y", "Z"};
 // The parts of a version-2 file, in file order (docs/format.md). Part 0 is what a plain EXR
 // viewer shows first, and carries the screenlit:* header.
 // The height part (written by `screenlit shape --store`) is optional and comes last.
-enum PartIndex { kPreview = 0, kNormal = 1, kAlbedo = 2, kCoefficients = 3, kHeight = 4, kParts = 5 };
+// The overview (written for large images) is optional too and comes after it; its channels are
+// the model's (not the preview's), with the same names and types.
+enum PartIndex { kPreview = 0, kNormal = 1, kAlbedo = 2, kCoefficients = 3, kHeight = 4, kOverview = 5, kParts = 6 };
 constexpr int kRequiredParts = 4;
-const char* const kPartNames[kParts] = {"preview", "normal", "albedo", "coefficients", "height"};
-int PartCount(const RexrHeader& h) { return h.has_height ? kParts : kRequiredParts; }
+const char* const kPartNames[kParts] = {"preview", "normal", "albedo", "coefficients", "height", "overview"};
+bool HasPart(const RexrHeader& h, int p) {
+    return p < kRequiredParts || (p == kHeight && h.has_height) || (p == kOverview && h.overview_level > 0);
+}
 
 std::string CoeffChannel(int k, int c) {
     char buf[32];
@@ -86,6 +91,24 @@ std::vector<ChannelRef> LayoutChannels(const RexrHeader& h) {
     if (h.has_height)
         v.push_back({"Z", kHeight, 5, 0});
     return v;
+}
+
+// The overview part's channels: the model's, under the same names.
+std::vector<ChannelRef> OverviewChannels(const std::vector<ChannelRef>& layout) {
+    std::vector<ChannelRef> v;
+    for (ChannelRef ch : layout)
+        if (ch.kind != 3) {
+            ch.part = kOverview;
+            v.push_back(ch);
+        }
+    return v;
+}
+
+// The file's type of a channel: coefficients half unless asked for float, the height float.
+Imf::PixelType ChannelType(const RexrHeader& h, const ChannelRef& ch) {
+    if (ch.kind == 5 || (ch.kind == 0 && h.float_coefficients && !h.Compact()))
+        return Imf::FLOAT;
+    return Imf::HALF;
 }
 
 float* PlaneOf(RexrBand& b, const ChannelRef& ch) {
@@ -145,6 +168,20 @@ void RexrBand::Resize(int y0_, int rows_, int width_, int terms_, int components
     size(height, parts & kPartHeight, n);
 }
 
+int RexrOverviewLevel(int width, int height) {
+    const int side = std::max(width, height);
+    if (side <= kRexrOverviewSide)
+        return 0;
+    int L = 2;
+    while (((int64_t(side) + (int64_t(1) << L) - 1) >> L) > kRexrOverviewSide)
+        ++L;
+    return L;
+}
+
+void RelightableReader::ReadOverview(RexrBand&, unsigned) {
+    throw Error("internal error: this relightable has no overview");
+}
+
 bool IsExrFile(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     unsigned char m[4] = {0, 0, 0, 0};
@@ -160,21 +197,100 @@ struct RexrWriter::Impl {
     StagedFile staged;
     std::vector<ChannelRef> channels;
     std::unique_ptr<Imf::MultiPartOutputFile> file;
-    std::vector<std::unique_ptr<Imf::OutputPart>> parts;
+    std::unique_ptr<Imf::OutputPart> parts[kParts];  // the file's parts, by PartIndex (null: absent)
     int next_row = 0;
     double fit_rmse = 0.0, compact_rmse = 0.0;
     std::vector<std::vector<Imath::half>> halves;  // reused across bands
+    // The overview's row being accumulated: sums of the stored values, [channel][x].
+    std::vector<ChannelRef> ov_channels;
+    int ov_w = 0, ov_row = 0;
+    std::vector<double> ov_sum;
+    std::vector<float> ov_out;
+    std::vector<Imath::half> ov_half;
     Impl(const std::string& p, const RexrHeader& h, bool force) : path(p), header(h), staged(p, force) {}
+    void AddToOverview(const float* const* values, int rows, int y0);
+    void WriteOverviewRow();
 };
+
+// Adds rows [y0, y0 + rows) (values[c]: channel c's stored values of those rows) into the
+// overview, writing each overview row once its last image row is in.
+void RexrWriter::Impl::AddToOverview(const float* const* values, int rows, int y0) {
+    const int L = header.overview_level, W = header.width, H = header.height;
+    const int64_t nch = int64_t(ov_channels.size());
+    for (int r0 = 0; r0 < rows;) {
+        // The band's rows of the current overview row: [r0, r1).
+        const int y = y0 + r0, r1 = std::min(rows, r0 + ((((y >> L) + 1) << L) - y));
+        ParallelFor(0, nch, [&](int64_t c) {
+            double* sum = &ov_sum[size_t(c) * size_t(ov_w)];
+            for (int r = r0; r < r1; ++r) {
+                const float* row = values[c] + size_t(r) * W;
+                for (int x = 0; x < W; ++x)
+                    sum[x >> L] += row[x];
+            }
+        });
+        if ((((y0 + r1) & ((1 << L) - 1)) == 0) || y0 + r1 == H)
+            WriteOverviewRow();
+        r0 = r1;
+    }
+}
+
+void RexrWriter::Impl::WriteOverviewRow() {
+    const int L = header.overview_level, B = 1 << L, W = header.width, H = header.height;
+    const int bh = std::min(B, H - ov_row * B);
+    const size_t nch = ov_channels.size(), ow = size_t(ov_w);
+    ov_out.resize(nch * ow);
+    for (size_t c = 0; c < nch; ++c)
+        for (size_t x = 0; x < ow; ++x) {
+            const int bw = std::min(B, W - int(x) * B);
+            ov_out[c * ow + x] = float(ov_sum[c * ow + x] / (double(bw) * bh));
+        }
+    // Means of unit normals are shorter: unit again, as a viewer's averaged levels are.
+    float* n[3] = {nullptr, nullptr, nullptr};
+    for (size_t c = 0; c < nch; ++c)
+        if (ov_channels[c].kind == 1)
+            n[ov_channels[c].index] = &ov_out[c * ow];
+    for (size_t x = 0; x < ow && n[0] && n[1] && n[2]; ++x) {
+        const double len = std::sqrt(double(n[0][x]) * n[0][x] + double(n[1][x]) * n[1][x] + double(n[2][x]) * n[2][x]);
+        if (len > 1e-12)
+            for (float* a : n)
+                a[x] = float(a[x] / len);
+    }
+    ov_half.resize(nch * ow);
+    Imf::FrameBuffer fb;
+    for (size_t c = 0; c < nch; ++c) {
+        if (ChannelType(header, ov_channels[c]) == Imf::FLOAT) {
+            fb.insert(ov_channels[c].name, PlaneSlice(Imf::FLOAT, &ov_out[c * ow], ov_row, ov_w));
+        } else {
+            std::copy_n(&ov_out[c * ow], ow, &ov_half[c * ow]);
+            fb.insert(ov_channels[c].name, PlaneSlice(Imf::HALF, &ov_half[c * ow], ov_row, ov_w));
+        }
+    }
+    parts[kOverview]->setFrameBuffer(fb);
+    parts[kOverview]->writePixels(1);
+    std::fill(ov_sum.begin(), ov_sum.end(), 0.0);
+    ++ov_row;
+}
 
 RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     : m(std::make_unique<Impl>(path, h, force)) {
     if (h.Compact())
         ValidateCompactModel(h, path + ": internal error");
+    m->header.overview_level = RexrOverviewLevel(h.width, h.height);
+    const int OL = m->header.overview_level;
     m->channels = LayoutChannels(h);
-    const int nparts = PartCount(h);
-    std::vector<Imf::Header> hdrs(size_t(nparts), Imf::Header(h.width, h.height));
-    for (int p = 0; p < nparts; ++p) {
+    std::vector<Imf::Header> hdrs(kParts, Imf::Header(h.width, h.height));
+    if (OL > 0) {
+        m->ov_channels = OverviewChannels(m->channels);
+        m->ov_w = int((int64_t(h.width) + (1 << OL) - 1) >> OL);
+        const int ov_h = int((int64_t(h.height) + (1 << OL) - 1) >> OL);
+        m->ov_sum.assign(m->ov_channels.size() * size_t(m->ov_w), 0.0);
+        // Multi-part files share one display window: the overview's data window sits in its corner.
+        hdrs[kOverview] = Imf::Header(Imath::Box2i(Imath::V2i(0, 0), Imath::V2i(h.width - 1, h.height - 1)),
+                                      Imath::Box2i(Imath::V2i(0, 0), Imath::V2i(m->ov_w - 1, ov_h - 1)));
+    }
+    for (int p = 0; p < kParts; ++p) {
+        if (!HasPart(m->header, p))
+            continue;
         Imf::Header& hd = hdrs[size_t(p)];
         hd.setName(kPartNames[p]);
         hd.setType(Imf::SCANLINEIMAGE);
@@ -185,10 +301,13 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
         hd.compression() = (p == kPreview && h.Compact()) ? Imf::DWAB_COMPRESSION : Imf::PIZ_COMPRESSION;
         Imf::addChromaticities(hd, Imf::Chromaticities());  // Rec.709 primaries, D65 (shared by all parts)
     }
-    const Imf::PixelType coeff_type = (h.float_coefficients && !h.Compact()) ? Imf::FLOAT : Imf::HALF;
     for (const ChannelRef& ch : m->channels)
-        hdrs[ch.part].channels().insert(ch.name, Imf::Channel(ch.kind == 0 ? coeff_type : ch.kind == 5 ? Imf::FLOAT : Imf::HALF));
+        hdrs[ch.part].channels().insert(ch.name, Imf::Channel(ChannelType(h, ch)));
+    for (const ChannelRef& ch : m->ov_channels)
+        hdrs[kOverview].channels().insert(ch.name, Imf::Channel(ChannelType(h, ch)));
     Imf::Header& hdr = hdrs[kPreview];
+    if (OL > 0)
+        hdr.insert("screenlit:overviewLevel", Imf::IntAttribute(OL));
     hdr.insert("screenlit:version", Imf::IntAttribute(kRexrVersion));
     hdr.insert("screenlit:layout", Imf::StringAttribute(h.Compact() ? "compact" : "full"));
     hdr.insert("screenlit:basis", Imf::StringAttribute(h.basis));
@@ -230,9 +349,14 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
         hdrs[size_t(p)].insert("oiio:ColorSpace", Imf::StringAttribute(h.color_space));
     try {
         SetThreadsIfUnset();
-        m->file = std::make_unique<Imf::MultiPartOutputFile>(m->staged.Path().c_str(), hdrs.data(), nparts);
-        for (int p = 0; p < nparts; ++p)
-            m->parts.push_back(std::make_unique<Imf::OutputPart>(*m->file, p));
+        std::vector<Imf::Header> present;
+        for (int p = 0; p < kParts; ++p)
+            if (HasPart(m->header, p))
+                present.push_back(hdrs[size_t(p)]);
+        m->file = std::make_unique<Imf::MultiPartOutputFile>(m->staged.Path().c_str(), present.data(), int(present.size()));
+        for (int p = 0, q = 0; p < kParts; ++p)
+            if (HasPart(m->header, p))
+                m->parts[p] = std::make_unique<Imf::OutputPart>(*m->file, q++);
     } catch (const std::exception& e) {
         throw Error(path + ": cannot write: " + e.what());
     }
@@ -255,21 +379,35 @@ void RexrWriter::WriteBand(const RexrBand& b) {
     halves.resize(m->channels.size());
     Imf::FrameBuffer fb[kParts];
     size_t nh = 0;
+    // The overview sums what the file holds: the half channels as rounded to half.
+    // ov_values: each overview channel's values, in ov_channels' order (the layout's less the preview).
+    std::vector<std::vector<float>> stored;
+    stored.reserve(m->channels.size());
+    std::vector<const float*> ov_values;
     for (const ChannelRef& ch : m->channels) {
         const float* plane = PlaneOf(const_cast<RexrBand&>(b), ch);
-        if ((ch.kind == 0 && H.float_coefficients) || ch.kind == 5) {
+        if (ChannelType(H, ch) == Imf::FLOAT) {
             fb[ch.part].insert(ch.name, PlaneSlice(Imf::FLOAT, const_cast<float*>(plane), b.y0, b.width));
+            if (H.overview_level > 0)
+                ov_values.push_back(plane);
             continue;
         }
         std::vector<Imath::half>& hv = halves[nh++];
         hv.assign(plane, plane + n);
         fb[ch.part].insert(ch.name, PlaneSlice(Imf::HALF, hv.data(), b.y0, b.width));
+        if (H.overview_level > 0 && ch.kind != 3) {
+            stored.emplace_back(hv.begin(), hv.end());
+            ov_values.push_back(stored.back().data());
+        }
     }
     try {
-        for (size_t p = 0; p < m->parts.size(); ++p) {
-            m->parts[size_t(p)]->setFrameBuffer(fb[p]);
-            m->parts[size_t(p)]->writePixels(b.rows);
-        }
+        for (int p = 0; p < kRequiredParts + 1; ++p)  // the overview's rows are written as they complete
+            if (m->parts[p]) {
+                m->parts[p]->setFrameBuffer(fb[p]);
+                m->parts[p]->writePixels(b.rows);
+            }
+        if (H.overview_level > 0)
+            m->AddToOverview(ov_values.data(), b.rows, b.y0);
     } catch (const std::exception& e) {
         throw Error(m->path + ": cannot write: " + e.what());
     }
@@ -282,7 +420,8 @@ void RexrWriter::SetCompactRmse(double rmse) { m->compact_rmse = rmse; }
 void RexrWriter::Finish() {
     if (m->next_row != m->header.height)
         throw Error(m->path + ": internal error: not all rows written");
-    m->parts.clear();
+    for (auto& p : m->parts)
+        p.reset();
     m->file.reset();  // flushes and closes
     // Patch the 4-byte values of "NAME\0float\0<int32 4><float>" in place: the header (sorted
     // by name, so these come before the large light list) is at the start of the file.
@@ -717,20 +856,26 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
     RexrHeader& H = m->header;
     ReadScreenlitHeader(h0, path, H);
     m->one_part = H.version == 1;
-    int index[kParts] = {0, 0, 0, 0, -1};
+    int index[kParts] = {0, 0, 0, 0, -1, -1};
     if (m->one_part) {
         if (file.parts() != 1)
             throw Error(path + ": a version-1 .rexr has one part, this file has " + std::to_string(file.parts()));
     } else {
-        // Version 2: the parts by name; every one must be there (the height is optional), with
-        // the header's data window.
+        // Version 2: the parts by name; every one must be there (the height and the overview are
+        // optional), the model's with the header's data window.
         for (int p = 0; p < kParts; ++p) {
             index[p] = -1;
             for (int q = 0; q < file.parts(); ++q)
                 if (file.header(q).hasName() && file.header(q).name() == kPartNames[p])
                     index[p] = q;
-            if (index[p] < 0 && p == kHeight)
-                break;
+            if (index[p] < 0 && (p == kHeight || p == kOverview))
+                continue;
+            if (p == kOverview) {
+                // Its size follows from the image's and its level (checked below).
+                const auto* a = Find<Imf::IntAttribute>(h0, "screenlit:overviewLevel", path);
+                H.overview_level = int(CheckRange(a->value(), 1, 16, path, "screenlit:overviewLevel"));
+                continue;
+            }
             if (p == kHeight) {
                 H.has_height = true;
                 const auto* u = Find<Imf::StringAttribute>(h0, "screenlit:heightUnits", path);
@@ -753,8 +898,22 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
         throw Error(path + ": data window must start at 0,0");
     H.width = int(w);
     H.height = int(hh);
-    // Every channel the layout needs must be present, in its part.
+    if (H.overview_level > 0) {
+        const int L = H.overview_level;
+        const Imath::Box2i ow = file.header(index[kOverview]).dataWindow();
+        const int64_t want_w = (w + (int64_t(1) << L) - 1) >> L, want_h = (hh + (int64_t(1) << L) - 1) >> L;
+        if (ow.min.x != 0 || ow.min.y != 0 || int64_t(ow.max.x) + 1 != want_w || int64_t(ow.max.y) + 1 != want_h)
+            throw Error(path + ": part 'overview' is " + std::to_string(int64_t(ow.max.x) - ow.min.x + 1) + "x" +
+                        std::to_string(int64_t(ow.max.y) - ow.min.y + 1) + " from " + std::to_string(ow.min.x) + "," +
+                        std::to_string(ow.min.y) + ", not the " + std::to_string(want_w) + "x" + std::to_string(want_h) +
+                        " from 0,0 that screenlit:overviewLevel " + std::to_string(L) + " makes of " +
+                        std::to_string(w) + "x" + std::to_string(hh));
+    }
+    // Every channel the layout needs must be present, in its part (and in the overview).
     m->channels = LayoutChannels(H);
+    if (H.overview_level > 0)
+        for (const ChannelRef& ch : OverviewChannels(m->channels))
+            m->channels.push_back(ch);
     bool all_float = true;
     for (const ChannelRef& ch : m->channels) {
         const Imf::Channel* c = file.header(index[ch.part]).channels().findChannel(ch.name);
@@ -771,8 +930,9 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
     }
     H.float_coefficients = all_float && !H.Compact();
     try {
-        for (int p = 0; p < PartCount(H); ++p)
-            m->parts[p] = std::make_unique<Imf::InputPart>(file, index[p]);
+        for (int p = 0; p < kParts; ++p)
+            if (HasPart(H, p))
+                m->parts[p] = std::make_unique<Imf::InputPart>(file, index[p]);
     } catch (const std::exception& e) {
         throw Error(path + ": corrupt EXR: " + e.what());
     }
@@ -783,9 +943,24 @@ RexrReader::~RexrReader() = default;
 const RexrHeader& RexrReader::Header() const { return m->header; }
 
 void RexrReader::ReadBand(int y0, int rows, RexrBand& b, unsigned parts) {
-    const RexrHeader& H = m->header;
-    if (y0 < 0 || rows < 1 || int64_t(y0) + rows > H.height)
+    if (y0 < 0 || rows < 1 || int64_t(y0) + rows > m->header.height)
         throw Error(m->path + ": rows out of range");
+    Read(false, y0, rows, b, parts);
+}
+
+void RexrReader::ReadOverview(RexrBand& b, unsigned parts) {
+    const RexrHeader& H = m->header;
+    if (H.overview_level <= 0)
+        throw Error(m->path + ": no overview part");
+    Read(true, 0, int((int64_t(H.height) + (1 << H.overview_level) - 1) >> H.overview_level), b,
+         parts & ~unsigned(kPartPreview));
+}
+
+// Rows [y0, y0 + rows) of the model's parts, or of the overview (whose channels have the same
+// names in one part).
+void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned parts) {
+    const RexrHeader& H = m->header;
+    const int width = overview ? int((int64_t(H.width) + (1 << H.overview_level) - 1) >> H.overview_level) : H.width;
     const bool compact = H.Compact();
     // What the file must give for what was asked: a compact file's coefficients come from its
     // planes and albedo; a full file has no planes, its coefficients stand in for them.
@@ -796,10 +971,12 @@ void RexrReader::ReadBand(int y0, int rows, RexrBand& b, unsigned parts) {
         read = (read & ~kPartCoefficients) | kPartPlanes;
     if (!compact && (parts & kPartPlanes))
         read = (read & ~kPartPlanes) | kPartCoefficients;
-    b.Resize(y0, rows, H.width, H.Terms(), compact ? H.compact.components : 0, read);
+    b.Resize(y0, rows, width, H.Terms(), compact ? H.compact.components : 0, read);
     Imf::FrameBuffer fb[kParts];
-    bool want[kParts] = {false, false, false, false, false};
+    bool want[kParts] = {false, false, false, false, false, false};
     for (const ChannelRef& ch : m->channels) {
+        if ((ch.part == kOverview) != overview)
+            continue;
         const bool on = ch.kind == 0 ? (read & kPartCoefficients) != 0
                         : ch.kind == 1 ? (read & kPartNormal) != 0
                         : ch.kind == 2 ? !b.albedo.empty()
@@ -809,7 +986,7 @@ void RexrReader::ReadBand(int y0, int rows, RexrBand& b, unsigned parts) {
         if (!on)
             continue;
         const int part = m->one_part ? 0 : ch.part;
-        fb[part].insert(ch.name, PlaneSlice(Imf::FLOAT, PlaneOf(b, ch), y0, H.width));
+        fb[part].insert(ch.name, PlaneSlice(Imf::FLOAT, PlaneOf(b, ch), y0, width));
         want[part] = true;
     }
     try {
@@ -819,7 +996,8 @@ void RexrReader::ReadBand(int y0, int rows, RexrBand& b, unsigned parts) {
                 m->parts[p]->readPixels(y0, y0 + rows - 1);
             }
     } catch (const std::exception& e) {
-        throw Error(m->path + ": corrupt or truncated pixel data: " + e.what());
+        throw Error(m->path + ": corrupt or truncated pixel data" + (overview ? std::string(" in the overview") : "") +
+                    ": " + e.what());
     }
     if (compact && (parts & kPartCoefficients))
         ExpandCompactBand(H, b);

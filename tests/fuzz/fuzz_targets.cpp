@@ -81,6 +81,12 @@ void Exercise(screenlit::RelightableReader& r) {
         r.ReadBand(y0, rows, band, screenlit::RelightParts(h, l, screenlit::RelightMode::Relit));
         screenlit::RelightBand(h, band, l, screenlit::RelightMode::Relit, 1.0, rgb.data());
     }
+    // The overview, as the viewer reads it first (large files only).
+    if (h.overview_level > 0) {
+        r.ReadOverview(band, screenlit::kPartAll);
+        rgb.resize(band.Pixels() * 3);
+        screenlit::RelightBand(h, band, screenlit::Vec3(0.3, -0.2, 0.93), screenlit::RelightMode::Relit, 1.0, rgb.data());
+    }
 }
 
 void ExerciseLights(const screenlit::LightSet& set) {

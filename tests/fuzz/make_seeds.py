@@ -113,6 +113,18 @@ if len(sys.argv) > 2:
                 data = open(zrexr, "rb").read()
                 put("rexr", os.path.basename(zrexr), data)
                 put("plugin", "height_" + os.path.basename(zrexr), b"?mode=height\n" + data)
+    # wider than 1280 px: a file with an overview part (level 2, 323 x 1)
+    cfg = json.load(open(os.path.join(root, "sample_configs", "single_monitor.json")))
+    cfg["camera"]["resolution_px"] = [1290, 3]
+    cfg.pop("gray_card", None)
+    cfg.pop("color", None)
+    wide = os.path.join(work, "wide.json")
+    json.dump(cfg, open(wide, "w"))
+    sh("simulate", "--config", wide, "--out", os.path.join(work, "cap_wide"), "--photo-format", "png")
+    sh("fit", os.path.join(work, "cap_wide", "capture.json"), "-o", os.path.join(work, "wide.rexr"))
+    data = open(os.path.join(work, "wide.rexr"), "rb").read()
+    put("rexr", "overview.rexr", data)
+    put("plugin", "overview.rexr", data)
     lion = os.path.join(root, "..", "shared", "data", "lion-real-rti", "lights.lp")
     if os.path.exists(lion):
         put("lp", "lion.lp", open(lion, "rb").read())

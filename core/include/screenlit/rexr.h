@@ -17,6 +17,11 @@ constexpr int kRexrVersion = 2;            ///< written; version 1 (one part, fu
 constexpr int kRexrMaxDimension = 65536;
 constexpr int kRexrMaxHeightGrid = 1024;   ///< per side, of screenlit:heightGridSize
 constexpr int kRexrMaxComponents = 64;     ///< K of the compact layout
+constexpr int kRexrOverviewSide = 1280;    ///< an overview's larger side is at most this
+
+/// The overview level of a width × height image: 0 when both sides are ≤ kRexrOverviewSide, else
+/// the smallest L ≥ 2 with ceil(side/2^L) ≤ kRexrOverviewSide (at most 1/16 more pixels).
+int RexrOverviewLevel(int width, int height);
 
 /// The compact layout's coefficient model (docs/format.md, "The compact layout"): for a pixel
 /// with stored albedo ρ and planes p_1..p_K, the HSH coefficients of channel c are
@@ -66,6 +71,12 @@ struct RexrHeader {
     bool has_height = false;
     std::string height_units = "px";
     std::vector<float> height_grid_mm;
+    /// The overview part's level L (0 = none): the model (planes or coefficients, normal, albedo,
+    /// height) as the means of 2^L × 2^L blocks of the stored values, normal renormalised,
+    /// ceil(width/2^L) × ceil(height/2^L) pixels: what a viewer reads first. RexrWriter writes one
+    /// for every image larger than kRexrOverviewSide a side, at RexrOverviewLevel (whatever the
+    /// header it is given says); readers set it from the file.
+    int overview_level = 0;
 
     int Terms() const { return basis == "ptm" ? 6 : (order + 1) * (order + 1); }
     bool DisplayEncoded() const { return color_space == "sRGB"; }
@@ -100,8 +111,9 @@ struct RexrBand {
 };
 
 /// Streams a .rexr to disk band by band: a multi-part scanline EXR whose parts are the preview
-/// (part 0, what a plain EXR viewer shows), the normal, the albedo and the coefficients
-/// (docs/format.md). Writes to a temporary name; Finish() renames it into place. Destroying an
+/// (part 0, what a plain EXR viewer shows), the normal, the albedo and the coefficients, then
+/// the optional height and overview (docs/format.md); the overview is accumulated from the
+/// stored values as the bands arrive and written as its rows complete. Writes to a temporary name; Finish() renames it into place. Destroying an
 /// unfinished writer removes it.
 class RexrWriter {
 public:
@@ -132,6 +144,9 @@ public:
     /// Reads rows [y0, y0+rows) into `band`: the parts asked for (readers of files without
     /// parts fill everything).
     virtual void ReadBand(int y0, int rows, RexrBand& band, unsigned parts = kPartAll) = 0;
+    /// The whole overview (Header().overview_level > 0) into `band` (ceil(width/2^L) ×
+    /// ceil(height/2^L); the parts asked for, never the preview). Error for files without one.
+    virtual void ReadOverview(RexrBand& band, unsigned parts);
 };
 
 /// Opens a .rexr (or any EXR with screenlit:* attributes) and reads bands; each part of the
@@ -142,8 +157,10 @@ public:
     ~RexrReader() override;
     const RexrHeader& Header() const override;
     void ReadBand(int y0, int rows, RexrBand& band, unsigned parts = kPartAll) override;
+    void ReadOverview(RexrBand& band, unsigned parts) override;
 
 private:
+    void Read(bool overview, int y0, int rows, RexrBand& band, unsigned parts);
     struct Impl;
     std::unique_ptr<Impl> m;
 };
