@@ -2,10 +2,11 @@
 # Shared by the 12 MP benches: makes WORK/photos/ (41 JPEGs of 4608x2592 and lights.lp) once.
 # The photos are a simulated glossy relief (42-patch grid, 41 shots used), upscaled to
 # 12 MP, with sensor noise added after upscaling so that JPEG decoding does real work.
-#   usage: bench/capture_12mp.sh SCREENLIT WORK
+# SIZE (default 4608x2592) makes them larger: SIZE=13312x7488 for 100 MP (bench/view.sh).
+#   usage: bench/capture_12mp.sh SCREENLIT WORK [SIZE]
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
-SL=$1 WORK=$2
+SL=$1 WORK=$2 SIZE=${3:-4608x2592}
 mkdir -p "$WORK"
 [ -f "$WORK/photos/lights.lp" ] && exit 0
 cfg="$WORK/config.json"
@@ -17,7 +18,7 @@ mkdir -p "$WORK/photos"
 echo 41 > "$WORK/photos/lights.lp.tmp"
 for i in $(seq 0 40); do
   n=$(printf "%03d" "$i")
-  oiiotool "$WORK/sim/images/$n.exr" --resize 4608x2592 --noise:type=gaussian:stddev=0.01 \
+  oiiotool "$WORK/sim/images/$n.exr" --resize "$SIZE" --noise:type=gaussian:stddev=0.01 \
     --colorconvert linear sRGB -d uint8 --quality 92 -o "$WORK/photos/$n.jpg"
   awk -v f="$n.jpg" -v k=$((i + 2)) 'NR==k {print f, $2, $3, $4}' "$WORK/sim/lights.lp" >> "$WORK/photos/lights.lp.tmp"
 done

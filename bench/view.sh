@@ -1,17 +1,22 @@
 #!/usr/bin/env bash
 # `screenlit view` on a 12 MP default .rexr (the fit of bench/capture_12mp.sh's photos), in
-# headless Chromium at a 1920x1080 canvas: time to the first picture (the file's preview) and
-# to the first view from the model, light moves → repainted, a zoom into a corner → the first
+# headless Chromium at a 1920x1080 canvas: time to the first relit view (the file's overview)
+# and to the first full view (the whole model read), light moves → repainted, a zoom into a corner → the first
 # full-resolution view, the server's peak memory; the same under a small --memory-mb (the
 # finer levels read on demand, as a 100 MP file's would be).
-#   usage: bench/view.sh [WORKDIR]      (needs `make` first, and `make test` once for
-#                                        puppeteer-core in build/web-test/node_modules)
+# LARGE=1: the same at 100 MP (13312x7488; making the photos and the fit takes ~15 min here).
+#   usage: [LARGE=1] bench/view.sh [WORKDIR]   (needs `make` first, and `make test` once for
+#                                               puppeteer-core in build/web-test/node_modules)
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 SL="$SRC/dist/bin/screenlit"
-WORK=${1:-$SRC/build/bench-fit}
+if [ -n "${LARGE:-}" ]; then
+  SIZE=13312x7488 WORK=${1:-$SRC/build/bench-100mp} FILE=view100.rexr
+else
+  SIZE=4608x2592 WORK=${1:-$SRC/build/bench-fit} FILE=view12.rexr
+fi
 NODE_MODULES=${NODE_MODULES:-$SRC/build/web-test/node_modules}
 [ -d "$NODE_MODULES/puppeteer-core" ] || { echo "bench/view.sh: no $NODE_MODULES/puppeteer-core (run make test once)"; exit 1; }
-bash "$SRC/bench/capture_12mp.sh" "$SL" "$WORK"
-[ -f "$WORK/view12.rexr" ] || "$SL" fit "$WORK/photos/lights.lp" -o "$WORK/view12.rexr" > /dev/null
-NODE_PATH="$NODE_MODULES" node "$SRC/bench/view_bench.cjs" "$SL" "$WORK/view12.rexr" /usr/bin/chromium "$WORK/view-bench"
+bash "$SRC/bench/capture_12mp.sh" "$SL" "$WORK" "$SIZE"
+[ -f "$WORK/$FILE" ] || "$SL" fit "$WORK/photos/lights.lp" -o "$WORK/$FILE" > /dev/null
+NODE_PATH="$NODE_MODULES" node "$SRC/bench/view_bench.cjs" "$SL" "$WORK/$FILE" /usr/bin/chromium "$WORK/view-bench"

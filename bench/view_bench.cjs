@@ -75,8 +75,8 @@ async function session(label, extra) {
   srv.kill("SIGTERM");
   console.log(`${label}: ${info.width}x${info.height} ${info.layout}, canvas ${size[0]}x${size[1]}, levels in memory from ${info.kept_level} (${info.kept_mb.toFixed(0)} MiB)`);
   console.log(`  URL printed            ${(tUrl / 1000).toFixed(2)} s after the command`);
-  console.log(`  first picture          ${(first / 1000).toFixed(2)} s (the file's preview, the model at the default light)`);
-  console.log(`  first view from model  ${(exact / 1000).toFixed(2)} s (model read in ${info.load_s.toFixed(2)} s)`);
+  console.log(`  first relit view       ${(first / 1000).toFixed(2)} s (the file's overview relit, half the window's resolution)`);
+  console.log(`  first full view        ${(exact / 1000).toFixed(2)} s (the whole model in: read in ${info.load_s.toFixed(2)} s)`);
   console.log(`  light move → painted   median ${median(moves).toFixed(0)} ms, max ${Math.max(...moves).toFixed(0)} ms (server relight+encode median ${median(server).toFixed(0)} ms), 20 moves while dragging (half resolution)`);
   console.log(`  let go → full view     ${full} ms (${size[0]}x${size[1]})`);
   console.log(`  zoom → full resolution ${sharp} ms`);

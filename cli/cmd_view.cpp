@@ -3,11 +3,12 @@
 //
 // An interactive relighting viewer in the browser, on capture's local-server pattern
 // (local_server.h: loopback, token). The file's header is checked before the URL is printed
-// (a bad file is said in one line, nothing served); core's ViewPyramid reads its preview first, the
+// (a bad file is said in one line, nothing served); core's ViewPyramid reads its overview first, the
 // model on a thread while the page is served; each view is relit on
 // the server at the window's pixels by the same RelightRegion as `relight` and the plugin,
 // and sent as raw RGBA (docs/viewer.md: why the server, what it costs).
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -75,14 +76,28 @@ int RunView(const ViewArgs& a) {
     const auto t0 = std::chrono::steady_clock::now();
     ViewPyramid pyramid(OpenRelightable(a.input), a.input, uint64_t(a.memory_mb) << 20);
     const RexrHeader& h = pyramid.Header();
-    // The preview first (what the first view shows at the default light), then the model on a
+    // The overview first (what every view relights while the model loads), then the model on a
     // thread of its own while the page is served.
     std::mutex load_mu;
+    std::condition_variable overview_cv;
+    bool overview_tried = false;  // LoadOverview has returned (or thrown)
     std::string load_error;
     double load_s = 0;
     std::thread loader([&] {
         try {
-            pyramid.LoadPreview();
+            {
+                struct Tried {  // however LoadOverview ends, the views waiting for it go on
+                    std::mutex& mu;
+                    bool& flag;
+                    std::condition_variable& cv;
+                    ~Tried() {
+                        std::lock_guard<std::mutex> lock(mu);
+                        flag = true;
+                        cv.notify_all();
+                    }
+                } tried{load_mu, overview_tried, overview_cv};
+                pyramid.LoadOverview();
+            }
             ProgressBar bar("view: reading the model");  // on a terminal only
             pyramid.Load(bar.Fn());
             std::lock_guard<std::mutex> lock(load_mu);
@@ -140,6 +155,12 @@ int RunView(const ViewArgs& a) {
             Fail(res, 400, e.what());
             return false;
         }
+        {
+            // The first views of a page wait for the overview (a fraction of a second) rather
+            // than answer 503 and be asked again.
+            std::unique_lock<std::mutex> lock(load_mu);
+            overview_cv.wait_for(lock, std::chrono::seconds(10), [&] { return overview_tried; });
+        }
         const bool loaded = pyramid.Loaded();
         try {
             px = pyramid.Render(v);
@@ -159,6 +180,7 @@ int RunView(const ViewArgs& a) {
         const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
         res.set_header("Cache-Control", "no-store");
         res.set_header("X-Screenlit-Level", std::to_string(px.level));
+        res.set_header("X-Screenlit-Provisional", px.provisional ? "1" : "0");
         res.set_header("X-Screenlit-Ms", std::to_string(ms));
         res.set_content(reinterpret_cast<const char*>(px.rgba.data()), px.rgba.size(), "application/octet-stream");
     });
@@ -167,6 +189,10 @@ int RunView(const ViewArgs& a) {
         ViewPixels px;
         if (!render(req, res, v, px))
             return;
+        if (px.provisional) {
+            Fail(res, 503, path + ": the model is still being read; the snapshot will be at full detail once it is in");
+            return;
+        }
         // The view as an sRGB PNG, the light, mode and parameters in its text chunks.
         Image img(px.width, px.height, 4);
         for (size_t i = 0; i < px.rgba.size(); ++i)

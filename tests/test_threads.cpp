@@ -133,9 +133,12 @@ int main(int argc, char** argv) {
     Check(errors == 0, "no read failed (" + std::to_string(errors) + " errors)");
     Check(mismatches == 0, "every row equals the serial read (" + std::to_string(mismatches) + " rows differ)");
 
-    // The viewer: Load on a thread, views asked meanwhile and after.
+    // The viewer: the overview, then Load on a thread, views asked meanwhile (from the overview)
+    // and after. A file wide enough to have an overview (level 2: 350 × 60).
     {
-        ViewPyramid pyramid(OpenRelightable(file), file, 64u << 20);
+        const std::string wide = dir + "/wide.rexr";
+        WriteSmoothRexr(wide, 1400, 240, 3);
+        ViewPyramid pyramid(OpenRelightable(wide), wide, 64u << 20);
         const RexrHeader& h = pyramid.Header();
         auto request = [&](int k) {
             ViewRequest r;
@@ -150,7 +153,7 @@ int main(int argc, char** argv) {
         };
         std::atomic<int> before{0}, loading{0}, bad{0};
         std::thread loader([&] {
-            pyramid.LoadPreview();
+            pyramid.LoadOverview();
             pyramid.Load();
         });
         std::vector<std::thread> viewers;
@@ -166,7 +169,7 @@ int main(int argc, char** argv) {
                         std::this_thread::sleep_for(std::chrono::milliseconds(1));
                     try {
                         ViewPixels px = pyramid.Render(request(k % 40));
-                        if (!done && px.level < 0)
+                        if (!done && px.provisional)
                             ++before;
                         if (done)
                             seen[size_t(t)].push_back(std::move(px));
@@ -192,7 +195,7 @@ int main(int argc, char** argv) {
                 differ += again.rgba != px.rgba;
                 ++compared;
             }
-        std::printf("viewer: %d views from the preview, %d 'loading' answers while the model loaded; %d after it\n",
+        std::printf("viewer: %d views from the overview, %d 'loading' answers while the model loaded; %d after it\n",
                     int(before), int(loading), compared);
         Check(bad == 0, "viewer: no view failed otherwise (" + std::to_string(int(bad)) + ")");
         Check(pyramid.Loaded() && differ == 0, "viewer: views rendered during others equal serial renders (" +

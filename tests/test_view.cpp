@@ -1,8 +1,8 @@
 // SPDX-License-Identifier: MIT
 // The viewer's pyramid without a browser: a full-resolution view read on demand gives relight's
-// codes exactly, a coarser level is the relight of the 2×2-averaged model, the preview is shown
-// at the default light while the model loads and nothing else is, bad views are refused, a
-// removed file is said.
+// codes exactly, a coarser level is the relight of the 2×2-averaged model, a large file's overview
+// is relit in every mode while the model loads (a small file's views wait), bad views are
+// refused, a removed file is said.
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -49,11 +49,10 @@ TEST_CASE("view: the pyramid's views are relight's pixels, at full resolution an
     REQUIRE(p.FinestKept() == 1);
     const Vec3 l = Normalize(Vec3(0.5, -0.2, 0.8)), raking = Normalize(Vec3(0.9, 0.1, 0.2));
 
-    // Before Load: the preview at the default light, "loading" for anything else.
-    p.LoadPreview();
-    const ViewPixels pre = p.Render(View(0, 0, 2, 150, 100, p.Header().default_light));
-    CHECK(pre.level == -1);
-    CHECK_THROWS_WITH(p.Render(View(0, 0, 2, 150, 100, l)), Catch::Matchers::Contains("loading"));
+    // Before Load: a file this small has no overview, so every view is "loading".
+    p.LoadOverview();
+    CHECK_THROWS_WITH(p.Render(View(0, 0, 2, 150, 100, p.Header().default_light)), Catch::Matchers::Contains("loading"));
+    CHECK_THROWS_WITH(p.Render(View(0, 0, 2, 150, 100, l, RelightMode::Specular)), Catch::Matchers::Contains("loading"));
     p.Load();
     REQUIRE(p.Loaded());
 
@@ -114,6 +113,11 @@ TEST_CASE("view: the pyramid's views are relight's pixels, at full resolution an
         CHECK(worst <= 1);  // the same sums in another order
     }
 
+    // A level read from the file only up to √2 of its pixels per window pixel: 1:1.3 reads level 0,
+    // 1:1.6 is drawn from level 1 (in memory) rather than a region of 2.6 times the window's pixels.
+    CHECK(p.Render(View(0, 0, 1.3, 100, 80, l)).level == 0);
+    CHECK(p.Render(View(0, 0, 1.6, 100, 80, l)).level == 1);
+
     // Off the image: alpha 0. Bad views and a removed file: said.
     const ViewPixels off = p.Render(View(-50, -50, 1, 60, 60, l));
     CHECK(off.rgba[3] == 0);
@@ -122,4 +126,50 @@ TEST_CASE("view: the pyramid's views are relight's pixels, at full resolution an
     CHECK_THROWS_WITH(p.Render(View(0, 0, 0, 10, 10, l)), Catch::Matchers::Contains("invalid position or scale"));
     std::filesystem::remove_all(dir);
     CHECK_THROWS_WITH(p.Render(View(0, 0, 1, 10, 10, l)), Catch::Matchers::Contains("disappeared"));
+}
+
+TEST_CASE("view: while the model loads, a large file's overview is relit in every mode", "[view][overview]") {
+    const std::filesystem::path dir = std::filesystem::temp_directory_path() / "screenlit-test-view-overview";
+    std::filesystem::create_directories(dir);
+    const std::string path = (dir / "wide.rexr").string();
+    WriteSmoothRexr(path, 1400, 96, 2);  // overview level 2: 350 × 24
+    ViewPyramid p(OpenRelightable(path), path, 64u << 20);
+    const RexrHeader& h = p.Header();
+    REQUIRE(h.overview_level == 2);
+    const Vec3 l = Normalize(Vec3(0.6, -0.3, 0.5));
+    CHECK_THROWS_WITH(p.Render(View(0, 0, 4, 350, 24, l)), Catch::Matchers::Contains("loading"));
+    p.LoadOverview();
+    // The overview as the file holds it, relit by RelightRegion: the view at 1:4 is those codes.
+    RexrBand ov;
+    OpenRelightable(path)->ReadOverview(ov, kPartCoefficients | kPartNormal | kPartAlbedo);
+    REQUIRE(ov.width == 350);
+    for (const RelightMode m : {RelightMode::Relit, RelightMode::Normal, RelightMode::Specular, RelightMode::MultiLight}) {
+        INFO(RelightModeName(m));
+        std::vector<float> rgb(ov.Pixels() * 3);
+        RelightRegion(h, ov, l, m, ModeParams(), 1.0, rgb.data());
+        std::vector<uint8_t> want(ov.Pixels() * 4);
+        EncodeForDisplay8(h, m, rgb.data(), ov.Pixels(), want.data());
+        const ViewPixels v = p.Render(View(0, 0, 4, 350, 24, l, m));
+        CHECK(v.provisional);
+        CHECK(v.level == 2);
+        CHECK(v.rgba == want);
+    }
+    // Zoomed in to 1:1 the overview is all there is until the load; then level 0, exact.
+    const ViewPixels zoomed = p.Render(View(100, 10, 1, 200, 40, l));
+    CHECK(zoomed.provisional);
+    CHECK(zoomed.level == 2);
+    p.Load();
+    const ViewPixels sharp = p.Render(View(100, 10, 1, 200, 40, l));
+    CHECK_FALSE(sharp.provisional);
+    CHECK(sharp.level == 0);
+    Image full = RelightFile(*OpenRelightable(path), l, RelightMode::Relit);
+    std::vector<uint8_t> want(full.pixels.size() / 3 * 4);
+    EncodeForDisplay8(h, RelightMode::Relit, full.pixels.data(), full.pixels.size() / 3, want.data());
+    size_t differ = 0;
+    for (int y = 0; y < 40; ++y)
+        for (int x = 0; x < 200; ++x)
+            for (int c = 0; c < 3; ++c)
+                differ += sharp.rgba[(size_t(y) * 200 + x) * 4 + c] != want[(size_t(y + 10) * 1400 + x + 100) * 4 + c];
+    CHECK(differ == 0);
+    std::filesystem::remove_all(dir);
 }

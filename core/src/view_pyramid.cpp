@@ -7,6 +7,9 @@
 #include <filesystem>
 #include <system_error>
 
+#include <Imath/half.h>
+
+#include "band_levels.h"
 #include "parallel.h"
 #include "screenlit/error.h"
 #include "screenlit/relight.h"
@@ -24,6 +27,7 @@ constexpr int kReadRows = 64;
 // without parts fills every member; only those both bands hold are used).
 constexpr std::vector<float> RexrBand::*kMembers[] = {&RexrBand::coeff,  &RexrBand::planes, &RexrBand::normal,
                                                        &RexrBand::albedo, &RexrBand::height, &RexrBand::preview};
+constexpr int kMemberCount = 6;
 struct Pair {
     const std::vector<float>* a;
     std::vector<float>* b;
@@ -56,6 +60,56 @@ Stamp StampOf(const std::string& path) {
 
 }  // namespace
 
+void RenormaliseNormals(RexrBand& b) {
+    const size_t px = b.Pixels();
+    if (b.normal.size() != 3 * px)
+        return;
+    for (size_t i = 0; i < px; ++i) {
+        const double x = b.normal[i], y = b.normal[px + i], z = b.normal[2 * px + i];
+        const double n = std::sqrt(x * x + y * y + z * z);
+        if (n > 1e-12) {
+            b.normal[i] = float(x / n);
+            b.normal[px + i] = float(y / n);
+            b.normal[2 * px + i] = float(z / n);
+        }
+    }
+}
+
+void HalveBand(const RexrBand& a, RexrBand& b) {
+    const int w = (a.width + 1) / 2, rows = (a.rows + 1) / 2;
+    b.y0 = a.y0 / 2;
+    b.rows = rows;
+    b.width = w;
+    b.terms = a.terms;
+    b.components = a.components;
+    for (auto mem : kMembers) {
+        const size_t ch = a.Pixels() ? (a.*mem).size() / a.Pixels() : 0;
+        (b.*mem).assign(ch * size_t(w) * rows, 0.0f);
+    }
+    for (const Pair& q : Pairs(a, b)) {
+        const int ch = int(q.b->size() / b.Pixels());
+        ParallelFor(0, ch, [&](int64_t c) {
+            const float* sp = q.a->data() + size_t(c) * a.Pixels();
+            float* dp = q.b->data() + size_t(c) * b.Pixels();
+            for (int y = 0; y < b.rows; ++y)
+                for (int x = 0; x < b.width; ++x) {
+                    float sum = 0.0f;
+                    int n = 0;
+                    for (int dy = 0; dy < 2; ++dy)
+                        for (int dx = 0; dx < 2; ++dx) {
+                            const int sx = 2 * x + dx, sy = 2 * y + dy;
+                            if (sx < a.width && sy < a.rows) {
+                                sum += sp[size_t(sy) * a.width + sx];
+                                ++n;
+                            }
+                        }
+                    dp[size_t(y) * b.width + x] = sum / float(n);
+                }
+        });
+    }
+    RenormaliseNormals(b);
+}
+
 struct ViewPyramid::Impl {
     std::unique_ptr<RelightableReader> reader;
     std::string path;
@@ -69,14 +123,18 @@ struct ViewPyramid::Impl {
     size_t floats_per_px = 0;
 
     std::mutex render_mu;
-    // The on-demand region (a level finer than `kept`): level pixels [rx0, rx0+w) × [ry0, ry0+rows).
-    RexrBand region;
-    int region_level = -1, rx0 = 0, ry0 = 0;
+    // The on-demand region (a level finer than `kept`): level pixels [rx0, rx0+rw) × [ry0, ry0+rrows),
+    // each member as the file stores it (half, or float): at level 0 the file's values exactly,
+    // in half the memory of floats (a full-HD window's region is ~190 MB so, not ~380).
+    std::vector<Imath::half> region_h[kMemberCount];
+    std::vector<float> region_f[kMemberCount];
+    int region_level = -1, rx0 = 0, ry0 = 0, rw = 0, rrows = 0;
     // The last view's model data at the window's pixels, and which view it was.
     RexrBand gathered;
     std::vector<uint8_t> inside;
     std::vector<float> rgb;  // the last view relit (kept: no allocation per repaint)
-    RexrBand preview;        // the preview part at the finest kept level (albedo holds its RGB)
+    RexrBand overview;       // the file's overview (level h.overview_level), until the model is in
+    bool g_overview = false; // the gathered band came from it
     int g_level = -1, g_w = 0, g_h = 0;
     double g_x0 = 0, g_y0 = 0, g_scale = 0;
 
@@ -115,67 +173,66 @@ struct ViewPyramid::Impl {
         }
     }
 
-    static void Renormalise(RexrBand& b) {
-        const size_t px = b.Pixels();
-        if (b.normal.size() != 3 * px)
-            return;
-        for (size_t i = 0; i < px; ++i) {
-            const double x = b.normal[i], y = b.normal[px + i], z = b.normal[2 * px + i];
-            const double n = std::sqrt(x * x + y * y + z * z);
-            if (n > 1e-12) {
-                b.normal[i] = float(x / n);
-                b.normal[px + i] = float(y / n);
-                b.normal[2 * px + i] = float(z / n);
-            }
-        }
-    }
-
-    void Gather(const RexrBand& src, int L, int ox, int oy, const ViewRequest& r, RexrBand& g);
+    void Gather(const RexrBand* src, int L, const ViewRequest& r, RexrBand& g);
     ViewPixels Finish(const RexrHeader& h, const ViewRequest& r, RelightMode mode, int level);
 
     // Level L+1 from level L: 2×2 averages.
-    void Halve(int L) {
-        RexrBand& a = level[size_t(L)];
-        RexrBand& b = level[size_t(L + 1)];
-        SizeBand(b, lw[size_t(L + 1)], lh[size_t(L + 1)]);
-        for (const Pair& q : Pairs(a, b)) {
-            const int ch = int(q.b->size() / b.Pixels());
-            ParallelFor(0, ch, [&](int64_t c) {
-                const float* sp = q.a->data() + size_t(c) * a.Pixels();
-                float* dp = q.b->data() + size_t(c) * b.Pixels();
-                for (int y = 0; y < b.rows; ++y)
-                    for (int x = 0; x < b.width; ++x) {
-                        float sum = 0.0f;
-                        int n = 0;
-                        for (int dy = 0; dy < 2; ++dy)
-                            for (int dx = 0; dx < 2; ++dx) {
-                                const int sx = 2 * x + dx, sy = 2 * y + dy;
-                                if (sx < a.width && sy < a.rows) {
-                                    sum += sp[size_t(sy) * a.width + sx];
-                                    ++n;
-                                }
-                            }
-                        dp[size_t(y) * b.width + x] = sum / float(n);
-                    }
-            });
-        }
-        Renormalise(b);
+    void Halve(int L) { HalveBand(level[size_t(L)], level[size_t(L + 1)]); }
+
+    // Whether the file stores member `mi` (kMembers) as half: the region keeps it so.
+    bool HalfMember(int mi) const {
+        const std::vector<float> RexrBand::*mem = kMembers[mi];
+        if (reader->Header().format != "rexr" || mem == &RexrBand::height)
+            return false;  // .rti/.ptm/relight folders' values are derived in float
+        return !(mem == &RexrBand::coeff && reader->Header().float_coefficients);
     }
 
-    // The level-L pixels [x0, x1) × [y0, y1) read from the file into `region`.
+    // The level-L pixels [x0, x1) × [y0, y1) read from the file into the region, a block of rows
+    // at a time (whole 2^L blocks: each read's level rows are complete, averaged, then stored).
     void LoadRegion(int L, int x0, int y0, int x1, int y1) {
         const RexrHeader& h = reader->Header();
         region_level = -1;
-        SizeBand(region, x1 - x0, y1 - y0);
-        RexrBand band;
-        const int B = 1 << L, top = y0 * B, bottom = std::min(h.height, y1 * B);
-        for (int y = top; y < bottom; y += kReadRows) {
-            const int rows = std::min(kReadRows, bottom - y);
-            reader->ReadBand(y, rows, band, parts);
-            Accumulate(band, L, x0, y0, region);
+        rw = x1 - x0;
+        rrows = y1 - y0;
+        RexrBand probe;
+        SizeBand(probe, 1, 1);  // which members the levels hold
+        const size_t rpx = size_t(rw) * rrows;
+        for (int mi = 0; mi < kMemberCount; ++mi) {
+            const size_t ch = (probe.*kMembers[mi]).size();
+            region_h[mi].clear();
+            region_f[mi].clear();
+            if (ch == 0)
+                continue;
+            if (HalfMember(mi))
+                region_h[mi].resize(ch * rpx);
+            else
+                region_f[mi].resize(ch * rpx);
         }
-        if (L > 0)
-            Renormalise(region);
+        RexrBand band, acc;
+        const int B = 1 << L, top = y0 * B, bottom = std::min(h.height, y1 * B);
+        const int step = std::max(kReadRows, B);  // a multiple of B: reads start on a block's first row
+        for (int y = top; y < bottom; y += step) {
+            const int rows = std::min(step, bottom - y);
+            reader->ReadBand(y, rows, band, parts);
+            const int ly0 = y >> L, lrows = ((y + rows - 1) >> L) - ly0 + 1;
+            SizeBand(acc, rw, lrows);
+            Accumulate(band, L, x0, ly0, acc);
+            if (L > 0)
+                RenormaliseNormals(acc);
+            const size_t apx = acc.Pixels(), off = size_t(ly0 - y0) * rw;
+            for (int mi = 0; mi < kMemberCount; ++mi) {
+                const std::vector<float>& a = acc.*kMembers[mi];
+                if (a.empty())
+                    continue;
+                for (size_t c = 0; c < a.size() / apx; ++c) {
+                    const float* from = a.data() + c * apx;
+                    if (HalfMember(mi))
+                        std::copy_n(from, apx, region_h[mi].data() + c * rpx + off);
+                    else
+                        std::copy_n(from, apx, region_f[mi].data() + c * rpx + off);
+                }
+            }
+        }
         region_level = L;
         rx0 = x0;
         ry0 = y0;
@@ -219,22 +276,17 @@ int ViewPyramid::Levels() const { return int(m->lw.size()); }
 int ViewPyramid::FinestKept() const { return m->kept; }
 uint64_t ViewPyramid::KeptBytes() const { return m->kept_bytes; }
 
-void ViewPyramid::LoadPreview() {
+void ViewPyramid::LoadOverview() {
     const RexrHeader& h = m->reader->Header();
-    if (h.format != "rexr")
+    if (h.overview_level <= 0 || h.overview_level >= Levels())
         return;
-    const int L = m->kept;
-    RexrBand& p = m->preview;
-    p.Resize(0, m->lh[size_t(L)], m->lw[size_t(L)], m->terms, 0, kPartPreview);
-    std::fill(p.preview.begin(), p.preview.end(), 0.0f);
-    RexrBand band;
-    const int step = 4 * kReadRows;  // more chunks a call for OpenEXR's threads (3 channels: small)
-    for (int y = 0; y < h.height; y += step) {
-        const int rows = std::min(step, h.height - y);
-        m->reader->ReadBand(y, rows, band, kPartPreview);
-        m->Accumulate(band, L, 0, 0, p);
-    }
-    preview_ = true;
+    RexrBand o;
+    m->reader->ReadOverview(o, m->parts);
+    if (o.width != m->lw[size_t(h.overview_level)] || o.rows != m->lh[size_t(h.overview_level)])
+        throw Error(m->path + ": internal error: the overview's size");
+    std::lock_guard<std::mutex> lock(m->render_mu);
+    m->overview = std::move(o);
+    overview_ = true;
 }
 
 void ViewPyramid::Load(const ProgressFn& progress) {
@@ -262,13 +314,14 @@ void ViewPyramid::Load(const ProgressFn& progress) {
             progress(size_t(y + rows), size_t(h.height));
     }
     if (L > 0)  // averages: unit again (level 0 keeps the file's values, as relight reads them)
-        Impl::Renormalise(m->level[size_t(L)]);
+        RenormaliseNormals(m->level[size_t(L)]);
     for (int k = L; k + 1 < Levels(); ++k)
         m->Halve(k);
-    loaded_ = true;
-    // The preview served only while the model loaded (a render of it may still be running).
+    // The overview served only while the model loaded (a render of it may still be running).
     std::lock_guard<std::mutex> lock(m->render_mu);
-    m->preview = RexrBand();
+    loaded_ = true;
+    m->overview = RexrBand();
+    overview_ = false;
 }
 
 void CheckViewRequest(const ViewRequest& r) {
@@ -282,12 +335,13 @@ void CheckViewRequest(const ViewRequest& r) {
 }
 
 // The model at the window's pixels: the nearest level-L pixel of each window pixel's centre,
-// from `src` (level-L pixels from (ox, oy)); `inside` marks the pixels on the image. Pixels off
-// the image repeat its edge (alpha 0 later), so that the enhancements' filters see the image's
-// edge as `relight` does (its filters clamp there).
-void ViewPyramid::Impl::Gather(const RexrBand& src, int L, int ox, int oy, const ViewRequest& r, RexrBand& g) {
+// from `src` (level-L pixels from (0, 0)), or with src null from the region read on demand;
+// `inside` marks the pixels on the image. Pixels off the image repeat its edge (alpha 0 later),
+// so that the enhancements' filters see the image's edge as `relight` does (its filters clamp there).
+void ViewPyramid::Impl::Gather(const RexrBand* src, int L, const ViewRequest& r, RexrBand& g) {
     const double B = double(1 << L);
     const int W = lw[size_t(L)], H = lh[size_t(L)];
+    const int ox = src ? 0 : rx0, oy = src ? 0 : ry0, sw = src ? src->width : rw, sh = src ? src->rows : rrows;
     inside.assign(size_t(r.out_w) * r.out_h, 0);
     std::vector<int> sx(size_t(r.out_w)), sy(size_t(r.out_h));
     std::vector<uint8_t> in_x(size_t(r.out_w)), in_y(size_t(r.out_h));
@@ -296,22 +350,35 @@ void ViewPyramid::Impl::Gather(const RexrBand& src, int L, int ox, int oy, const
         return std::clamp(int(std::clamp(v, 0.0, double(n - 1))) - origin, 0, extent - 1);
     };
     for (int i = 0; i < r.out_w; ++i)
-        sx[size_t(i)] = index(std::floor((r.x0 + (i + 0.5) * r.scale) / B), W, ox, src.width, in_x[size_t(i)]);
+        sx[size_t(i)] = index(std::floor((r.x0 + (i + 0.5) * r.scale) / B), W, ox, sw, in_x[size_t(i)]);
     for (int j = 0; j < r.out_h; ++j)
-        sy[size_t(j)] = index(std::floor((r.y0 + (j + 0.5) * r.scale) / B), H, oy, src.rows, in_y[size_t(j)]);
+        sy[size_t(j)] = index(std::floor((r.y0 + (j + 0.5) * r.scale) / B), H, oy, sh, in_y[size_t(j)]);
     for (int j = 0; j < r.out_h; ++j)
         for (int i = 0; i < r.out_w; ++i)
             inside[size_t(j) * r.out_w + i] = in_x[size_t(i)] & in_y[size_t(j)];
-    const size_t spx = src.Pixels(), gpx = g.Pixels();
-    for (const Pair& q : Pairs(src, g)) {
-        const int ch = int(q.b->size() / gpx);
+    const size_t spx = size_t(sw) * sh, gpx = g.Pixels();
+    auto copy = [&](auto* base, std::vector<float>& dst) {
+        const int ch = int(dst.size() / gpx);
         ParallelFor(0, int64_t(ch) * r.out_h, [&](int64_t cj) {
             const int c = int(cj / r.out_h), j = int(cj % r.out_h);
-            float* out = q.b->data() + size_t(c) * gpx + size_t(j) * r.out_w;
-            const float* row = q.a->data() + size_t(c) * spx + size_t(sy[size_t(j)]) * src.width;
+            float* out = dst.data() + size_t(c) * gpx + size_t(j) * r.out_w;
+            const auto* row = base + size_t(c) * spx + size_t(sy[size_t(j)]) * sw;
             for (int i = 0; i < r.out_w; ++i)
-                out[i] = row[sx[size_t(i)]];
+                out[i] = float(row[sx[size_t(i)]]);
         });
+    };
+    for (int mi = 0; mi < kMemberCount; ++mi) {
+        std::vector<float>& dst = g.*kMembers[mi];
+        if (dst.empty())
+            continue;
+        if (src) {
+            if (!(src->*kMembers[mi]).empty())
+                copy((src->*kMembers[mi]).data(), dst);
+        } else if (!region_h[mi].empty()) {
+            copy(region_h[mi].data(), dst);
+        } else if (!region_f[mi].empty()) {
+            copy(region_f[mi].data(), dst);
+        }
     }
 }
 
@@ -329,27 +396,11 @@ ViewPixels ViewPyramid::Impl::Finish(const RexrHeader& h, const ViewRequest& r, 
     return out;
 }
 
-ViewPixels ViewPyramid::RenderPreview(const ViewRequest& r) {
-    CheckViewRequest(r);
-    RexrBand g;
-    g.Resize(0, r.out_h, r.out_w, m->terms, 0, kPartPreview);
-    m->Gather(m->preview, m->kept, 0, 0, r, g);
-    const size_t px = g.Pixels();
-    m->rgb.resize(px * 3);
-    const float fi = float(r.intensity);
-    for (size_t i = 0; i < px; ++i)
-        for (int c = 0; c < 3; ++c)
-            m->rgb[i * 3 + c] = fi * g.preview[size_t(c) * px + i];
-    m->g_level = -1;  // `inside` now describes the preview's view
-    return m->Finish(Header(), r, RelightMode::Relit, -1);
-}
-
 ViewPixels ViewPyramid::Render(const ViewRequest& r) {
     std::lock_guard<std::mutex> lock(m->render_mu);
     const RexrHeader& h = Header();
-    if (!loaded_) {
-        if (preview_ && r.mode == RelightMode::Relit && AngleDeg(Normalize(r.light), h.default_light) < 0.01)
-            return RenderPreview(r);
+    const bool from_overview = !loaded_;
+    if (from_overview && !overview_) {
         char buf[64];
         std::snprintf(buf, sizeof buf, ": loading (%.0f %%)", 100.0 * LoadedRows() / std::max(1, h.height));
         throw Error(m->path + buf);
@@ -358,33 +409,38 @@ ViewPixels ViewPyramid::Render(const ViewRequest& r) {
         throw Error(m->path + ": the file changed while it was being viewed; reopen it (screenlit view)");
     CheckViewRequest(r);
     CheckRelightMode(h, r.mode, m->path);
-    const int L = std::clamp(int(std::floor(std::log2(r.scale) + 1e-9)), 0, Levels() - 1);
+    // While the model loads, every view from the overview's level (finer ones are not in yet).
+    // Else the level with 1–2 of its pixels per window pixel, as sharp as the file allows; but a
+    // level read from the file is taken only up to √2 of its pixels per window pixel (the next
+    // coarser one, upsampled by at most √2, beyond): the region read stays within twice the window's
+    // pixels, not four times.
+    int L = from_overview ? h.overview_level : std::clamp(int(std::floor(std::log2(r.scale) + 1e-9)), 0, Levels() - 1);
+    if (!from_overview && L < m->kept && r.scale > std::sqrt(2.0) * double(1 << L))
+        ++L;
     const double B = double(1 << L);
     const int W = m->lw[size_t(L)], H = m->lh[size_t(L)];
-    const RexrBand* src = &m->level[size_t(L)];
-    int ox = 0, oy = 0;
-    if (L < m->kept) {
+    const RexrBand* src = from_overview ? &m->overview : &m->level[size_t(L)];
+    if (!from_overview && L < m->kept) {
         // A finer level than memory holds: the level-L pixels in view, and an eighth of the view
         // around them for small pans, read from the file.
         const int vx0 = std::clamp(int(std::floor(r.x0 / B)), 0, W), vy0 = std::clamp(int(std::floor(r.y0 / B)), 0, H);
         const int vx1 = std::clamp(int(std::ceil((r.x0 + r.out_w * r.scale) / B)), 0, W);
         const int vy1 = std::clamp(int(std::ceil((r.y0 + r.out_h * r.scale) / B)), 0, H);
-        const bool have = m->region_level == L && vx0 >= m->rx0 && vy0 >= m->ry0 &&
-                          vx1 <= m->rx0 + m->region.width && vy1 <= m->ry0 + m->region.rows;
+        const bool have = m->region_level == L && vx0 >= m->rx0 && vy0 >= m->ry0 && vx1 <= m->rx0 + m->rw &&
+                          vy1 <= m->ry0 + m->rrows;
         if (!have) {
             const int mx = (vx1 - vx0) / 8 + 1, my = (vy1 - vy0) / 8 + 1;
             m->g_level = -1;
             m->LoadRegion(L, std::max(0, vx0 - mx), std::max(0, vy0 - my), std::min(W, vx1 + mx),
                           std::min(H, vy1 + my));
         }
-        src = &m->region;
-        ox = m->rx0;
-        oy = m->ry0;
+        src = nullptr;  // the region
     }
-    if (!(m->g_level == L && m->g_w == r.out_w && m->g_h == r.out_h && m->g_x0 == r.x0 && m->g_y0 == r.y0 &&
-          m->g_scale == r.scale)) {
+    if (!(m->g_level == L && m->g_overview == from_overview && m->g_w == r.out_w && m->g_h == r.out_h &&
+          m->g_x0 == r.x0 && m->g_y0 == r.y0 && m->g_scale == r.scale)) {
         m->gathered.Resize(0, r.out_h, r.out_w, m->terms, m->components, m->parts);
-        m->Gather(*src, L, ox, oy, r, m->gathered);
+        m->Gather(src, L, r, m->gathered);
+        m->g_overview = from_overview;
         m->g_level = L;
         m->g_w = r.out_w;
         m->g_h = r.out_h;
@@ -394,7 +450,9 @@ ViewPixels ViewPyramid::Render(const ViewRequest& r) {
     }
     m->rgb.resize(size_t(r.out_w) * r.out_h * 3);
     RelightRegion(h, m->gathered, Normalize(r.light), r.mode, r.params, r.intensity, m->rgb.data());
-    return m->Finish(h, r, r.mode, L);
+    ViewPixels out = m->Finish(h, r, r.mode, L);
+    out.provisional = from_overview;
+    return out;
 }
 
 }  // namespace screenlit

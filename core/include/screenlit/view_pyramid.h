@@ -35,9 +35,11 @@ struct ViewRequest {
 void CheckViewRequest(const ViewRequest& r);
 
 /// The rendered view: display-encoded RGBA8 (EncodeForDisplay; alpha 0 outside the image),
-/// and the pyramid level it came from (-1: the file's preview, while the model loads).
+/// the pyramid level it came from, and whether it came from the file's overview while the
+/// model loads (provisional: the same view is sharper once Loaded()).
 struct ViewPixels {
     int width = 0, height = 0, level = 0;
+    bool provisional = false;
     std::vector<uint8_t> rgba;
 };
 
@@ -48,32 +50,31 @@ public:
     ViewPyramid(std::unique_ptr<RelightableReader> reader, const std::string& path, uint64_t budget_bytes);
     ~ViewPyramid();
     const RexrHeader& Header() const;
-    /// Reads the file's preview part (a .rexr's: the model under the default light, DWAB),
-    /// averaged to the finest kept level: what Render shows at the default light while Load
-    /// runs. Files without one (.rti, .ptm, relight folders) do nothing here.
-    void LoadPreview();
+    /// Reads the file's overview part (a large .rexr's: the model at level L = overview_level,
+    /// docs/format.md; ~1/16 of the file or less): what Render relights, in every mode, while
+    /// Load runs. Files without one (small or older ones, .rti, .ptm, relight folders) do nothing.
+    void LoadOverview();
     /// Reads the whole file once, band by band, into the kept levels (the progress is
     /// LoadedRows()). Throws Error "PATH: …" on a read failure. May run on another thread
-    /// than Render (which shows the preview, or says "loading", until it is done).
+    /// than Render (which relights the overview, or says "loading", until it is done).
     void Load(const ProgressFn& progress = {});
     int LoadedRows() const { return loaded_rows_.load(); }
     bool Loaded() const { return loaded_.load(); }
     int Levels() const;         ///< 0 = full resolution … the last ≤ 256 px a side
     int FinestKept() const;     ///< the finest level held in memory (finer: read on demand)
     uint64_t KeptBytes() const; ///< memory of the kept levels
-    /// Renders a view: after Load(), or before it, in relit mode at the default light, from the
-    /// preview (ViewPixels::level = -1); else Error "loading". One at a time (callers are serialised inside). The model
-    /// data for a view (gathered at the window's pixels) is cached, so a light or mode change
-    /// repaints without touching the file.
+    /// Renders a view: after Load(); before it from the overview (ViewPixels::provisional), else
+    /// Error "loading". One at a time (callers are serialised inside). The model data for a view
+    /// (gathered at the window's pixels) is cached, so a light or mode change repaints without
+    /// touching the file.
     ViewPixels Render(const ViewRequest& r);
 
 private:
-    ViewPixels RenderPreview(const ViewRequest& r);
     struct Impl;
     std::unique_ptr<Impl> m;
     std::atomic<int> loaded_rows_{0};
     std::atomic<bool> loaded_{false};
-    std::atomic<bool> preview_{false};
+    std::atomic<bool> overview_{false};
 };
 
 }  // namespace screenlit
