@@ -17,6 +17,7 @@ add_executable(screenlit
   cmd_convert.cpp
   cmd_capture.cpp
   cmd_view.cpp
+  cmd_publish.cpp
   local_server.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp
   cmd_bench.cpp
@@ -28,7 +29,7 @@ add_executable(screenlit
 # The capture and viewer pages (web/) embedded into the executable: regenerated when a file changes.
 set(SCREENLIT_WEB_FILES ${PROJECT_SOURCE_DIR}/web/index.html ${PROJECT_SOURCE_DIR}/web/capture.js
     ${PROJECT_SOURCE_DIR}/web/style.css ${PROJECT_SOURCE_DIR}/web/view.html ${PROJECT_SOURCE_DIR}/web/view.js
-    ${PROJECT_SOURCE_DIR}/web/view.css)
+    ${PROJECT_SOURCE_DIR}/web/view.css ${PROJECT_SOURCE_DIR}/web/static.js)
 string(REPLACE ";" "|" _web_files "${SCREENLIT_WEB_FILES}")  # a list does not survive COMMAND
 add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp
   COMMAND ${CMAKE_COMMAND} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp "-DFILES=${_web_files}"

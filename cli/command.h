@@ -32,6 +32,7 @@ RunFn SetupAdapt(CLI::App& cmd);
 RunFn SetupConvert(CLI::App& cmd);
 RunFn SetupCapture(CLI::App& cmd);
 RunFn SetupView(CLI::App& cmd);
+RunFn SetupPublish(CLI::App& cmd);
 RunFn SetupShape(CLI::App& cmd);
 RunFn SetupBatch(CLI::App& cmd);
 RunFn SetupLights(CLI::App& cmd);

@@ -33,6 +33,8 @@ const CommandEntry kCommands[] = {
     {"relight", "render a .rexr (or .rti, .ptm, relight web folder) under a light direction", screenlit::cli::SetupRelight},
     {"view", "an interactive relighting viewer in the browser (every mode, zoom, snapshot) for any relightable",
      screenlit::cli::SetupView},
+    {"publish", "a static web site (the viewer's page, relit in the browser from tiles) for any relightable",
+     screenlit::cli::SetupPublish},
     {"eval", "RMSE of a .rexr's relit images against held-out photos", screenlit::cli::SetupEval},
     {"info", "describe a .rexr, .rti, .ptm or relight web folder", screenlit::cli::SetupInfo},
     {"convert", "convert among .rexr, .rti, .ptm and relight's web format", screenlit::cli::SetupConvert},

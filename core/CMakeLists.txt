@@ -18,6 +18,7 @@ add_library(screenlit_core STATIC
   src/relight.cpp
   src/enhance.cpp
   src/view_pyramid.cpp
+  src/publish.cpp
   src/rti_formats.cpp
   src/ptm_jpeg.cpp
   src/sampled_region.cpp

@@ -105,6 +105,12 @@ if(SCREENLIT_BUILD_TOOLS)
                    ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${CMAKE_BINARY_DIR}/web-test
                    $<TARGET_FILE_DIR:rexr_imageio>)
   set_tests_properties(web.view PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE TIMEOUT 900)
+  # The published site (`screenlit publish`) from a plain static server: canvas vs relight in
+  # every mode it offers, levels and tiles, the snapshot, bad input.
+  add_test(NAME web.publish
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/web/run.sh publish_test.cjs $<TARGET_FILE:screenlit>
+                   ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${CMAKE_BINARY_DIR}/web-test)
+  set_tests_properties(web.publish PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE TIMEOUT 600)
   # Fault injection: SIGKILL during fit, a full disk, broken and changing inputs.
   foreach(case kill disk inputs)
     add_test(NAME faults.${case}

@@ -13,7 +13,7 @@ let info = null;
 // What the tests and the bench read: renders done, the last one's times and level.
 // firstViewMs: the first picture (perhaps the preview); firstExactMs: the first from the model.
 // coarse: the last view was a half-resolution one (a drag in progress).
-window.screenlit = { renders: 0, lastMs: 0, lastServerMs: 0, lastLevel: -1, firstViewMs: -1, firstExactMs: -1, error: "", coarse: false };
+window.screenlit = { renders: 0, lastMs: 0, lastServerMs: 0, lastLevel: -1, provisional: false, firstViewMs: -1, firstExactMs: -1, error: "", coarse: false };
 
 function say(text, error) {
   const m = $("message");
@@ -135,7 +135,45 @@ function changed() {
 // resolution, a quarter of the pixels to relight and send, and drawn scaled; the full one
 // follows when the pointer is let go.
 let interacting = false;
+let modelIn = false;  // the server has read the whole model (info.loaded)
 const coarseCanvas = document.createElement("canvas");
+
+// A published site (static.js, `screenlit publish`) relights here; else the server does.
+const STATIC = window.ScreenlitStatic || null;
+if (STATIC) STATIC.onTile = () => { dirty = true; if (!inFlight) render(); };
+
+// A view: {status, text (the error), bytes (RGBA), level, provisional, ms (the relight's)}.
+async function fetchView(query) {
+  if (STATIC) return STATIC.render(new URLSearchParams(query));
+  const r = await fetch("/api/render?" + query, { cache: "no-store" });
+  if (!r.ok) {
+    let text = "HTTP " + r.status;
+    try { text = (await r.json()).error || text; } catch (e) { /* not JSON */ }
+    return { status: r.status, text };
+  }
+  return {
+    status: 200, bytes: new Uint8ClampedArray(await r.arrayBuffer()), ms: Number(r.headers.get("X-Screenlit-Ms")),
+    level: Number(r.headers.get("X-Screenlit-Level")), provisional: r.headers.get("X-Screenlit-Provisional") === "1",
+  };
+}
+
+// While the model loads: ask the server (cheaply) until it is in, then repaint once.
+let waiting = false;
+async function waitForModel() {
+  if (waiting) return;
+  waiting = true;
+  try {
+    for (;;) {
+      await new Promise((ok) => setTimeout(ok, 300));
+      const r = await fetch("/api/info?token=" + encodeURIComponent(TOKEN), { cache: "no-store" });
+      const i = await r.json();
+      if (i.loaded || i.error) { modelIn = true; break; }
+    }
+  } catch (e) { /* the next render says what is wrong */ }
+  waiting = false;
+  dirty = true;
+  if (!inFlight) render();
+}
 
 async function render() {
   if (!info) return;
@@ -143,24 +181,24 @@ async function render() {
   inFlight = true;
   const started = changedAt;
   const [W, H] = canvasSize();
-  const k = interacting ? 2 : 1;
+  // Half resolution while a pointer drags, and while the model loads (the overview it is relit
+  // from has fewer pixels than the window): a quarter of the pixels to relight and send.
+  const k = interacting || !modelIn ? 2 : 1;
   const w = Math.ceil(W / k), h = Math.ceil(H / k);
   try {
     const query = viewQuery(W, H, k).toString();
     const tFetch = performance.now();
-    const r = await fetch("/api/render?" + query, { cache: "no-store" });
+    const r = await fetchView(query);
     const tHeaders = performance.now();
-    if (!r.ok) {
-      let text = "HTTP " + r.status;
-      try { text = (await r.json()).error || text; } catch (e) { /* not JSON */ }
+    if (r.status !== 200) {
       if (r.status === 503) {  // the model is still being read: say so, ask again
-        say(text, false);
+        say(r.text, false);
         setTimeout(() => { dirty = true; if (!inFlight) render(); }, 250);
       } else {
-        say(text, true);
+        say(r.text, true);
       }
     } else {
-      const bytes = new Uint8ClampedArray(await r.arrayBuffer());
+      const bytes = r.bytes;
       const tBody = performance.now();
       if (bytes.length === w * h * 4) {
         if (canvas.width !== W || canvas.height !== H) { canvas.width = W; canvas.height = H; }
@@ -180,19 +218,28 @@ async function render() {
         s.lastQuery = query;
         s.coarse = k > 1;
         s.lastMs = performance.now() - started;
-        s.lastServerMs = Number(r.headers.get("X-Screenlit-Ms"));
-        s.lastLevel = Number(r.headers.get("X-Screenlit-Level"));
+        s.lastServerMs = r.ms;
+        s.lastLevel = r.level;
+        s.provisional = r.provisional;
+        $("snapshot").classList.toggle("waiting", s.provisional);  // the server refuses it (503) meanwhile
         if (s.firstViewMs < 0) s.firstViewMs = performance.now();
-        if (s.lastLevel < 0) {
-          // The file's preview (the model at the default light) while the model loads.
-          say("reading the model… (the preview meanwhile)", false);
-          setTimeout(() => { dirty = true; if (!inFlight) render(); }, 250);
+        if (s.provisional && STATIC) {
+          say("loading tiles…", false);  // STATIC.onTile repaints as they arrive
+        } else if (s.provisional) {
+          // Relit from the file's overview while the model loads: the same view again, sharper,
+          // once it is in.
+          say("reading the model… (the overview meanwhile)", false);
+          waitForModel();
         } else {
-          if (s.firstExactMs < 0) s.firstExactMs = performance.now();
+          if (!modelIn) {  // in without an overview first (a small file): now at full resolution
+            modelIn = true;
+            if (k > 1 && !interacting) dirty = true;
+          }
+          if (s.firstExactMs < 0 && k === 1) s.firstExactMs = performance.now();
           say("");
         }
-        $("status").textContent = w + "×" + h + " at " + fmt(state.zoom * 100, 1) + " %, " +
-          (s.lastLevel < 0 ? "preview" : "level " + s.lastLevel) + ", relit in " + fmt(s.lastServerMs, 0) + " ms";
+        $("status").textContent = w + "×" + h + " at " + fmt(state.zoom * 100, 1) + " %, level " + s.lastLevel +
+          (s.provisional ? " (overview)" : "") + ", relit in " + fmt(s.lastServerMs, 0) + " ms";
       }
     }
   } catch (e) {
@@ -325,6 +372,55 @@ $("one").addEventListener("click", () => { const [w, h] = canvasSize(); zoomAbou
 $("fullscreen").addEventListener("click", () => {
   if (document.fullscreenElement) document.exitFullscreen(); else document.documentElement.requestFullscreen();
 });
+// The published page's snapshot: the view relit here, as a PNG with the same text chunks as the
+// server's (screenlit:light, mode, modeParams, source).
+function crc32(bytes) {
+  let c = -1;
+  for (let i = 0; i < bytes.length; ++i) {
+    c ^= bytes[i];
+    for (let k = 0; k < 8; ++k) c = (c >>> 1) ^ (0xEDB88320 & -(c & 1));
+  }
+  return (c ^ -1) >>> 0;
+}
+function withText(png, pairs) {
+  const enc = new TextEncoder(), chunks = [];
+  for (const [k, v] of pairs) {
+    const body = enc.encode("tEXt" + k + "\0" + v);
+    const c = new Uint8Array(body.length + 8);
+    new DataView(c.buffer).setUint32(0, body.length - 4);
+    c.set(body, 4);
+    new DataView(c.buffer).setUint32(body.length + 4, crc32(body));
+    chunks.push(c);
+  }
+  const at = 33;  // after the signature and IHDR
+  const out = new Uint8Array(png.length + chunks.reduce((n, c) => n + c.length, 0));
+  out.set(png.subarray(0, at), 0);
+  let o = at;
+  for (const c of chunks) { out.set(c, o); o += c.length; }
+  out.set(png.subarray(at), o);
+  return out;
+}
+$("snapshot").addEventListener("click", async (e) => {
+  if (!STATIC) return;  // the server's /api/snapshot.png
+  e.preventDefault();
+  const [w, h] = canvasSize();
+  const q = viewQuery(w, h);
+  const r = await STATIC.render(q);
+  const c = document.createElement("canvas");
+  c.width = w; c.height = h;
+  c.getContext("2d").putImageData(new ImageData(r.bytes, w, h), 0, 0);
+  const blob = await new Promise((ok) => c.toBlob(ok, "image/png"));
+  const params = modeInfo(state.mode).params.map((p) => p.name + "=" + paramValue(p)).join("&");
+  const png = withText(new Uint8Array(await blob.arrayBuffer()), [["Software", "screenlit publish"],
+    ["screenlit:source", info.path], ["screenlit:light", state.light.map((v) => v.toFixed(6)).join(",")],
+    ["screenlit:mode", state.mode], ["screenlit:modeParams", params]]);
+  const a = document.createElement("a");
+  a.href = URL.createObjectURL(new Blob([png], { type: "image/png" }));
+  a.download = info.name.replace(/\.[^.]*$/, "") + "_" + state.mode + ".png";
+  a.click();
+  window.screenlit.snapshotPng = png;  // what the tests read
+  setTimeout(() => URL.revokeObjectURL(a.href), 10000);
+});
 $("copy").addEventListener("click", async () => {
   try { await navigator.clipboard.writeText($("command").textContent); $("status").textContent = "copied"; }
   catch (e) { $("status").textContent = "copy failed (" + e.message + "): select the text below"; }
@@ -334,11 +430,16 @@ window.addEventListener("resize", () => changed());
 // ---- start ------------------------------------------------------------------------------------
 (async () => {
   try {
-    const r = await fetch("/api/info?token=" + encodeURIComponent(TOKEN), { cache: "no-store" });
-    if (!r.ok) throw new Error("HTTP " + r.status);
-    info = await r.json();
+    if (STATIC) {
+      info = await STATIC.info();
+    } else {
+      const r = await fetch("/api/info?token=" + encodeURIComponent(TOKEN), { cache: "no-store" });
+      if (!r.ok) throw new Error("HTTP " + r.status);
+      info = await r.json();
+    }
+    modelIn = info.loaded;
   } catch (e) {
-    say("cannot read the file's description from the server: " + e.message, true);
+    say("cannot read the file's description" + (STATIC ? "" : " from the server") + ": " + e.message, true);
     return;
   }
   $("title").textContent = info.name + " — " + info.width + "×" + info.height + " " + info.format +

@@ -33,4 +33,56 @@ async function get(url, opts) {
   try { r = await fetch(url, opts); } catch (e) { if (!(e instanceof TypeError)) throw e; r = await fetch(url, opts); }
   return { status: r.status, body: Buffer.from(await r.arrayBuffer()) };
 }
-module.exports = { failures, check, sleep, waitFor, stop, base, tokenOf, get };
+
+// ---- the viewer's tests (view_test.cjs, publish_test.cjs) ------------------------------------
+const fs = require("fs");
+const { spawnSync } = require("child_process");
+// The largest and mean difference between two images (0..1), by oiiotool --diff; crops "WxH+X+Y"
+// first. (oiiotool says only PASS for identical images.) cropB: a crop of b alone.
+function maxDiff(a, b, crop, cropB) {
+  const cut = (c) => ["--ch", "0,1,2", ...(c ? ["--cut", c] : [])];
+  const r = spawnSync("oiiotool", [a, ...cut(crop), b, ...cut(cropB !== undefined ? cropB : crop), "--diff"], { encoding: "utf8" });
+  const out = r.stdout || "";
+  const m = out.match(/Max error\s*=\s*([0-9.eE+-]+)/);
+  const mean = out.match(/Mean error\s*=\s*([0-9.eE+-]+)/);
+  const same = !m && /PASS/.test(out);
+  return { max: m ? Number(m[1]) : same ? 0 : NaN, mean: mean ? Number(mean[1]) : same ? 0 : NaN };
+}
+// Tolerances in 8-bit codes (oiiotool prints 2/255 as 0.00784314, a hair above).
+const codes = (n) => (n + 0.01) / 255;
+const queryOf = (q) => Object.fromEntries(new URLSearchParams(q));
+
+function launchChromium(chromium, userDir, w, h) {
+  const puppeteer = require("puppeteer-core");
+  return puppeteer.launch({
+    executablePath: chromium, headless: true,
+    args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+      "--disable-sync", "--no-first-run", "--user-data-dir=" + userDir, "--window-size=" + w + "," + h],
+    defaultViewport: { width: w, height: h },
+  });
+}
+// Waits until the page has drawn from the model at full resolution and no repaint is pending.
+async function settled(page, after = 0) {
+  await waitFor(() => page.evaluate((n) => window.screenlit.renders > n && !window.screenlit.provisional, after), 60000, "a render");
+  let last = -1;
+  for (;;) {
+    const [n, coarse, prov] = await page.evaluate(() => [window.screenlit.renders, window.screenlit.coarse, window.screenlit.provisional]);
+    if (n === last && !coarse && !prov) return page.evaluate(() => Object.assign({}, window.screenlit));
+    last = n;
+    await sleep(400);
+  }
+}
+// The canvas's pixels over the image (image pixels [x, x+w) × [y, y+h) at 1:1) as a PNG file.
+async function canvasPng(page, file, q, w, h) {
+  const ox = -Number(q.x0), oy = -Number(q.y0);
+  const data = await page.evaluate((ox, oy, w, h) => {
+    const c = document.createElement("canvas");
+    c.width = w; c.height = h;
+    c.getContext("2d").drawImage(document.getElementById("view"), -ox, -oy);
+    return c.toDataURL("image/png").split(",")[1];
+  }, ox, oy, w, h);
+  fs.writeFileSync(file, Buffer.from(data, "base64"));
+}
+
+module.exports = { failures, check, sleep, waitFor, stop, base, tokenOf, get, maxDiff, codes, queryOf, launchChromium, settled,
+  canvasPng };

@@ -11,8 +11,8 @@ const { spawn, execFileSync, spawnSync } = require("child_process");
 const fs = require("fs");
 const os = require("os");
 const path = require("path");
-const puppeteer = require("puppeteer-core");
-const { failures, check, sleep, waitFor, stop, base, tokenOf, get } = require("./lib.cjs");
+const { failures, check, sleep, waitFor, stop, base, tokenOf, get, maxDiff, codes, queryOf, launchChromium, settled, canvasPng } =
+  require("./lib.cjs");
 
 const [SL, CONFIG, WORK, CHROMIUM, PLUGIN_DIR] = process.argv.slice(2);
 const run = (args, opts = {}) => execFileSync(args[0], args.slice(1), Object.assign({ encoding: "utf8" }, opts));
@@ -30,51 +30,7 @@ function startView(file, extra = []) {
     p.on("exit", (code) => { p.code = code; p.stderrText = err; if (!p.url) reject(new Error("view exited " + code + ": " + err)); });
   });
 }
-// The largest difference between two images (0..1), by oiiotool --diff; crops "WxH+X+Y" first.
-// (oiiotool says only PASS for identical images.) cropB: a crop of b alone.
-function maxDiff(a, b, crop, cropB) {
-  const cut = (c) => ["--ch", "0,1,2", ...(c ? ["--cut", c] : [])];
-  const r = spawnSync("oiiotool", [a, ...cut(crop), b, ...cut(cropB !== undefined ? cropB : crop), "--diff"], { encoding: "utf8" });
-  const out = r.stdout || "";
-  const m = out.match(/Max error\s*=\s*([0-9.eE+-]+)/);
-  const mean = out.match(/Mean error\s*=\s*([0-9.eE+-]+)/);
-  const same = !m && /PASS/.test(out);
-  return { max: m ? Number(m[1]) : same ? 0 : NaN, mean: mean ? Number(mean[1]) : same ? 0 : NaN };
-}
-// Tolerances in 8-bit codes (oiiotool prints 2/255 as 0.00784314, a hair above).
-const codes = (n) => (n + 0.01) / 255;
-const queryOf = (q) => Object.fromEntries(new URLSearchParams(q));
-
-async function launch(userDir, w, h) {
-  return puppeteer.launch({
-    executablePath: CHROMIUM, headless: true,
-    args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-      "--disable-sync", "--no-first-run", "--user-data-dir=" + userDir, "--window-size=" + w + "," + h],
-    defaultViewport: { width: w, height: h },
-  });
-}
-// Waits until the page has drawn from the model at full resolution and no repaint is pending.
-async function settled(page, after = 0) {
-  await waitFor(() => page.evaluate((n) => window.screenlit.renders > n && window.screenlit.lastLevel >= 0, after), 60000, "a render");
-  let last = -1;
-  for (;;) {
-    const [n, coarse] = await page.evaluate(() => [window.screenlit.renders, window.screenlit.coarse]);
-    if (n === last && !coarse) return page.evaluate(() => Object.assign({}, window.screenlit));
-    last = n;
-    await sleep(400);
-  }
-}
-// The canvas's pixels over the image (image pixels [x, x+w) × [y, y+h) at 1:1) as a PNG file.
-async function canvasPng(page, file, q, w, h) {
-  const ox = -Number(q.x0), oy = -Number(q.y0);
-  const data = await page.evaluate((ox, oy, w, h) => {
-    const c = document.createElement("canvas");
-    c.width = w; c.height = h;
-    c.getContext("2d").drawImage(document.getElementById("view"), -ox, -oy);
-    return c.toDataURL("image/png").split(",")[1];
-  }, ox, oy, w, h);
-  fs.writeFileSync(file, Buffer.from(data, "base64"));
-}
+const launch = (userDir, w, h) => launchChromium(CHROMIUM, userDir, w, h);
 
 (async () => {
   const dir = path.join(WORK, "view");
@@ -244,7 +200,7 @@ async function canvasPng(page, file, q, w, h) {
     await pg.mouse.move(box.x + (40 - fq.x0) / fq.scale, box.y + (40 - fq.y0) / fq.scale);
     const t0 = Date.now();
     for (let k = 0; k < 4; ++k) await pg.mouse.wheel({ deltaY: -500 });
-    await waitFor(() => pg.evaluate(() => window.screenlit.lastLevel === 0), 60000, "a full-resolution view");
+    await waitFor(() => pg.evaluate(() => window.screenlit.lastLevel === 0 && !window.screenlit.provisional), 60000, "a full-resolution view");
     const sharpMs = Date.now() - t0;
     bs = await settled(pg, bs.renders);
     await pg.screenshot({ path: path.join(WORK, "view_zoomed.png") });

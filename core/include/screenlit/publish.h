@@ -1,0 +1,39 @@
+// SPDX-License-Identifier: MIT
+// screenlit — a relightable as a static web site's data (`screenlit publish`): the model as
+// 8-bit PNG tiles per pyramid level, the light-dependent weights on a grid of light directions,
+// and model.json describing both. The page (web/view.* with web/static.js) relights in the
+// browser; docs/viewer.md has the format and its accuracy.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "screenlit/progress.h"
+#include "screenlit/rexr.h"
+
+namespace screenlit {
+
+struct PublishOptions {
+    int tile = 256;   ///< tile side, 64–1024, a power of two
+    int grid = 97;    ///< light-grid nodes per axis over (lx, ly) ∈ [−1, 1]², 9–257, odd (the zenith a node)
+    int bits = 8;     ///< per channel in the tiles: 8, or 16 (two bytes; ~2.5× the bytes, ~1/100 of the error)
+};
+
+struct PublishSummary {
+    int levels = 0;
+    size_t tiles = 0;
+    uint64_t bytes = 0;        ///< of everything written
+    double rmse_added = 0.0;   ///< relit RMSE (0–255, scene-linear) the tiles' codes add at the file's sampled lights (full resolution, every 8th row)
+    std::vector<std::string> modes;
+};
+
+/// The modes the published page relights (point modes: no neighbourhood filters in the browser).
+const std::vector<std::string>& PublishedModes();
+
+/// Writes model.json, lights.bin and tiles/L/X_Y.png into `dir` (an existing empty folder)
+/// from `reader`; `name` is what the page shows as the file's name. Throws Error "NAME: …".
+PublishSummary PublishModel(RelightableReader& reader, const std::string& name, const std::string& dir,
+                            const PublishOptions& opt, const ProgressFn& progress = {});
+
+}  // namespace screenlit
