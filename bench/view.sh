@@ -4,6 +4,7 @@
 # and to the first full view (the whole model read), light moves → repainted, a zoom into a corner → the first
 # full-resolution view, the server's peak memory; the same under a small --memory-mb (the
 # finer levels read on demand, as a 100 MP file's would be).
+# PUBLISH=1: also the published site (`screenlit publish`) from a static server, relit in the page.
 # LARGE=1: the same at 100 MP (13312x7488; making the photos and the fit takes ~15 min here).
 #   usage: [LARGE=1] bench/view.sh [WORKDIR]   (needs `make` first, and `make test` once for
 #                                               puppeteer-core in build/web-test/node_modules)
@@ -20,3 +21,10 @@ NODE_MODULES=${NODE_MODULES:-$SRC/build/web-test/node_modules}
 bash "$SRC/bench/capture_12mp.sh" "$SL" "$WORK" "$SIZE"
 [ -f "$WORK/$FILE" ] || "$SL" fit "$WORK/photos/lights.lp" -o "$WORK/$FILE" > /dev/null
 NODE_PATH="$NODE_MODULES" node "$SRC/bench/view_bench.cjs" "$SL" "$WORK/$FILE" /usr/bin/chromium "$WORK/view-bench"
+# PUBLISH=1: also `screenlit publish` (8 and 16 bits: time, size) and the 8-bit site's page.
+if [ -n "${PUBLISH:-}" ]; then
+  for bits in 8 16; do
+    /usr/bin/time -f "  publish --bits $bits: %e s, peak %M KiB" "$SL" publish "$WORK/$FILE" -o "$WORK/site$bits" --bits "$bits" --force
+  done
+  SITE="$WORK/site8" NODE_PATH="$NODE_MODULES" node "$SRC/bench/view_bench.cjs" "$SL" "$WORK/$FILE" /usr/bin/chromium "$WORK/view-bench"
+fi

@@ -20,7 +20,8 @@ async function waitFor(page, fn, arg, ms) {
 }
 const median = (v) => { const s = [...v].sort((a, b) => a - b); return s[Math.floor(s.length / 2)]; };
 
-async function session(label, extra) {
+// A session: `screenlit view FILE EXTRA…`, or with `site` a published folder from a static server.
+async function session(label, extra, site) {
   const browser = await puppeteer.launch({
     executablePath: CHROMIUM, headless: true,
     args: ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--user-data-dir=" + path.join(WORK, "chrome-" + label),
@@ -30,10 +31,18 @@ async function session(label, extra) {
   const page = await browser.newPage();
   await page.goto("about:blank");
   const t0 = Date.now();
-  const srv = spawn(SL, ["view", FILE, "--port", "0", ...extra], { stdio: ["ignore", "pipe", "inherit"] });
+  const srv = site
+    ? spawn("/usr/bin/python3", ["-u", "-m", "http.server", "--bind", "127.0.0.1", "0", "-d", site], { stdio: ["ignore", "pipe", "pipe"] })
+    : spawn(SL, ["view", FILE, "--port", "0", ...extra], { stdio: ["ignore", "pipe", "inherit"] });
   const url = await new Promise((resolve) => {
     let text = "";
-    srv.stdout.on("data", (d) => { text += d; const m = text.match(/screenlit: open (http:\/\/\S+)/); if (m) resolve(m[1]); });
+    const seen = (d) => {
+      text += d;
+      const m = site ? text.match(/port (\d+)/) : text.match(/screenlit: open (http:\/\/\S+)/);
+      if (m) resolve(site ? "http://127.0.0.1:" + m[1] + "/" : m[1]);
+    };
+    srv.stdout.on("data", seen);
+    if (site) srv.stderr.on("data", () => {});
   });
   const tUrl = Date.now() - t0;
   const nav = Date.now();
@@ -69,21 +78,26 @@ async function session(label, extra) {
   await waitFor(page, () => window.screenlit.lastLevel === 0, null, 120000);
   const sharp = Date.now() - z0;
   await page.screenshot({ path: path.join(WORK, "view_" + label + ".png") });
-  const peak = peakMiB(srv.pid);
-  const info = await page.evaluate(async () => (await fetch("/api/info" + location.search)).json());
+  const peak = site ? (await page.evaluate(() => performance.memory.usedJSHeapSize)) / (1 << 20) : peakMiB(srv.pid);
+  const info = site ? Object.assign(JSON.parse(fs.readFileSync(path.join(site, "model.json"), "utf8")), { kept_level: 0, kept_mb: 0, load_s: 0 })
+    : await page.evaluate(async () => (await fetch("/api/info" + location.search)).json());
   await browser.close();
   srv.kill("SIGTERM");
   console.log(`${label}: ${info.width}x${info.height} ${info.layout}, canvas ${size[0]}x${size[1]}, levels in memory from ${info.kept_level} (${info.kept_mb.toFixed(0)} MiB)`);
   console.log(`  URL printed            ${(tUrl / 1000).toFixed(2)} s after the command`);
-  console.log(`  first relit view       ${(first / 1000).toFixed(2)} s (the file's overview relit, half the window's resolution)`);
-  console.log(`  first full view        ${(exact / 1000).toFixed(2)} s (the whole model in: read in ${info.load_s.toFixed(2)} s)`);
+  console.log(`  first relit view       ${(first / 1000).toFixed(2)} s ${site ? "(from the coarsest level's tile)" : "(the file's overview relit, half the window's resolution)"}`);
+  console.log(`  first full view        ${(exact / 1000).toFixed(2)} s ${site ? "(the view's tiles in)" : "(the whole model in: read in " + info.load_s.toFixed(2) + " s)"}`);
   console.log(`  light move → painted   median ${median(moves).toFixed(0)} ms, max ${Math.max(...moves).toFixed(0)} ms (server relight+encode median ${median(server).toFixed(0)} ms), 20 moves while dragging (half resolution)`);
   console.log(`  let go → full view     ${full} ms (${size[0]}x${size[1]})`);
   console.log(`  zoom → full resolution ${sharp} ms`);
-  console.log(`  server peak memory     ${peak.toFixed(0)} MiB`);
+  console.log(site ? `  page's JS heap         ${peak.toFixed(0)} MiB (decoded tiles)` : `  server peak memory     ${peak.toFixed(0)} MiB`);
 }
 
 (async () => {
+  if (process.env.SITE) {  // bench/view.sh PUBLISH=1: the published site, relit in the page
+    await session("published", [], process.env.SITE);
+    return;
+  }
   await session("default", []);
   await session("memory-160", ["--memory-mb", "160"]);
 })().catch((e) => { console.log("FAIL " + e.stack); process.exit(1); });

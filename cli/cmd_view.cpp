@@ -81,6 +81,7 @@ int RunView(const ViewArgs& a) {
     std::mutex load_mu;
     std::condition_variable overview_cv;
     bool overview_tried = false;  // LoadOverview has returned (or thrown)
+    bool first_sent = false;      // a view has been rendered for a page
     std::string load_error;
     double load_s = 0;
     std::thread loader([&] {
@@ -97,6 +98,12 @@ int RunView(const ViewArgs& a) {
                     }
                 } tried{load_mu, overview_tried, overview_cv};
                 pyramid.LoadOverview();
+            }
+            if (h.overview_level > 0) {
+                // The first view (the browser starting, the overview relit) has the two cores
+                // before the model's read takes them: it waits until that view is sent, 2 s at most.
+                std::unique_lock<std::mutex> lock(load_mu);
+                overview_cv.wait_for(lock, std::chrono::seconds(2), [&] { return first_sent; });
             }
             ProgressBar bar("view: reading the model");  // on a terminal only
             pyramid.Load(bar.Fn());
@@ -169,6 +176,11 @@ int RunView(const ViewArgs& a) {
             Fail(res, loaded || !load_error.empty() ? 410 : 503, load_error.empty() ? e.what() : load_error);
             return false;
         }
+        {
+            std::lock_guard<std::mutex> lock(load_mu);
+            first_sent = true;
+        }
+        overview_cv.notify_all();
         return true;
     };
     svr.Get("/api/render", [&](const httplib::Request& req, httplib::Response& res) {

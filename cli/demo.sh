@@ -82,6 +82,9 @@ for m in relit specular normal-unsharp multi-light; do
 done
 oiiotool "${modes[@]}" --mosaic:pad=4 4x1 -o "$OUT/modes_sheet.png"
 
+echo "== publish: a static web site of the coin (the viewer's page, relit in the browser)"
+"$SL" publish "$OUT/coin.rexr" -o "$OUT/coin_site" --force
+
 echo "== lights: highlight RTI — two glossy black balls in the photos, the lights found from them, then the fit"
 "$SL" simulate --dome "$SRC/sample_configs/dome_two_spheres.json" --out "$OUT/dome" --photo-format png > /dev/null
 "$SL" lights "$OUT/dome/images" --camera focal_mm=50,sensor_mm=36 --sphere-mm 40 -o "$OUT/dome_lights.lp" \
@@ -98,4 +101,5 @@ echo "demo: RTI tools     $OUT/coin.rti (RTIViewer), $OUT/coin_web/ (relight); $
 echo "demo: lights       $OUT/dome_lights.lp and .json (positions), $OUT/dome_debug/ (each ball's highlight, lights_polar.png), $OUT/dome.rexr"
 echo "demo: modes        $OUT/modes_sheet.png (relit, specular, normal-unsharp, multi-light under one light)"
 echo "demo: viewer       $DIST/bin/screenlit view $OUT/coin.rexr   (open the URL it prints: drag the light, every mode)"
+echo "demo: web site     $OUT/coin_site/ (static: /usr/bin/python3 -m http.server -d $OUT/coin_site, then open http://localhost:8000/)"
 echo "demo: in any OIIO app: OIIO_LIBRARY_PATH=$DIST/lib/screenlit/oiio-plugins iv \"$OUT/coin.rexr?light=0.5,0.3,0.8\""

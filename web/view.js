@@ -140,7 +140,12 @@ const coarseCanvas = document.createElement("canvas");
 
 // A published site (static.js, `screenlit publish`) relights here; else the server does.
 const STATIC = window.ScreenlitStatic || null;
-if (STATIC) STATIC.onTile = () => { dirty = true; if (!inFlight) render(); };
+// Tiles arriving: one repaint for those that arrived together (a repaint takes a few hundred ms
+// in JavaScript; one per tile would keep the page busy until the last).
+let tilesLoading = !!STATIC, tileTimer = 0;  // the first view comes before its tiles
+if (STATIC) STATIC.onTile = () => {
+  if (!tileTimer) tileTimer = setTimeout(() => { tileTimer = 0; dirty = true; if (!inFlight) render(); }, 150);
+};
 
 // A view: {status, text (the error), bytes (RGBA), level, provisional, ms (the relight's)}.
 async function fetchView(query) {
@@ -182,8 +187,9 @@ async function render() {
   const started = changedAt;
   const [W, H] = canvasSize();
   // Half resolution while a pointer drags, and while the model loads (the overview it is relit
-  // from has fewer pixels than the window): a quarter of the pixels to relight and send.
-  const k = interacting || !modelIn ? 2 : 1;
+  // from has fewer pixels than the window) or a published page's tiles do: a quarter of the
+  // pixels to relight and send.
+  const k = interacting || !modelIn || tilesLoading ? 2 : 1;
   const w = Math.ceil(W / k), h = Math.ceil(H / k);
   try {
     const query = viewQuery(W, H, k).toString();
@@ -223,6 +229,8 @@ async function render() {
         s.provisional = r.provisional;
         $("snapshot").classList.toggle("waiting", s.provisional);  // the server refuses it (503) meanwhile
         if (s.firstViewMs < 0) s.firstViewMs = performance.now();
+        tilesLoading = !!STATIC && s.provisional;
+        if (STATIC && !s.provisional && k > 1 && !interacting) dirty = true;  // all in: the full view
         if (s.provisional && STATIC) {
           say("loading tiles…", false);  // STATIC.onTile repaints as they arrive
         } else if (s.provisional) {

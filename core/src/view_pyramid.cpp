@@ -21,7 +21,9 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr int kCoarsestSide = 256;  // the last level fits this a side
-constexpr int kReadRows = 64;
+// Rows a read asks for: 64 (two of PIZ's 32-row blocks, decoded on two threads: 32 read a 100 MP
+// file in 17.5 s where 64 took 9.7 s), or a level's block (`multiple`, a power of two) if larger.
+int ReadRows(int multiple = 1) { return std::max(multiple, 64); }
 
 // The planar quantities of a band, paired between two bands by member (a reader of a file
 // without parts fills every member; only those both bands hold are used).
@@ -210,7 +212,7 @@ struct ViewPyramid::Impl {
         }
         RexrBand band, acc;
         const int B = 1 << L, top = y0 * B, bottom = std::min(h.height, y1 * B);
-        const int step = std::max(kReadRows, B);  // a multiple of B: reads start on a block's first row
+        const int step = ReadRows(B);  // a multiple of B: reads start on a block's first row
         for (int y = top; y < bottom; y += step) {
             const int rows = std::min(step, bottom - y);
             reader->ReadBand(y, rows, band, parts);
@@ -294,8 +296,9 @@ void ViewPyramid::Load(const ProgressFn& progress) {
     const int L = m->kept;
     m->SizeBand(m->level[size_t(L)], m->lw[size_t(L)], m->lh[size_t(L)]);
     RexrBand band;
-    for (int y = 0; y < h.height; y += kReadRows) {
-        const int rows = std::min(kReadRows, h.height - y);
+    const int step = ReadRows();
+    for (int y = 0; y < h.height; y += step) {
+        const int rows = std::min(step, h.height - y);
         m->reader->ReadBand(y, rows, band, m->parts);
         if (L == 0) {
             // Full resolution kept: the band's values as they are.
@@ -421,7 +424,7 @@ ViewPixels ViewPyramid::Render(const ViewRequest& r) {
     const int W = m->lw[size_t(L)], H = m->lh[size_t(L)];
     const RexrBand* src = from_overview ? &m->overview : &m->level[size_t(L)];
     if (!from_overview && L < m->kept) {
-        // A finer level than memory holds: the level-L pixels in view, and an eighth of the view
+        // A finer level than memory holds: the level-L pixels in view, and a sixteenth of the view
         // around them for small pans, read from the file.
         const int vx0 = std::clamp(int(std::floor(r.x0 / B)), 0, W), vy0 = std::clamp(int(std::floor(r.y0 / B)), 0, H);
         const int vx1 = std::clamp(int(std::ceil((r.x0 + r.out_w * r.scale) / B)), 0, W);
@@ -429,8 +432,12 @@ ViewPixels ViewPyramid::Render(const ViewRequest& r) {
         const bool have = m->region_level == L && vx0 >= m->rx0 && vy0 >= m->ry0 && vx1 <= m->rx0 + m->rw &&
                           vy1 <= m->ry0 + m->rrows;
         if (!have) {
-            const int mx = (vx1 - vx0) / 8 + 1, my = (vy1 - vy0) / 8 + 1;
+            const int mx = (vx1 - vx0) / 16 + 1, my = (vy1 - vy0) / 16 + 1;
+            // The last view's gathered model goes first: it is gathered again from the new
+            // region anyway, and the two together were the server's peak (a full-HD window's
+            // gathered band is ~245 MB).
             m->g_level = -1;
+            m->gathered = RexrBand();
             m->LoadRegion(L, std::max(0, vx0 - mx), std::max(0, vy0 - my), std::min(W, vx1 + mx),
                           std::min(H, vy1 + my));
         }
