@@ -69,6 +69,14 @@ async function session(label, extra, site) {
   await page.mouse.up();
   await waitFor(page, (n) => window.screenlit.renders > n && !window.screenlit.coarse, nUp, 30000);
   const full = Date.now() - u0;
+  // Single light moves (a click, a key, a slider step): each repainted at full resolution.
+  const single = [];
+  for (let k = 0; k < 8; ++k) {
+    const n = await page.evaluate(() => window.screenlit.renders);
+    await page.evaluate((k) => setLight([0.3 + 0.03 * k, 0.2, 0.9]), k);
+    await waitFor(page, (n) => window.screenlit.renders > n && !window.screenlit.coarse, n, 30000);
+    single.push(await page.evaluate(() => window.screenlit.lastMs));
+  }
   // A mode change (the model gathered already) and a zoom into the top-left corner.
   const q = Object.fromEntries(new URLSearchParams(await page.evaluate(() => window.screenlit.lastQuery)));
   const box = await (await page.$("#view")).boundingBox();
@@ -88,6 +96,7 @@ async function session(label, extra, site) {
   console.log(`  first relit view       ${(first / 1000).toFixed(2)} s ${site ? "(from the coarsest level's tile)" : "(the file's overview relit, half the window's resolution)"}`);
   console.log(`  first full view        ${(exact / 1000).toFixed(2)} s ${site ? "(the view's tiles in)" : "(the whole model in: read in " + info.load_s.toFixed(2) + " s)"}`);
   console.log(`  light move → painted   median ${median(moves).toFixed(0)} ms, max ${Math.max(...moves).toFixed(0)} ms (server relight+encode median ${median(server).toFixed(0)} ms), 20 moves while dragging (half resolution)`);
+  console.log(`  one light move → full  median ${median(single).toFixed(0)} ms, max ${Math.max(...single).toFixed(0)} ms (${size[0]}x${size[1]}, 8 moves)`);
   console.log(`  let go → full view     ${full} ms (${size[0]}x${size[1]})`);
   console.log(`  zoom → full resolution ${sharp} ms`);
   console.log(site ? `  page's JS heap         ${peak.toFixed(0)} MiB (decoded tiles)` : `  server peak memory     ${peak.toFixed(0)} MiB`);

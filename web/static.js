@@ -12,7 +12,7 @@
 window.ScreenlitStatic = (() => {
   let M = null;          // model.json
   let grid = null;       // Float32Array [n][n][terms + 1]
-  const tiles = new Map();   // "L/tx/ty" → {w, h, data} (RGBA codes), or a Promise while loading
+  const tiles = new Map();   // "L/tx/ty" → {w, h, data (RGBA codes), pos}, or "loading", or "failed"
   let loading = 0;
   const queue = [];
   const api = { onTile: null };
@@ -153,8 +153,13 @@ window.ScreenlitStatic = (() => {
     const tileOf = (tx, ty) => want(L, tx, ty);
     const CB = 2 ** coarsest, [CW, CH] = M.levels[coarsest];
     const out = new Uint8ClampedArray(W * H * 4);
-    const codes = new Float64Array(J + 6);
-    const rgb = [0, 0, 0];
+    const W0 = new Float64Array(J), W1 = new Float64Array(J), W2 = new Float64Array(J);
+    for (let k = 0; k < J; ++k) { W0[k] = Wq[k * 3]; W1[k] = Wq[k * 3 + 1]; W2[k] = Wq[k * 3 + 2]; }
+    const isNormal = mode === "normal", isAlbedo = mode === "albedo", isSpecular = mode === "specular";
+    const isGain = mode === "diffuse-gain", enh = isSpecular || isGain, kRel = enh ? 1 : fi;
+    const needHsh = !isNormal && !isAlbedo && a < 1;
+    const clamp01 = (v) => (v < 0 ? 0 : v > 1 ? 1 : v);
+    const srgb = (v) => (v <= 0 ? 0 : v >= 1 ? 255 : SRGB[Math.round(v * 65536)]);
     for (let j = 0; j < H; ++j) {
       const ly = rows[j], ty = ly / ts | 0, oy = ly - ty * ts;
       let lastTx = -1, tile = null;
@@ -171,53 +176,60 @@ window.ScreenlitStatic = (() => {
           at = ((cy % ts) * t.w + (cx % ts)) * 4;
         }
         const d = t.data, pos = t.pos;
-        if (wide) for (let ch = 0; ch < J + 6; ++ch) codes[ch] = d[at + pos[2 * ch]] * 256 + d[at + pos[2 * ch + 1]];
-        else for (let ch = 0; ch < J + 6; ++ch) codes[ch] = d[at + pos[ch]];
-        let n0 = nLo[0] + codes[J] * nS[0], n1 = nLo[1] + codes[J + 1] * nS[1], n2 = nLo[2] + codes[J + 2] * nS[2];
-        const r0 = rLo[0] + codes[J + 3] * rS[0], r1 = rLo[1] + codes[J + 4] * rS[1], r2 = rLo[2] + codes[J + 5] * rS[2];
-        if (mode === "normal") {
-          rgb[0] = n0; rgb[1] = n1; rgb[2] = n2;
-        } else if (mode === "albedo") {
-          rgb[0] = r0; rgb[1] = r1; rgb[2] = r2;
-          if (clampD) for (let c = 0; c < 3; ++c) rgb[c] = Math.min(1, Math.max(0, rgb[c]));
-        } else {
-          let h0 = 0, h1 = 0, h2 = 0;
-          if (a < 1) {
+        let n0, n1, n2, r0, r1, r2, h0 = 0, h1 = 0, h2 = 0;
+        if (wide) {
+          const c16 = (ch) => d[at + pos[2 * ch]] * 256 + d[at + pos[2 * ch + 1]];
+          n0 = nLo[0] + c16(J) * nS[0]; n1 = nLo[1] + c16(J + 1) * nS[1]; n2 = nLo[2] + c16(J + 2) * nS[2];
+          r0 = rLo[0] + c16(J + 3) * rS[0]; r1 = rLo[1] + c16(J + 4) * rS[1]; r2 = rLo[2] + c16(J + 5) * rS[2];
+          if (needHsh) {
             h0 = base[0]; h1 = base[1]; h2 = base[2];
-            for (let k = 0; k < J; ++k) {
-              const v = codes[k];
-              h0 += v * Wq[k * 3]; h1 += v * Wq[k * 3 + 1]; h2 += v * Wq[k * 3 + 2];
-            }
-            if (M.compact) {  // χ from the albedo, as core's ChromaFactors
-              const p0 = Math.max(r0, 0), p1 = Math.max(r1, 0), p2 = Math.max(r2, 0);
-              const inv = 1 / (Math.sqrt((p0 * p0 + p1 * p1 + p2 * p2) / 3) + eps);
-              h0 *= (p0 + eps) * inv; h1 *= (p1 + eps) * inv; h2 *= (p2 + eps) * inv;
-            }
+            for (let k = 0; k < J; ++k) { const v = c16(k); h0 += v * W0[k]; h1 += v * W1[k]; h2 += v * W2[k]; }
           }
-          const ndl = Math.max(0, n0 * l[0] + n1 * l[1] + n2 * l[2]);
-          const enh = mode === "specular" || mode === "diffuse-gain";
-          const k = enh ? 1 : fi;
-          rgb[0] = k * ((1 - a) * h0 + a * r0 * ndl);
-          rgb[1] = k * ((1 - a) * h1 + a * r1 * ndl);
-          rgb[2] = k * ((1 - a) * h2 + a * r2 * ndl);
-          if (clampD) for (let c = 0; c < 3; ++c) rgb[c] = Math.min(1, Math.max(0, rgb[c]));
-          if (mode === "specular") {
-            const ndlRaw = n0 * l[0] + n1 * l[1] + n2 * l[2];
+        } else {
+          n0 = nLo[0] + d[at + pos[J]] * nS[0]; n1 = nLo[1] + d[at + pos[J + 1]] * nS[1]; n2 = nLo[2] + d[at + pos[J + 2]] * nS[2];
+          r0 = rLo[0] + d[at + pos[J + 3]] * rS[0]; r1 = rLo[1] + d[at + pos[J + 4]] * rS[1]; r2 = rLo[2] + d[at + pos[J + 5]] * rS[2];
+          if (needHsh) {
+            h0 = base[0]; h1 = base[1]; h2 = base[2];
+            for (let k = 0; k < J; ++k) { const v = d[at + pos[k]]; h0 += v * W0[k]; h1 += v * W1[k]; h2 += v * W2[k]; }
+          }
+        }
+        let o0, o1, o2;
+        if (isNormal) {
+          o0 = n0; o1 = n1; o2 = n2;
+        } else if (isAlbedo) {
+          o0 = r0; o1 = r1; o2 = r2;
+        } else {
+          if (needHsh && M.compact) {  // χ from the albedo, as core's ChromaFactors
+            const p0 = r0 > 0 ? r0 : 0, p1 = r1 > 0 ? r1 : 0, p2 = r2 > 0 ? r2 : 0;
+            const inv = 1 / (Math.sqrt((p0 * p0 + p1 * p1 + p2 * p2) / 3) + eps);
+            h0 *= (p0 + eps) * inv; h1 *= (p1 + eps) * inv; h2 *= (p2 + eps) * inv;
+          }
+          const ndlRaw = n0 * l[0] + n1 * l[1] + n2 * l[2], ndl = ndlRaw > 0 ? ndlRaw : 0;
+          o0 = kRel * ((1 - a) * h0 + a * r0 * ndl);
+          o1 = kRel * ((1 - a) * h1 + a * r1 * ndl);
+          o2 = kRel * ((1 - a) * h2 + a * r2 * ndl);
+          if (clampD) { o0 = clamp01(o0); o1 = clamp01(o1); o2 = clamp01(o2); }
+          if (isSpecular) {
             const ndh = Math.max(0, n0 * hv[0] + n1 * hv[1] + n2 * hv[2]);
             const spec = ndlRaw > 0 ? P.ks * Math.pow(ndh, P.exp) : 0;
-            for (let c = 0; c < 3; ++c) rgb[c] = P.kd * rgb[c] + spec;
-          } else if (mode === "diffuse-gain") {
-            const rho = [r0, r1, r2];
-            for (let c = 0; c < 3; ++c) rgb[c] = Math.max(0, rho[c] + P.gain * (rgb[c] - rho[c]));
+            o0 = P.kd * o0 + spec; o1 = P.kd * o1 + spec; o2 = P.kd * o2 + spec;
+          } else if (isGain) {
+            o0 = Math.max(0, r0 + P.gain * (o0 - r0)); o1 = Math.max(0, r1 + P.gain * (o1 - r1)); o2 = Math.max(0, r2 + P.gain * (o2 - r2));
           }
-          if (enh) for (let c = 0; c < 3; ++c) { rgb[c] *= fi; if (clampD) rgb[c] = Math.min(1, Math.max(0, rgb[c])); }
+          if (enh) {
+            o0 *= fi; o1 *= fi; o2 *= fi;
+            if (clampD) { o0 = clamp01(o0); o1 = clamp01(o1); o2 = clamp01(o2); }
+          }
         }
         const o = (j * W + i) * 4;
-        for (let c = 0; c < 3; ++c) {
-          const v = rgb[c];
-          if (mode === "normal") out[o + c] = Math.floor(Math.min(1, Math.max(0, 0.5 * (v + 1))) * 255 + 0.5);
-          else if (clampD) out[o + c] = Math.floor(Math.min(1, Math.max(0, v)) * 255 + 0.5);
-          else out[o + c] = v <= 0 ? 0 : v >= 1 ? 255 : SRGB[Math.round(v * 65536)];
+        if (isNormal) {
+          out[o] = Math.floor(clamp01(0.5 * (o0 + 1)) * 255 + 0.5);
+          out[o + 1] = Math.floor(clamp01(0.5 * (o1 + 1)) * 255 + 0.5);
+          out[o + 2] = Math.floor(clamp01(0.5 * (o2 + 1)) * 255 + 0.5);
+        } else if (clampD) {
+          out[o] = Math.floor(clamp01(o0) * 255 + 0.5); out[o + 1] = Math.floor(clamp01(o1) * 255 + 0.5); out[o + 2] = Math.floor(clamp01(o2) * 255 + 0.5);
+        } else {
+          out[o] = srgb(o0); out[o + 1] = srgb(o1); out[o + 2] = srgb(o2);
         }
         out[o + 3] = inX[i] && inY[j] ? 255 : 0;
       }
