@@ -26,6 +26,22 @@ std::string WriteFile(const std::filesystem::path& dir) {
     return path;
 }
 
+// How many codes of a 1:1 view from image pixel (x0, y0) differ from `relight`'s whole image
+// (the same light and mode) at those pixels.
+size_t DifferFromRelight(const std::string& path, const ViewPixels& v, int x0, int y0, Vec3 light, RelightMode m) {
+    auto reader = OpenRelightable(path);
+    const int W = reader->Header().width;
+    Image full = RelightFile(*reader, light, m);
+    std::vector<uint8_t> want(full.pixels.size() / 3 * 4);
+    EncodeForDisplay8(reader->Header(), m, full.pixels.data(), full.pixels.size() / 3, want.data());
+    size_t differ = 0;
+    for (int y = 0; y < v.height; ++y)
+        for (int x = 0; x < v.width; ++x)
+            for (int c = 0; c < 3; ++c)
+                differ += v.rgba[(size_t(y) * v.width + x) * 4 + c] != want[(size_t(y + y0) * W + x + x0) * 4 + c];
+    return differ;
+}
+
 ViewRequest View(double x0, double y0, double scale, int w, int h, Vec3 l, RelightMode m = RelightMode::Relit) {
     ViewRequest r;
     r.x0 = x0;
@@ -59,17 +75,9 @@ TEST_CASE("view: the pyramid's views are relight's pixels, at full resolution an
     for (const RelightMode m : {RelightMode::Relit, RelightMode::Normal, RelightMode::Specular}) {
         for (const Vec3 light : {l, raking}) {
             // Level 0, read on demand: a 120×80 window at (100, 60) is relight's image there.
-            Image full = RelightFile(*OpenRelightable(path), light, m);
-            std::vector<uint8_t> want(full.pixels.size() / 3 * 4);
-            EncodeForDisplay8(p.Header(), m, full.pixels.data(), full.pixels.size() / 3, want.data());
             const ViewPixels v = p.Render(View(100, 60, 1, 120, 80, light, m));
             REQUIRE(v.level == 0);
-            size_t differ = 0;
-            for (int y = 0; y < 80; ++y)
-                for (int x = 0; x < 120; ++x)
-                    for (int c = 0; c < 3; ++c)
-                        differ += v.rgba[(size_t(y) * 120 + x) * 4 + c] != want[(size_t(y + 60) * 300 + x + 100) * 4 + c];
-            CHECK(differ == 0);
+            CHECK(DifferFromRelight(path, v, 100, 60, light, m) == 0);
         }
     }
 
@@ -162,14 +170,6 @@ TEST_CASE("view: while the model loads, a large file's overview is relit in ever
     const ViewPixels sharp = p.Render(View(100, 10, 1, 200, 40, l));
     CHECK_FALSE(sharp.provisional);
     CHECK(sharp.level == 0);
-    Image full = RelightFile(*OpenRelightable(path), l, RelightMode::Relit);
-    std::vector<uint8_t> want(full.pixels.size() / 3 * 4);
-    EncodeForDisplay8(h, RelightMode::Relit, full.pixels.data(), full.pixels.size() / 3, want.data());
-    size_t differ = 0;
-    for (int y = 0; y < 40; ++y)
-        for (int x = 0; x < 200; ++x)
-            for (int c = 0; c < 3; ++c)
-                differ += sharp.rgba[(size_t(y) * 200 + x) * 4 + c] != want[(size_t(y + 10) * 1400 + x + 100) * 4 + c];
-    CHECK(differ == 0);
+    CHECK(DifferFromRelight(path, sharp, 100, 10, l, RelightMode::Relit) == 0);
     std::filesystem::remove_all(dir);
 }

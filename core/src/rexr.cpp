@@ -401,8 +401,8 @@ void RexrWriter::WriteBand(const RexrBand& b) {
         }
     }
     try {
-        for (int p = 0; p < kRequiredParts + 1; ++p)  // the overview's rows are written as they complete
-            if (m->parts[p]) {
+        for (int p = 0; p < kParts; ++p)
+            if (m->parts[p] && p != kOverview) {  // the overview's rows are written as they complete
                 m->parts[p]->setFrameBuffer(fb[p]);
                 m->parts[p]->writePixels(b.rows);
             }
