@@ -113,9 +113,9 @@ if len(sys.argv) > 2:
                 data = open(zrexr, "rb").read()
                 put("rexr", os.path.basename(zrexr), data)
                 put("plugin", "height_" + os.path.basename(zrexr), b"?mode=height\n" + data)
-    # wider than 1280 px: a file with an overview part (level 2, 323 x 1)
+    # wider than 1280 px: a file with an overview part (level 2, 323 x 2)
     cfg = json.load(open(os.path.join(root, "sample_configs", "single_monitor.json")))
-    cfg["camera"]["resolution_px"] = [1290, 3]
+    cfg["camera"]["resolution_px"] = [1290, 8]
     cfg.pop("gray_card", None)
     cfg.pop("color", None)
     wide = os.path.join(work, "wide.json")
