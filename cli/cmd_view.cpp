@@ -240,6 +240,15 @@ int RunView(const ViewArgs& a) {
                 "Ctrl-C stops the server\n",
                 a.input.c_str(), h.width, h.height, h.format.c_str(), h.layout.c_str(), pyramid.FinestKept(),
                 pyramid.Levels(), double(pyramid.KeptBytes()) / (1 << 20));
+    if (h.overview_level == 0 && RexrOverviewLevel(h.width, h.height) > 0) {
+        // A large file the first view cannot come early from (docs/viewer.md): say how to give it one.
+        const std::string why = h.format == "rexr"          ? "written before there was one"
+                                : h.format == "relight-web" ? "a relight web folder"
+                                                            : "a ." + h.format + " file";
+        std::printf("screenlit: %s has no overview part (%s), so the first view waits for the whole model; "
+                    "screenlit convert %s -o NAME.rexr writes one\n",
+                    a.input.c_str(), why.c_str(), a.input.c_str());
+    }
     std::fflush(stdout);
     if (a.open)
         std::system(("xdg-open " + ShellQuote(url) + " >/dev/null 2>&1 &").c_str());
