@@ -208,13 +208,18 @@ struct RexrWriter::Impl {
     std::vector<float> ov_out;
     std::vector<Imath::half> ov_half;
     Impl(const std::string& p, const RexrHeader& h, bool force) : path(p), header(h), staged(p, force) {}
-    void AddToOverview(const float* const* values, int rows, int y0);
+    // A channel's stored values for the overview: the band's floats, or the halves written.
+    struct Stored {
+        const float* f = nullptr;
+        const Imath::half* h = nullptr;
+    };
+    void AddToOverview(const std::vector<Stored>& values, int rows, int y0);
     void WriteOverviewRow();
 };
 
 // Adds rows [y0, y0 + rows) (values[c]: channel c's stored values of those rows) into the
 // overview, writing each overview row once its last image row is in.
-void RexrWriter::Impl::AddToOverview(const float* const* values, int rows, int y0) {
+void RexrWriter::Impl::AddToOverview(const std::vector<Stored>& values, int rows, int y0) {
     const int L = header.overview_level, W = header.width, H = header.height;
     const int64_t nch = int64_t(ov_channels.size());
     for (int r0 = 0; r0 < rows;) {
@@ -222,10 +227,15 @@ void RexrWriter::Impl::AddToOverview(const float* const* values, int rows, int y
         const int y = y0 + r0, r1 = std::min(rows, r0 + ((((y >> L) + 1) << L) - y));
         ParallelFor(0, nch, [&](int64_t c) {
             double* sum = &ov_sum[size_t(c) * size_t(ov_w)];
+            const Stored& v = values[size_t(c)];
             for (int r = r0; r < r1; ++r) {
-                const float* row = values[c] + size_t(r) * W;
-                for (int x = 0; x < W; ++x)
-                    sum[x >> L] += row[x];
+                const size_t at = size_t(r) * W;
+                if (v.h)
+                    for (int x = 0; x < W; ++x)
+                        sum[x >> L] += float(v.h[at + x]);
+                else
+                    for (int x = 0; x < W; ++x)
+                        sum[x >> L] += v.f[at + x];
             }
         });
         if ((((y0 + r1) & ((1 << L) - 1)) == 0) || y0 + r1 == H)
@@ -379,26 +389,22 @@ void RexrWriter::WriteBand(const RexrBand& b) {
     halves.resize(m->channels.size());
     Imf::FrameBuffer fb[kParts];
     size_t nh = 0;
-    // The overview sums what the file holds: the half channels as rounded to half.
-    // ov_values: each overview channel's values, in ov_channels' order (the layout's less the preview).
-    std::vector<std::vector<float>> stored;
-    stored.reserve(m->channels.size());
-    std::vector<const float*> ov_values;
+    // The overview sums what the file holds (the half channels as written): each overview
+    // channel's values, in ov_channels' order (the layout's less the preview).
+    std::vector<Impl::Stored> ov_values;
     for (const ChannelRef& ch : m->channels) {
         const float* plane = PlaneOf(const_cast<RexrBand&>(b), ch);
         if (ChannelType(H, ch) == Imf::FLOAT) {
             fb[ch.part].insert(ch.name, PlaneSlice(Imf::FLOAT, const_cast<float*>(plane), b.y0, b.width));
             if (H.overview_level > 0)
-                ov_values.push_back(plane);
+                ov_values.push_back({plane, nullptr});
             continue;
         }
         std::vector<Imath::half>& hv = halves[nh++];
         hv.assign(plane, plane + n);
         fb[ch.part].insert(ch.name, PlaneSlice(Imf::HALF, hv.data(), b.y0, b.width));
-        if (H.overview_level > 0 && ch.kind != 3) {
-            stored.emplace_back(hv.begin(), hv.end());
-            ov_values.push_back(stored.back().data());
-        }
+        if (H.overview_level > 0 && ch.kind != 3)
+            ov_values.push_back({nullptr, hv.data()});
     }
     try {
         for (int p = 0; p < kParts; ++p)
@@ -407,7 +413,7 @@ void RexrWriter::WriteBand(const RexrBand& b) {
                 m->parts[p]->writePixels(b.rows);
             }
         if (H.overview_level > 0)
-            m->AddToOverview(ov_values.data(), b.rows, b.y0);
+            m->AddToOverview(ov_values, b.rows, b.y0);
     } catch (const std::exception& e) {
         throw Error(m->path + ": cannot write: " + e.what());
     }
