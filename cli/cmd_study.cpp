@@ -23,7 +23,7 @@ struct StudyArgs {
     std::string input, csv, plot, colorspace, ocio_config, layout = "compact";
     double fit_below = 45.0, blend_width = 15.0, lambert_prior = -1.0;
     int max_order = 4;
-    bool force = false;
+    bool force = false, no_shadows = false;
 };
 
 int RunStudyCmd(const StudyArgs& a) {
@@ -43,6 +43,7 @@ int RunStudyCmd(const StudyArgs& a) {
     opt.blend_width_deg = a.blend_width;
     opt.lambert_prior = a.lambert_prior;
     opt.layout = a.layout;
+    opt.shadows = !a.no_shadows;
     StudyResult r;
     {
         ProgressBar bar("study");
@@ -159,6 +160,7 @@ RunFn SetupStudy(CLI::App& cmd) {
     cmd.add_option("--layout", a->layout, "layout of the fitted models' files (as fit --layout)")
         ->check(CLI::IsMember({"compact", "full"}))
         ->capture_default_str();
+    cmd.add_flag("--no-shadows", a->no_shadows, "the blend model without cast shadows (as fit --no-shadows)");
     cmd.add_option("--csv", a->csv, "write model,zenith_min,zenith_max,count,rmse");
     cmd.add_option("--plot", a->plot, "draw RMSE against zenith angle per model (PNG)");
     cmd.add_flag("--force", a->force, "replace existing CSV/plot files");

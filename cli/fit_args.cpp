@@ -38,6 +38,8 @@ void AddFitOptions(CLI::App& cmd, FitArgs& a) {
     cmd.add_flag("--float", a.float_coeffs, "the full layout with float coefficients (default half)");
     cmd.add_flag("--no-depth", a.no_depth,
                  "near field: evaluate the light on the plane z = 0, not on the surface estimated from the normals");
+    cmd.add_flag("--no-shadows", a.no_shadows,
+                 "no horizon part: the Lambertian term beyond the sampled region without cast shadows (the paper's)");
 }
 
 FitOptions MakeFitOptions(const FitArgs& a, const LightSet& set) {
@@ -69,6 +71,7 @@ FitOptions MakeFitOptions(const FitArgs& a, const LightSet& set) {
         throw Error("--float keeps every coefficient as a float: it goes with --layout full, not compact");
     opt.layout = !a.layout.empty() ? a.layout : a.float_coeffs ? "full" : "compact";
     opt.depth = !a.no_depth;
+    opt.shadows = !a.no_shadows;
     opt.blend_width_deg = a.blend_width;
     return opt;
 }
@@ -96,6 +99,8 @@ std::vector<std::string> FitArgv(const FitArgs& a) {
         v.push_back("--float");
     if (a.no_depth)
         v.push_back("--no-depth");
+    if (a.no_shadows)
+        v.push_back("--no-shadows");
     return v;
 }
 

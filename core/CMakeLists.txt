@@ -10,6 +10,7 @@ add_library(screenlit_core STATIC
   src/compact_basis.cpp
   src/height_grid.cpp
   src/hsh_fit.cpp
+  src/horizon.cpp
   src/model_choice.cpp
   src/photometric_stereo.cpp
   src/graycard.cpp

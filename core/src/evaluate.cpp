@@ -6,6 +6,7 @@
 #include <memory>
 #include <limits>
 
+#include "screenlit/horizon.h"
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
 #include "screenlit/light_field.h"
@@ -70,7 +71,7 @@ Image RelightNearField(RelightableReader& reader, const LightField& field, const
     std::vector<double> w(static_cast<size_t>(T));
     for (int y0 = 0; y0 < h.height; y0 += 64) {
         const int rows = std::min(64, h.height - y0);
-        reader.ReadBand(y0, rows, band);
+        reader.ReadBand(y0, rows, band, kPartAll | (alpha > 0.0 ? kPartHorizon : 0u));
         const size_t px = band.Pixels();
         for (int r = 0; r < rows; ++r)
             for (int x = 0; x < h.width; ++x) {
@@ -88,7 +89,10 @@ Image RelightNearField(RelightableReader& reader, const LightField& field, const
                 }
                 const size_t p = size_t(r) * h.width + x;
                 const Vec3 n(band.normal[p], band.normal[px + p], band.normal[2 * px + p]);
-                RelitPixel(band, p, w.data(), std::max(0.0, Dot(n, v)), alpha, 1.0f, &img.at(x, y0 + r, 0));
+                double ndl = std::max(0.0, Dot(n, v));
+                if (band.azimuths > 0)  // cast shadows, for the direction this pixel receives
+                    ndl *= ShadowVisibility(LookupShadow(v, band.azimuths, h.shadow_softness_deg), &band.horizon[p], px);
+                RelitPixel(band, p, w.data(), ndl, alpha, 1.0f, &img.at(x, y0 + r, 0));
             }
     }
     return img;

@@ -27,6 +27,7 @@
 #include "screenlit/compact.h"
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
+#include "screenlit/horizon.h"
 #include "screenlit/light_field.h"
 #include "screenlit/rexr.h"
 #include "screenlit/sampled_region.h"
@@ -554,6 +555,8 @@ RexrHeader MakeHeader(const FitInputs& in, const ModelChoice& choice, const FitO
     hdr.sampled_cone_deg = cone;
     hdr.sampled_hull = SphericalHull(in.dirs);
     hdr.blend_width_deg = opt.blend_width_deg;
+    hdr.horizon_azimuths = opt.shadows ? kHorizonAzimuths : 0;
+    hdr.shadow_softness_deg = kShadowSoftnessDeg;
     hdr.regularization = choice.lambda;
     hdr.lambert_prior = choice.mu;
     if (in.set.geometry && in.set.geometry->config.camera.field_width_mm > 0.0 &&

@@ -21,7 +21,7 @@ namespace {
 
 using nlohmann::json;
 
-constexpr int kPlanVersion = 1;
+constexpr int kPlanVersion = 2;  // 2: horizonAzimuths, shadowSoftnessDeg
 constexpr char kPartMagic[8] = {'S', 'L', 'T', 'I', 'L', 'E', '0', '1'};
 
 json Vecs(const std::vector<Vec3>& v) {
@@ -105,6 +105,8 @@ void WriteFitPlan(const FitPlan& p, const std::string& path) {
     j["sampledConeDeg"] = h.sampled_cone_deg;
     j["sampledHull"] = Vecs(h.sampled_hull);
     j["blendWidthDeg"] = h.blend_width_deg;
+    j["horizonAzimuths"] = h.horizon_azimuths;
+    j["shadowSoftnessDeg"] = h.shadow_softness_deg;
     j["defaultLight"] = {h.default_light.x, h.default_light.y, h.default_light.z};
     j["lambda"] = p.lambda;
     j["mu"] = p.mu;
@@ -156,6 +158,8 @@ FitPlan ReadFitPlan(const std::string& path) {
     h.sampled_cone_deg = r.At("sampledConeDeg").Number(0.0, 90.0);
     h.sampled_hull = ReadVecs(r.At("sampledHull"), 100000);
     h.blend_width_deg = r.At("blendWidthDeg").Number(0.0, 90.0);
+    h.horizon_azimuths = r.At("horizonAzimuths").Int(0, 64);
+    h.shadow_softness_deg = r.At("shadowSoftnessDeg").Number(0.1, 45.0);
     h.default_light = r.At("defaultLight").Vector3();
     p.lambda = h.regularization = r.At("lambda").Number(0.0, 1e12);
     p.mu = h.lambert_prior = r.At("mu").Number(0.0, 1e12);

@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: MIT
 #include "screenlit/relight.h"
 
+#include "screenlit/horizon.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -88,15 +90,15 @@ unsigned RelightParts(const RexrHeader& h, Vec3 l, RelightMode mode) {
     case RelightMode::Normal: return kPartNormal;
     case RelightMode::Albedo: return kPartAlbedo;
     case RelightMode::Height: return kPartHeight;
-    case RelightMode::Lambert: return kPartNormal | kPartAlbedo;
+    case RelightMode::Lambert: return kPartNormal | kPartAlbedo | kPartHorizon;
     case RelightMode::Hsh: return kPartPlanes;
     case RelightMode::Relit: break;
     default: return kPartPlanes | kPartNormal | kPartAlbedo;  // the enhancements
     }
     const double alpha = BlendAlpha(h, l);
     if (alpha >= 1.0)
-        return kPartNormal | kPartAlbedo;
-    return alpha > 0.0 ? kPartPlanes | kPartNormal | kPartAlbedo : kPartPlanes;
+        return kPartNormal | kPartAlbedo | kPartHorizon;
+    return alpha > 0.0 ? kPartPlanes | kPartNormal | kPartAlbedo | kPartHorizon : kPartPlanes;
 }
 
 namespace {
@@ -105,7 +107,8 @@ namespace {
 // aliasing, so that each vectorises — the planes' weighted sum (one pass per plane, three
 // accumulators), the colour χ from the albedo, the blend with Lambert, the interleaving.
 void RelightPlanesRow(const RexrHeader& h, const RexrBand& b, size_t row, int K, const float* bw, const float* m,
-                      bool need_hsh, bool need_lambert, Vec3 l, float fa, float fi, bool clamp, float* out) {
+                      bool need_hsh, bool need_lambert, Vec3 l, const ShadowLookup* shadow, float fa, float fi,
+                      bool clamp, float* out) {
     const int W = b.width;
     const size_t px = b.Pixels();
     static thread_local std::vector<float> acc;
@@ -149,7 +152,9 @@ void RelightPlanesRow(const RexrHeader& h, const RexrBand& b, size_t row, int K,
         const float* __restrict n2 = &b.normal[2 * px + row];
         const float lx = float(l.x), ly = float(l.y), lz = float(l.z), la = fi * fa;
         for (int x = 0; x < W; ++x) {
-            const float ndl = std::max(n0[x] * lx + n1[x] * ly + n2[x] * lz, 0.0f);
+            float ndl = std::max(n0[x] * lx + n1[x] * ly + n2[x] * lz, 0.0f);
+            if (shadow)
+                ndl *= ShadowVisibility(*shadow, &b.horizon[row + x], px);
             a0[x] = la * r0[x] * ndl + ha * a0[x];
             a1[x] = la * r1[x] * ndl + ha * a1[x];
             a2[x] = la * r2[x] * ndl + ha * a2[x];
@@ -213,6 +218,12 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
     if (need_hsh && !planes && b.coeff.size() != size_t(T) * 3 * px)
         throw Error("internal error: relighting a band without its coefficients");
     const float fi = float(intensity), fa = float(alpha);
+    // Cast shadows on the Lambertian term, from the band's horizon part (files that have one).
+    const ShadowLookup sl = LookupShadow(l, b.azimuths, h.shadow_softness_deg);
+    const ShadowLookup* shadow = need_lambert && b.azimuths > 0 && b.horizon.size() == px * size_t(b.azimuths) &&
+                                         !sl.overhead
+                                     ? &sl
+                                     : nullptr;
     ParallelFor(0, b.rows, [&](int64_t r) {
         const size_t row = size_t(r) * b.width;
         float* out = rgb + row * 3;
@@ -226,14 +237,16 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
             return;
         }
         if (planes) {
-            RelightPlanesRow(h, b, row, K, bw.data(), m, need_hsh, need_lambert, l, fa, fi, clamp, out);
+            RelightPlanesRow(h, b, row, K, bw.data(), m, need_hsh, need_lambert, l, shadow, fa, fi, clamp, out);
             return;
         }
         for (int x = 0; x < b.width; ++x) {
             const size_t p = row + x;
-            const double ndl = need_lambert ? std::max(0.0, b.normal[p] * l.x + b.normal[px + p] * l.y +
-                                                                b.normal[2 * px + p] * l.z)
-                                            : 0.0;
+            double ndl = need_lambert ? std::max(0.0, b.normal[p] * l.x + b.normal[px + p] * l.y +
+                                                          b.normal[2 * px + p] * l.z)
+                                      : 0.0;
+            if (shadow)
+                ndl *= ShadowVisibility(*shadow, &b.horizon[p], px);
             RelitPixel(b, p, w.data(), ndl, alpha, fi, out + x * 3);
             if (clamp)
                 for (int c = 0; c < 3; ++c)

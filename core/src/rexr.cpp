@@ -30,6 +30,8 @@
 #include "parallel.h"
 #include "screenlit/compact.h"
 #include "screenlit/error.h"
+#include "screenlit/horizon.h"
+#include "screenlit/shape.h"
 #include "screenlit/light_set.h"
 #include "screenlit/staged_output.h"
 
@@ -43,13 +45,24 @@ const char* const kXYZ[3] = {"X", "Y", "Z"};
 // The parts of a version-2 file, in file order (docs/format.md). Part 0 is what a plain EXR
 // viewer shows first, and carries the screenlit:* header.
 // The height part (written by `screenlit shape --store`) is optional and comes last.
-// The overview (written for large images) is optional too and comes after it; its channels are
-// the model's (not the preview's), with the same names and types.
-enum PartIndex { kPreview = 0, kNormal = 1, kAlbedo = 2, kCoefficients = 3, kHeight = 4, kOverview = 5, kParts = 6 };
+// The horizon (cast shadows, written by fits) is optional and comes after it; it is written last,
+// from the normals of every band. The overview (written for large images) is optional too and
+// comes after them; its channels are the model's (not the preview's, not the horizon's), with the
+// same names and types.
+enum PartIndex {
+    kPreview = 0, kNormal = 1, kAlbedo = 2, kCoefficients = 3, kHeight = 4, kHorizon = 5, kOverview = 6, kParts = 7
+};
 constexpr int kRequiredParts = 4;
-const char* const kPartNames[kParts] = {"preview", "normal", "albedo", "coefficients", "height", "overview"};
+const char* const kPartNames[kParts] = {"preview", "normal", "albedo", "coefficients", "height", "horizon", "overview"};
 bool HasPart(const RexrHeader& h, int p) {
-    return p < kRequiredParts || (p == kHeight && h.has_height) || (p == kOverview && h.overview_level > 0);
+    return p < kRequiredParts || (p == kHeight && h.has_height) || (p == kHorizon && h.horizon_azimuths > 0) ||
+           (p == kOverview && h.overview_level > 0);
+}
+
+std::string HorizonChannel(int a) {
+    char buf[16];
+    std::snprintf(buf, sizeof buf, "H%02d", a);
+    return buf;
 }
 
 std::string CoeffChannel(int k, int c) {
@@ -68,7 +81,8 @@ std::string PlaneChannel(int k) {
 struct ChannelRef {
     std::string name;
     PartIndex part;
-    int kind;   // 0 coeff (index = k*3+c), 1 normal, 2 albedo, 3 preview, 4 plane (index = k), 5 height
+    int kind;   // 0 coeff (index = k*3+c), 1 normal, 2 albedo, 3 preview, 4 plane (index = k), 5 height,
+                // 6 horizon (index = azimuth)
     int index;
 };
 
@@ -90,6 +104,8 @@ std::vector<ChannelRef> LayoutChannels(const RexrHeader& h) {
     }
     if (h.has_height)
         v.push_back({"Z", kHeight, 5, 0});
+    for (int a = 0; a < h.horizon_azimuths; ++a)
+        v.push_back({HorizonChannel(a), kHorizon, 6, a});
     return v;
 }
 
@@ -97,7 +113,7 @@ std::vector<ChannelRef> LayoutChannels(const RexrHeader& h) {
 std::vector<ChannelRef> OverviewChannels(const std::vector<ChannelRef>& layout) {
     std::vector<ChannelRef> v;
     for (ChannelRef ch : layout)
-        if (ch.kind != 3) {
+        if (ch.kind != 3 && ch.kind != 6) {
             ch.part = kOverview;
             v.push_back(ch);
         }
@@ -119,6 +135,7 @@ float* PlaneOf(RexrBand& b, const ChannelRef& ch) {
     case 2: return &b.albedo[size_t(ch.index) * n];
     case 3: return &b.preview[size_t(ch.index) * n];
     case 5: return b.height.data();
+    case 6: return &b.horizon[size_t(ch.index) * n];
     default: return &b.planes[size_t(ch.index) * n];
     }
 }
@@ -146,7 +163,7 @@ void SetThreadsIfUnset() {
 
 }  // namespace
 
-void RexrBand::Resize(int y0_, int rows_, int width_, int terms_, int components_, unsigned parts) {
+void RexrBand::Resize(int y0_, int rows_, int width_, int terms_, int components_, unsigned parts, int azimuths_) {
     y0 = y0_;
     rows = rows_;
     width = width_;
@@ -166,6 +183,8 @@ void RexrBand::Resize(int y0_, int rows_, int width_, int terms_, int components
     size(albedo, (parts & kPartAlbedo) || planes_on, n * 3);
     size(preview, parts & kPartPreview, n * 3);
     size(height, parts & kPartHeight, n);
+    azimuths = (parts & kPartHorizon) ? azimuths_ : 0;
+    size(horizon, azimuths > 0, n * size_t(azimuths));
 }
 
 int RexrOverviewLevel(int width, int height) {
@@ -207,6 +226,8 @@ struct RexrWriter::Impl {
     std::vector<double> ov_sum;
     std::vector<float> ov_out;
     std::vector<Imath::half> ov_half;
+    // Cast shadows: the normals as written, [axis][pixel] of the whole image, for the horizon part.
+    std::vector<float> normals;
     Impl(const std::string& p, const RexrHeader& h, bool force) : path(p), header(h), staged(p, force) {}
     // A channel's stored values for the overview: the band's floats, or the halves written.
     struct Stored {
@@ -215,7 +236,47 @@ struct RexrWriter::Impl {
     };
     void AddToOverview(const std::vector<Stored>& values, int rows, int y0);
     void WriteOverviewRow();
+    void WriteHorizon();
 };
+
+// The horizon part, once every band is in: the written normals integrated into a height in pixels
+// (Poisson: the default of `screenlit shape`), its horizon map in bands of rows.
+void RexrWriter::Impl::WriteHorizon() {
+    const int W = header.width, H = header.height, A = header.horizon_azimuths;
+    const size_t N = size_t(W) * H;
+    std::vector<uint8_t> codes(N * size_t(A), 0);
+    {
+        NormalField f;
+        f.width = W;
+        f.height = H;
+        f.n = std::move(normals);
+        std::vector<float> z;
+        try {
+            z = IntegrateNormals(f, ShapeOptions());
+        } catch (const Error&) {
+            // No usable normal (an all-black capture): nothing casts a shadow.
+        }
+        f.n = std::vector<float>();
+        if (!z.empty())
+            HorizonMap(z.data(), W, H, A, kHorizonTolerancePx, codes.data());
+    }
+    const int band = 64;
+    std::vector<Imath::half> hv(size_t(A) * size_t(band) * W);
+    for (int y0 = 0; y0 < H; y0 += band) {
+        const int rows = std::min(band, H - y0);
+        const size_t n = size_t(rows) * W;
+        Imf::FrameBuffer fb;
+        for (int a = 0; a < A; ++a) {
+            const uint8_t* c = &codes[size_t(a) * N + size_t(y0) * W];
+            Imath::half* d = &hv[size_t(a) * n];
+            for (size_t i = 0; i < n; ++i)
+                d[i] = Imath::half(float(c[i] * kHorizonStepDeg));
+            fb.insert(HorizonChannel(a), PlaneSlice(Imf::HALF, d, y0, W));
+        }
+        parts[kHorizon]->setFrameBuffer(fb);
+        parts[kHorizon]->writePixels(rows);
+    }
+}
 
 // Adds rows [y0, y0 + rows) (values[c]: channel c's stored values of those rows) into the
 // overview, writing each overview row once its last image row is in.
@@ -352,6 +413,11 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     }
     if (h.has_height)
         hdr.insert("screenlit:heightUnits", Imf::StringAttribute(h.height_units));
+    if (h.horizon_azimuths > 0) {
+        hdr.insert("screenlit:horizonAzimuths", Imf::IntAttribute(h.horizon_azimuths));
+        hdr.insert("screenlit:shadowSoftnessDeg", Imf::FloatAttribute(float(h.shadow_softness_deg)));
+        m->normals.assign(size_t(h.width) * h.height * 3, 0.0f);
+    }
     hdr.insert("screenlit:colorSpace", Imf::StringAttribute(h.color_space));
     if (!h.input_colorspace.empty())
         hdr.insert("screenlit:inputColorSpace", Imf::StringAttribute(h.input_colorspace));
@@ -393,6 +459,8 @@ void RexrWriter::WriteBand(const RexrBand& b) {
     // channel's values, in ov_channels' order (the layout's less the preview).
     std::vector<Impl::Stored> ov_values;
     for (const ChannelRef& ch : m->channels) {
+        if (ch.kind == 6)
+            continue;  // the horizon part is written by Finish()
         const float* plane = PlaneOf(const_cast<RexrBand&>(b), ch);
         if (ChannelType(H, ch) == Imf::FLOAT) {
             fb[ch.part].insert(ch.name, PlaneSlice(Imf::FLOAT, const_cast<float*>(plane), b.y0, b.width));
@@ -405,10 +473,12 @@ void RexrWriter::WriteBand(const RexrBand& b) {
         fb[ch.part].insert(ch.name, PlaneSlice(Imf::HALF, hv.data(), b.y0, b.width));
         if (H.overview_level > 0 && ch.kind != 3)
             ov_values.push_back({nullptr, hv.data()});
+        if (ch.kind == 1 && !m->normals.empty())  // the normals as the file holds them
+            std::copy(hv.begin(), hv.end(), &m->normals[size_t(ch.index) * H.width * H.height + size_t(b.y0) * b.width]);
     }
     try {
         for (int p = 0; p < kParts; ++p)
-            if (m->parts[p] && p != kOverview) {  // the overview's rows are written as they complete
+            if (m->parts[p] && p != kOverview && p != kHorizon) {  // the overview's rows are written as they complete
                 m->parts[p]->setFrameBuffer(fb[p]);
                 m->parts[p]->writePixels(b.rows);
             }
@@ -426,6 +496,13 @@ void RexrWriter::SetCompactRmse(double rmse) { m->compact_rmse = rmse; }
 void RexrWriter::Finish() {
     if (m->next_row != m->header.height)
         throw Error(m->path + ": internal error: not all rows written");
+    if (m->header.horizon_azimuths > 0) {
+        try {
+            m->WriteHorizon();
+        } catch (const std::exception& e) {
+            throw Error(m->path + ": cannot write: " + e.what());
+        }
+    }
     for (auto& p : m->parts)
         p.reset();
     m->file.reset();  // flushes and closes
@@ -862,7 +939,7 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
     RexrHeader& H = m->header;
     ReadScreenlitHeader(h0, path, H);
     m->one_part = H.version == 1;
-    int index[kParts] = {0, 0, 0, 0, -1, -1};
+    int index[kParts] = {0, 0, 0, 0, -1, -1, -1};
     if (m->one_part) {
         if (file.parts() != 1)
             throw Error(path + ": a version-1 .rexr has one part, this file has " + std::to_string(file.parts()));
@@ -874,7 +951,7 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
             for (int q = 0; q < file.parts(); ++q)
                 if (file.header(q).hasName() && file.header(q).name() == kPartNames[p])
                     index[p] = q;
-            if (index[p] < 0 && (p == kHeight || p == kOverview))
+            if (index[p] < 0 && (p == kHeight || p == kHorizon || p == kOverview))
                 continue;
             if (p == kOverview) {
                 // Its size follows from the image's and its level (checked below).
@@ -888,6 +965,12 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
                 if (u->value() != "mm" && u->value() != "px")
                     throw Error(path + ": screenlit:heightUnits '" + u->value().substr(0, 64) + "' is not mm or px");
                 H.height_units = u->value();
+            }
+            if (p == kHorizon) {
+                const auto* a = Find<Imf::IntAttribute>(h0, "screenlit:horizonAzimuths", path);
+                H.horizon_azimuths = int(CheckRange(a->value(), 4, 64, path, "screenlit:horizonAzimuths"));
+                const auto* sd = Find<Imf::FloatAttribute>(h0, "screenlit:shadowSoftnessDeg", path);
+                H.shadow_softness_deg = CheckRange(sd->value(), 0.1, 45.0, path, "screenlit:shadowSoftnessDeg");
             }
             if (index[p] < 0)
                 throw Error(path + ": missing part '" + kPartNames[p] + "' (a version-2 .rexr has preview, normal, "
@@ -972,14 +1055,16 @@ void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned par
     // planes and albedo; a full file has no planes, its coefficients stand in for them.
     if ((parts & kPartHeight) && !H.has_height)
         throw Error(m->path + ": no height layer (screenlit shape --store adds one)");
+    if ((parts & kPartHorizon) && (H.horizon_azimuths <= 0 || overview))
+        parts &= ~unsigned(kPartHorizon);  // nothing casts a shadow
     unsigned read = parts;
     if (compact && (parts & kPartCoefficients))
         read = (read & ~kPartCoefficients) | kPartPlanes;
     if (!compact && (parts & kPartPlanes))
         read = (read & ~kPartPlanes) | kPartCoefficients;
-    b.Resize(y0, rows, width, H.Terms(), compact ? H.compact.components : 0, read);
+    b.Resize(y0, rows, width, H.Terms(), compact ? H.compact.components : 0, read, H.horizon_azimuths);
     Imf::FrameBuffer fb[kParts];
-    bool want[kParts] = {false, false, false, false, false, false};
+    bool want[kParts] = {false, false, false, false, false, false, false};
     for (const ChannelRef& ch : m->channels) {
         if ((ch.part == kOverview) != overview)
             continue;
@@ -988,6 +1073,7 @@ void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned par
                         : ch.kind == 2 ? !b.albedo.empty()
                         : ch.kind == 3 ? (read & kPartPreview) != 0
                         : ch.kind == 5 ? (read & kPartHeight) != 0
+                        : ch.kind == 6 ? (read & kPartHorizon) != 0
                                        : (read & kPartPlanes) != 0;
         if (!on)
             continue;

@@ -93,6 +93,7 @@ StudyResult RunStudy(const LightSet& set, const StudyOptions& opt, const Progres
             fo.lambert_prior = opt.lambert_prior;
         if (m.order != 0)
             fo.lambert_prior = 0.0;  // plain HSH
+        fo.shadows = m.name == "blend" && opt.shadows;  // the references are the paper's models, without cast shadows
         // Beyond the cone: the model fitted to every light inside it.
         if (!outside.empty()) {
             const std::string f = (scratch.path / (m.name + "_all.rexr")).string();

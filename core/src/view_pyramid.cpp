@@ -27,9 +27,9 @@ int ReadRows(int multiple = 1) { return std::max(multiple, 64); }
 
 // The planar quantities of a band, paired between two bands by member (a reader of a file
 // without parts fills every member; only those both bands hold are used).
-constexpr std::vector<float> RexrBand::*kMembers[] = {&RexrBand::coeff,  &RexrBand::planes, &RexrBand::normal,
+constexpr std::vector<float> RexrBand::*kMembers[] = {&RexrBand::coeff,  &RexrBand::planes, &RexrBand::normal, &RexrBand::horizon,
                                                        &RexrBand::albedo, &RexrBand::height, &RexrBand::preview};
-constexpr int kMemberCount = 6;
+constexpr int kMemberCount = 7;
 struct Pair {
     const std::vector<float>* a;
     std::vector<float>* b;
@@ -84,6 +84,7 @@ void HalveBand(const RexrBand& a, RexrBand& b) {
     b.width = w;
     b.terms = a.terms;
     b.components = a.components;
+    b.azimuths = a.azimuths;
     for (auto mem : kMembers) {
         const size_t ch = a.Pixels() ? (a.*mem).size() / a.Pixels() : 0;
         (b.*mem).assign(ch * size_t(w) * rows, 0.0f);
@@ -117,7 +118,7 @@ struct ViewPyramid::Impl {
     std::string path;
     Stamp stamp;
     unsigned parts = 0;  // what each level holds
-    int components = 0, terms = 0;
+    int components = 0, terms = 0, azimuths = 0;
     std::vector<int> lw, lh;     // level sizes
     std::vector<RexrBand> level; // kept levels (empty below `kept`)
     int kept = 0;
@@ -141,7 +142,7 @@ struct ViewPyramid::Impl {
     double g_x0 = 0, g_y0 = 0, g_scale = 0;
 
     void SizeBand(RexrBand& b, int w, int h) const {
-        b.Resize(0, h, w, terms, components, parts);
+        b.Resize(0, h, w, terms, components, parts, azimuths);
         for (auto mem : kMembers)
             std::fill((b.*mem).begin(), (b.*mem).end(), 0.0f);
     }
@@ -249,9 +250,11 @@ ViewPyramid::ViewPyramid(std::unique_ptr<RelightableReader> reader, const std::s
     const RexrHeader& h = m->reader->Header();
     m->terms = h.Terms();
     m->components = h.Compact() ? h.compact.components : 0;
+    m->azimuths = h.horizon_azimuths;
     m->parts = (h.Compact() ? kPartPlanes : kPartCoefficients) | kPartNormal | kPartAlbedo |
-               (h.has_height ? kPartHeight : 0u);
-    m->floats_per_px = size_t(h.Compact() ? m->components : 3 * m->terms) + 6 + (h.has_height ? 1 : 0);
+               (h.has_height ? kPartHeight : 0u) | (h.horizon_azimuths > 0 ? kPartHorizon : 0u);
+    m->floats_per_px = size_t(h.Compact() ? m->components : 3 * m->terms) + 6 + (h.has_height ? 1 : 0) +
+                       size_t(h.horizon_azimuths);
     for (int L = 0;; ++L) {
         m->lw.push_back((h.width + (1 << L) - 1) >> L);
         m->lh.push_back((h.height + (1 << L) - 1) >> L);
@@ -445,7 +448,7 @@ ViewPixels ViewPyramid::Render(const ViewRequest& r) {
     }
     if (!(m->g_level == L && m->g_overview == from_overview && m->g_w == r.out_w && m->g_h == r.out_h &&
           m->g_x0 == r.x0 && m->g_y0 == r.y0 && m->g_scale == r.scale)) {
-        m->gathered.Resize(0, r.out_h, r.out_w, m->terms, m->components, m->parts);
+        m->gathered.Resize(0, r.out_h, r.out_w, m->terms, m->components, m->parts, m->azimuths);
         m->Gather(src, L, r, m->gathered);
         m->g_overview = from_overview;
         m->g_level = L;

@@ -28,6 +28,10 @@ struct FitOptions {
     std::shared_ptr<const PixelDecode> decode;  ///< an OCIO input colour space (overrides `encoding`)
     bool float_coefficients = false;
     double blend_width_deg = 15.0;
+    /// Cast shadows on the Lambertian term beyond the sampled region: the file gets a horizon
+    /// part from the normals integrated into a height (horizon.h, docs/format.md). Off: the
+    /// paper's Lambertian term, without shadows.
+    bool shadows = true;
     bool force = false;
     size_t band_bytes = size_t(64) << 20;   ///< photo samples held at once
     /// Near field: estimate the object's height from a first photometric stereo on a coarse

@@ -77,6 +77,12 @@ struct RexrHeader {
     /// for every image larger than kRexrOverviewSide a side, at RexrOverviewLevel (whatever the
     /// header it is given says); readers set it from the file.
     int overview_level = 0;
+    /// Cast shadows (horizon.h): the horizon part's azimuths (0 = none). A writer given a value
+    /// > 0 integrates the normals it writes into a height (Poisson, pixels) and writes that
+    /// height's horizon map as the part, after the last band; readers set it from the file. The
+    /// Lambertian term of relit and lambert modes is then multiplied by the light's visibility.
+    int horizon_azimuths = 0;
+    double shadow_softness_deg = 4.0;  ///< the visibility's ramp (screenlit:shadowSoftnessDeg)
 
     int Terms() const { return basis == "ptm" ? 6 : (order + 1) * (order + 1); }
     bool DisplayEncoded() const { return color_space == "sRGB"; }
@@ -91,6 +97,7 @@ enum RexrPart : unsigned {
     kPartAlbedo = 8u,
     kPartPreview = 16u,
     kPartHeight = 32u,       ///< band.height (only files with a height part; not in kPartAll)
+    kPartHorizon = 64u,      ///< band.horizon (only files with a horizon part; not in kPartAll)
     kPartAll = kPartCoefficients | kPartNormal | kPartAlbedo | kPartPreview,
 };
 
@@ -105,8 +112,12 @@ struct RexrBand {
     std::vector<float> albedo;   ///< [channel][pixel]
     std::vector<float> preview;  ///< [channel][pixel]
     std::vector<float> height;   ///< [pixel] (kPartHeight)
-    /// Sizes the vectors of `parts` (kPartPlanes needs components > 0) and empties the others.
-    void Resize(int y0_, int rows_, int width_, int terms_, int components_ = 0, unsigned parts = kPartAll);
+    int azimuths = 0;            ///< of `horizon`
+    std::vector<float> horizon;  ///< [azimuth][pixel]: horizon elevations in degrees (kPartHorizon)
+    /// Sizes the vectors of `parts` (kPartPlanes needs components > 0, kPartHorizon azimuths_ > 0)
+    /// and empties the others.
+    void Resize(int y0_, int rows_, int width_, int terms_, int components_ = 0, unsigned parts = kPartAll,
+                int azimuths_ = 0);
     size_t Pixels() const { return size_t(rows) * width; }
 };
 

@@ -22,6 +22,7 @@ struct StudyOptions {
     int holdout_every = 4;          ///< inside the cone every k-th light is held out
     double lambert_prior = -1.0;    ///< for the blend model; < 0 = FitOptions' default
     std::string layout = "compact"; ///< of every fitted model's file: what users get (compact) or full
+    bool shadows = true;            ///< the blend model's cast shadows (FitOptions::shadows); never the references'
 };
 
 struct StudyRow {
