@@ -9,6 +9,7 @@ add_executable(test_core
   test_simulator.cpp
   test_staged_output.cpp
   test_hsh_fit.cpp
+  test_horizon.cpp
   test_rexr.cpp
   test_photo_stack.cpp
   test_ptm_jpeg.cpp
