@@ -29,7 +29,7 @@ window.ScreenlitStatic = (() => {
     g.drawImage(bmp, 0, 0);
     const t = { w: bmp.width, h: bmp.height / M.strips, data: g.getImageData(0, 0, bmp.width, bmp.height).data };
     // Where each byte of a pixel's channels is, from the pixel's first: strip (3 bytes each) and component.
-    const nb = (M.channels + 6) * (M.bits / 8);
+    const nb = (M.channels + 6 + (M.azimuths || 0)) * (M.bits / 8);
     t.pos = new Int32Array(nb);
     for (let b = 0; b < nb; ++b) t.pos[b] = ((b / 3) | 0) * t.w * t.h * 4 + (b % 3);
     return t;
@@ -141,6 +141,21 @@ window.ScreenlitStatic = (() => {
     const hv = [l[0], l[1], l[2] + 1], hn = Math.hypot(...hv);
     hv[0] /= hn; hv[1] /= hn; hv[2] /= hn;
     const clampD = M.display_encoded, eps = M.chroma_epsilon;
+    // Cast shadows (core's LookupShadow / ShadowVisibility): the light's two neighbouring azimuths
+    // of the horizon channels (after the albedo's), its elevation, the ramp.
+    const A = M.azimuths || 0, lh = Math.hypot(l[0], l[1]);
+    const shadows = A > 0 && a > 0 && !isNaN(lh) && lh > 1e-9 * Math.abs(l[2]);
+    let sA0 = 0, sA1 = 0, sT = 0, sEl = 90, sLo0 = 0, sS0 = 0, sLo1 = 0, sS1 = 0;
+    const sSoft = M.shadow_softness_deg || 4;
+    if (shadows) {
+      let phi = Math.atan2(l[1], l[0]);
+      if (phi < 0) phi += 2 * Math.PI;
+      const f = (phi / (2 * Math.PI)) * A;
+      sA0 = Math.floor(f) % A; sA1 = (sA0 + 1) % A; sT = f - Math.floor(f);
+      sEl = (Math.atan2(l[2], lh) * 180) / Math.PI;
+      sLo0 = R[J + 6 + sA0][0]; sS0 = (R[J + 6 + sA0][1] - sLo0) / top;
+      sLo1 = R[J + 6 + sA1][0]; sS1 = (R[J + 6 + sA1][1] - sLo1) / top;
+    }
 
     // The level pixel of each window column and row (nearest, the edge repeated off the image).
     const index = (v, n) => [Math.min(n - 1, Math.max(0, Math.floor(v))), v >= 0 && v < n];
@@ -176,7 +191,7 @@ window.ScreenlitStatic = (() => {
           at = ((cy % ts) * t.w + (cx % ts)) * 4;
         }
         const d = t.data, pos = t.pos;
-        let n0, n1, n2, r0, r1, r2, h0 = 0, h1 = 0, h2 = 0;
+        let n0, n1, n2, r0, r1, r2, h0 = 0, h1 = 0, h2 = 0, z0 = 0, z1 = 0;
         if (wide) {
           const c16 = (ch) => d[at + pos[2 * ch]] * 256 + d[at + pos[2 * ch + 1]];
           n0 = nLo[0] + c16(J) * nS[0]; n1 = nLo[1] + c16(J + 1) * nS[1]; n2 = nLo[2] + c16(J + 2) * nS[2];
@@ -185,6 +200,7 @@ window.ScreenlitStatic = (() => {
             h0 = base[0]; h1 = base[1]; h2 = base[2];
             for (let k = 0; k < J; ++k) { const v = c16(k); h0 += v * W0[k]; h1 += v * W1[k]; h2 += v * W2[k]; }
           }
+          if (shadows) { z0 = sLo0 + c16(J + 6 + sA0) * sS0; z1 = sLo1 + c16(J + 6 + sA1) * sS1; }
         } else {
           n0 = nLo[0] + d[at + pos[J]] * nS[0]; n1 = nLo[1] + d[at + pos[J + 1]] * nS[1]; n2 = nLo[2] + d[at + pos[J + 2]] * nS[2];
           r0 = rLo[0] + d[at + pos[J + 3]] * rS[0]; r1 = rLo[1] + d[at + pos[J + 4]] * rS[1]; r2 = rLo[2] + d[at + pos[J + 5]] * rS[2];
@@ -192,6 +208,7 @@ window.ScreenlitStatic = (() => {
             h0 = base[0]; h1 = base[1]; h2 = base[2];
             for (let k = 0; k < J; ++k) { const v = d[at + pos[k]]; h0 += v * W0[k]; h1 += v * W1[k]; h2 += v * W2[k]; }
           }
+          if (shadows) { z0 = sLo0 + d[at + pos[J + 6 + sA0]] * sS0; z1 = sLo1 + d[at + pos[J + 6 + sA1]] * sS1; }
         }
         let o0, o1, o2;
         if (isNormal) {
@@ -204,7 +221,12 @@ window.ScreenlitStatic = (() => {
             const inv = 1 / (Math.sqrt((p0 * p0 + p1 * p1 + p2 * p2) / 3) + eps);
             h0 *= (p0 + eps) * inv; h1 *= (p1 + eps) * inv; h2 *= (p2 + eps) * inv;
           }
-          const ndlRaw = n0 * l[0] + n1 * l[1] + n2 * l[2], ndl = ndlRaw > 0 ? ndlRaw : 0;
+          const ndlRaw = n0 * l[0] + n1 * l[1] + n2 * l[2];
+          let ndl = ndlRaw > 0 ? ndlRaw : 0;
+          if (shadows) {
+            const v = (sEl - ((1 - sT) * z0 + sT * z1)) / sSoft + 0.5;
+            ndl *= v <= 0 ? 0 : v >= 1 ? 1 : v;
+          }
           o0 = kRel * ((1 - a) * h0 + a * r0 * ndl);
           o1 = kRel * ((1 - a) * h1 + a * r1 * ndl);
           o2 = kRel * ((1 - a) * h2 + a * r2 * ndl);

@@ -37,7 +37,8 @@ double Tail(int bits) { return bits == 16 ? 0.0 : 1e-4; }
 struct Layout {
     bool compact = false;
     int J = 0;
-    int Count() const { return J + 6; }
+    int A = 0;  // the horizon's azimuths (cast shadows), after the albedo
+    int Count() const { return J + 6 + A; }
 };
 
 const float* ChannelOf(const Layout& lay, const RexrBand& b, int ch) {
@@ -46,6 +47,8 @@ const float* ChannelOf(const Layout& lay, const RexrBand& b, int ch) {
         return lay.compact ? &b.planes[size_t(ch) * px] : &b.coeff[size_t(ch) * px];
     if (ch < lay.J + 3)
         return &b.normal[size_t(ch - lay.J) * px];
+    if (ch >= lay.J + 6)
+        return &b.horizon[size_t(ch - lay.J - 6) * px];
     return &b.albedo[size_t(ch - lay.J - 3) * px];
 }
 
@@ -73,7 +76,7 @@ RexrBand Concat(const std::vector<RexrBand>& parts) {
         rows += p.rows;
     out.rows = rows;
     const size_t px = size_t(out.width) * rows;
-    for (auto mem : {&RexrBand::coeff, &RexrBand::planes, &RexrBand::normal, &RexrBand::albedo}) {
+    for (auto mem : {&RexrBand::coeff, &RexrBand::planes, &RexrBand::normal, &RexrBand::albedo, &RexrBand::horizon}) {
         const std::vector<float>& first = parts.front().*mem;
         if (first.empty())
             continue;
@@ -111,7 +114,9 @@ PublishSummary PublishModel(RelightableReader& reader, const std::string& name, 
     Layout lay;
     lay.compact = h.Compact();
     lay.J = lay.compact ? h.compact.components : 3 * h.Terms();
-    const unsigned parts = (lay.compact ? kPartPlanes : kPartCoefficients) | kPartNormal | kPartAlbedo;
+    lay.A = h.horizon_azimuths;
+    const unsigned parts =
+        (lay.compact ? kPartPlanes : kPartCoefficients) | kPartNormal | kPartAlbedo | (lay.A > 0 ? kPartHorizon : 0u);
     // Each channel is one byte in a tile (8 bits) or two, high then low (16 bits).
     const int C = lay.Count(), T = opt.tile, bytes = opt.bits / 8, strips = (C * bytes + 2) / 3;
     const uint32_t top = opt.bits == 16 ? 65535u : 255u;
@@ -151,6 +156,10 @@ PublishSummary PublishModel(RelightableReader& reader, const std::string& name, 
         Range& r = range[size_t(ch)];
         if (ch >= lay.J && ch < lay.J + 3) {
             r = {-1.0f, 1.0f};  // unit normals
+            continue;
+        }
+        if (ch >= lay.J + 6) {
+            r = {0.0f, 90.0f};  // horizon elevations (degrees)
             continue;
         }
         std::vector<float>& s = sample[size_t(ch)];
@@ -193,7 +202,7 @@ PublishSummary PublishModel(RelightableReader& reader, const std::string& name, 
     auto measure = [&](const RexrBand& b) {
         RexrBand s;
         const int rows = (b.rows + 7) / 8;
-        s.Resize(0, rows, b.width, b.terms, b.components, parts);
+        s.Resize(0, rows, b.width, b.terms, b.components, parts, b.azimuths);
         RexrBand q = s;
         const size_t spx = s.Pixels();
         for (int ch = 0; ch < C; ++ch) {
@@ -313,6 +322,8 @@ PublishSummary PublishModel(RelightableReader& reader, const std::string& name, 
     j["channels"] = lay.J;
     j["compact"] = lay.compact;
     j["chroma_epsilon"] = lay.compact ? h.compact.chroma_epsilon : 0.0f;
+    j["azimuths"] = lay.A;  // horizon channels after the albedo's (cast shadows, docs/format.md)
+    j["shadow_softness_deg"] = h.shadow_softness_deg;
     nlohmann::json rg = nlohmann::json::array();
     for (const Range& r : range)
         rg.push_back({r.lo, r.hi});

@@ -86,19 +86,20 @@ double BlendAlpha(const RexrHeader& h, Vec3 l) {
 }
 
 unsigned RelightParts(const RexrHeader& h, Vec3 l, RelightMode mode) {
+    const unsigned kPartShadows = h.horizon_azimuths > 0 ? kPartHorizon : 0u;  // cast shadows on Lambert
     switch (mode) {
     case RelightMode::Normal: return kPartNormal;
     case RelightMode::Albedo: return kPartAlbedo;
     case RelightMode::Height: return kPartHeight;
-    case RelightMode::Lambert: return kPartNormal | kPartAlbedo | kPartHorizon;
+    case RelightMode::Lambert: return kPartNormal | kPartAlbedo | kPartShadows;
     case RelightMode::Hsh: return kPartPlanes;
     case RelightMode::Relit: break;
-    default: return kPartPlanes | kPartNormal | kPartAlbedo;  // the enhancements
+    default: return kPartPlanes | kPartNormal | kPartAlbedo | kPartShadows;  // the enhancements (relit inside)
     }
     const double alpha = BlendAlpha(h, l);
     if (alpha >= 1.0)
-        return kPartNormal | kPartAlbedo | kPartHorizon;
-    return alpha > 0.0 ? kPartPlanes | kPartNormal | kPartAlbedo | kPartHorizon : kPartPlanes;
+        return kPartNormal | kPartAlbedo | kPartShadows;
+    return alpha > 0.0 ? kPartPlanes | kPartNormal | kPartAlbedo | kPartShadows : kPartPlanes;
 }
 
 namespace {

@@ -55,7 +55,7 @@ inline void RelitPixel(const RexrBand& b, size_t p, const double* w, double ndl,
 
 /// The parts of a band (rexr.h) that RelightBand needs for light `l` and `mode`: the
 /// coefficients (a compact file's planes) unless the mode is pure Lambert or a map, the normal
-/// and albedo where the Lambertian model contributes (α > 0), only the map of a map mode; an
+/// and albedo (and the horizon, in files with one) where the Lambertian model contributes (α > 0), only the map of a map mode; an
 /// enhancement mode needs the planes, the normal and the albedo.
 unsigned RelightParts(const RexrHeader& h, Vec3 l, RelightMode mode);
 
