@@ -170,3 +170,110 @@ TEST_CASE("horizon: a fit's cast shadows beyond the cone against the simulator's
     // 6.6 against 11.9 at 75-90°): the shadows must take at least a fifth of the error away.
     CHECK(e_with < 0.8 * e_without);
 }
+
+namespace {
+
+// A .rexr of a smooth bump (z = A·exp(−r²/2s²), in pixels) on a flat table, order 1, full layout:
+// its normals are the bump's exactly; the writer derives the horizon part from them.
+void WriteBump(const std::string& path, int W, int H, double A, double s, int azimuths) {
+    RexrHeader h;
+    h.width = W;
+    h.height = H;
+    h.order = 1;
+    h.light_directions = {Vec3(0, 0, 1), Normalize(Vec3(0.3, 0.1, 0.9)), Normalize(Vec3(-0.3, 0.2, 0.9)),
+                          Normalize(Vec3(0.1, -0.3, 0.9))};
+    h.sampled_cone_deg = 20;
+    h.horizon_azimuths = azimuths;
+    RexrWriter w(path, h, true);
+    RexrBand b;
+    const int rows = 64;
+    for (int y0 = 0; y0 < H; y0 += rows) {
+        const int n = std::min(rows, H - y0);
+        b.Resize(y0, n, W, h.Terms());
+        std::fill(b.coeff.begin(), b.coeff.end(), 0.1f);
+        std::fill(b.albedo.begin(), b.albedo.end(), 0.5f);
+        std::fill(b.preview.begin(), b.preview.end(), 0.5f);
+        const size_t px = b.Pixels();
+        for (int r = 0; r < n; ++r)
+            for (int x = 0; x < W; ++x) {
+                const double dx = x - 0.5 * W, dy = (y0 + r) - 0.5 * H, e = A * std::exp(-(dx * dx + dy * dy) / (2 * s * s));
+                // z(x, row): ∂z/∂x = −dx/s²·z, ∂z/∂row = −dy/s²·z; n ∝ (−∂z/∂x, +∂z/∂row, 1).
+                const Vec3 nv = Normalize(Vec3(dx / (s * s) * e, -dy / (s * s) * e, 1.0));
+                const size_t p = size_t(r) * W + x;
+                b.normal[p] = float(nv.x);
+                b.normal[px + p] = float(nv.y);
+                b.normal[2 * px + p] = float(nv.z);
+            }
+        w.WriteBand(b);
+    }
+    w.Finish();
+}
+
+// The elevation of the bump's highest point seen from (x, row) towards +x, from its formula.
+double BumpHorizon(int W, int H, double A, double s, int x, int row, double tolerance) {
+    auto z = [&](double px) {
+        const double dx = px - 0.5 * W, dy = row - 0.5 * H;
+        return A * std::exp(-(dx * dx + dy * dy) / (2 * s * s));
+    };
+    double best = 0.0;
+    for (int q = x + 1; q < W; ++q)
+        best = std::max(best, (z(q) - z(x) - tolerance) / (q - x));
+    return std::atan(best) / kDeg;
+}
+
+}  // namespace
+
+TEST_CASE("horizon: a fit-sized file stores its horizon as a grid, read back at every pixel", "[horizon][rexr]") {
+    test::ScratchDir dir;
+    // Small: the horizon at full resolution. The bump's shadow side, 60 px left of its top.
+    const int W = 320, H = 200;
+    WriteBump(dir / "small.rexr", W, H, 30.0, 25.0, 16);
+    RexrReader small(dir / "small.rexr");
+    REQUIRE(small.Header().horizon_level == 0);
+    RexrBand b;
+    small.ReadBand(0, H, b, kPartHorizon);
+    REQUIRE(b.azimuths == 16);
+    // The normals were stored as half and Poisson recovers the bump up to a constant (its mean):
+    // within a degree of the formula's horizon.
+    for (int x : {W / 2 - 60, W / 2 - 40, W / 2 - 100})
+        CHECK(b.horizon[size_t(H / 2) * W + x] == Approx(BumpHorizon(W, H, 30.0, 25.0, x, H / 2, 0.5)).margin(1.0));
+    CHECK(b.horizon[size_t(H / 2) * W + W / 2 + 60] == Approx(0.0).margin(0.5));  // nothing rises beyond, towards +x
+
+    // More than kRexrHorizonPixels: a grid of half the size a side, upsampled on read. The same
+    // bump at twice the scale has the same angles (the tolerance is half a grid pixel: one pixel here).
+    const int W2 = 4200, H2 = 1000;
+    REQUIRE(int64_t(W2) * H2 > kRexrHorizonPixels);
+    WriteBump(dir / "large.rexr", W2, H2, 240.0, 200.0, 8);
+    RexrReader large(dir / "large.rexr");
+    REQUIRE(large.Header().horizon_level == 1);
+    REQUIRE(large.Header().horizon_azimuths == 8);
+    RexrBand lb;
+    const int y = H2 / 2 - 3;
+    large.ReadBand(y, 5, lb, kPartHorizon);
+    REQUIRE(lb.horizon.size() == size_t(8) * 5 * W2);
+    for (int x : {W2 / 2 - 480, W2 / 2 - 320, W2 / 2 - 800})
+        CHECK(lb.horizon[size_t(3) * W2 + x] == Approx(BumpHorizon(W2, H2, 240.0, 200.0, x, y + 3, 1.0)).margin(1.0));
+    // Bilinear between grid pixels: neighbouring pixels never jump by more than the grid's own step.
+    double jump = 0;
+    for (int x = 1; x < W2; ++x)
+        jump = std::max(jump, double(std::fabs(lb.horizon[size_t(3) * W2 + x] - lb.horizon[size_t(3) * W2 + x - 1])));
+    CHECK(jump < 2.0);
+    // A band read in pieces gives the same values as in one (the grid rows around each piece).
+    RexrBand one, two;
+    large.ReadBand(100, 37, one, kPartHorizon);
+    large.ReadBand(100, 20, two, kPartHorizon);
+    for (int a = 0; a < 8; ++a)
+        for (size_t p = 0; p < size_t(20) * W2; ++p)
+            REQUIRE(two.horizon[size_t(a) * 20 * W2 + p] == one.horizon[size_t(a) * 37 * W2 + p]);
+}
+
+TEST_CASE("horizon: out-of-range horizon attributes are one-line errors naming the file", "[horizon][rexr][errors]") {
+    test::ScratchDir dir;
+    WriteBump(dir / "many.rexr", 40, 30, 5.0, 6.0, 65);  // 65 azimuths: more than a reader takes
+    CHECK_THROWS_WITH(RexrReader(dir / "many.rexr"), Catch::Contains("many.rexr") &&
+                                                          Catch::Contains("screenlit:horizonAzimuths"));
+    WriteBump(dir / "few.rexr", 40, 30, 5.0, 6.0, 3);
+    CHECK_THROWS_WITH(RexrReader(dir / "few.rexr"), Catch::Contains("screenlit:horizonAzimuths"));
+    WriteBump(dir / "ok.rexr", 40, 30, 5.0, 6.0, 4);
+    CHECK(RexrReader(dir / "ok.rexr").Header().horizon_azimuths == 4);
+}

@@ -187,6 +187,14 @@ void RexrBand::Resize(int y0_, int rows_, int width_, int terms_, int components
     size(horizon, azimuths > 0, n * size_t(azimuths));
 }
 
+int RexrHorizonLevel(int width, int height) {
+    int L = 0;
+    while (L < 16 && ((int64_t(width) + (int64_t(1) << L) - 1) >> L) * ((int64_t(height) + (int64_t(1) << L) - 1) >> L) >
+                         kRexrHorizonPixels)
+        ++L;
+    return L;
+}
+
 int RexrOverviewLevel(int width, int height) {
     const int side = std::max(width, height);
     if (side <= kRexrOverviewSide)
@@ -226,8 +234,9 @@ struct RexrWriter::Impl {
     std::vector<double> ov_sum;
     std::vector<float> ov_out;
     std::vector<Imath::half> ov_half;
-    // Cast shadows: the normals as written, [axis][pixel] of the whole image, for the horizon part.
+    // Cast shadows: the sums of the normals as written over the horizon grid's blocks, [axis][cell].
     std::vector<float> normals;
+    int hz_w = 0, hz_h = 0;
     Impl(const std::string& p, const RexrHeader& h, bool force) : path(p), header(h), staged(p, force) {}
     // A channel's stored values for the overview: the band's floats, or the halves written.
     struct Stored {
@@ -239,13 +248,21 @@ struct RexrWriter::Impl {
     void WriteHorizon();
 };
 
-// The horizon part, once every band is in: the written normals integrated into a height in pixels
-// (Poisson: the default of `screenlit shape`), its horizon map in bands of rows.
+// The horizon part, once every band is in: the written normals' block means on the horizon grid
+// (level horizon_level) integrated into a height in grid pixels (Poisson: the default of
+// `screenlit shape`), its horizon map, written in bands of rows.
 void RexrWriter::Impl::WriteHorizon() {
-    const int W = header.width, H = header.height, A = header.horizon_azimuths;
+    const int W = hz_w, H = hz_h, A = header.horizon_azimuths;
     const size_t N = size_t(W) * H;
     std::vector<uint8_t> codes(N * size_t(A), 0);
     {
+        // The blocks' mean normals, unit again (zero sums stay zero: no slope, no weight).
+        for (size_t i = 0; i < N; ++i) {
+            const double x = normals[i], y = normals[N + i], z = normals[2 * N + i], len = std::sqrt(x * x + y * y + z * z);
+            if (len > 1e-12)
+                for (int a = 0; a < 3; ++a)
+                    normals[size_t(a) * N + i] = float(normals[size_t(a) * N + i] / len);
+        }
         NormalField f;
         f.width = W;
         f.height = H;
@@ -350,6 +367,15 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     const int OL = m->header.overview_level;
     m->channels = LayoutChannels(h);
     std::vector<Imf::Header> hdrs(kParts, Imf::Header(h.width, h.height));
+    m->header.horizon_level = 0;
+    if (h.horizon_azimuths > 0) {
+        const int HL = m->header.horizon_level = RexrHorizonLevel(h.width, h.height);
+        m->hz_w = int((int64_t(h.width) + (1 << HL) - 1) >> HL);
+        m->hz_h = int((int64_t(h.height) + (1 << HL) - 1) >> HL);
+        m->normals.assign(size_t(m->hz_w) * m->hz_h * 3, 0.0f);
+        hdrs[kHorizon] = Imf::Header(Imath::Box2i(Imath::V2i(0, 0), Imath::V2i(h.width - 1, h.height - 1)),
+                                     Imath::Box2i(Imath::V2i(0, 0), Imath::V2i(m->hz_w - 1, m->hz_h - 1)));
+    }
     if (OL > 0) {
         m->ov_channels = OverviewChannels(m->channels);
         m->ov_w = int((int64_t(h.width) + (1 << OL) - 1) >> OL);
@@ -416,7 +442,8 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     if (h.horizon_azimuths > 0) {
         hdr.insert("screenlit:horizonAzimuths", Imf::IntAttribute(h.horizon_azimuths));
         hdr.insert("screenlit:shadowSoftnessDeg", Imf::FloatAttribute(float(h.shadow_softness_deg)));
-        m->normals.assign(size_t(h.width) * h.height * 3, 0.0f);
+        if (m->header.horizon_level > 0)
+            hdr.insert("screenlit:horizonLevel", Imf::IntAttribute(m->header.horizon_level));
     }
     hdr.insert("screenlit:colorSpace", Imf::StringAttribute(h.color_space));
     if (!h.input_colorspace.empty())
@@ -473,8 +500,16 @@ void RexrWriter::WriteBand(const RexrBand& b) {
         fb[ch.part].insert(ch.name, PlaneSlice(Imf::HALF, hv.data(), b.y0, b.width));
         if (H.overview_level > 0 && ch.kind != 3)
             ov_values.push_back({nullptr, hv.data()});
-        if (ch.kind == 1 && !m->normals.empty())  // the normals as the file holds them
-            std::copy(hv.begin(), hv.end(), &m->normals[size_t(ch.index) * H.width * H.height + size_t(b.y0) * b.width]);
+        if (ch.kind == 1 && !m->normals.empty()) {  // the normals as the file holds them, summed per block
+            const int L = H.horizon_level;
+            float* sum = &m->normals[size_t(ch.index) * m->hz_w * m->hz_h];
+            for (int r = 0; r < b.rows; ++r) {
+                float* row = sum + size_t((b.y0 + r) >> L) * m->hz_w;
+                const Imath::half* v = &hv[size_t(r) * b.width];
+                for (int x = 0; x < b.width; ++x)
+                    row[x >> L] += float(v[x]);
+            }
+        }
     }
     try {
         for (int p = 0; p < kParts; ++p)
@@ -540,6 +575,7 @@ struct RexrReader::Impl {
     std::unique_ptr<Imf::InputPart> parts[kParts];  // version 1: every entry reads part 0
     std::vector<ChannelRef> channels;
     bool one_part = false;
+    std::vector<float> horizon_rows;  // the horizon grid's rows of the last band read
 };
 
 namespace {
@@ -971,6 +1007,9 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
                 H.horizon_azimuths = int(CheckRange(a->value(), 4, 64, path, "screenlit:horizonAzimuths"));
                 const auto* sd = Find<Imf::FloatAttribute>(h0, "screenlit:shadowSoftnessDeg", path);
                 H.shadow_softness_deg = CheckRange(sd->value(), 0.1, 45.0, path, "screenlit:shadowSoftnessDeg");
+                if (const auto* hl = Find<Imf::IntAttribute>(h0, "screenlit:horizonLevel", path, false))
+                    H.horizon_level = int(CheckRange(hl->value(), 1, 16, path, "screenlit:horizonLevel"));
+                continue;  // its data window is the horizon grid's (checked below)
             }
             if (index[p] < 0)
                 throw Error(path + ": missing part '" + kPartNames[p] + "' (a version-2 .rexr has preview, normal, "
@@ -996,6 +1035,17 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
                         std::to_string(int64_t(ow.max.y) - ow.min.y + 1) + " from " + std::to_string(ow.min.x) + "," +
                         std::to_string(ow.min.y) + ", not the " + std::to_string(want_w) + "x" + std::to_string(want_h) +
                         " from 0,0 that screenlit:overviewLevel " + std::to_string(L) + " makes of " +
+                        std::to_string(w) + "x" + std::to_string(hh));
+    }
+    if (H.horizon_azimuths > 0) {
+        const int L = H.horizon_level;
+        const Imath::Box2i hw = file.header(index[kHorizon]).dataWindow();
+        const int64_t want_w = (w + (int64_t(1) << L) - 1) >> L, want_h = (hh + (int64_t(1) << L) - 1) >> L;
+        if (hw.min.x != 0 || hw.min.y != 0 || int64_t(hw.max.x) + 1 != want_w || int64_t(hw.max.y) + 1 != want_h)
+            throw Error(path + ": part 'horizon' is " + std::to_string(int64_t(hw.max.x) - hw.min.x + 1) + "x" +
+                        std::to_string(int64_t(hw.max.y) - hw.min.y + 1) + " from " + std::to_string(hw.min.x) + "," +
+                        std::to_string(hw.min.y) + ", not the " + std::to_string(want_w) + "x" + std::to_string(want_h) +
+                        " from 0,0 that screenlit:horizonLevel " + std::to_string(L) + " makes of " +
                         std::to_string(w) + "x" + std::to_string(hh));
     }
     // Every channel the layout needs must be present, in its part (and in the overview).
@@ -1073,7 +1123,7 @@ void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned par
                         : ch.kind == 2 ? !b.albedo.empty()
                         : ch.kind == 3 ? (read & kPartPreview) != 0
                         : ch.kind == 5 ? (read & kPartHeight) != 0
-                        : ch.kind == 6 ? (read & kPartHorizon) != 0
+                        : ch.kind == 6 ? false  // below: ReadHorizon
                                        : (read & kPartPlanes) != 0;
         if (!on)
             continue;
@@ -1091,8 +1141,62 @@ void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned par
         throw Error(m->path + ": corrupt or truncated pixel data" + (overview ? std::string(" in the overview") : "") +
                     ": " + e.what());
     }
+    if (read & kPartHorizon)
+        ReadHorizon(y0, rows, b);
     if (compact && (parts & kPartCoefficients))
         ExpandCompactBand(H, b);
+}
+
+// The horizon of image rows [y0, y0 + rows): the grid's rows around them, upsampled bilinearly
+// (grid pixel centres at (2^L·(i + ½)), the edge repeated); at level 0 the stored values.
+void RexrReader::ReadHorizon(int y0, int rows, RexrBand& b) {
+    const RexrHeader& H = m->header;
+    const int L = H.horizon_level, A = H.horizon_azimuths, W = H.width;
+    const int gw = int((int64_t(W) + (1 << L) - 1) >> L), gh = int((int64_t(H.height) + (1 << L) - 1) >> L);
+    const double B = double(1 << L);
+    auto grid_y = [&](int y) { return (y + 0.5) / B - 0.5; };
+    const int g0 = L == 0 ? y0 : std::clamp(int(std::floor(grid_y(y0))), 0, gh - 1);
+    const int g1 = L == 0 ? y0 + rows - 1 : std::clamp(int(std::floor(grid_y(y0 + rows - 1))) + 1, 0, gh - 1);
+    const int grows = g1 - g0 + 1;
+    std::vector<float>& g = L == 0 ? b.horizon : m->horizon_rows;
+    if (L > 0)
+        g.resize(size_t(A) * grows * gw);
+    Imf::FrameBuffer fb;
+    for (int a = 0; a < A; ++a)
+        fb.insert(HorizonChannel(a), PlaneSlice(Imf::FLOAT, &g[size_t(a) * grows * gw], g0, gw));
+    try {
+        m->parts[kHorizon]->setFrameBuffer(fb);
+        m->parts[kHorizon]->readPixels(g0, g1);
+    } catch (const std::exception& e) {
+        throw Error(m->path + ": corrupt or truncated pixel data in the horizon: " + e.what());
+    }
+    if (L == 0)
+        return;
+    std::vector<int> x0(static_cast<size_t>(W)), x1(static_cast<size_t>(W));
+    std::vector<float> tx(static_cast<size_t>(W));
+    for (int x = 0; x < W; ++x) {
+        const double gx = (x + 0.5) / B - 0.5, f = std::floor(gx);
+        x0[size_t(x)] = std::clamp(int(f), 0, gw - 1);
+        x1[size_t(x)] = std::clamp(int(f) + 1, 0, gw - 1);
+        tx[size_t(x)] = gx < 0 ? 0.0f : float(gx - f);
+    }
+    const size_t px = b.Pixels();
+    for (int r = 0; r < rows; ++r) {
+        const double gy = grid_y(y0 + r), f = std::floor(gy);
+        const int ya = std::clamp(int(f), 0, gh - 1) - g0, yb = std::clamp(int(f) + 1, 0, gh - 1) - g0;
+        const float ty = gy < 0 ? 0.0f : float(gy - f);
+        for (int a = 0; a < A; ++a) {
+            const float* ra = &g[(size_t(a) * grows + size_t(ya)) * gw];
+            const float* rb = &g[(size_t(a) * grows + size_t(yb)) * gw];
+            float* out = &b.horizon[size_t(a) * px + size_t(r) * W];
+            for (int x = 0; x < W; ++x) {
+                const float t = tx[size_t(x)];
+                const float top = ra[x0[size_t(x)]] + t * (ra[x1[size_t(x)]] - ra[x0[size_t(x)]]);
+                const float bot = rb[x0[size_t(x)]] + t * (rb[x1[size_t(x)]] - rb[x0[size_t(x)]]);
+                out[x] = top + ty * (bot - top);
+            }
+        }
+    }
 }
 
 }  // namespace screenlit

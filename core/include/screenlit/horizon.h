@@ -40,6 +40,7 @@ struct ShadowLookup {
 };
 ShadowLookup LookupShadow(Vec3 l, int azimuths, double softness_deg);
 
+
 /// Visibility in [0, 1] of the light for a pixel whose horizon elevations (per azimuth) are
 /// hz[a·stride]: the horizon interpolated linearly between the two azimuths, then
 /// clamp((elevation − horizon)/softness + 1/2, 0, 1).

@@ -19,6 +19,11 @@ constexpr int kRexrMaxHeightGrid = 1024;   ///< per side, of screenlit:heightGri
 constexpr int kRexrMaxComponents = 64;     ///< K of the compact layout
 constexpr int kRexrOverviewSide = 1280;    ///< an overview's larger side is at most this
 
+/// The horizon part's level of a width × height image: the smallest L ≥ 0 whose
+/// ceil(width/2^L) × ceil(height/2^L) grid has at most kRexrHorizonPixels pixels (12 MP: 1).
+constexpr int64_t kRexrHorizonPixels = int64_t(1) << 22;
+int RexrHorizonLevel(int width, int height);
+
 /// The overview level of a width × height image: 0 when both sides are ≤ kRexrOverviewSide, else
 /// the smallest L ≥ 2 with ceil(side/2^L) ≤ kRexrOverviewSide (at most 1/16 more pixels).
 int RexrOverviewLevel(int width, int height);
@@ -82,6 +87,9 @@ struct RexrHeader {
     /// height's horizon map as the part, after the last band; readers set it from the file. The
     /// Lambertian term of relit and lambert modes is then multiplied by the light's visibility.
     int horizon_azimuths = 0;
+    /// The horizon part's grid: ceil(width/2^L) × ceil(height/2^L) (L = RexrHorizonLevel, set by
+    /// the writer and read from the file); bands read it upsampled bilinearly to the image's pixels.
+    int horizon_level = 0;
     double shadow_softness_deg = 4.0;  ///< the visibility's ramp (screenlit:shadowSoftnessDeg)
 
     int Terms() const { return basis == "ptm" ? 6 : (order + 1) * (order + 1); }
@@ -172,6 +180,7 @@ public:
 
 private:
     void Read(bool overview, int y0, int rows, RexrBand& band, unsigned parts);
+    void ReadHorizon(int y0, int rows, RexrBand& band);
     struct Impl;
     std::unique_ptr<Impl> m;
 };
