@@ -71,7 +71,8 @@ void Exercise(screenlit::RelightableReader& r) {
                                             screenlit::RelightMode::Normal};
     for (int y0 = 0; y0 < h.height; y0 += 64) {
         const int rows = std::min(64, h.height - y0);
-        r.ReadBand(y0, rows, band);  // every part (a compact file's coefficients expanded)
+        // Every part (a compact file's coefficients expanded) and the horizon (files with one).
+        r.ReadBand(y0, rows, band, screenlit::kPartAll | screenlit::kPartHorizon);
         rgb.resize(band.Pixels() * 3);
         for (auto m : modes)
             screenlit::RelightBand(h, band, screenlit::Vec3(0.3, -0.2, 0.93), m, 1.0, rgb.data());
