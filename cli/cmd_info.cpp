@@ -70,6 +70,12 @@ RunFn SetupInfo(CLI::App& cmd) {
                         "first)\n",
                         L, int((int64_t(h.width) + (1 << L) - 1) >> L), int((int64_t(h.height) + (1 << L) - 1) >> L), L);
         }
+        if (h.horizon_azimuths > 0) {
+            const int G = h.horizon_level;
+            std::printf("  cast shadows    horizon H00..H%02d (%d azimuths) on a %d x %d grid, visibility ramp %g deg\n",
+                        h.horizon_azimuths - 1, h.horizon_azimuths, int((int64_t(h.width) + (1 << G) - 1) >> G),
+                        int((int64_t(h.height) + (1 << G) - 1) >> G), h.shadow_softness_deg);
+        }
         if (h.pixel_mm > 0.0)
             std::printf("  pixel size      %.4g mm on the object\n", h.pixel_mm);
         std::printf("  sampled lights  %zu, zenith %.1f-%.1f deg\n", h.light_directions.size(), zmin, zmax);
