@@ -1026,28 +1026,21 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
         throw Error(path + ": data window must start at 0,0");
     H.width = int(w);
     H.height = int(hh);
-    if (H.overview_level > 0) {
-        const int L = H.overview_level;
-        const Imath::Box2i ow = file.header(index[kOverview]).dataWindow();
+    // The overview and the horizon are grids of a level L: ceil(w/2^L) × ceil(h/2^L) from 0,0.
+    auto check_grid = [&](int part, int L, const char* attribute) {
+        const Imath::Box2i g = file.header(index[part]).dataWindow();
         const int64_t want_w = (w + (int64_t(1) << L) - 1) >> L, want_h = (hh + (int64_t(1) << L) - 1) >> L;
-        if (ow.min.x != 0 || ow.min.y != 0 || int64_t(ow.max.x) + 1 != want_w || int64_t(ow.max.y) + 1 != want_h)
-            throw Error(path + ": part 'overview' is " + std::to_string(int64_t(ow.max.x) - ow.min.x + 1) + "x" +
-                        std::to_string(int64_t(ow.max.y) - ow.min.y + 1) + " from " + std::to_string(ow.min.x) + "," +
-                        std::to_string(ow.min.y) + ", not the " + std::to_string(want_w) + "x" + std::to_string(want_h) +
-                        " from 0,0 that screenlit:overviewLevel " + std::to_string(L) + " makes of " +
-                        std::to_string(w) + "x" + std::to_string(hh));
-    }
-    if (H.horizon_azimuths > 0) {
-        const int L = H.horizon_level;
-        const Imath::Box2i hw = file.header(index[kHorizon]).dataWindow();
-        const int64_t want_w = (w + (int64_t(1) << L) - 1) >> L, want_h = (hh + (int64_t(1) << L) - 1) >> L;
-        if (hw.min.x != 0 || hw.min.y != 0 || int64_t(hw.max.x) + 1 != want_w || int64_t(hw.max.y) + 1 != want_h)
-            throw Error(path + ": part 'horizon' is " + std::to_string(int64_t(hw.max.x) - hw.min.x + 1) + "x" +
-                        std::to_string(int64_t(hw.max.y) - hw.min.y + 1) + " from " + std::to_string(hw.min.x) + "," +
-                        std::to_string(hw.min.y) + ", not the " + std::to_string(want_w) + "x" + std::to_string(want_h) +
-                        " from 0,0 that screenlit:horizonLevel " + std::to_string(L) + " makes of " +
-                        std::to_string(w) + "x" + std::to_string(hh));
-    }
+        if (g.min.x != 0 || g.min.y != 0 || int64_t(g.max.x) + 1 != want_w || int64_t(g.max.y) + 1 != want_h)
+            throw Error(path + ": part '" + kPartNames[part] + "' is " + std::to_string(int64_t(g.max.x) - g.min.x + 1) +
+                        "x" + std::to_string(int64_t(g.max.y) - g.min.y + 1) + " from " + std::to_string(g.min.x) + "," +
+                        std::to_string(g.min.y) + ", not the " + std::to_string(want_w) + "x" + std::to_string(want_h) +
+                        " from 0,0 that " + attribute + " " + std::to_string(L) + " makes of " + std::to_string(w) +
+                        "x" + std::to_string(hh));
+    };
+    if (H.overview_level > 0)
+        check_grid(kOverview, H.overview_level, "screenlit:overviewLevel");
+    if (H.horizon_azimuths > 0)
+        check_grid(kHorizon, H.horizon_level, "screenlit:horizonLevel");
     // Every channel the layout needs must be present, in its part (and in the overview).
     m->channels = LayoutChannels(H);
     if (H.overview_level > 0)
