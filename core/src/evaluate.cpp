@@ -6,8 +6,8 @@
 #include <memory>
 #include <limits>
 
-#include "screenlit/horizon.h"
 #include "screenlit/error.h"
+#include "screenlit/horizon.h"
 #include "screenlit/hsh.h"
 #include "screenlit/light_field.h"
 

@@ -10,8 +10,6 @@ namespace screenlit {
 
 namespace {
 
-constexpr double kPiH = 3.14159265358979323846;
-
 struct Pt {
     double s, z;
 };
@@ -24,7 +22,7 @@ inline double Slope(const Pt& q, const Pt& p) { return (p.z - q.z) / (p.s - q.s)
 void HorizonMap(const float* z, int W, int H, int azimuths, double tol, uint8_t* out) {
     const size_t N = size_t(W) * H;
     for (int a = 0; a < azimuths; ++a) {
-        const double phi = 2.0 * kPiH * a / azimuths;
+        const double phi = 2.0 * kPi * a / azimuths;
         // Image coordinates: columns to the right, rows down (y up in the light's frame).
         double dx = std::cos(phi), dy = -std::sin(phi);
         if (std::fabs(dx) < 1e-12) dx = 0.0;
@@ -74,7 +72,7 @@ void HorizonMap(const float* z, int W, int H, int azimuths, double tol, uint8_t*
                     }
                     best = std::max(best, at(lo));
                 }
-                const double deg = std::atan(best) * (180.0 / kPiH);
+                const double deg = std::atan(best) * (180.0 / kPi);
                 o[px] = uint8_t(std::min(std::lround(deg / kHorizonStepDeg), long(90.0 / kHorizonStepDeg) - 1));
                 if (!std::isfinite(p.z))
                     continue;
@@ -95,12 +93,12 @@ ShadowLookup LookupShadow(Vec3 l, int azimuths, double softness_deg) {
     s.overhead = false;
     double phi = std::atan2(l.y, l.x);
     if (phi < 0.0)
-        phi += 2.0 * kPiH;
-    const double f = phi / (2.0 * kPiH) * azimuths;
+        phi += 2.0 * kPi;
+    const double f = phi / (2.0 * kPi) * azimuths;
     s.a0 = int(f) % azimuths;
     s.a1 = (s.a0 + 1) % azimuths;
     s.t = float(f - std::floor(f));
-    s.elevation_deg = float(std::atan2(l.z, hor) * (180.0 / kPiH));
+    s.elevation_deg = float(std::atan2(l.z, hor) * (180.0 / kPi));
     return s;
 }
 

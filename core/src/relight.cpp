@@ -1,8 +1,6 @@
 // SPDX-License-Identifier: MIT
 #include "screenlit/relight.h"
 
-#include "screenlit/horizon.h"
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -11,6 +9,7 @@
 #include "parallel.h"
 #include "screenlit/compact.h"
 #include "screenlit/error.h"
+#include "screenlit/horizon.h"
 #include "screenlit/hsh.h"
 #include "screenlit/sampled_region.h"
 

@@ -59,6 +59,9 @@ bool HasPart(const RexrHeader& h, int p) {
            (p == kOverview && h.overview_level > 0);
 }
 
+// A side of n pixels at level L of a 2×2 pyramid: ceil(n / 2^L) (the overview's and the horizon's grids).
+int64_t LevelSide(int64_t n, int L) { return (n + (int64_t(1) << L) - 1) >> L; }
+
 std::string HorizonChannel(int a) {
     char buf[16];
     std::snprintf(buf, sizeof buf, "H%02d", a);
@@ -189,8 +192,7 @@ void RexrBand::Resize(int y0_, int rows_, int width_, int terms_, int components
 
 int RexrHorizonLevel(int width, int height) {
     int L = 0;
-    while (L < 16 && ((int64_t(width) + (int64_t(1) << L) - 1) >> L) * ((int64_t(height) + (int64_t(1) << L) - 1) >> L) >
-                         kRexrHorizonPixels)
+    while (L < 16 && LevelSide(width, L) * LevelSide(height, L) > kRexrHorizonPixels)
         ++L;
     return L;
 }
@@ -200,7 +202,7 @@ int RexrOverviewLevel(int width, int height) {
     if (side <= kRexrOverviewSide)
         return 0;
     int L = 2;
-    while (((int64_t(side) + (int64_t(1) << L) - 1) >> L) > kRexrOverviewSide)
+    while (LevelSide(side, L) > kRexrOverviewSide)
         ++L;
     return L;
 }
@@ -370,16 +372,16 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     m->header.horizon_level = 0;
     if (h.horizon_azimuths > 0) {
         const int HL = m->header.horizon_level = RexrHorizonLevel(h.width, h.height);
-        m->hz_w = int((int64_t(h.width) + (1 << HL) - 1) >> HL);
-        m->hz_h = int((int64_t(h.height) + (1 << HL) - 1) >> HL);
+        m->hz_w = int(LevelSide(h.width, HL));
+        m->hz_h = int(LevelSide(h.height, HL));
         m->normals.assign(size_t(m->hz_w) * m->hz_h * 3, 0.0f);
         hdrs[kHorizon] = Imf::Header(Imath::Box2i(Imath::V2i(0, 0), Imath::V2i(h.width - 1, h.height - 1)),
                                      Imath::Box2i(Imath::V2i(0, 0), Imath::V2i(m->hz_w - 1, m->hz_h - 1)));
     }
     if (OL > 0) {
         m->ov_channels = OverviewChannels(m->channels);
-        m->ov_w = int((int64_t(h.width) + (1 << OL) - 1) >> OL);
-        const int ov_h = int((int64_t(h.height) + (1 << OL) - 1) >> OL);
+        m->ov_w = int(LevelSide(h.width, OL));
+        const int ov_h = int(LevelSide(h.height, OL));
         m->ov_sum.assign(m->ov_channels.size() * size_t(m->ov_w), 0.0);
         // Multi-part files share one display window: the overview's data window sits in its corner.
         hdrs[kOverview] = Imf::Header(Imath::Box2i(Imath::V2i(0, 0), Imath::V2i(h.width - 1, h.height - 1)),
@@ -1029,7 +1031,7 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
     // The overview and the horizon are grids of a level L: ceil(w/2^L) × ceil(h/2^L) from 0,0.
     auto check_grid = [&](int part, int L, const char* attribute) {
         const Imath::Box2i g = file.header(index[part]).dataWindow();
-        const int64_t want_w = (w + (int64_t(1) << L) - 1) >> L, want_h = (hh + (int64_t(1) << L) - 1) >> L;
+        const int64_t want_w = LevelSide(w, L), want_h = LevelSide(hh, L);
         if (g.min.x != 0 || g.min.y != 0 || int64_t(g.max.x) + 1 != want_w || int64_t(g.max.y) + 1 != want_h)
             throw Error(path + ": part '" + kPartNames[part] + "' is " + std::to_string(int64_t(g.max.x) - g.min.x + 1) +
                         "x" + std::to_string(int64_t(g.max.y) - g.min.y + 1) + " from " + std::to_string(g.min.x) + "," +
@@ -1084,7 +1086,7 @@ void RexrReader::ReadOverview(RexrBand& b, unsigned parts) {
     const RexrHeader& H = m->header;
     if (H.overview_level <= 0)
         throw Error(m->path + ": no overview part");
-    Read(true, 0, int((int64_t(H.height) + (1 << H.overview_level) - 1) >> H.overview_level), b,
+    Read(true, 0, int(LevelSide(H.height, H.overview_level)), b,
          parts & ~unsigned(kPartPreview));
 }
 
@@ -1092,7 +1094,7 @@ void RexrReader::ReadOverview(RexrBand& b, unsigned parts) {
 // names in one part).
 void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned parts) {
     const RexrHeader& H = m->header;
-    const int width = overview ? int((int64_t(H.width) + (1 << H.overview_level) - 1) >> H.overview_level) : H.width;
+    const int width = overview ? int(LevelSide(H.width, H.overview_level)) : H.width;
     const bool compact = H.Compact();
     // What the file must give for what was asked: a compact file's coefficients come from its
     // planes and albedo; a full file has no planes, its coefficients stand in for them.
@@ -1145,7 +1147,7 @@ void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned par
 void RexrReader::ReadHorizon(int y0, int rows, RexrBand& b) {
     const RexrHeader& H = m->header;
     const int L = H.horizon_level, A = H.horizon_azimuths, W = H.width;
-    const int gw = int((int64_t(W) + (1 << L) - 1) >> L), gh = int((int64_t(H.height) + (1 << L) - 1) >> L);
+    const int gw = int(LevelSide(W, L)), gh = int(LevelSide(H.height, L));
     const double B = double(1 << L);
     auto grid_y = [&](int y) { return (y + 0.5) / B - 0.5; };
     const int g0 = L == 0 ? y0 : std::clamp(int(std::floor(grid_y(y0))), 0, gh - 1);
