@@ -4,9 +4,10 @@
 # and Lambert alone — the table of `screenlit study` for each, and one summary line per bin.
 #   usage: bench/extrapolation.sh [WORKDIR]        (needs `make` first)
 # Captures: the shared lion (240 real dome lights) fitted within 35, 45 and 55 degrees, and
-# simulated dome captures (41 lights from 6 to 82 degrees, as a museum dome; noise and 8-bit
-# quantisation as a camera's) of a rough carved stone (cast shadows), the relief and the sphere,
-# matte and glossy, each fitted within 45 degrees.
+# simulated dome captures (41 lights from 6 to 82 degrees, as a museum dome) of a rough carved
+# stone (cast shadows), the relief and the sphere, matte and glossy, each fitted within 45 degrees:
+# these are the truth images themselves, without camera noise (until December 2026 this script
+# passed --noise and --quantize to `simulate --light`, which ignored them; now it refuses them).
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 SL=${SCREENLIT:-"$SRC/dist/bin/screenlit"}
@@ -39,8 +40,7 @@ dome_capture() {  # NAME SIMULATE-ARGS...
     while read -r x y z; do
       local f
       f=$(printf "%02d.exr" $i)
-      "$SL" simulate --config "$CFG" "$@" --light "$x,$y,$z" --noise 0.003 --quantize --seed $((i + 1)) \
-        -o "$dir/$f" --force > /dev/null
+      "$SL" simulate --config "$CFG" "$@" --light "$x,$y,$z" -o "$dir/$f" --force > /dev/null
       echo "$f $x $y $z" >> "$lp"
       i=$((i + 1))
     done < <(dome_lights)

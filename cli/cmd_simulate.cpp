@@ -12,6 +12,7 @@
 #include "command.h"
 #include "progress.h"
 #include "screenlit/error.h"
+#include "screenlit/light_set.h"
 #include "screenlit/simulator.h"
 #include "screenlit/staged_output.h"
 
@@ -20,11 +21,35 @@ namespace screenlit::cli {
 namespace {
 
 struct SimulateArgs {
-    std::string dome, config, scene = "relief", material = "glossy", out, output, light, photo_format = "exr";
-    double noise = 0.0, ambient = 0.0, specular = 0.35, shininess = 60.0, albedo_scale = 1.0;
+    std::string dome, config, scene = "relief", material = "glossy", out, output, light, lights, camera = "ideal",
+        photo_format = "exr";
+    double noise = 0.0, shot_noise = 0.0, black_level = 0.0, flare = 0.0, vignetting = 0.0, ambient = 0.0, specular = 0.35,
+           shininess = 60.0, albedo_scale = 1.0;
+    int jpeg_quality = 92;
     bool quantize = false, force = false;
     uint64_t seed = 1;
+    // Which camera options were given (they override the --camera preset's).
+    bool given_noise = false, given_shot = false, given_black = false, given_flare = false, given_vignetting = false, given_format = false;
 };
+
+// The camera: the preset, then every option given on the command line.
+SimulateOptions CameraOptions(SimulateArgs& a) {
+    SimulateOptions o;
+    if (a.camera == "dslr-jpeg") {
+        o = DslrJpegCamera();
+        if (!a.given_format)
+            a.photo_format = "jpg";
+    }
+    if (a.given_noise || a.camera == "ideal") o.noise_sigma = a.noise;
+    if (a.given_shot || a.camera == "ideal") o.shot_noise = a.shot_noise;
+    if (a.given_black || a.camera == "ideal") o.black_level = a.black_level;
+    if (a.given_flare || a.camera == "ideal") o.flare = a.flare;
+    if (a.given_vignetting || a.camera == "ideal") o.vignetting = a.vignetting;
+    o.quantize8 = a.quantize;
+    o.ambient = a.ambient;
+    o.seed = a.seed;
+    return o;
+}
 
 // A highlight-RTI rig (spheres on a table, lights nobody measured): the photos as a camera
 // writes them and the truth (lights.lp at the table's origin, lights_truth.json with the
@@ -35,22 +60,22 @@ int RunSimulateDome(const SimulateArgs& a) {
     DomeScene s = LoadDomeScene(a.dome);
     if (a.noise > 0.0)
         s.noise_sigma = a.noise;
-    s.quantize8 = s.quantize8 || a.quantize || a.photo_format == "png";
+    s.quantize8 = s.quantize8 || a.quantize || a.photo_format != "exr";
     RefuseToOverwriteInput(a.out, {a.dome});
     StagedDir dir(a.out, a.force);
     namespace fs = std::filesystem;
     fs::create_directories(fs::path(dir.Path()) / "images");
-    const bool png = a.photo_format == "png";
+    const bool srgb8 = a.photo_format != "exr";
     nlohmann::json shots = nlohmann::json::array();
     std::string lp = std::to_string(s.lights.size()) + "\n";
     {
         ProgressBar bar("simulate");
         for (size_t i = 0; i < s.lights.size(); ++i) {
             char name[64];
-            std::snprintf(name, sizeof name, "images/%03zu.%s", i, png ? "png" : "exr");
+            std::snprintf(name, sizeof name, "images/%03zu.%s", i, a.photo_format.c_str());
             const Image img = RenderDome(s, s.lights[i], i + 1);
-            if (png)
-                WriteImageSrgb8(dir.Path() + "/" + name, img);
+            if (srgb8)
+                WriteImageSrgb8(dir.Path() + "/" + name, img, a.jpeg_quality);
             else
                 WriteImage(dir.Path() + "/" + name, img, PixelType::Float);
             const Vec3 d = DomeLightDirection(s.lights[i], Vec3());
@@ -92,7 +117,44 @@ int RunSimulateDome(const SimulateArgs& a) {
     return 0;
 }
 
-int RunSimulate(const SimulateArgs& a) {
+// The truth a capture folder carries: normals, albedo, height, and what made it.
+void WriteTruth(const SimulateArgs& a, const CaptureConfig& cfg, const Simulator& sim, const SimulateOptions& opt,
+                double irradiance_unit, const std::string& dir) {
+    WriteImage(dir + "/truth/normal.exr", sim.NormalMap(), PixelType::Float);
+    WriteImage(dir + "/truth/albedo.exr", sim.AlbedoMap(), PixelType::Float);
+    WriteImage(dir + "/truth/height.exr", sim.HeightMap(), PixelType::Float, true, {"Z"},
+               {{"screenlit:heightUnits", "mm"},
+                {"screenlit:pixelSizeMm", std::to_string(cfg.camera.field_width_mm / cfg.camera.width_px)}});
+    nlohmann::json truth = {{"config_file", a.config},
+                            {"scene", a.scene},
+                            {"material", a.material},
+                            {"specular", a.specular},
+                            {"albedo_scale", a.albedo_scale},
+                            {"shininess", a.shininess},
+                            {"camera", a.camera},
+                            {"noise", opt.noise_sigma},
+                            {"shot_noise", opt.shot_noise},
+                            {"black_level", opt.black_level},
+                            {"flare", opt.flare},
+                            {"vignetting", opt.vignetting},
+                            {"quantize8", opt.quantize8},
+                            {"ambient", opt.ambient},
+                            {"seed", opt.seed},
+                            {"irradiance_unit", irradiance_unit},
+                            {"photo_format", a.photo_format == "png"   ? "png (8-bit sRGB)"
+                                             : a.photo_format == "jpg" ? "jpg (8-bit sRGB JPEG, quality " +
+                                                                             std::to_string(a.jpeg_quality) + ")"
+                                                                       : "exr (linear float)"},
+                            {"relight_command",
+                             "screenlit simulate --config " + a.config + " --scene " + a.scene + " --material " +
+                                 a.material + " --specular " + std::to_string(a.specular) + " --shininess " +
+                                 std::to_string(a.shininess) + " --light X,Y,Z -o truth.exr"}};
+    if (!a.lights.empty())
+        truth["lights_file"] = a.lights;
+    WriteTextFile(dir + "/truth/scene.json", truth.dump(2) + "\n");
+}
+
+int RunSimulate(SimulateArgs& a) {
     if (!a.dome.empty())
         return RunSimulateDome(a);
     if (a.config.empty())
@@ -101,6 +163,12 @@ int RunSimulate(const SimulateArgs& a) {
         throw Error("simulate: give either --out DIR (a whole capture) or --light x,y,z -o FILE");
     if (!a.output.empty() && a.light.empty())
         throw Error("simulate: -o FILE renders a distant-light truth image and needs --light x,y,z");
+    if (!a.output.empty() && (a.given_noise || a.given_shot || a.given_black || a.given_flare || a.given_vignetting || a.quantize ||
+                              a.camera != "ideal"))
+        throw Error("simulate: --light x,y,z -o FILE renders the noise-free truth; the camera's options (--noise, "
+                    "--quantize, --camera, ...) apply to captures: --out DIR, or --lights L.lp --out DIR");
+    if (!a.lights.empty() && a.out.empty())
+        throw Error("simulate: --lights L.lp renders a capture: give --out DIR");
     CaptureConfig cfg = LoadCaptureConfig(a.config);
     const SceneKind scene = ParseSceneKind(a.scene);
     Material mat;
@@ -108,19 +176,15 @@ int RunSimulate(const SimulateArgs& a) {
     mat.specular = a.specular;
     mat.shininess = a.shininess;
     mat.albedo_scale = a.albedo_scale;
-    SimulateOptions opt;
-    opt.noise_sigma = a.noise;
-    opt.quantize8 = a.quantize;
-    opt.ambient = a.ambient;
-    opt.seed = a.seed;
-    const bool png = a.photo_format == "png";
-    CapturePlan plan = MakePlan(cfg, png ? "png" : "exr");
-    // A photo as the camera writes it: linear float EXR, or 8-bit sRGB-encoded PNG.
-    auto write_photo = [png](const std::string& path, const Image& img) {
-        if (png)
-            WriteImageSrgb8(path, img);
-        else
+    const SimulateOptions opt = CameraOptions(a);
+    const std::string ext = a.photo_format;
+    CapturePlan plan = MakePlan(cfg, ext);
+    // A photo as the camera writes it: linear float EXR, or 8-bit sRGB-encoded PNG or JPEG.
+    auto write_photo = [&a](const std::string& path, const Image& img) {
+        if (a.photo_format == "exr")
             WriteImage(path, img, PixelType::Float);
+        else
+            WriteImageSrgb8(path, img, a.jpeg_quality);
     };
     if (!a.output.empty()) {
         Vec3 l = ParseVec3(a.light, "--light");
@@ -133,9 +197,44 @@ int RunSimulate(const SimulateArgs& a) {
                     a.scene.c_str(), Normalize(l).x, Normalize(l).y, Normalize(l).z);
         return 0;
     }
-    RefuseToOverwriteInput(a.out, {a.config});
-    StagedDir dir(a.out, a.force);
+    RefuseToOverwriteInput(a.out, a.lights.empty() ? std::vector<std::string>{a.config}
+                                                   : std::vector<std::string>{a.config, a.lights});
     namespace fs = std::filesystem;
+    if (!a.lights.empty()) {
+        // A capture under distant lights (a dome, a photometric-stereo rig): one photo per light
+        // of the .lp, as the camera records it, and the .lp naming them.
+        LightSet set = ReadLightSet(a.lights);
+        StagedDir dir(a.out, a.force);
+        fs::create_directories(fs::path(dir.Path()) / "images");
+        fs::create_directories(fs::path(dir.Path()) / "truth");
+        Simulator sim(plan, scene, mat, opt);
+        {
+            ProgressBar bar("simulate");
+            for (size_t i = 0; i < set.lights.size(); ++i) {
+                char name[64];
+                std::snprintf(name, sizeof name, "images/%03zu.%s", i, ext.c_str());
+                LightSample& l = set.lights[i];
+                write_photo(dir.Path() + "/" + name, sim.RenderDistantPhoto(l.direction, l.intensity, i + 1));
+                l.file = name;
+                bar.Update(i + 1, set.lights.size());
+            }
+        }
+        WriteTextFile(dir.Path() + "/lights.lp", LpText(set));
+        // The lights with their intensities (a calibrated rig's): what the fit should read.
+        nlohmann::json shots = nlohmann::json::array();
+        for (const LightSample& l : set.lights)
+            shots.push_back({{"file", l.file},
+                             {"light", {{"direction", {l.direction.x, l.direction.y, l.direction.z}},
+                                        {"intensity", l.intensity}}}});
+        WriteTextFile(dir.Path() + "/capture.json", nlohmann::json{{"shots", shots}}.dump(1) + "\n");
+        WriteTruth(a, cfg, sim, opt, plan.irradiance_unit, dir.Path());
+        dir.Commit();
+        std::printf("simulated %zu photos of a %s %s under the distant lights of %s (%dx%d px)\n", set.lights.size(),
+                    a.material.c_str(), a.scene.c_str(), a.lights.c_str(), cfg.camera.width_px, cfg.camera.height_px);
+        std::printf("wrote %s/{images/, capture.json, lights.lp, truth/}\n", a.out.c_str());
+        return 0;
+    }
+    StagedDir dir(a.out, a.force);
     fs::create_directories(fs::path(dir.Path()) / "images");
     fs::create_directories(fs::path(dir.Path()) / "truth");
     Simulator sim(plan, scene, mat, opt);
@@ -152,28 +251,7 @@ int RunSimulate(const SimulateArgs& a) {
         }
     }
     WritePlanFiles(plan, dir.Path(), false);
-    WriteImage(dir.Path() + "/truth/normal.exr", sim.NormalMap(), PixelType::Float);
-    WriteImage(dir.Path() + "/truth/albedo.exr", sim.AlbedoMap(), PixelType::Float);
-    WriteImage(dir.Path() + "/truth/height.exr", sim.HeightMap(), PixelType::Float, true, {"Z"},
-               {{"screenlit:heightUnits", "mm"},
-                {"screenlit:pixelSizeMm", std::to_string(cfg.camera.field_width_mm / cfg.camera.width_px)}});
-    nlohmann::json truth = {{"config_file", a.config},
-                            {"scene", a.scene},
-                            {"material", a.material},
-                            {"specular", a.specular},
-                            {"albedo_scale", a.albedo_scale},
-                            {"shininess", a.shininess},
-                            {"noise", a.noise},
-                            {"quantize8", a.quantize},
-                            {"ambient", a.ambient},
-                            {"seed", a.seed},
-                            {"irradiance_unit", plan.irradiance_unit},
-                            {"photo_format", png ? "png (8-bit sRGB)" : "exr (linear float)"},
-                            {"relight_command",
-                             "screenlit simulate --config " + a.config + " --scene " + a.scene + " --material " +
-                                 a.material + " --specular " + std::to_string(a.specular) + " --shininess " +
-                                 std::to_string(a.shininess) + " --light X,Y,Z -o truth.exr"}};
-    WriteTextFile(dir.Path() + "/truth/scene.json", truth.dump(2) + "\n");
+    WriteTruth(a, cfg, sim, opt, plan.irradiance_unit, dir.Path());
     dir.Commit();
     std::printf("simulated %zu shots of a %s %s (%dx%d px)\n", plan.shots.size(), a.material.c_str(),
                 a.scene.c_str(), cfg.camera.width_px, cfg.camera.height_px);
@@ -188,17 +266,37 @@ RunFn SetupSimulate(CLI::App& cmd) {
     cmd.add_option("--config", a->config, "capture configuration (JSON)");
     cmd.add_option("--dome", a->dome,
                    "instead: a highlight-RTI rig (JSON: camera, glossy black or chrome spheres, lights; docs/simulator.md)");
-    cmd.add_option("--scene", a->scene, "scene: sphere | relief | stone (a rough carved slab with cast shadows) | step (a slab split by a crack, one side lifted by up to 2.5 mm)")->capture_default_str();
+    cmd.add_option("--scene", a->scene, "scene: sphere | relief | stone (a rough carved slab with cast shadows) | step (a "
+                                        "slab split by a crack, one side lifted by up to 2.5 mm) | ball (a ball on dark "
+                                        "cloth) | fossil (a rough rock on dark cloth)")->capture_default_str();
     cmd.add_option("--material", a->material, "material: matte | glossy")->capture_default_str();
     cmd.add_option("--out", a->out, "write a whole capture into this folder");
     cmd.add_option("--light", a->light, "with -o: render the truth under a distant light x,y,z");
     cmd.add_option("-o,--output", a->output, "with --light: the truth image to write (EXR)");
-    cmd.add_option("--noise", a->noise, "Gaussian noise sigma, linear units (1 = white)")
-        ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+    cmd.add_option("--lights", a->lights,
+                   "with --out: a capture under the distant lights of this .lp or capture.json (a dome, a "
+                   "photometric-stereo rig; the JSON's intensities too) instead of the config's monitor patches");
+    cmd.add_option("--camera", a->camera,
+                   "ideal (no noise, no offset) | dslr-jpeg (a DSLR's JPEGs: read and shot noise, a black level, "
+                   "flare, vignetting, quality-92 JPEG; the options below override its values)")
+        ->check(CLI::IsMember({"ideal", "dslr-jpeg"}))->capture_default_str();
+    cmd.add_option("--noise", a->noise, "read noise: Gaussian sigma, linear units (1 = white)")
+        ->check(CLI::Range(0.0, 1.0))->capture_default_str()->each([a](const std::string&) { a->given_noise = true; });
+    cmd.add_option("--shot-noise", a->shot_noise, "photon noise: variance per unit of signal")
+        ->check(CLI::Range(0.0, 1.0))->capture_default_str()->each([a](const std::string&) { a->given_shot = true; });
+    cmd.add_option("--black-level", a->black_level, "an offset added to every photo (a camera's black level, flare), linear")
+        ->check(CLI::Range(0.0, 0.5))->capture_default_str()->each([a](const std::string&) { a->given_black = true; });
+    cmd.add_option("--flare", a->flare, "veiling glare: this fraction of each photo's mean added to it")
+        ->check(CLI::Range(0.0, 0.5))->capture_default_str()->each([a](const std::string&) { a->given_flare = true; });
+    cmd.add_option("--vignetting", a->vignetting, "the lens's fall-off: gain 1 - v*r^2, r = 1 at the corners")
+        ->check(CLI::Range(0.0, 0.9))->capture_default_str()->each([a](const std::string&) { a->given_vignetting = true; });
     cmd.add_flag("--quantize", a->quantize, "quantise the linear values to 8 bits");
     cmd.add_option("--photo-format", a->photo_format,
-                   "exr (linear float) or png (8-bit sRGB-encoded, as a camera writes)")
-        ->check(CLI::IsMember({"exr", "png"}))->capture_default_str();
+                   "exr (linear float), png or jpg (8-bit sRGB-encoded, as a camera writes)")
+        ->check(CLI::IsMember({"exr", "png", "jpg"}))->capture_default_str()
+        ->each([a](const std::string&) { a->given_format = true; });
+    cmd.add_option("--jpeg-quality", a->jpeg_quality, "jpg: the JPEG quality")->check(CLI::Range(1, 100))
+        ->capture_default_str();
     cmd.add_option("--ambient", a->ambient, "ambient light, in units of the capture's intensity")
         ->check(CLI::Range(0.0, 10.0))->capture_default_str();
     cmd.add_option("--specular", a->specular, "glossy: specular weight ks")->check(CLI::Range(0.0, 1.0))

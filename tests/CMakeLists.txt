@@ -75,7 +75,7 @@ if(SCREENLIT_BUILD_TOOLS)
                      $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
   endforeach()
   # Shape from the normals against the simulator's truth, the outputs, bad input.
-  foreach(case truth outputs errors)
+  foreach(case truth outputs errors cloth)
     add_test(NAME shape.${case}
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_shape.py
                      $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case}

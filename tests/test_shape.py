@@ -13,6 +13,11 @@ outputs: the height EXR's channel and header, the mesh (PLY and OBJ) within its 
          pixel of the file unchanged, kept by convert.
 errors:  a mask of the wrong size or all background, mm without a pixel size, an existing output,
          the input as output: one-line errors, nothing written or lost.
+cloth:   a ball on black velvet (scene ball) under a photometric-stereo rig's 96 calibrated lights,
+         photographed as a DSLR's JPEGs (noise, black level, flare, vignetting; docs/simulator.md):
+         the cloth's normals are noise with a bias, as on real photographs. The issue's target:
+         the ball's RMS deviation from a sphere of its silhouette's radius <= 1 % of the radius
+         with the default method, with --mask auto and with the exact mask.
 """
 import os
 import shutil
@@ -23,6 +28,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 import checks
+import scenes
 from checks import check, run
 
 SL, CONFIG, CASE = sys.argv[1:4]
@@ -213,8 +219,28 @@ def case_errors():
     check(not leftovers, "no temporaries left: %s" % leftovers)
 
 
+def case_cloth():
+    d = TMP + "/ball"
+    cfg = scenes.write_config(CONFIG, TMP + "/ball.json", 612, 512)
+    lights = scenes.ps96_lights(TMP + "/ps96.json")
+    run([SL, "simulate", "--config", cfg, "--scene", "ball", "--material", "matte", "--lights", lights,
+         "--camera", "dslr-jpeg", "--out", d])
+    run([SL, "fit", d + "/capture.json", "-o", d + ".rexr"])
+    truth = d + "/truth/height.exr"
+    t, _ = height(truth)
+    mask = TMP + "/ball_mask.png"
+    m = oiio.ImageBuf(oiio.ImageSpec(t.shape[1], t.shape[0], 1, oiio.UINT8))
+    m.set_pixels(oiio.ROI(), ((t > t.min() + 1e-6) * 255).astype(np.uint8).reshape(t.shape[0], t.shape[1], 1))
+    m.write(mask)
+    for what, extra in (("--mask auto", []), ("the exact mask", ["--mask", mask])):
+        out = TMP + "/ball_h.exr"
+        shape(d + ".rexr", out, "--units", "px", "--force", *extra)
+        e, R = scenes.ball_error(truth, out)
+        check(e <= 0.01, "ball on cloth, poisson, %s: %.2f %% of its radius %.0f px (<= 1 %%)" % (what, 100 * e, R))
+
+
 try:
-    {"truth": case_truth, "outputs": case_outputs, "errors": case_errors}[CASE]()
+    {"truth": case_truth, "outputs": case_outputs, "errors": case_errors, "cloth": case_cloth}[CASE]()
 finally:
     shutil.rmtree(TMP, ignore_errors=True)
 checks.finish()

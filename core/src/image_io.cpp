@@ -95,11 +95,19 @@ Image ReadImage(const std::string& path) {
     return img;
 }
 
-void WriteImageSrgb8(const std::string& path, const Image& img) {
+void WriteImageSrgb8(const std::string& path, const Image& img, int jpeg_quality) {
     std::vector<uint8_t> px(img.pixels.size());
     for (size_t k = 0; k < px.size(); ++k)
         px[k] = uint8_t(std::lround(LinearToSrgb(img.pixels[k]) * 255.0f));
-    WriteImageU8(path, img.width, img.height, img.channels, px);
+    OIIO::ImageSpec spec(img.width, img.height, img.channels, OIIO::TypeDesc::UINT8);
+    const std::string ext = path.size() > 4 ? path.substr(path.size() - 4) : "";
+    if (ext == ".jpg" || ext == ".JPG") {
+        if (jpeg_quality < 1 || jpeg_quality > 100)
+            throw Error(path + ": JPEG quality " + std::to_string(jpeg_quality) + " is outside 1..100");
+        spec.attribute("Compression", "jpeg:" + std::to_string(jpeg_quality));
+    }
+    spec.attribute("oiio:ColorSpace", "sRGB");
+    Write(path, spec, OIIO::TypeDesc::UINT8, px.data(), true);
 }
 
 }  // namespace screenlit

@@ -16,7 +16,9 @@ SceneKind ParseSceneKind(const std::string& name) {
     if (name == "relief") return SceneKind::Relief;
     if (name == "stone") return SceneKind::Stone;
     if (name == "step") return SceneKind::Step;
-    throw Error("unknown scene '" + name + "' (known: sphere, relief, stone, step)");
+    if (name == "ball") return SceneKind::Ball;
+    if (name == "fossil") return SceneKind::Fossil;
+    throw Error("unknown scene '" + name + "' (known: sphere, relief, stone, step, ball, fossil)");
 }
 
 MaterialKind ParseMaterialKind(const std::string& name) {
@@ -25,10 +27,15 @@ MaterialKind ParseMaterialKind(const std::string& name) {
     throw Error("unknown material '" + name + "' (known: matte, glossy)");
 }
 
-const char* SceneKindName(SceneKind k) {
-    return k == SceneKind::Sphere ? "sphere" : k == SceneKind::Relief ? "relief" : k == SceneKind::Stone ? "stone" : "step";
+SimulateOptions DslrJpegCamera() {
+    SimulateOptions o;
+    o.noise_sigma = 0.0008;
+    o.shot_noise = 2e-5;
+    o.black_level = 0.001;
+    o.flare = 0.02;
+    o.vignetting = 0.25;
+    return o;
 }
-const char* MaterialKindName(MaterialKind k) { return k == MaterialKind::Matte ? "matte" : "glossy"; }
 
 // ---------------------------------------------------------------------------------
 // Scenes: analytic height fields h(x, y) in mm with their gradients.
@@ -197,10 +204,119 @@ HeightSample StepAt(double x, double y, double S) {
     return s;
 }
 
+// ---- the cloth of real RTI photographs ----------------------------------------------------------
+// Black felt (docs/simulator.md, "Cloth"): albedo ~0.014 with a fibre texture, a random normal per
+// pixel (fibres, not a surface: the cloth's height is the plane), and a factor per pixel and light
+// that no Lambertian model explains (fibres shadowing and lighting one another). Everything is a
+// function of the pixel's integer position: the same cloth at every light and thread count.
+
+uint64_t Mix(uint64_t v) {  // splitmix64's finaliser
+    v += 0x9E3779B97F4A7C15ull;
+    v = (v ^ (v >> 30)) * 0xBF58476D1CE4E5B9ull;
+    v = (v ^ (v >> 27)) * 0x94D049BB133111EBull;
+    return v ^ (v >> 31);
+}
+
+// A uniform number in [−1, 1) from a lattice point and a stream.
+double Hash(int64_t x, int64_t y, uint64_t stream) {
+    const uint64_t h = Mix(uint64_t(x) * 0x100000001B3ull ^ Mix(uint64_t(y) ^ (stream << 40)));
+    return double(h >> 11) * (2.0 / 9007199254740992.0) - 1.0;
+}
+
+// Smooth value noise in [−1, 1] at scale `s` pixels (bilinear over a lattice, smoothstep weights).
+double ValueNoise(double x, double y, double s, uint64_t stream) {
+    const double fx = x / s, fy = y / s;
+    const int64_t x0 = int64_t(std::floor(fx)), y0 = int64_t(std::floor(fy));
+    auto sm = [](double t) { return t * t * (3.0 - 2.0 * t); };
+    const double ax = sm(fx - double(x0)), ay = sm(fy - double(y0));
+    return (1 - ay) * ((1 - ax) * Hash(x0, y0, stream) + ax * Hash(x0 + 1, y0, stream)) +
+           ay * ((1 - ax) * Hash(x0, y0 + 1, stream) + ax * Hash(x0 + 1, y0 + 1, stream));
+}
+
+// The cloth at pixel (x, y) of mean albedo `albedo`: a faint weave plus fibre mottling (±25 %),
+// and the fibres' normal (slopes of about 0.35 rms, correlated over 1.5 px).
+void ClothAt(int x, int y, double albedo, HeightSample& s) {
+    const double weave = 0.08 * std::sin(2.1 * x) * std::sin(1.9 * y);
+    const double mottle = 0.17 * ValueNoise(x, y, 2.0, 11) + 0.08 * ValueNoise(x, y, 9.0, 12);
+    const double k = albedo * (1.0 + weave + mottle);
+    s.albedo[0] = float(0.93 * k);
+    s.albedo[1] = float(0.97 * k);
+    s.albedo[2] = float(1.10 * k);
+    s.hx += 0.45 * ValueNoise(x, y, 1.5, 13);
+    s.hy += 0.45 * ValueNoise(x, y, 1.5, 14);
+}
+
+// The fibres' factor for light direction l at pixel (x, y): exp of three random waves over the
+// sphere of directions (a period of ~1 rad), 0.3 in log units overall.
+double FibreFactor(int x, int y, Vec3 l) {
+    double g = 0.0;
+    for (int k = 0; k < 3; ++k) {
+        const uint64_t st = 20 + uint64_t(k) * 4;
+        Vec3 d(Hash(x, y, st), Hash(x, y, st + 1), Hash(x, y, st + 2));
+        const double len = Length(d);
+        d = len > 1e-6 ? d / len : Vec3(0, 0, 1);
+        g += std::cos(6.0 * Dot(d, l) + kPi * Hash(x, y, st + 3));
+    }
+    return std::exp(0.3 * g / std::sqrt(1.5));
+}
+
+// A whole ball of radius R resting on the cloth: its top is the object point (the origin), its
+// silhouette (the equator) is R above the cloth, so the cloth is the plane z = −2R and the rim a
+// sheer wall of height R that no overhead normal sees.
+HeightSample BallAt(double x, double y, double R) {
+    HeightSample s{};
+    const double r2 = x * x + y * y;
+    s.h = -2.0 * R;
+    if (r2 < R * R) {
+        const double z = std::sqrt(R * R - r2);
+        s.h = z - R;
+        s.object = true;
+        const double hh = std::max(z, 1e-3 * R);
+        s.hx = -x / hh;
+        s.hy = -y / hh;
+        const double phi = std::atan2(y, x);
+        s.albedo[0] = float(0.55 + 0.05 * std::sin(2.0 * phi));
+        s.albedo[1] = 0.50f;
+        s.albedo[2] = float(0.44 + 0.06 * z / R);
+    }
+    return s;
+}
+
+// A rough rock on the cloth, about 15 % of the frame (S the shorter side): an ellipse of
+// semi-axes 0.34·S and 0.22·S, a rounded slab T·√(1 − ρ⁴) of T = 0.06·S whose rim
+// steepens to a wall, and the stone's ridged texture at half its amplitude on top; a mottled
+// brown albedo. The cloth is the plane z = −T (its top under the image centre is the origin).
+HeightSample FossilAt(double x, double y, double S) {
+    HeightSample s{};
+    const double a = 0.34 * S, b = 0.22 * S, T = 0.06 * S;
+    const double u = x / a, v = y / b, r2 = u * u + v * v;
+    const double top = StoneAt(0.0, 0.0, S).h * 0.5;
+    s.h = -T;
+    if (r2 < 1.0) {
+        const double q = std::sqrt(std::max(1e-6, 1.0 - r2 * r2));
+        s.h = T * q - T;
+        // d/dx of T·√(1 − (u² + v²)²) = −T·2(u² + v²)·2u/(a·2q)
+        s.hx = -T * 2.0 * r2 * u / (a * q);
+        s.hy = -T * 2.0 * r2 * v / (b * q);
+        HeightSample st = StoneAt(x, y, S);
+        const double fade = std::min(1.0, 4.0 * (1.0 - r2));  // the texture fades out at the rim
+        s.h += 0.5 * fade * (st.h - top);
+        s.hx += 0.5 * fade * st.hx;
+        s.hy += 0.5 * fade * st.hy;
+        s.object = true;
+        const double m = 0.5 + 0.5 * std::sin(9.1 * x / S + 1.3 * std::sin(6.7 * y / S)) * std::cos(5.3 * y / S);
+        const float k = float(0.75 + 0.35 * m);
+        s.albedo[0] = 0.26f * k;
+        s.albedo[1] = 0.20f * k;
+        s.albedo[2] = 0.14f * k;
+    }
+    return s;
+}
+
 }  // namespace
 
 Scene::Scene(SceneKind kind, const CameraSpec& cam)
-    : m_kind(kind), m_cam(cam), m_w(cam.width_px), m_h(cam.height_px),
+    : m_cam(cam), m_w(cam.width_px), m_h(cam.height_px),
       m_pixel_mm(cam.field_width_mm / cam.width_px) {
     const size_t n = size_t(m_w) * m_h;
     m_height.resize(n);
@@ -213,19 +329,27 @@ Scene::Scene(SceneKind kind, const CameraSpec& cam)
     const double lift = kind == SceneKind::Relief ? ReliefAt(0.0, 0.0, 0.42 * size).h
                         : kind == SceneKind::Stone ? StoneAt(0.0, 0.0, size).h
                         : kind == SceneKind::Step  ? StepAt(-1.0, 0.0, size).h
+                        : kind == SceneKind::Fossil ? FossilAt(0.0, 0.0, size).h
                                                    : 0.0;
+    const bool cloth = kind == SceneKind::Ball || kind == SceneKind::Fossil;
+    // The ball covers 5 % of the frame, as the real photometric-stereo benchmark's does.
+    const double ball_r = std::sqrt(0.05 * cam.field_width_mm * cam.FieldHeightMm() / kPi);
     for (int y = 0; y < m_h; ++y)
         for (int x = 0; x < m_w; ++x) {
             const Vec3 p = Position(x, y);
             HeightSample s = kind == SceneKind::Sphere   ? SphereAt(p.x, p.y, 0.4 * size)
                              : kind == SceneKind::Relief ? ReliefAt(p.x, p.y, 0.42 * size)
                              : kind == SceneKind::Step   ? StepAt(p.x, p.y, size)
+                             : kind == SceneKind::Ball   ? BallAt(p.x, p.y, ball_r)
+                             : kind == SceneKind::Fossil ? FossilAt(p.x, p.y, size)
                                                          : StoneAt(p.x, p.y, size);
+            if (cloth && !s.object)  // black velvet under the ball, as the benchmark's; felt under the rock
+                ClothAt(x, y, kind == SceneKind::Ball ? 0.002 : 0.011, s);
             const size_t i = size_t(y) * m_w + x;
             m_height[i] = float(s.h - lift);
             m_normal[i] = Normalize(Vec3(-s.hx, -s.hy, 1.0));
             std::copy(s.albedo, s.albedo + 3, &m_albedo[i * 3]);
-            m_object[i] = s.object ? 1 : 0;
+            m_object[i] = s.object ? 1 : cloth ? 2 : 0;
         }
     BuildHorizon();
 }
@@ -238,10 +362,12 @@ void Scene::PlaceGrayCard(const GrayCardSpec& card, const std::string& source) {
     for (int y = y0; y < y1; ++y)
         for (int x = x0; x < x1; ++x) {
             const size_t i = size_t(y) * m_w + x;
-            if (m_object[i])
+            if (m_object[i] == 1)
                 throw Error(source + ": gray_card.roi_px: the card would cover the object (pixel " + std::to_string(x) +
                             "," + std::to_string(y) + "); put it on the table beside it");
             std::fill(&m_albedo[i * 3], &m_albedo[i * 3] + 3, float(card.reflectance));
+            m_object[i] = 0;            // a flat card, also on the cloth
+            m_normal[i] = Vec3(0, 0, 1);
         }
 }
 
@@ -399,6 +525,16 @@ void Simulator::Shade(const std::vector<Emitter>& emitters, Image& img) const {
                     specular[c] += ssum * em.rgb[c];
                 }
             }
+            if (sc.OnCloth(x, int(y)) && !emitters.empty()) {
+                // The fibres' factor for the light's mean direction (the patches are small).
+                Vec3 c0;
+                for (const Emitter& em : emitters)
+                    for (const Vec3& c : em.quad)
+                        c0 += c;
+                const double f = FibreFactor(x, int(y), Normalize(c0 / double(4 * emitters.size()) - P));
+                for (double& d : diffuse)
+                    d *= f;
+            }
             for (int c = 0; c < 3; ++c) {
                 const double v = gain * (rho[c] * diffuse[c] + specular[c]) + m_opt.ambient * rho[c];
                 img.at(x, int(y), c) = float(v);
@@ -407,19 +543,38 @@ void Simulator::Shade(const std::vector<Emitter>& emitters, Image& img) const {
     });
 }
 
-void Simulator::AddNoise(Image& img, uint64_t stream) const {
-    if (m_opt.noise_sigma > 0.0) {
+void Simulator::ApplyCamera(Image& img, uint64_t stream) const {
+    const SimulateOptions& o = m_opt;
+    if (o.vignetting > 0.0 || o.black_level > 0.0 || o.flare > 0.0 || o.noise_sigma > 0.0 || o.shot_noise > 0.0) {
+        double offset = o.black_level;
+        if (o.flare > 0.0) {
+            double sum = 0.0;
+            for (float v : img.pixels)
+                sum += v;
+            offset += o.flare * sum / double(std::max<size_t>(1, img.pixels.size()));
+        }
+        const double cx = 0.5 * img.width, cy = 0.5 * img.height, r2c = cx * cx + cy * cy;
         ParallelFor(int64_t(0), int64_t(img.height), [&](int64_t y) {
             // One generator per (seed, image, row): identical results for any thread count.
-            std::seed_seq seq{uint32_t(m_opt.seed), uint32_t(m_opt.seed >> 32), uint32_t(stream), uint32_t(y)};
+            std::seed_seq seq{uint32_t(o.seed), uint32_t(o.seed >> 32), uint32_t(stream), uint32_t(y)};
             std::mt19937_64 rng(seq);
-            std::normal_distribution<float> nd(0.0f, float(m_opt.noise_sigma));
+            std::normal_distribution<float> nd(0.0f, 1.0f);
             float* row = &img.pixels[size_t(y) * img.width * img.channels];
-            for (int k = 0; k < img.width * img.channels; ++k)
-                row[k] += nd(rng);
+            const double dy = y + 0.5 - cy;
+            for (int x = 0; x < img.width; ++x) {
+                const double dx = x + 0.5 - cx;
+                const float gain = float(1.0 - o.vignetting * (dx * dx + dy * dy) / r2c);
+                for (int c = 0; c < img.channels; ++c) {
+                    float& v = row[size_t(x) * img.channels + c];
+                    v = v * gain + float(offset);
+                    const double var = o.noise_sigma * o.noise_sigma + o.shot_noise * std::max(0.0f, v);
+                    if (var > 0.0)
+                        v += float(std::sqrt(var)) * nd(rng);
+                }
+            }
         });
     }
-    if (m_opt.quantize8)
+    if (o.quantize8)
         for (float& v : img.pixels)
             v = std::round(std::clamp(v, 0.0f, 1.0f) * 255.0f) / 255.0f;
 }
@@ -435,14 +590,14 @@ Image Simulator::RenderShot(size_t i) const {
     if (shot.exposure != 1.0)  // a longer exposure: more signal, the same read noise
         for (float& v : img.pixels)
             v = float(v * shot.exposure);
-    AddNoise(img, i + 1);
+    ApplyCamera(img, i + 1);
     return img;
 }
 
 Image Simulator::RenderBlack() const {
     Image img(m_scene->Width(), m_scene->Height(), 3);
     Shade(m_black_emitters, img);
-    AddNoise(img, 0);
+    ApplyCamera(img, 0);
     return img;
 }
 
@@ -465,11 +620,26 @@ Image Simulator::RenderDistant(Vec3 l) const {
                 if (m_material.kind == MaterialKind::Glossy && sc.OnObject(x, int(y)))
                     spec = kPi * spec_norm * std::pow(std::max(0.0, Dot(n, hv)), e) * cos_r;
             }
+            if (shade > 0.0 && sc.OnCloth(x, int(y)))
+                shade *= FibreFactor(x, int(y), l);
             const float* rho = sc.Albedo(x, int(y));
             for (int c = 0; c < 3; ++c)
                 img.at(x, int(y), c) = float(rho[c] * shade + spec);
         }
     });
+    return img;
+}
+
+Image Simulator::RenderDistantPhoto(Vec3 l, double intensity, uint64_t stream) const {
+    if (!(intensity > 0.0) || !std::isfinite(intensity))
+        throw Error("light intensity must be positive");
+    Image img = RenderDistant(l);
+    const float k = float(intensity), amb = float(m_opt.ambient);
+    for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x)
+            for (int c = 0; c < 3; ++c)
+                img.at(x, y, c) = img.at(x, y, c) * k + amb * m_scene->Albedo(x, y)[c];
+    ApplyCamera(img, stream);
     return img;
 }
 
@@ -487,7 +657,7 @@ Image Simulator::NormalMap() const {
 
 void Scene::ScaleObjectAlbedo(double k) {
     for (size_t i = 0; i < m_object.size(); ++i)
-        if (m_object[i])
+        if (m_object[i] == 1)
             for (int c = 0; c < 3; ++c)
                 m_albedo[i * 3 + c] = float(m_albedo[i * 3 + c] * k);
 }

@@ -36,8 +36,9 @@ void WriteImage(const std::string& path, const Image& img, PixelType type, bool 
                 const std::vector<std::pair<std::string, std::string>>& attributes = {});
 void WriteImageU8(const std::string& path, int width, int height, int channels,
                   const std::vector<uint8_t>& pixels);
-/// A linear image as a camera writes it: sRGB-encoded, clamped, rounded to 8 bits.
-void WriteImageSrgb8(const std::string& path, const Image& img);
+/// A linear image as a camera writes it: sRGB-encoded, clamped, rounded to 8 bits; a `.jpg`
+/// path is JPEG-compressed at `jpeg_quality` (1–100; libjpeg's 4:2:0 chroma, as cameras write).
+void WriteImageSrgb8(const std::string& path, const Image& img, int jpeg_quality = 92);
 
 /// Reads a whole image as float (no colour conversion). Throws Error naming the file.
 Image ReadImage(const std::string& path);

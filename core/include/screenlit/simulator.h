@@ -6,8 +6,12 @@
 //    one sample at each pixel centre;
 //  * the scene is a height field z = h(x, y) (mm) with analytic normals: `sphere`
 //    (a hemisphere on a plane), `relief` (a coin-like bas-relief), `stone` (a rough carved
-//    slab) or `step` (a slab split by a crack, one side lifted by up to 2.5 mm); cast shadows come
+//    slab), `step` (a slab split by a crack, one side lifted by up to 2.5 mm), `ball` (a whole
+//    ball resting on dark cloth) or `fossil` (a rough rock on dark cloth); cast shadows come
 //    from a horizon map of the height field;
+//  * the cloth of `ball` and `fossil` is what real RTI photographs are shot on: black felt of
+//    albedo ~0.014 whose fibres tilt each pixel's normal at random and scatter each light a
+//    little differently (a factor no Lambertian model explains);
 //  * materials: `matte` (Lambertian, BRDF ρ/π) or `glossy` (Lambertian plus a
 //    normalised Blinn–Phong lobe ks·(e+8)/(8π)·(n·h)^e, white) on the object; the
 //    table around it is always matte;
@@ -17,7 +21,8 @@
 //    and an optional ambient term; the black frame is those last two alone;
 //  * the camera gain is fixed by the capture's irradiance unit, so an unshadowed
 //    matte pixel records ρ·(n·s) for the declared light s = intensity·direction;
-//  * optional Gaussian noise and 8-bit quantisation of the linear values;
+//  * a camera: vignetting, a black level (an offset in every photo), read and shot noise,
+//    8-bit quantisation of the linear values (JPEG is written by the command line);
 //  * each monitor's white_rgb tints its light (a coloured white), and the config's
 //    gray_card is a neutral matte card of known reflectance on the table.
 // Ground truth "relit under direction l" is the image under a distant light of unit
@@ -34,13 +39,11 @@
 
 namespace screenlit {
 
-enum class SceneKind { Sphere, Relief, Stone, Step };
+enum class SceneKind { Sphere, Relief, Stone, Step, Ball, Fossil };
 enum class MaterialKind { Matte, Glossy };
 
 SceneKind ParseSceneKind(const std::string& name);        ///< Error on unknown names
 MaterialKind ParseMaterialKind(const std::string& name);
-const char* SceneKindName(SceneKind k);
-const char* MaterialKindName(MaterialKind k);
 
 struct Material {
     MaterialKind kind = MaterialKind::Matte;
@@ -49,12 +52,23 @@ struct Material {
     double albedo_scale = 1.0;///< the object's diffuse albedo × this (0.05: a glossy black calibration sphere)
 };
 
+/// What the camera adds to the light the scene sends it, in this order: vignetting (the lens),
+/// the black level, read and shot noise, clipping and 8-bit quantisation.
 struct SimulateOptions {
-    double noise_sigma = 0.0;  ///< Gaussian noise, linear units (1 = white)
+    double noise_sigma = 0.0;  ///< read noise: Gaussian, linear units (1 = white)
+    double shot_noise = 0.0;   ///< photon noise: variance per unit of signal (σ² = noise² + shot·I)
+    double black_level = 0.0;  ///< an offset in every photo (a camera's black level), linear
+    double flare = 0.0;        ///< veiling glare: this fraction of the photo's mean added to every pixel
+    double vignetting = 0.0;   ///< the lens's fall-off: gain 1 − v·r², r = 1 at the image's corners
     bool quantize8 = false;    ///< round linear values to multiples of 1/255, clamp to [0,1]
     double ambient = 0.0;      ///< ambient irradiance, in units of the capture's intensity
     uint64_t seed = 1;
 };
+
+/// A DSLR's JPEG photos of an RTI capture (docs/simulator.md, "The camera"; the figures of
+/// real captures): read noise 0.0008, shot noise 2·10⁻⁵ per unit, black level 0.001, flare
+/// 2 % of the photo's mean, vignetting 0.25. The command line writes them as quality-92 JPEG (`--camera dslr-jpeg`).
+SimulateOptions DslrJpegCamera();
 
 /// The height field of a scene on the camera's pixel grid, with its horizon map.
 class Scene {
@@ -62,14 +76,15 @@ public:
     Scene(SceneKind kind, const CameraSpec& cam);
     int Width() const { return m_w; }
     int Height() const { return m_h; }
-    SceneKind Kind() const { return m_kind; }
     Vec3 Position(int x, int y) const;
     Vec3 Normal(int x, int y) const { return m_normal[size_t(y) * m_w + x]; }
     /// Height (mm) above the object point's plane: z = 0 at the surface under the image centre.
     float HeightMm(int x, int y) const { return m_height[size_t(y) * m_w + x]; }
     const float* Albedo(int x, int y) const { return &m_albedo[(size_t(y) * m_w + x) * 3]; }
-    /// True on the object, false on the (always matte) table around it.
-    bool OnObject(int x, int y) const { return m_object[size_t(y) * m_w + x] != 0; }
+    /// True on the object, false on the (always matte) table or cloth around it.
+    bool OnObject(int x, int y) const { return m_object[size_t(y) * m_w + x] == 1; }
+    /// True on the dark cloth of the `ball` and `fossil` scenes.
+    bool OnCloth(int x, int y) const { return m_object[size_t(y) * m_w + x] == 2; }
     /// False if the height field blocks direction `dir` from pixel (x, y).
     bool Visible(int x, int y, Vec3 dir) const;
     /// The highest horizon (tan of elevation) around pixel (x, y), over all azimuths:
@@ -82,13 +97,12 @@ public:
     void ScaleObjectAlbedo(double k);
 
 private:
-    SceneKind m_kind;
     CameraSpec m_cam;
     int m_w, m_h;
     double m_pixel_mm;
     std::vector<float> m_height, m_albedo, m_horizon, m_horizon_max;  // horizon: tan of the elevation, per azimuth bin
     std::vector<Vec3> m_normal;
-    std::vector<uint8_t> m_object;
+    std::vector<uint8_t> m_object;  // 0 table, 1 object, 2 cloth
     static constexpr int kAzimuths = 48;
     void BuildHorizon();
 };
@@ -105,6 +119,9 @@ public:
     Image RenderBlack() const;
     /// Ground truth under a distant light of direction `l` and unit intensity.
     Image RenderDistant(Vec3 l) const;
+    /// A photo under a distant light of direction `l` and relative intensity `intensity`, as the
+    /// camera records it (the options' vignetting, black level, noise; `stream` seeds the noise).
+    Image RenderDistantPhoto(Vec3 l, double intensity, uint64_t stream) const;
     Image NormalMap() const;   ///< RGB = unit normal XYZ
     Image AlbedoMap() const;   ///< Lambertian albedo ρ (RGB)
     Image HeightMap() const;   ///< one channel: the height field (mm), as Scene::HeightMm
@@ -117,7 +134,7 @@ private:
         double rgb[3];  ///< the monitor's white as the camera records it
     };
     void Shade(const std::vector<Emitter>& emitters, Image& img) const;
-    void AddNoise(Image& img, uint64_t stream) const;
+    void ApplyCamera(Image& img, uint64_t stream) const;
 
     const CapturePlan& m_plan;
     std::unique_ptr<Scene> m_scene;
