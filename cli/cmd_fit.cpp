@@ -55,6 +55,8 @@ void PrintReport(const FitReport& rep, double secs, const std::string& out) {
     if (rep.depth_min_mm != rep.depth_max_mm)
         std::printf("near field: the light evaluated on the estimated surface, %.1f to %.1f mm about the object point\n",
                     rep.depth_min_mm, rep.depth_max_mm);
+    if (!rep.cast_shadows.empty())
+        std::printf("cast shadows %s\n", rep.cast_shadows.c_str());
     std::printf("wrote %s\n", out.c_str());
 }
 

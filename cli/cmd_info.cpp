@@ -60,10 +60,10 @@ RunFn SetupInfo(CLI::App& cmd) {
             std::printf("  layout          full (version %d): hsh.c00..c%02d.{R,G,B} in %s\n", h.version, h.Terms() - 1,
                         h.float_coefficients ? "float" : "half");
         }
-        std::printf("  layers          %s R,G,B preview; N.{X,Y,Z}; albedo.{R,G,B}; coefficients%s; %.2f bytes per pixel\n",
+        std::printf("  layers          %s R,G,B preview; N.{X,Y,Z}; albedo.{R,G,B}; coefficients%s%s; %.2f bytes per pixel\n",
                     h.version >= 2 ? "one part each:" : "one part:",
                     h.has_height ? (h.height_units == "mm" ? "; height Z (mm)" : "; height Z (px)") : "",
-                    ec ? 0.0 : bytes / (double(h.width) * h.height));
+                    h.has_confidence ? "; the normals' confidence C" : "", ec ? 0.0 : bytes / (double(h.width) * h.height));
         if (h.overview_level > 0) {
             const int L = h.overview_level;
             std::printf("  overview        level %d: %d x %d, the model's 2^%d-block means (what screenlit view shows "
@@ -75,7 +75,11 @@ RunFn SetupInfo(CLI::App& cmd) {
             std::printf("  cast shadows    horizon H00..H%02d (%d azimuths) on a %d x %d grid, visibility ramp %g deg\n",
                         h.horizon_azimuths - 1, h.horizon_azimuths, int((int64_t(h.width) + (1 << G) - 1) >> G),
                         int((int64_t(h.height) + (1 << G) - 1) >> G), h.shadow_softness_deg);
+        } else if (h.cast_shadows.empty()) {
+            std::printf("  cast shadows    none\n");
         }
+        if (!h.cast_shadows.empty())
+            std::printf("  %s%s\n", h.horizon_azimuths > 0 ? "                " : "cast shadows    ", h.cast_shadows.c_str());
         if (h.pixel_mm > 0.0)
             std::printf("  pixel size      %.4g mm on the object\n", h.pixel_mm);
         std::printf("  sampled lights  %zu, zenith %.1f-%.1f deg\n", h.light_directions.size(), zmin, zmax);

@@ -22,7 +22,8 @@ namespace {
 
 struct ShapeArgs {
     std::string store;
-    std::string input, output, method = "poisson", mask = "auto", units = "auto", level = "none", mesh, preview;
+    std::string input, output, method = "poisson", mask = "auto", units = "auto", level = "none", mesh, preview,
+        background = "plane";
     size_t max_triangles = 2000000;
     int passes = ShapeOptions{}.reweightings;
     double pixel_mm = 0.0;
@@ -33,7 +34,12 @@ struct ShapeArgs {
 // tinted by height, sRGB 8-bit; slopes exaggerated so that the steepest tenth reach about 25°
 // (at most 10×: a 4 mm coin over 80 mm reads as flat otherwise). Returns the exaggeration.
 double WritePreview(const std::string& path, const std::vector<float>& z, int W, int H, const std::vector<uint8_t>& mask) {
-    std::vector<float> v(z);
+    std::vector<float> v;
+    for (float h : z)
+        if (std::isfinite(h))
+            v.push_back(h);
+    if (v.empty())
+        v.push_back(0.0f);
     std::sort(v.begin(), v.end());
     const float lo = v[v.size() / 100], hi = v[v.size() - 1 - v.size() / 100];
     auto slopes = [&](int x, int y, float& dzdx, float& dzdr) {
@@ -62,7 +68,7 @@ double WritePreview(const std::string& path, const std::vector<float>& z, int W,
             const double shade = std::max(0.0, (nx * lx + ny * ly + lz) / nn);
             const double t = hi > lo ? std::clamp((z[i] - lo) / (hi - lo), 0.0f, 1.0f) : 0.5;
             const double tint[3] = {0.35 + 0.65 * t, 0.55 + 0.25 * t, 1.0 - 0.6 * t};
-            const bool in = mask.empty() || mask[i];
+            const bool in = (mask.empty() || mask[i]) && std::isfinite(z[i]);
             for (int c = 0; c < 3; ++c)
                 img.at(x, y, c) = float(in ? (0.15 + 0.85 * shade) * tint[c] : 0.3 * shade);
         }
@@ -123,27 +129,24 @@ int RunShape(const ShapeArgs& a) {
     if (h.format != "rexr")
         std::printf("note: %s stores no normals: they are derived from its %s model (a least-squares Lambertian fit of it over 37 light directions)\n",
                     a.input.c_str(), h.basis.c_str());
-    ShapeOptions opt;
-    opt.method = method;
-    opt.reweightings = a.passes;
-    ShapeReport rep;
-    std::vector<float> z;
-    {
-        ProgressBar bar("shape");
-        opt.progress = bar.Fn();
-        z = IntegrateNormals(f, opt, &rep);
+    // The normals' confidence (fits since December 2026): it weights the integration and finds the object.
+    std::vector<float> confidence;
+    if (h.has_confidence) {
+        confidence.resize(n);
+        RexrBand band;
+        for (int y0 = 0; y0 < H; y0 += 64) {
+            const int rows = std::min(64, H - y0);
+            source->ReadBand(y0, rows, band, kPartConfidence);
+            std::copy(band.confidence.begin(), band.confidence.end(), confidence.begin() + ptrdiff_t(size_t(y0) * W));
+        }
     }
-    f.n = {};
-    const std::vector<float> albedo = read_planes(kPartAlbedo);
-    if (rep.capped_fraction > 0.5)
-        throw Error(a.input + ": " + std::to_string(int(std::lround(100 * rep.capped_fraction))) +
-                    " % of the normals are missing, NaN or grazing: no height map worth writing");
-    // The background: pixels outside the object.
+    // The object: only its pixels are integrated (each part on its own, the natural boundary at
+    // its edge); the background is the plane they stand on.
     std::vector<uint8_t> mask;
     std::string note;
-    if (a.mask == "auto") {
-        mask = AutoMask(f, albedo, z, &note);
-    } else if (a.mask != "none") {
+    if (a.mask == "auto" && !confidence.empty()) {
+        mask = ConfidenceMask(confidence, W, H, &note);
+    } else if (a.mask != "auto" && a.mask != "none") {
         const Image m = ReadImage(a.mask);
         if (m.width != W || m.height != H)
             throw Error(a.mask + ": the mask is " + std::to_string(m.width) + "x" + std::to_string(m.height) + ", " +
@@ -158,16 +161,53 @@ int RunShape(const ShapeArgs& a) {
         if (on == n)
             mask.clear();
     }
+    ShapeOptions opt;
+    opt.method = method;
+    opt.reweightings = a.passes;
+    opt.confidence = confidence;
+    opt.background = a.background == "nan" ? std::nanf("") : 0.0f;
+    ShapeReport rep;
+    std::vector<float> z;
+    // `object`: the object's pixels for the zero, the mesh and the preview; the solve is constrained
+    // to it unless the fit trusts every normal (then the table is integrated with the object).
+    std::vector<uint8_t> object = mask;
+    {
+        ProgressBar bar("shape");
+        opt.progress = bar.Fn();
+        const bool find_object = a.mask == "auto" && mask.empty();
+        if (find_object && confidence.empty()) {
+            // A file without a confidence (older fits, .rti, .ptm): the object from its albedo and
+            // the height of a first integration against the image's border, then integrated alone.
+            const std::vector<float> albedo = read_planes(kPartAlbedo);
+            const std::vector<float> z0 = IntegrateNormals(f, ShapeOptions(), &rep);
+            mask = object = AutoMask(f, albedo, z0, &note);
+        }
+        opt.mask = mask;
+        z = IntegrateNormals(f, opt, &rep);
+        if (find_object && !confidence.empty()) {
+            // Every normal trusted (a coin on a matte table): the whole image integrated, the
+            // object found from its albedo and height against the border, for the zero alone.
+            const std::string trusted = note;
+            object = AutoMask(f, read_planes(kPartAlbedo), z, &note);
+            note = trusted + "\n" + note;
+        }
+    }
+    f.n = {};
+    const std::vector<float> albedo = read_planes(kPartAlbedo);
+    if (rep.capped_fraction > 0.5)
+        throw Error(a.input + ": " + std::to_string(int(std::lround(100 * rep.capped_fraction))) +
+                    " % of the normals are missing, NaN or grazing: no height map worth writing");
     std::vector<uint8_t> background;
-    if (!mask.empty()) {
+    if (mask.empty() && !object.empty()) {
         background.resize(n);
         for (size_t i = 0; i < n; ++i)
-            background[i] = !mask[i];
+            background[i] = !object[i];
     }
-    if (a.level == "plane")
-        SubtractPlane(z, W, H, background);
-    // Zero: the background's median (the table), or the mean without a background.
-    {
+    // Levelling and the zero where the background was integrated (no constraining mask): the plane
+    // fitted to it, and its median. With a mask the background is the plane (0) already.
+    if (mask.empty()) {
+        if (a.level == "plane")
+            SubtractPlane(z, W, H, background);
         std::vector<float> bz;
         for (size_t i = 0; i < n; i += std::max<size_t>(1, n / 1000000))
             if (background.empty() || background[i])
@@ -185,22 +225,33 @@ int RunShape(const ShapeArgs& a) {
     std::snprintf(pmm, sizeof pmm, "%.9g", pixel_mm);
     std::vector<std::pair<std::string, std::string>> attrs = {
         {"screenlit:heightUnits", units}, {"screenlit:shapeMethod", ShapeMethodName(method)},
-        {"screenlit:shapeSource", a.input}, {"screenlit:heightZero", background.empty() ? "mean" : "background median"}};
+        {"screenlit:shapeSource", a.input},
+        {"screenlit:heightZero", !mask.empty() ? "each object's boundary (median); the background its plane"
+                                 : background.empty() ? "mean" : "background median"}};
     if (pixel_mm > 0.0)
         attrs.push_back({"screenlit:pixelSizeMm", pmm});
     WriteImage(a.output, out, PixelType::Float, a.force, {"Z"}, attrs);
-    const auto mm = std::minmax_element(out.pixels.begin(), out.pixels.end());
+    float lo = 0.0f, hi = 0.0f;
+    bool any = false;
+    for (float v : out.pixels)
+        if (std::isfinite(v)) {
+            lo = any ? std::min(lo, v) : v;
+            hi = any ? std::max(hi, v) : v;
+            any = true;
+        }
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!note.empty())
         std::printf("%s\n", note.c_str());
     std::printf("%s: %dx%d, %s, height %.4g to %.4g %s; slope residual %.3g px/px", a.output.c_str(), W, H,
-                ShapeMethodName(method), *mm.first, *mm.second, units.c_str(), rep.rms_residual);
+                ShapeMethodName(method), lo, hi, units.c_str(), rep.rms_residual);
     if (method == ShapeMethod::Robust)
         std::printf(", %d passes, %d CG steps, %.2f %% of edges torn", rep.passes, rep.cg_steps,
                     100.0 * rep.torn_fraction);
+    else if (rep.cg_steps > 0)
+        std::printf(", %d CG steps", rep.cg_steps);
     std::printf("; %.2f %% of normals grazing or missing; %.1f s\n", 100.0 * rep.capped_fraction, secs);
     if (!a.preview.empty()) {
-        const double ex = WritePreview(a.preview, z, W, H, mask);
+        const double ex = WritePreview(a.preview, z, W, H, object);
         std::printf("wrote %s (shaded relief, slopes exaggerated %.1fx)\n", a.preview.c_str(), ex);
     }
     if (!a.store.empty()) {
@@ -208,7 +259,7 @@ int RunShape(const ShapeArgs& a) {
         std::printf("wrote %s (%s with its height layer Z, %s)\n", a.store.c_str(), a.input.c_str(), units.c_str());
     }
     if (!a.mesh.empty()) {
-        const size_t tris = WriteHeightMesh(a.mesh, z, W, H, scale, albedo, mask, a.max_triangles, a.force);
+        const size_t tris = WriteHeightMesh(a.mesh, z, W, H, scale, albedo, object, a.max_triangles, a.force);
         std::printf("wrote %s (%zu triangles, %s)\n", a.mesh.c_str(), tris, units.c_str());
     }
     return 0;
@@ -226,8 +277,12 @@ RunFn SetupShape(CLI::App& cmd) {
         ->check(CLI::IsMember({"poisson", "robust"}))->capture_default_str();
     cmd.add_option("--passes", a->passes, "robust: reweighting passes (each a conjugate-gradient solve)")
         ->check(CLI::Range(1, 1000))->capture_default_str();
-    cmd.add_option("--mask", a->mask, "the object: auto (from albedo and height against the border), none, or an image "
-                                      "(values above 0.5 = object)")->capture_default_str();
+    cmd.add_option("--mask", a->mask,
+                   "the object, integrated alone: auto (where the fit trusts the normals; files without a confidence: "
+                   "from albedo and height against the border), none (every pixel), or an image (values above 0.5 = object)")
+        ->capture_default_str();
+    cmd.add_option("--background", a->background, "the height outside the mask: plane (0, the plane the object stands on) or nan")
+        ->check(CLI::IsMember({"plane", "nan"}))->capture_default_str();
     cmd.add_option("--units", a->units, "auto (mm when the capture knows its pixel size), mm or px")
         ->check(CLI::IsMember({"auto", "mm", "px"}))->capture_default_str();
     cmd.add_option("--pixel-mm", a->pixel_mm, "the size of a pixel on the object (mm), overriding the file's")

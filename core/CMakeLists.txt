@@ -3,6 +3,7 @@ add_library(screenlit_core STATIC
   src/adapt.cpp
   src/batch.cpp
   src/capture_config.cpp
+  src/cast_shadows.cpp
   src/convert.cpp
   src/evaluate.cpp
   src/fit.cpp
@@ -41,6 +42,7 @@ add_library(screenlit_core STATIC
   src/sphere_lights.cpp
   src/calibrate.cpp
   src/staged_output.cpp
+  src/normal_integration.cpp
   src/shape.cpp
   src/study.cpp
 )

@@ -108,7 +108,8 @@ if CASE == "kill":
                 bad += 1
                 print("  kill %d at %.3f s: the final .rexr is not the whole file" % (k, delay))
             os.remove(out)
-        # Each run removes what the killed one before it left: at most one temporary here.
+        # Each run removes what the killed one before it left: at most two temporaries here (a
+        # fit with cast shadows writes its model first, then the file again with its horizon).
         now = [f for f in os.listdir(out_dir) if f.startswith(".k.tmp-") and f.endswith(".rexr")]
         most = max(most, len(now))
         if now:
@@ -124,7 +125,7 @@ if CASE == "kill":
           "%d a hidden temporary (%d of them a readable EXR; at most %d at a time), %d corrupt" %
           (1.15 * T, finals, temps, complete_temps, most, bad))
     check(bad == 0, "100 SIGKILLs during fit: 0 corrupt or unexpected outputs")
-    check(temps > 0 and most <= 1, "kills left temporaries (the test reached the writes), each removed by the next run")
+    check(temps > 0 and most <= 2, "kills left temporaries (the test reached the writes), each removed by the next run")
     r = run(["fit", capture, "-o", out, "--order", "3"])
     check(r.returncode == 0 and r.stderr.count("left by an interrupted run") == len(left),
           "the next run removes the %d temporaries and says so" % len(left))

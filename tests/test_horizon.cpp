@@ -174,7 +174,8 @@ TEST_CASE("horizon: a fit's cast shadows beyond the cone against the simulator's
 namespace {
 
 // A .rexr of a smooth bump (z = A·exp(−r²/2s²), in pixels) on a flat table, order 1, full layout:
-// its normals are the bump's exactly; the writer derives the horizon part from them.
+// its normals are the bump's exactly, its horizon part the HorizonMap of the bump's height on the
+// horizon grid (the height in grid pixels at the grid pixels' centres), handed to the writer.
 void WriteBump(const std::string& path, int W, int H, double A, double s, int azimuths) {
     RexrHeader h;
     h.width = W;
@@ -185,6 +186,18 @@ void WriteBump(const std::string& path, int W, int H, double A, double s, int az
     h.sampled_cone_deg = 20;
     h.horizon_azimuths = azimuths;
     RexrWriter w(path, h, true);
+    {
+        const int L = RexrHorizonLevel(W, H), B = 1 << L, gw = (W + B - 1) / B, gh = (H + B - 1) / B;
+        std::vector<float> z(size_t(gw) * gh);
+        for (int gy = 0; gy < gh; ++gy)
+            for (int gx = 0; gx < gw; ++gx) {
+                const double dx = B * (gx + 0.5) - 0.5 - 0.5 * W, dy = B * (gy + 0.5) - 0.5 - 0.5 * H;
+                z[size_t(gy) * gw + gx] = float(A * std::exp(-(dx * dx + dy * dy) / (2 * s * s)) / B);
+            }
+        std::vector<uint8_t> codes(z.size() * size_t(azimuths));
+        HorizonMap(z.data(), gw, gh, azimuths, kHorizonTolerancePx, codes.data());
+        w.SetCastShadows(std::move(codes), "stored: a test's bump");
+    }
     RexrBand b;
     const int rows = 64;
     for (int y0 = 0; y0 < H; y0 += rows) {
@@ -233,8 +246,8 @@ TEST_CASE("horizon: a fit-sized file stores its horizon as a grid, read back at 
     RexrBand b;
     small.ReadBand(0, H, b, kPartHorizon);
     REQUIRE(b.azimuths == 16);
-    // The normals were stored as half and Poisson recovers the bump up to a constant (its mean):
-    // within a degree of the formula's horizon.
+    // Within a degree of the formula's horizon (the stored elevations are multiples of 0.5°, the
+    // digital line's points are whole pixels).
     for (int x : {W / 2 - 60, W / 2 - 40, W / 2 - 100})
         CHECK(b.horizon[size_t(H / 2) * W + x] == Approx(BumpHorizon(W, H, 30.0, 25.0, x, H / 2, 0.5)).margin(1.0));
     CHECK(b.horizon[size_t(H / 2) * W + W / 2 + 60] == Approx(0.0).margin(0.5));  // nothing rises beyond, towards +x

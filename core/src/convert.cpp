@@ -208,14 +208,24 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
         rep.layout = opt.layout;
         // One band of the target model: coefficients, normal, albedo (and preview).
         RexrBand sb;
-        // A height layer (screenlit shape --store) goes along unchanged.
+        // A height layer (screenlit shape --store) goes along unchanged; so do the normals'
+        // confidence and the cast shadows where the normals are kept.
         dst.has_height = src.has_height;
-        const unsigned height_part = src.has_height ? kPartHeight : 0u;
+        dst.has_confidence = keep_lambert && src.has_confidence;
+        std::vector<uint8_t> shadow_codes;
+        const bool shadows = keep_lambert ? CopyCastShadows(*reader, dst, shadow_codes) : false;
+        if (!keep_lambert) {
+            dst.horizon_azimuths = 0;
+            dst.cast_shadows.clear();
+        }
+        const unsigned extra = (src.has_height ? kPartHeight : 0u) | (dst.has_confidence ? kPartConfidence : 0u);
         auto target_band = [&](int y0, int rows, RexrBand& tb, int components, double* err) {
-            reader->ReadBand(y0, rows, sb, kPartAll | height_part);
-            tb.Resize(y0, rows, src.width, dst.Terms(), components, kPartAll | kPartPlanes | height_part);
+            reader->ReadBand(y0, rows, sb, kPartAll | extra);
+            tb.Resize(y0, rows, src.width, dst.Terms(), components, kPartAll | kPartPlanes | extra);
             if (src.has_height)
                 tb.height = sb.height;
+            if (dst.has_confidence)
+                tb.confidence = sb.confidence;
             map.Map(sb, tb.coeff, err);
             if (keep_lambert) {
                 tb.normal = sb.normal;
@@ -262,6 +272,8 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
             rep.components = K;
         }
         RexrWriter writer(out, dst, opt.force);
+        if (shadows)
+            writer.SetCastShadows(std::move(shadow_codes), dst.cast_shadows);
         RexrBand tb;
         double added = 0.0;
         for (int y0 = 0; y0 < src.height; y0 += 64) {

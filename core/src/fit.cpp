@@ -18,6 +18,7 @@
 #include <future>
 #include <numeric>
 
+#include "cast_shadows.h"
 #include "compact_basis.h"
 #include "fit_plan.h"
 #include "height_grid.h"
@@ -333,6 +334,11 @@ CompactChoice BuildCompactLayout(const RexrHeader& hdr, const ModelSample& s, co
 
 // ---- 6. the band pipeline -------------------------------------------------------------------------
 
+// The band parts a fit writes: the model, normal, albedo, preview and confidence.
+unsigned FitParts(bool compact) {
+    return (compact ? kPartPlanes | kPartNormal | kPartAlbedo | kPartPreview : kPartAll) | kPartConfidence;
+}
+
 struct BandFitter {
     const RexrHeader& hdr;
     const LightField& field;
@@ -342,14 +348,26 @@ struct BandFitter {
     int W, T, span;
     double mu;
     std::vector<double> bdef;   // the HSH basis at the default light (the full layout's preview)
+    ShadowCheckPlan check;      // where the cast shadows' check samples the photos
 
     // Fits rows [y0, y0 + rows) of `samples` (a band of every photo) into `band`; each row's
     // squared residuals into sq[0..rows) (summed later in row order, so that the statistics do
-    // not depend on the bands, the threads or the tiles).
-    void Fit(const std::vector<float>& samples, int y0, int rows, RexrBand& band, RowSq* sq) const {
+    // not depend on the bands, the threads or the tiles); the check's samples of those rows into
+    // `shadow`, row by row.
+    void Fit(const std::vector<float>& samples, int y0, int rows, RexrBand& band, RowSq* sq,
+             std::vector<ShadowSample>& shadow) const {
         const bool compact = enc != nullptr;
         const int K = compact ? enc->model.components : 0;
-        band.Resize(y0, rows, W, T, K, compact ? kPartPlanes | kPartNormal | kPartAlbedo | kPartPreview : kPartAll);
+        band.Resize(y0, rows, W, T, K, FitParts(compact));
+        // The check's rows of this band, and where each one's samples go.
+        const size_t nlights = check.lights.size(), per_row = size_t(check.PerRow(W));
+        std::vector<size_t> first(size_t(rows), 0);
+        size_t checked = 0;
+        for (int r = 0; r < rows; ++r) {
+            first[size_t(r)] = checked;
+            checked += check.Row(y0 + r) ? 1 : 0;
+        }
+        shadow.assign(checked * per_row * nlights, ShadowSample());
         const size_t px = size_t(W) * rows, cols = px * 3;
         Eigen::Map<const RowMatrixF> M(samples.data(), Eigen::Index(N), Eigen::Index(cols));
         ParallelFor(0, rows, [&](int64_t r) {
@@ -398,6 +416,8 @@ struct BandFitter {
                     const Eigen::Vector3f n(float(lp.normal.x), float(lp.normal.y), float(lp.normal.z));
                     for (int a = 0; a < 3; ++a)  // as the file holds it (FinishCompactBand is told so)
                         band.normal[size_t(a) * px + p] = compact ? QuantizeToStep(n(a), enc->model.normal_step) : n(a);
+                    // The confidence as the file holds it: steps of 1/256.
+                    band.confidence[p] = std::round(NormalConfidence(lp.sigma_deg) * 256.0f) / 256.0f;
                     if (mu > 0.0 && (!compact || measure)) {  // the penalty pulls towards the pixel's lobe
                         const Eigen::VectorXf g = bp.QG * n;
                         for (int c = 0; c < 3; ++c)
@@ -440,6 +460,28 @@ struct BandFitter {
                     for (int c = 0; c < 3; ++c)
                         chis[size_t(xx) * 3 + c] = chi[c];
                 }
+                if (check.Row(y0 + int(r)))
+                    for (int xx = 0; xx < sw; ++xx) {
+                        const int x = xs + xx;
+                        if (x % check.stride != 0)
+                            continue;
+                        // The photo at the check's lights and Lambert without shadows, from the
+                        // normal and albedo as the file holds them (what relit will use).
+                        const size_t p = size_t(r) * W + size_t(x);
+                        const Vec3 nn(band.normal[p], band.normal[px + p], band.normal[2 * px + p]);
+                        const double rho = (double(band.albedo[p]) + band.albedo[px + p] + band.albedo[2 * px + p]) / 3.0;
+                        ShadowSample* out = &shadow[((first[size_t(r)] * per_row) + size_t(x / check.stride)) * nlights];
+                        for (size_t m = 0; m < nlights; ++m) {
+                            const size_t i = size_t(check.lights[m]);
+                            const float* v = &blk[(size_t(xx) * N + i) * 3];
+                            out[m].photo = (v[0] + v[1] + v[2]) / 3.0f;
+                            out[m].lambert = float(rho * std::max(0.0, Dot(nn, lights[i])));
+                            const Vec3 d = Normalize(lights[i]);
+                            out[m].dir[0] = float(d.x);
+                            out[m].dir[1] = float(d.y);
+                            out[m].dir[2] = float(d.z);
+                        }
+                    }
                 if (!measure)
                     continue;
                 R.noalias() = bp.A * C;
@@ -477,12 +519,13 @@ struct BandFitter {
 // decoded and band k-1 is handed to `sink` (converted and compressed into the file, or into a
 // tile part) — two sample buffers, two output bands. bufs[0] holds the band at ya. Each row's
 // squared residuals go to sq[y − ya].
-using BandSink = std::function<void(const RexrBand& band, const RowSq* sq)>;
+using BandSink = std::function<void(const RexrBand& band, const RowSq* sq, const std::vector<ShadowSample>& shadow)>;
 
 void FitBands(FitInputs& in, const BandFitter& fitter, SampleBuf bufs[2], int ya, int yb, std::vector<RowSq>& sq,
               const BandSink& sink, const ProgressFn& progress) {
     sq.assign(size_t(yb - ya), RowSq{});
     RexrBand bands[2];
+    std::vector<ShadowSample> shadow[2];
     std::future<void> reading, writing;
     size_t done_rows = 0;
     int k = 0;
@@ -497,11 +540,13 @@ void FitBands(FitInputs& in, const BandFitter& fitter, SampleBuf bufs[2], int ya
             reading = std::async(std::launch::async, [&in, &nb, y1, rows1] { in.ReadBand(nb, y1, rows1); });
         }
         RexrBand& band = bands[k % 2];
+        std::vector<ShadowSample>& band_shadow = shadow[k % 2];
         RowSq* band_sq = &sq[size_t(y0 - ya)];
-        fitter.Fit(samples, y0, rows, band, band_sq);
+        fitter.Fit(samples, y0, rows, band, band_sq, band_shadow);
         if (writing.valid())
             writing.get();
-        writing = std::async(std::launch::async, [&sink, &band, band_sq] { sink(band, band_sq); });
+        writing = std::async(std::launch::async,
+                             [&sink, &band, band_sq, &band_shadow] { sink(band, band_sq, band_shadow); });
         done_rows += size_t(rows);
         if (progress)
             progress(done_rows, size_t(yb - ya));
@@ -515,7 +560,7 @@ void FitBands(FitInputs& in, const BandFitter& fitter, SampleBuf bufs[2], int ya
 void CopyRows(const RexrBand& src, int from, RexrBand& dst, int to, int n) {
     const size_t W = size_t(src.width);
     for (auto [s, d] : {std::pair{&src.coeff, &dst.coeff}, {&src.planes, &dst.planes}, {&src.normal, &dst.normal},
-                        {&src.albedo, &dst.albedo}, {&src.preview, &dst.preview}}) {
+                        {&src.albedo, &dst.albedo}, {&src.preview, &dst.preview}, {&src.confidence, &dst.confidence}}) {
         if (s->empty())
             continue;
         const size_t planes = s->size() / (size_t(src.rows) * W);
@@ -556,6 +601,7 @@ RexrHeader MakeHeader(const FitInputs& in, const ModelChoice& choice, const FitO
     hdr.sampled_hull = SphericalHull(in.dirs);
     hdr.blend_width_deg = opt.blend_width_deg;
     hdr.horizon_azimuths = opt.shadows ? kHorizonAzimuths : 0;
+    hdr.has_confidence = true;
     hdr.shadow_softness_deg = kShadowSoftnessDeg;
     hdr.regularization = choice.lambda;
     hdr.lambert_prior = choice.mu;
@@ -652,7 +698,7 @@ struct BandEngine {
         const int W = p.hdr.width;
         fitter.reset(new BandFitter{p.hdr, field, np, p.compact ? &p.encoder : nullptr, p.photos, W,
                                     HshTerms(choice.order), field.NearField() ? std::max(1, (W + 63) / 64) : std::min(W, 256),
-                                    choice.mu, {}});
+                                    choice.mu, {}, MakeShadowCheckPlan(p.hdr)});
         fitter->bdef.resize(size_t(fitter->T));
         HshBasis(choice.order, p.hdr.default_light, fitter->bdef.data());
     }
@@ -679,6 +725,18 @@ void FillReport(const FitPlan& p, FitReport& rep) {
     }
 }
 
+// The cast shadows of the bands gathered, handed to the writer, and said in the report.
+void FinishShadows(CastShadowBuilder* shadows, RexrWriter& writer, FitReport& rep) {
+    if (!shadows) {
+        rep.cast_shadows = "none: not asked for (--no-shadows)";
+        return;
+    }
+    CastShadows cs = shadows->Finish();
+    rep.cast_shadows = cs.note;
+    rep.shadows_stored = !cs.codes.empty();
+    writer.SetCastShadows(std::move(cs.codes), cs.note);
+}
+
 void CheckPlanFits(const FitPlan& p, const FitInputs& in, const FitOptions& opt, const std::string& plan_path) {
     if (p.key != FitPlanKey(in.set, opt, in.W, in.H, in.stack.EncodingName(0)))
         throw Error(plan_path + ": made for another capture or other options than " + in.set.source +
@@ -698,12 +756,21 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     FitReport rep;
     FillReport(plan, rep);
     const BandEngine engine(set, plan);
-    // 6. The bands.
+    // 6. The bands, and the cast shadows from them.
     RexrWriter writer(out, plan.hdr, opt.force);
+    std::unique_ptr<CastShadowBuilder> shadows;
+    if (plan.hdr.horizon_azimuths > 0)
+        shadows = std::make_unique<CastShadowBuilder>(plan.hdr);
     std::vector<RowSq> sq;
-    FitBands(in, *engine.fitter, bufs, 0, in.H, sq, [&writer](const RexrBand& b, const RowSq*) { writer.WriteBand(b); },
+    FitBands(in, *engine.fitter, bufs, 0, in.H, sq,
+             [&writer, &shadows](const RexrBand& b, const RowSq*, const std::vector<ShadowSample>& s) {
+                 writer.WriteBand(b);
+                 if (shadows)
+                     shadows->AddBand(b, s);
+             },
              progress);
     AddRowStats(sq, in.N, in.W, in.H, rep);
+    FinishShadows(shadows.get(), writer, rep);
     writer.SetFitRmse(rep.rmse);
     writer.SetCompactRmse(rep.compact_rmse_added);
     writer.Finish();
@@ -792,7 +859,8 @@ bool FitTileStage(const LightSet& set, const FitOptions& opt, const std::string&
     in.ReadBand(bufs[0], y0, std::min(in.band_rows, y1 - y0));
     TilePartWriter writer(part, id, plan.hdr, y0, y1);
     std::vector<RowSq> sq;
-    FitBands(in, *engine.fitter, bufs, y0, y1, sq, [&writer](const RexrBand& b, const RowSq* r) { writer.Write(b, r); },
+    FitBands(in, *engine.fitter, bufs, y0, y1, sq,
+             [&writer](const RexrBand& b, const RowSq* r, const std::vector<ShadowSample>& s) { writer.Write(b, r, s); },
              progress);
     writer.Finish();
     return true;
@@ -821,10 +889,17 @@ FitReport FitAssembleStage(const std::string& plan_path, const std::vector<std::
         throw Error(out + ": the tile parts end at row " + std::to_string(next) + " of " + std::to_string(H));
     // The parts' bands regrouped into the single fit's bands (plan.band_rows from row 0).
     RexrWriter writer(out, plan.hdr, force);
+    std::unique_ptr<CastShadowBuilder> shadows;
+    if (plan.hdr.horizon_azimuths > 0)
+        shadows = std::make_unique<CastShadowBuilder>(plan.hdr);
+    const ShadowCheckPlan check = MakeShadowCheckPlan(plan.hdr);
+    const size_t per_check_row = size_t(check.PerRow(plan.hdr.width)) * check.lights.size();
     std::vector<RowSq> sq, band_sq;
+    std::vector<ShadowSample> samples, band_samples, out_samples;  // the check's, in row order
+    size_t taken_samples = 0;
     RexrBand in_band, out_band;
     const bool compact = plan.compact;
-    const unsigned parts_mask = compact ? kPartPlanes | kPartNormal | kPartAlbedo | kPartPreview : kPartAll;
+    const unsigned parts_mask = FitParts(compact);
     const int K = compact ? plan.hdr.compact.components : 0, T = plan.hdr.Terms(), W = plan.hdr.width;
     int filled = 0;
     auto start_band = [&](int y0) {
@@ -833,8 +908,9 @@ FitReport FitAssembleStage(const std::string& plan_path, const std::vector<std::
     };
     start_band(0);
     for (auto& r : readers)
-        while (r->Next(in_band, band_sq)) {
+        while (r->Next(in_band, band_sq, band_samples)) {
             sq.insert(sq.end(), band_sq.begin(), band_sq.end());
+            samples.insert(samples.end(), band_samples.begin(), band_samples.end());
             for (int taken = 0; taken < in_band.rows;) {
                 const int n = std::min(in_band.rows - taken, out_band.rows - filled);
                 CopyRows(in_band, taken, out_band, filled, n);
@@ -842,6 +918,16 @@ FitReport FitAssembleStage(const std::string& plan_path, const std::vector<std::
                 filled += n;
                 if (filled == out_band.rows) {
                     writer.WriteBand(out_band);
+                    if (shadows) {
+                        size_t rows_checked = 0;
+                        for (int y = out_band.y0; y < out_band.y0 + out_band.rows; ++y)
+                            rows_checked += check.Row(y) ? 1 : 0;
+                        const size_t count = rows_checked * per_check_row;
+                        out_samples.assign(samples.begin() + ptrdiff_t(taken_samples),
+                                           samples.begin() + ptrdiff_t(taken_samples + count));
+                        taken_samples += count;
+                        shadows->AddBand(out_band, out_samples);
+                    }
                     if (progress)
                         progress(size_t(out_band.y0 + out_band.rows), size_t(H));
                     if (out_band.y0 + out_band.rows < H)
@@ -850,6 +936,7 @@ FitReport FitAssembleStage(const std::string& plan_path, const std::vector<std::
             }
         }
     AddRowStats(sq, plan.photos, plan.hdr.width, H, rep);
+    FinishShadows(shadows.get(), writer, rep);
     writer.SetFitRmse(rep.rmse);
     writer.SetCompactRmse(rep.compact_rmse_added);
     writer.Finish();

@@ -21,8 +21,8 @@ namespace {
 
 using nlohmann::json;
 
-constexpr int kPlanVersion = 2;  // 2: horizonAzimuths, shadowSoftnessDeg
-constexpr char kPartMagic[8] = {'S', 'L', 'T', 'I', 'L', 'E', '0', '1'};
+constexpr int kPlanVersion = 3;  // 2: horizonAzimuths, shadowSoftnessDeg; 3: the confidence part, the check
+constexpr char kPartMagic[8] = {'S', 'L', 'T', 'I', 'L', 'E', '0', '2'};  // 02: confidence, check samples
 
 json Vecs(const std::vector<Vec3>& v) {
     json a = json::array();
@@ -160,6 +160,7 @@ FitPlan ReadFitPlan(const std::string& path) {
     h.blend_width_deg = r.At("blendWidthDeg").Number(0.0, 90.0);
     h.horizon_azimuths = r.At("horizonAzimuths").Int(0, 64);
     h.shadow_softness_deg = r.At("shadowSoftnessDeg").Number(0.1, 45.0);
+    h.has_confidence = true;  // every fit writes one
     h.default_light = r.At("defaultLight").Vector3();
     p.lambda = h.regularization = r.At("lambda").Number(0.0, 1e12);
     p.mu = h.lambert_prior = r.At("mu").Number(0.0, 1e12);
@@ -218,8 +219,17 @@ uint64_t FitPlanId(const std::string& path) {
 
 namespace {
 
+// A band's floats: the model, normal, albedo, preview and confidence.
 size_t BandFloats(const RexrHeader& h, size_t px) {
-    return px * ((h.Compact() ? size_t(h.compact.components) : size_t(h.Terms()) * 3) + 9);
+    return px * ((h.Compact() ? size_t(h.compact.components) : size_t(h.Terms()) * 3) + 10);
+}
+
+// The cast shadows' check samples of rows [y0, y0 + rows).
+size_t BandSamples(const ShadowCheckPlan& check, int width, int y0, int rows) {
+    size_t checked = 0;
+    for (int y = y0; y < y0 + rows; ++y)
+        checked += check.Row(y) ? 1 : 0;
+    return checked * size_t(check.PerRow(width)) * check.lights.size();
 }
 
 template <class T>
@@ -235,7 +245,7 @@ void PutFloats(std::ofstream& o, const std::vector<float>& v) {
 
 TilePartWriter::TilePartWriter(const std::string& path, uint64_t plan_id, const RexrHeader& hdr, int y0, int y1)
     : m_path(path), m_staged(path, true), m_out(m_staged.Path(), std::ios::binary), m_next(y0), m_end(y1),
-      m_compact(hdr.Compact()) {
+      m_compact(hdr.Compact()), m_check(MakeShadowCheckPlan(hdr)) {
     if (!m_out)
         throw Error(path + ": cannot write");
     m_out.write(kPartMagic, 8);
@@ -244,8 +254,9 @@ TilePartWriter::TilePartWriter(const std::string& path, uint64_t plan_id, const 
     Put(m_out, plan_id);
 }
 
-void TilePartWriter::Write(const RexrBand& b, const RowSq* rows) {
-    if (b.y0 != m_next || b.y0 + b.rows > m_end)
+void TilePartWriter::Write(const RexrBand& b, const RowSq* rows, const std::vector<ShadowSample>& samples) {
+    if (b.y0 != m_next || b.y0 + b.rows > m_end || b.confidence.size() != b.Pixels() ||
+        samples.size() != BandSamples(m_check, b.width, b.y0, b.rows))
         throw Error(m_path + ": internal error: bands out of order");
     Put(m_out, int32_t(b.y0));
     Put(m_out, int32_t(b.rows));
@@ -254,6 +265,9 @@ void TilePartWriter::Write(const RexrBand& b, const RowSq* rows) {
     PutFloats(m_out, b.normal);
     PutFloats(m_out, b.albedo);
     PutFloats(m_out, b.preview);
+    PutFloats(m_out, b.confidence);
+    static_assert(sizeof(ShadowSample) == 5 * sizeof(float), "a check sample is five floats");
+    m_out.write(reinterpret_cast<const char*>(samples.data()), std::streamsize(samples.size() * sizeof(ShadowSample)));
     m_next += b.rows;
 }
 
@@ -267,7 +281,7 @@ void TilePartWriter::Finish() {
 }
 
 TilePartReader::TilePartReader(const std::string& path, uint64_t plan_id, const RexrHeader& hdr)
-    : m_path(path), m_in(path, std::ios::binary), m_hdr(hdr) {
+    : m_path(path), m_in(path, std::ios::binary), m_hdr(hdr), m_check(MakeShadowCheckPlan(hdr)) {
     if (!m_in)
         throw Error(path + ": cannot open file");
     std::error_code ec;
@@ -290,7 +304,7 @@ TilePartReader::TilePartReader(const std::string& path, uint64_t plan_id, const 
     m_pos = 8 + sizeof v + sizeof id;
 }
 
-bool TilePartReader::Next(RexrBand& band, std::vector<RowSq>& rows) {
+bool TilePartReader::Next(RexrBand& band, std::vector<RowSq>& rows, std::vector<ShadowSample>& samples) {
     if (m_next == m_y1) {
         if (m_pos != m_size)
             throw Error(m_path + ": unexpected bytes after the last band");
@@ -301,20 +315,31 @@ bool TilePartReader::Next(RexrBand& band, std::vector<RowSq>& rows) {
     if (!m_in || yr[0] != m_next || yr[1] < 1 || yr[1] > m_y1 - m_next)
         throw Error(m_path + ": truncated or damaged (band at row " + std::to_string(m_next) + ")");
     const size_t px = size_t(yr[1]) * size_t(m_hdr.width);
-    const uint64_t bytes = sizeof yr + sizeof(RowSq) * uint64_t(yr[1]) + 4 * uint64_t(BandFloats(m_hdr, px));
+    const size_t ns = BandSamples(m_check, m_hdr.width, yr[0], yr[1]);
+    const uint64_t bytes = sizeof yr + sizeof(RowSq) * uint64_t(yr[1]) + 4 * uint64_t(BandFloats(m_hdr, px)) +
+                           uint64_t(ns) * sizeof(ShadowSample);
     if (m_pos + bytes > m_size)
         throw Error(m_path + ": truncated (band at row " + std::to_string(m_next) + ")");
     const bool compact = m_hdr.Compact();
     band.Resize(yr[0], yr[1], m_hdr.width, m_hdr.Terms(), compact ? m_hdr.compact.components : 0,
-                compact ? kPartPlanes | kPartNormal | kPartAlbedo | kPartPreview : kPartAll);
+                (compact ? kPartPlanes | kPartNormal | kPartAlbedo | kPartPreview : kPartAll) | kPartConfidence);
     rows.resize(size_t(yr[1]));
     auto get = [&](void* p, size_t n) { m_in.read(static_cast<char*>(p), std::streamsize(n)); };
     get(rows.data(), sizeof(RowSq) * rows.size());
     std::vector<float>& first = compact ? band.planes : band.coeff;
-    for (std::vector<float>* v : {&first, &band.normal, &band.albedo, &band.preview})
+    for (std::vector<float>* v : {&first, &band.normal, &band.albedo, &band.preview, &band.confidence})
         get(v->data(), v->size() * sizeof(float));
+    samples.resize(ns);
+    get(samples.data(), ns * sizeof(ShadowSample));
     if (!m_in)
         throw Error(m_path + ": cannot read");
+    for (float& c : band.confidence)
+        if (!(c >= 0.0f && c <= 1.0f))
+            throw Error(m_path + ": damaged (a confidence out of range)");
+    for (const ShadowSample& q : samples)
+        if (!std::isfinite(q.photo) || !std::isfinite(q.lambert) || !std::isfinite(q.dir[0]) ||
+            !std::isfinite(q.dir[1]) || !std::isfinite(q.dir[2]))
+            throw Error(m_path + ": damaged (a shadow check sample is not finite)");
     for (const RowSq& r : rows)
         if (!(r.fit >= 0.0 && r.full >= 0.0 && r.added >= 0.0))
             throw Error(m_path + ": damaged (residuals out of range)");

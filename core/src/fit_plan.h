@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "cast_shadows.h"
 #include "compact_basis.h"
 #include "screenlit/fit.h"
 #include "screenlit/rexr.h"
@@ -57,7 +58,9 @@ uint64_t FitPlanId(const std::string& path);
 class TilePartWriter {
 public:
     TilePartWriter(const std::string& path, uint64_t plan_id, const RexrHeader& hdr, int y0, int y1);
-    void Write(const RexrBand& band, const RowSq* rows);
+    /// A band's rows (model, normal, albedo, preview, confidence), their residuals and their
+    /// cast-shadow check samples (MakeShadowCheckPlan's, row by row).
+    void Write(const RexrBand& band, const RowSq* rows, const std::vector<ShadowSample>& samples);
     void Finish();
 
 private:
@@ -66,6 +69,7 @@ private:
     std::ofstream m_out;
     int m_next = 0, m_end = 0;
     bool m_compact = false;
+    ShadowCheckPlan m_check;
 };
 
 /// Reads a part band by band, checking it against the plan (size, rows, stamp) before it
@@ -75,7 +79,7 @@ public:
     TilePartReader(const std::string& path, uint64_t plan_id, const RexrHeader& hdr);
     int Y0() const { return m_y0; }
     int Y1() const { return m_y1; }
-    bool Next(RexrBand& band, std::vector<RowSq>& rows);
+    bool Next(RexrBand& band, std::vector<RowSq>& rows, std::vector<ShadowSample>& samples);
 
 private:
     std::string m_path;
@@ -83,6 +87,7 @@ private:
     const RexrHeader& m_hdr;
     uint64_t m_size = 0, m_pos = 0;
     int m_y0 = 0, m_y1 = 0, m_next = 0;
+    ShadowCheckPlan m_check;
 };
 
 }  // namespace screenlit

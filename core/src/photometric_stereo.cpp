@@ -157,6 +157,43 @@ bool RobustLambert(const std::vector<Vec3>& lights, const std::vector<double>& Y
     return true;
 }
 
+// The normal's error (photometric_stereo.h) of the fit g = ρn of signal v over `keep`: with
+// s² the residual variance, M = Σ l lᵀ and Q = M⁻¹ restricted to the plane ⊥ n, the random part
+// s²·tr Q (least squares' covariance of g, over ρ²) and the largest bias a residual vector of that
+// size could cause if it were systematic, s²·K·λ_max(Q) (δg = M⁻¹Lᵀe, |e|² = K·s²).
+float NormalSigmaDeg(const std::vector<Vec3>& L, const std::vector<double>& v, const std::vector<size_t>& keep,
+                     const PsWorkspace& ws, Vec3 n, double rho) {
+    if (keep.size() < 5 || !(rho > 0.0))
+        return 90.0f;
+    double m[6] = {0, 0, 0, 0, 0, 0}, rss = 0.0;
+    for (size_t i : keep) {
+        const double* o = &ws.outer[i * 6];
+        for (int k = 0; k < 6; ++k)
+            m[k] += o[k];
+        const double r = v[i] - rho * Dot(n, L[i]);
+        rss += r * r;
+    }
+    // M = [[m0 m1 m2] [m1 m3 m4] [m2 m4 m5]]; M⁻¹ = C / det by cofactors.
+    const double c00 = m[3] * m[5] - m[4] * m[4], c01 = m[2] * m[4] - m[1] * m[5], c02 = m[1] * m[4] - m[2] * m[3];
+    const double c11 = m[0] * m[5] - m[2] * m[2], c12 = m[1] * m[2] - m[0] * m[4], c22 = m[0] * m[3] - m[1] * m[1];
+    const double det = m[0] * c00 + m[1] * c01 + m[2] * c02;
+    if (!(det > 1e-12 * std::max(1e-300, m[0] * m[3] * m[5])))
+        return 90.0f;
+    auto minv = [&](Vec3 a, Vec3 b) {
+        return (a.x * (c00 * b.x + c01 * b.y + c02 * b.z) + a.y * (c01 * b.x + c11 * b.y + c12 * b.z) +
+                a.z * (c02 * b.x + c12 * b.y + c22 * b.z)) / det;
+    };
+    // An orthonormal basis t1, t2 of the plane ⊥ n.
+    const Vec3 t1 = Normalize(std::fabs(n.x) < 0.9 ? Cross(n, Vec3(1, 0, 0)) : Cross(n, Vec3(0, 1, 0)));
+    const Vec3 t2 = Cross(n, t1);
+    const double q11 = minv(t1, t1), q12 = minv(t1, t2), q22 = minv(t2, t2);
+    const double tr = q11 + q22, lmax = 0.5 * (tr + std::sqrt((q11 - q22) * (q11 - q22) + 4.0 * q12 * q12));
+    const double s2 = rss / double(keep.size() - 3);
+    const double var = s2 * (std::max(0.0, tr) + double(keep.size()) * std::max(0.0, lmax));
+    const double deg = std::sqrt(var) / rho * (180.0 / kPi);
+    return float(std::min(90.0, deg));
+}
+
 LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* rgb, PsWorkspace& ws) {
     const size_t N = lights.size();
     LambertPixel out;
@@ -273,6 +310,7 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
                     out.normal = ns;
                     for (int ch = 0; ch < 3; ++ch)
                         out.albedo[ch] = float(acc[ch] / double(b - a));
+                    out.sigma_deg = NormalSigmaDeg(lights, S, ws.keep, ws, ns, rhos);
                     out.ok = true;
                     return out;
                 }
@@ -293,6 +331,7 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
     out.normal = n;
     for (int ch = 0; ch < 3; ++ch)
         out.albedo[ch] = float(num[ch] / den);
+    out.sigma_deg = NormalSigmaDeg(lights, Y, keep, ws, n, rho);
     out.ok = true;
     return out;
 }

@@ -31,7 +31,6 @@
 #include "screenlit/compact.h"
 #include "screenlit/error.h"
 #include "screenlit/horizon.h"
-#include "screenlit/shape.h"
 #include "screenlit/light_set.h"
 #include "screenlit/staged_output.h"
 
@@ -44,19 +43,21 @@ const char* const kXYZ[3] = {"X", "Y", "Z"};
 
 // The parts of a version-2 file, in file order (docs/format.md). Part 0 is what a plain EXR
 // viewer shows first, and carries the screenlit:* header.
-// The height part (written by `screenlit shape --store`) is optional and comes last.
-// The horizon (cast shadows, written by fits) is optional and comes after it; it is written last,
-// from the normals of every band. The overview (written for large images) is optional too and
-// comes after them; its channels are the model's (not the preview's, not the horizon's), with the
-// same names and types.
+// The height part (written by `screenlit shape --store`) is optional and comes next.
+// The horizon (cast shadows, computed by fits and handed to the writer) is optional and comes
+// after it. The overview (written for large images) is optional too and comes after them; its
+// channels are the model's (not the preview's, the horizon's or the confidence's), with the same
+// names and types. The confidence (written by fits) is optional and comes last.
 enum PartIndex {
-    kPreview = 0, kNormal = 1, kAlbedo = 2, kCoefficients = 3, kHeight = 4, kHorizon = 5, kOverview = 6, kParts = 7
+    kPreview = 0, kNormal = 1, kAlbedo = 2, kCoefficients = 3, kHeight = 4, kHorizon = 5, kOverview = 6,
+    kConfidence = 7, kParts = 8
 };
 constexpr int kRequiredParts = 4;
-const char* const kPartNames[kParts] = {"preview", "normal", "albedo", "coefficients", "height", "horizon", "overview"};
+const char* const kPartNames[kParts] = {"preview", "normal", "albedo",   "coefficients",
+                                        "height",  "horizon", "overview", "confidence"};
 bool HasPart(const RexrHeader& h, int p) {
     return p < kRequiredParts || (p == kHeight && h.has_height) || (p == kHorizon && h.horizon_azimuths > 0) ||
-           (p == kOverview && h.overview_level > 0);
+           (p == kOverview && h.overview_level > 0) || (p == kConfidence && h.has_confidence);
 }
 
 // A side of n pixels at level L of a 2×2 pyramid: ceil(n / 2^L) (the overview's and the horizon's grids).
@@ -85,7 +86,7 @@ struct ChannelRef {
     std::string name;
     PartIndex part;
     int kind;   // 0 coeff (index = k*3+c), 1 normal, 2 albedo, 3 preview, 4 plane (index = k), 5 height,
-                // 6 horizon (index = azimuth)
+                // 6 horizon (index = azimuth), 7 confidence
     int index;
 };
 
@@ -109,6 +110,8 @@ std::vector<ChannelRef> LayoutChannels(const RexrHeader& h) {
         v.push_back({"Z", kHeight, 5, 0});
     for (int a = 0; a < h.horizon_azimuths; ++a)
         v.push_back({HorizonChannel(a), kHorizon, 6, a});
+    if (h.has_confidence)
+        v.push_back({"C", kConfidence, 7, 0});
     return v;
 }
 
@@ -116,7 +119,7 @@ std::vector<ChannelRef> LayoutChannels(const RexrHeader& h) {
 std::vector<ChannelRef> OverviewChannels(const std::vector<ChannelRef>& layout) {
     std::vector<ChannelRef> v;
     for (ChannelRef ch : layout)
-        if (ch.kind != 3 && ch.kind != 6) {
+        if (ch.kind != 3 && ch.kind != 6 && ch.kind != 7) {
             ch.part = kOverview;
             v.push_back(ch);
         }
@@ -139,6 +142,7 @@ float* PlaneOf(RexrBand& b, const ChannelRef& ch) {
     case 3: return &b.preview[size_t(ch.index) * n];
     case 5: return b.height.data();
     case 6: return &b.horizon[size_t(ch.index) * n];
+    case 7: return b.confidence.data();
     default: return &b.planes[size_t(ch.index) * n];
     }
 }
@@ -186,6 +190,7 @@ void RexrBand::Resize(int y0_, int rows_, int width_, int terms_, int components
     size(albedo, (parts & kPartAlbedo) || planes_on, n * 3);
     size(preview, parts & kPartPreview, n * 3);
     size(height, parts & kPartHeight, n);
+    size(confidence, parts & kPartConfidence, n);
     azimuths = (parts & kPartHorizon) ? azimuths_ : 0;
     size(horizon, azimuths > 0, n * size_t(azimuths));
 }
@@ -222,11 +227,18 @@ bool IsExrFile(const std::string& path) {
 
 struct RexrWriter::Impl {
     std::string path;
-    RexrHeader header;
+    RexrHeader header;  // as written: the overview's and the horizon's levels set
     StagedFile staged;
+    // A fit's file before its cast shadows are known: Finish() writes `staged` again from it,
+    // with the horizon part. Never committed: removed with the writer.
+    std::unique_ptr<StagedFile> model_pass;
     std::vector<ChannelRef> channels;
+    std::vector<Imf::Header> hdrs;  // by PartIndex, until the file is opened
     std::unique_ptr<Imf::MultiPartOutputFile> file;
     std::unique_ptr<Imf::OutputPart> parts[kParts];  // the file's parts, by PartIndex (null: absent)
+    bool shadows_set = false;        // SetCastShadows was called
+    std::vector<uint8_t> codes;      // the horizon grid's codes (empty: no horizon stored)
+    std::string shadow_note;
     int next_row = 0;
     double fit_rmse = 0.0, compact_rmse = 0.0;
     std::vector<std::vector<Imath::half>> halves;  // reused across bands
@@ -236,9 +248,7 @@ struct RexrWriter::Impl {
     std::vector<double> ov_sum;
     std::vector<float> ov_out;
     std::vector<Imath::half> ov_half;
-    // Cast shadows: the sums of the normals as written over the horizon grid's blocks, [axis][cell].
-    std::vector<float> normals;
-    int hz_w = 0, hz_h = 0;
+    int hz_w = 0, hz_h = 0;  // the horizon grid
     Impl(const std::string& p, const RexrHeader& h, bool force) : path(p), header(h), staged(p, force) {}
     // A channel's stored values for the overview: the band's floats, or the halves written.
     struct Stored {
@@ -247,38 +257,56 @@ struct RexrWriter::Impl {
     };
     void AddToOverview(const std::vector<Stored>& values, int rows, int y0);
     void WriteOverviewRow();
-    void WriteHorizon();
+    void AddShadowAttributes(Imf::Header& preview) const;
+    void Open();
+    void WriteHorizon(Imf::OutputPart& part) const;
+    void Rewrite();
 };
 
-// The horizon part, once every band is in: the written normals' block means on the horizon grid
-// (level horizon_level) integrated into a height in grid pixels (Poisson: the default of
-// `screenlit shape`), its horizon map, written in bands of rows.
-void RexrWriter::Impl::WriteHorizon() {
+// What the preview's header says of cast shadows: the note, and the horizon part's description
+// when the file has one.
+void RexrWriter::Impl::AddShadowAttributes(Imf::Header& hdr) const {
+    if (header.horizon_azimuths <= 0 || !shadows_set)
+        return;
+    hdr.insert("screenlit:castShadows", Imf::StringAttribute(shadow_note));
+    if (codes.empty())
+        return;
+    hdr.insert("screenlit:horizonAzimuths", Imf::IntAttribute(header.horizon_azimuths));
+    hdr.insert("screenlit:shadowSoftnessDeg", Imf::FloatAttribute(float(header.shadow_softness_deg)));
+    if (header.horizon_level > 0)
+        hdr.insert("screenlit:horizonLevel", Imf::IntAttribute(header.horizon_level));
+}
+
+// Opens the file at the first band: with the horizon part when the shadows are already known,
+// else (a fit) into the first pass, without it.
+void RexrWriter::Impl::Open() {
+    if (file)
+        return;
+    const bool deferred = header.horizon_azimuths > 0 && !shadows_set;
+    const bool horizon = header.horizon_azimuths > 0 && shadows_set && !codes.empty();
+    if (deferred)
+        model_pass = std::make_unique<StagedFile>(path, true);
+    AddShadowAttributes(hdrs[kPreview]);
+    try {
+        SetThreadsIfUnset();
+        std::vector<Imf::Header> present;
+        for (int p = 0; p < kParts; ++p)
+            if (HasPart(header, p) && (p != kHorizon || horizon))
+                present.push_back(hdrs[size_t(p)]);
+        const std::string& target = deferred ? model_pass->Path() : staged.Path();
+        file = std::make_unique<Imf::MultiPartOutputFile>(target.c_str(), present.data(), int(present.size()));
+        for (int p = 0, q = 0; p < kParts; ++p)
+            if (HasPart(header, p) && (p != kHorizon || horizon))
+                parts[p] = std::make_unique<Imf::OutputPart>(*file, q++);
+    } catch (const std::exception& e) {
+        throw Error(path + ": cannot write: " + e.what());
+    }
+}
+
+// The horizon part from the codes, in bands of rows.
+void RexrWriter::Impl::WriteHorizon(Imf::OutputPart& part) const {
     const int W = hz_w, H = hz_h, A = header.horizon_azimuths;
     const size_t N = size_t(W) * H;
-    std::vector<uint8_t> codes(N * size_t(A), 0);
-    {
-        // The blocks' mean normals, unit again (zero sums stay zero: no slope, no weight).
-        for (size_t i = 0; i < N; ++i) {
-            const double x = normals[i], y = normals[N + i], z = normals[2 * N + i], len = std::sqrt(x * x + y * y + z * z);
-            if (len > 1e-12)
-                for (int a = 0; a < 3; ++a)
-                    normals[size_t(a) * N + i] = float(normals[size_t(a) * N + i] / len);
-        }
-        NormalField f;
-        f.width = W;
-        f.height = H;
-        f.n = std::move(normals);
-        std::vector<float> z;
-        try {
-            z = IntegrateNormals(f, ShapeOptions());
-        } catch (const Error&) {
-            // No usable normal (an all-black capture): nothing casts a shadow.
-        }
-        f.n = std::vector<float>();
-        if (!z.empty())
-            HorizonMap(z.data(), W, H, A, kHorizonTolerancePx, codes.data());
-    }
     const int band = 64;
     std::vector<Imath::half> hv(size_t(A) * size_t(band) * W);
     for (int y0 = 0; y0 < H; y0 += band) {
@@ -292,8 +320,32 @@ void RexrWriter::Impl::WriteHorizon() {
                 d[i] = Imath::half(float(c[i] * kHorizonStepDeg));
             fb.insert(HorizonChannel(a), PlaneSlice(Imf::HALF, d, y0, W));
         }
-        parts[kHorizon]->setFrameBuffer(fb);
-        parts[kHorizon]->writePixels(rows);
+        part.setFrameBuffer(fb);
+        part.writePixels(rows);
+    }
+}
+
+// The file again from the first pass, with what is known now: every part's compressed chunks
+// copied as they are (OpenEXR's copyPixels), the horizon part added when there is one.
+void RexrWriter::Impl::Rewrite() {
+    Imf::MultiPartInputFile in(model_pass->Path().c_str());
+    std::vector<Imf::Header> out;
+    for (int q = 0; q < in.parts(); ++q)
+        out.push_back(in.header(q));
+    AddShadowAttributes(out[0]);
+    if (!codes.empty())
+        out.push_back(hdrs[kHorizon]);
+    {
+        Imf::MultiPartOutputFile o(staged.Path().c_str(), out.data(), int(out.size()));
+        for (int q = 0; q < in.parts(); ++q) {
+            Imf::InputPart ip(in, q);
+            Imf::OutputPart op(o, q);
+            op.copyPixels(ip);
+        }
+        if (!codes.empty()) {
+            Imf::OutputPart op(o, in.parts());
+            WriteHorizon(op);
+        }
     }
 }
 
@@ -368,13 +420,13 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     m->header.overview_level = RexrOverviewLevel(h.width, h.height);
     const int OL = m->header.overview_level;
     m->channels = LayoutChannels(h);
-    std::vector<Imf::Header> hdrs(kParts, Imf::Header(h.width, h.height));
+    std::vector<Imf::Header>& hdrs = m->hdrs;
+    hdrs.assign(kParts, Imf::Header(h.width, h.height));
     m->header.horizon_level = 0;
     if (h.horizon_azimuths > 0) {
         const int HL = m->header.horizon_level = RexrHorizonLevel(h.width, h.height);
         m->hz_w = int(LevelSide(h.width, HL));
         m->hz_h = int(LevelSide(h.height, HL));
-        m->normals.assign(size_t(m->hz_w) * m->hz_h * 3, 0.0f);
         hdrs[kHorizon] = Imf::Header(Imath::Box2i(Imath::V2i(0, 0), Imath::V2i(h.width - 1, h.height - 1)),
                                      Imath::Box2i(Imath::V2i(0, 0), Imath::V2i(m->hz_w - 1, m->hz_h - 1)));
     }
@@ -441,33 +493,28 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     }
     if (h.has_height)
         hdr.insert("screenlit:heightUnits", Imf::StringAttribute(h.height_units));
-    if (h.horizon_azimuths > 0) {
-        hdr.insert("screenlit:horizonAzimuths", Imf::IntAttribute(h.horizon_azimuths));
-        hdr.insert("screenlit:shadowSoftnessDeg", Imf::FloatAttribute(float(h.shadow_softness_deg)));
-        if (m->header.horizon_level > 0)
-            hdr.insert("screenlit:horizonLevel", Imf::IntAttribute(m->header.horizon_level));
-    }
     hdr.insert("screenlit:colorSpace", Imf::StringAttribute(h.color_space));
     if (!h.input_colorspace.empty())
         hdr.insert("screenlit:inputColorSpace", Imf::StringAttribute(h.input_colorspace));
     for (int p : {int(kPreview), int(kAlbedo)})
         hdrs[size_t(p)].insert("oiio:ColorSpace", Imf::StringAttribute(h.color_space));
-    try {
-        SetThreadsIfUnset();
-        std::vector<Imf::Header> present;
-        for (int p = 0; p < kParts; ++p)
-            if (HasPart(m->header, p))
-                present.push_back(hdrs[size_t(p)]);
-        m->file = std::make_unique<Imf::MultiPartOutputFile>(m->staged.Path().c_str(), present.data(), int(present.size()));
-        for (int p = 0, q = 0; p < kParts; ++p)
-            if (HasPart(m->header, p))
-                m->parts[p] = std::make_unique<Imf::OutputPart>(*m->file, q++);
-    } catch (const std::exception& e) {
-        throw Error(path + ": cannot write: " + e.what());
-    }
 }
 
 RexrWriter::~RexrWriter() = default;
+
+void RexrWriter::SetCastShadows(std::vector<uint8_t> codes, const std::string& note) {
+    const RexrHeader& H = m->header;
+    if (H.horizon_azimuths <= 0)
+        throw Error(m->path + ": internal error: cast shadows for a header without a horizon");
+    if (!codes.empty() && codes.size() != size_t(H.horizon_azimuths) * size_t(m->hz_w) * size_t(m->hz_h))
+        throw Error(m->path + ": internal error: the horizon is not the grid's size");
+    for (uint8_t c : codes)
+        if (c >= uint8_t(90.0 / kHorizonStepDeg))
+            throw Error(m->path + ": internal error: a horizon code out of range");
+    m->codes = std::move(codes);
+    m->shadow_note = note;
+    m->shadows_set = true;
+}
 
 void RexrWriter::WriteBand(const RexrBand& b) {
     const RexrHeader& H = m->header;
@@ -476,8 +523,9 @@ void RexrWriter::WriteBand(const RexrBand& b) {
     const size_t n = b.Pixels();
     if (b.normal.size() != 3 * n || b.albedo.size() != 3 * n || b.preview.size() != 3 * n ||
         (H.Compact() ? b.planes.size() != size_t(b.components) * n : b.coeff.size() != size_t(b.terms) * 3 * n) ||
-        (H.has_height && b.height.size() != n))
+        (H.has_height && b.height.size() != n) || (H.has_confidence && b.confidence.size() != n))
         throw Error(m->path + ": internal error: an incomplete band");
+    m->Open();
     // OpenEXR converts float to half one value at a time inside its line buffers; the half
     // planes are converted here instead, in one pass each.
     std::vector<std::vector<Imath::half>>& halves = m->halves;
@@ -485,33 +533,24 @@ void RexrWriter::WriteBand(const RexrBand& b) {
     Imf::FrameBuffer fb[kParts];
     size_t nh = 0;
     // The overview sums what the file holds (the half channels as written): each overview
-    // channel's values, in ov_channels' order (the layout's less the preview).
+    // channel's values, in ov_channels' order (the layout's less the preview and the confidence).
     std::vector<Impl::Stored> ov_values;
     for (const ChannelRef& ch : m->channels) {
         if (ch.kind == 6)
             continue;  // the horizon part is written by Finish()
         const float* plane = PlaneOf(const_cast<RexrBand&>(b), ch);
+        const bool in_overview = H.overview_level > 0 && ch.kind != 3 && ch.kind != 7;
         if (ChannelType(H, ch) == Imf::FLOAT) {
             fb[ch.part].insert(ch.name, PlaneSlice(Imf::FLOAT, const_cast<float*>(plane), b.y0, b.width));
-            if (H.overview_level > 0)
+            if (in_overview)
                 ov_values.push_back({plane, nullptr});
             continue;
         }
         std::vector<Imath::half>& hv = halves[nh++];
         hv.assign(plane, plane + n);
         fb[ch.part].insert(ch.name, PlaneSlice(Imf::HALF, hv.data(), b.y0, b.width));
-        if (H.overview_level > 0 && ch.kind != 3)
+        if (in_overview)
             ov_values.push_back({nullptr, hv.data()});
-        if (ch.kind == 1 && !m->normals.empty()) {  // the normals as the file holds them, summed per block
-            const int L = H.horizon_level;
-            float* sum = &m->normals[size_t(ch.index) * m->hz_w * m->hz_h];
-            for (int r = 0; r < b.rows; ++r) {
-                float* row = sum + size_t((b.y0 + r) >> L) * m->hz_w;
-                const Imath::half* v = &hv[size_t(r) * b.width];
-                for (int x = 0; x < b.width; ++x)
-                    row[x >> L] += float(v[x]);
-            }
-        }
     }
     try {
         for (int p = 0; p < kParts; ++p)
@@ -533,16 +572,21 @@ void RexrWriter::SetCompactRmse(double rmse) { m->compact_rmse = rmse; }
 void RexrWriter::Finish() {
     if (m->next_row != m->header.height)
         throw Error(m->path + ": internal error: not all rows written");
-    if (m->header.horizon_azimuths > 0) {
-        try {
-            m->WriteHorizon();
-        } catch (const std::exception& e) {
-            throw Error(m->path + ": cannot write: " + e.what());
+    if (m->header.horizon_azimuths > 0 && !m->shadows_set)
+        throw Error(m->path + ": internal error: the cast shadows were never given");
+    try {
+        if (m->parts[kHorizon])
+            m->WriteHorizon(*m->parts[kHorizon]);
+        for (auto& p : m->parts)
+            p.reset();
+        m->file.reset();  // flushes and closes
+        if (m->model_pass) {
+            m->Rewrite();
+            m->model_pass.reset();  // removes the first pass
         }
+    } catch (const std::exception& e) {
+        throw Error(m->path + ": cannot write: " + e.what());
     }
-    for (auto& p : m->parts)
-        p.reset();
-    m->file.reset();  // flushes and closes
     // Patch the 4-byte values of "NAME\0float\0<int32 4><float>" in place: the header (sorted
     // by name, so these come before the large light list) is at the start of the file.
     std::fstream f(m->staged.Path(), std::ios::in | std::ios::out | std::ios::binary);
@@ -955,6 +999,8 @@ void ReadScreenlitHeader(const Imf::Header& h, const std::string& path, RexrHead
         H.color_space = a->value().substr(0, 256);
     if (auto a = Find<Imf::StringAttribute>(h, "screenlit:inputColorSpace", path, false))
         H.input_colorspace = a->value().substr(0, 4096);
+    if (auto a = Find<Imf::StringAttribute>(h, "screenlit:castShadows", path, false))
+        H.cast_shadows = a->value().substr(0, 1024);
 }
 
 }  // namespace
@@ -977,7 +1023,7 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
     RexrHeader& H = m->header;
     ReadScreenlitHeader(h0, path, H);
     m->one_part = H.version == 1;
-    int index[kParts] = {0, 0, 0, 0, -1, -1, -1};
+    int index[kParts] = {0, 0, 0, 0, -1, -1, -1, -1};
     if (m->one_part) {
         if (file.parts() != 1)
             throw Error(path + ": a version-1 .rexr has one part, this file has " + std::to_string(file.parts()));
@@ -989,8 +1035,10 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
             for (int q = 0; q < file.parts(); ++q)
                 if (file.header(q).hasName() && file.header(q).name() == kPartNames[p])
                     index[p] = q;
-            if (index[p] < 0 && (p == kHeight || p == kHorizon || p == kOverview))
+            if (index[p] < 0 && (p == kHeight || p == kHorizon || p == kOverview || p == kConfidence))
                 continue;
+            if (p == kConfidence)
+                H.has_confidence = true;
             if (p == kOverview) {
                 // Its size follows from the image's and its level (checked below).
                 const auto* a = Find<Imf::IntAttribute>(h0, "screenlit:overviewLevel", path);
@@ -1102,6 +1150,8 @@ void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned par
         throw Error(m->path + ": no height layer (screenlit shape --store adds one)");
     if ((parts & kPartHorizon) && (H.horizon_azimuths <= 0 || overview))
         parts &= ~unsigned(kPartHorizon);  // nothing casts a shadow
+    if ((parts & kPartConfidence) && (!H.has_confidence || overview))
+        parts &= ~unsigned(kPartConfidence);  // no confidence stored: the band's stays empty
     unsigned read = parts;
     if (compact && (parts & kPartCoefficients))
         read = (read & ~kPartCoefficients) | kPartPlanes;
@@ -1109,7 +1159,7 @@ void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned par
         read = (read & ~kPartPlanes) | kPartCoefficients;
     b.Resize(y0, rows, width, H.Terms(), compact ? H.compact.components : 0, read, H.horizon_azimuths);
     Imf::FrameBuffer fb[kParts];
-    bool want[kParts] = {false, false, false, false, false, false, false};
+    bool want[kParts] = {false, false, false, false, false, false, false, false};
     for (const ChannelRef& ch : m->channels) {
         if ((ch.part == kOverview) != overview)
             continue;
@@ -1119,6 +1169,7 @@ void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned par
                         : ch.kind == 3 ? (read & kPartPreview) != 0
                         : ch.kind == 5 ? (read & kPartHeight) != 0
                         : ch.kind == 6 ? false  // below: ReadHorizon
+                        : ch.kind == 7 ? (read & kPartConfidence) != 0
                                        : (read & kPartPlanes) != 0;
         if (!on)
             continue;
@@ -1138,8 +1189,57 @@ void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned par
     }
     if (read & kPartHorizon)
         ReadHorizon(y0, rows, b);
+    // A confidence is a weight in [0, 1]: anything else a file holds (NaN, a negative, a huge
+    // value) is taken as none or full, never passed on.
+    for (float& c : b.confidence)
+        c = c >= 0.0f ? std::min(c, 1.0f) : 0.0f;
     if (compact && (parts & kPartCoefficients))
         ExpandCompactBand(H, b);
+}
+
+bool CopyCastShadows(RelightableReader& src, RexrHeader& dst, std::vector<uint8_t>& codes) {
+    const RexrHeader& s = src.Header();
+    codes.clear();
+    dst.cast_shadows = s.cast_shadows;
+    if (s.horizon_azimuths <= 0 && s.cast_shadows.empty()) {
+        dst.horizon_azimuths = 0;
+        return false;
+    }
+    dst.horizon_azimuths = s.horizon_azimuths > 0 ? s.horizon_azimuths : kHorizonAzimuths;
+    dst.shadow_softness_deg = s.shadow_softness_deg;
+    codes = src.ReadHorizonCodes();
+    return true;
+}
+
+std::vector<uint8_t> RexrReader::ReadHorizonCodes() {
+    const RexrHeader& H = m->header;
+    if (H.horizon_azimuths <= 0)
+        return {};
+    const int L = H.horizon_level, A = H.horizon_azimuths;
+    const int gw = int(LevelSide(H.width, L)), gh = int(LevelSide(H.height, L));
+    const size_t N = size_t(gw) * gh;
+    std::vector<uint8_t> codes(N * size_t(A));
+    std::vector<float> g(size_t(A) * size_t(std::min(gh, 64)) * gw);
+    for (int y0 = 0; y0 < gh; y0 += 64) {
+        const int rows = std::min(64, gh - y0);
+        Imf::FrameBuffer fb;
+        for (int a = 0; a < A; ++a)
+            fb.insert(HorizonChannel(a), PlaneSlice(Imf::FLOAT, &g[size_t(a) * rows * gw], y0, gw));
+        try {
+            m->parts[kHorizon]->setFrameBuffer(fb);
+            m->parts[kHorizon]->readPixels(y0, y0 + rows - 1);
+        } catch (const std::exception& e) {
+            throw Error(m->path + ": corrupt or truncated pixel data in the horizon: " + e.what());
+        }
+        const long top = long(90.0 / kHorizonStepDeg) - 1;
+        for (int a = 0; a < A; ++a)
+            for (size_t i = 0; i < size_t(rows) * gw; ++i) {
+                const float v = g[size_t(a) * rows * gw + i];
+                codes[size_t(a) * N + size_t(y0) * gw + i] =
+                    uint8_t(v > 0.0f ? std::min(std::lround(v / kHorizonStepDeg), top) : 0);
+            }
+    }
+    return codes;
 }
 
 // The horizon of image rows [y0, y0 + rows): the grid's rows around them, upsampled bilinearly

@@ -61,6 +61,9 @@ struct FitReport {
     /// allowed for (0–255 relit RMS).
     int components = 0;
     double compact_step = 0.0, noise_sigma = 0.0, signal_tail = 0.0, quant_error = 0.0;
+    /// What the fit decided about cast shadows and why (the file's screenlit:castShadows).
+    std::string cast_shadows;
+    bool shadows_stored = false;
 };
 
 /// The T×N projection P = (AᵀA + λ·s·R)⁻¹Aᵀ (row-major) for lights `dirs`, where A is

@@ -14,8 +14,26 @@ namespace screenlit {
 struct LambertPixel {
     Vec3 normal{0, 0, 1};
     float albedo[3] = {0, 0, 0};
+    /// The normal's error (degrees): with g = ρn fitted to the K inliers' signal by least squares,
+    /// s² = Σ r²/(K − 3) their residual variance and Q = M⁻¹ (M = Σ l lᵀ over them) restricted
+    /// to the plane ⊥ n, σ = √(s²·(tr Q + K·λ_max(Q)))/ρ: the random error least squares gives
+    /// (s²·tr Q) and the largest bias a residual of that size could cause were it systematic (an
+    /// offset or flare near the noise floor, a cloth's fibres, interreflection: s²·K·λ_max Q).
+    /// Photo noise, JPEG, anything the Lambertian model leaves unexplained, a dark albedo, few or
+    /// badly spread lights, in one number. 90 when fewer than 5 inliers are left, the fit failed
+    /// or the error is larger.
+    float sigma_deg = 90.0f;
     bool ok = false;
 };
+
+/// The confidence in a normal of standard error σ (degrees): θ₀²/(θ₀² + σ²) with
+/// θ₀ = kNormalErrorFloorDeg, the inverse-variance weight with a floor (the stored normal's
+/// quantisation and the model's error are never zero), 1 for an exact normal, ½ at σ = θ₀.
+constexpr double kNormalErrorFloorDeg = 2.0;
+inline float NormalConfidence(float sigma_deg) {
+    const float t = float(kNormalErrorFloorDeg);
+    return t * t / (t * t + sigma_deg * sigma_deg);
+}
 
 /// Scratch space of one thread, so that the per-pixel solve allocates nothing; it also keeps
 /// what depends on the lights alone while consecutive calls share them.

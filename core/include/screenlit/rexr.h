@@ -83,10 +83,16 @@ struct RexrHeader {
     /// header it is given says); readers set it from the file.
     int overview_level = 0;
     /// Cast shadows (horizon.h): the horizon part's azimuths (0 = none). A writer given a value
-    /// > 0 integrates the normals it writes into a height (Poisson, pixels) and writes that
-    /// height's horizon map as the part, after the last band; readers set it from the file. The
-    /// Lambertian term of relit and lambert modes is then multiplied by the light's visibility.
+    /// > 0 expects the horizon from its caller (RexrWriter::SetCastShadows), who may still decide
+    /// to store none; readers set it from the file. The Lambertian term of relit and lambert
+    /// modes is then multiplied by the light's visibility.
     int horizon_azimuths = 0;
+    /// What the fit decided about cast shadows and why (screenlit:castShadows): "stored: …" or
+    /// "none: …"; empty for files written before it or without a horizon asked for.
+    std::string cast_shadows;
+    /// An optional confidence part (one half channel C): per pixel the confidence in the normal,
+    /// NormalConfidence of its standard error (photometric_stereo.h), in [0, 1].
+    bool has_confidence = false;
     /// The horizon part's grid: ceil(width/2^L) × ceil(height/2^L) (L = RexrHorizonLevel, set by
     /// the writer and read from the file); bands read it upsampled bilinearly to the image's pixels.
     int horizon_level = 0;
@@ -106,6 +112,7 @@ enum RexrPart : unsigned {
     kPartPreview = 16u,
     kPartHeight = 32u,       ///< band.height (only files with a height part; not in kPartAll)
     kPartHorizon = 64u,      ///< band.horizon (only files with a horizon part; not in kPartAll)
+    kPartConfidence = 128u,  ///< band.confidence (only files with a confidence part; not in kPartAll)
     kPartAll = kPartCoefficients | kPartNormal | kPartAlbedo | kPartPreview,
 };
 
@@ -120,6 +127,7 @@ struct RexrBand {
     std::vector<float> albedo;   ///< [channel][pixel]
     std::vector<float> preview;  ///< [channel][pixel]
     std::vector<float> height;   ///< [pixel] (kPartHeight)
+    std::vector<float> confidence; ///< [pixel] (kPartConfidence): the normal's confidence, [0, 1]
     int azimuths = 0;            ///< of `horizon`
     std::vector<float> horizon;  ///< [azimuth][pixel]: horizon elevations in degrees (kPartHorizon)
     /// Sizes the vectors of `parts` (kPartPlanes needs components > 0, kPartHorizon azimuths_ > 0)
@@ -141,6 +149,13 @@ public:
     /// Bands must arrive in order, top to bottom, holding what the layout stores: coeff (full)
     /// or planes (compact; quantised with FinishCompactBand), normal, albedo and preview.
     void WriteBand(const RexrBand& band);
+    /// Cast shadows, for a header with horizon_azimuths > 0: the horizon grid's codes
+    /// (HorizonMap's, azimuth-major, on the grid of RexrHorizonLevel), or empty to store no
+    /// horizon, and the note saying why (screenlit:castShadows). Given before the first band (a
+    /// copy of a file) the part is written directly; given later (a fit, which knows its shadows
+    /// only after the last band) Finish() writes the file again with it, copying the other
+    /// parts' compressed chunks. Required before Finish() when the header asks for shadows.
+    void SetCastShadows(std::vector<uint8_t> codes, const std::string& note);
     /// Values known only after the last band, patched into their (fixed size) float
     /// attributes when the file is finished: screenlit:fitRMSE and screenlit:compactRMSE.
     void SetFitRmse(double rmse);
@@ -166,7 +181,16 @@ public:
     /// The whole overview (Header().overview_level > 0) into `band` (ceil(width/2^L) ×
     /// ceil(height/2^L); the parts asked for, never the preview). Error for files without one.
     virtual void ReadOverview(RexrBand& band, unsigned parts);
+    /// The horizon grid as stored, as HorizonMap's codes (elevation / kHorizonStepDeg,
+    /// azimuth-major): what a copy of the file hands to its writer. Empty without a horizon.
+    virtual std::vector<uint8_t> ReadHorizonCodes() { return {}; }
 };
+
+/// A copy of `src` into a new .rexr keeps its cast shadows: sets `dst`'s horizon azimuths and
+/// note from src's and fills `codes` (empty when src stored none). Returns whether the writer is
+/// to be given them (SetCastShadows(codes, dst.cast_shadows), before the first band): whenever
+/// src has a horizon or a note saying why it has none.
+bool CopyCastShadows(RelightableReader& src, RexrHeader& dst, std::vector<uint8_t>& codes);
 
 /// Opens a .rexr (or any EXR with screenlit:* attributes) and reads bands; each part of the
 /// file is read only when asked for.
@@ -177,6 +201,7 @@ public:
     const RexrHeader& Header() const override;
     void ReadBand(int y0, int rows, RexrBand& band, unsigned parts = kPartAll) override;
     void ReadOverview(RexrBand& band, unsigned parts) override;
+    std::vector<uint8_t> ReadHorizonCodes() override;
 
 private:
     void Read(bool overview, int y0, int rows, RexrBand& band, unsigned parts);

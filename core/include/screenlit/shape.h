@@ -31,11 +31,19 @@ struct ShapeOptions {
     int reweightings = 40;     ///< Robust: reweighting passes after the Poisson start
     int cg_iterations = 15;    ///< Robust: conjugate-gradient steps per pass (at most; warm-started, so few)
     double cg_tolerance = 1e-4;///< Robust: relative residual that ends a pass
+    /// Poisson over a mask or with confidences: the relative residual that ends the conjugate gradients.
+    double poisson_tolerance = 1e-4;  ///< 0.003 px RMS from the exact solve on the simulated ball
     double tear_k_start = 1e-3;///< Robust: the sharpness of the edge competition at the first pass …
     double tear_k = 0.1;       ///< … and at the last (residuals measured in units of the slope noise)
-    /// Per-pixel confidence in [0, 1] (empty = from the normals alone); multiplies the weight of
-    /// the pixel's edges in the Robust method.
+    /// Per-pixel confidence in [0, 1] (empty = from the normals alone: 1, a grazing normal 0.05):
+    /// each edge weighs the harmonic mean of its pixels' (inverse variance), in both methods.
     std::vector<float> confidence;
+    /// The object: 1 = integrate (empty = every pixel). Each 4-connected component of the mask is
+    /// integrated alone, with the natural boundary condition at its edge (no slope crosses it),
+    /// and its zero is the median height of its boundary ring; the pixels outside get
+    /// `background` (0: the plane the objects stand on; NaN: no height).
+    std::vector<uint8_t> mask;
+    float background = 0.0f;
     ProgressFn progress;       ///< (pass done, passes), if set
 };
 
@@ -48,9 +56,11 @@ struct ShapeReport {
 };
 
 /// Integrates the normals into a height map in pixels (W·H values, row-major, top row first):
-/// z such that z(x+1) − z(x) ≈ −n_x/n_z and z(row+1) − z(row) ≈ +n_y/n_z. The constant is
-/// free: the result has zero mean. Non-finite normals (and n_z ≤ 0) carry no slope and no weight.
-/// Throws Error if the field is empty or has no usable normal.
+/// z such that z(x+1) − z(x) ≈ −n_x/n_z and z(row+1) − z(row) ≈ +n_y/n_z. Without a mask the
+/// constant is free: the result has zero mean; with one, see ShapeOptions::mask. Non-finite
+/// normals (and n_z ≤ 0) carry no slope and no weight. Without a mask and confidences the
+/// Poisson method is one DCT solve; otherwise conjugate gradients preconditioned by it (on the
+/// mask's bounding box). Throws Error if the field is empty or has no usable normal (inside the mask).
 std::vector<float> IntegrateNormals(const NormalField& f, const ShapeOptions& opt, ShapeReport* report = nullptr);
 
 /// The background mask from the albedo (planar RGB) and height (`f` gives the size only):
@@ -59,6 +69,14 @@ std::vector<float> IntegrateNormals(const NormalField& f, const ShapeOptions& op
 /// (an empty mask = no object distinct from the border: the caller keeps everything).
 std::vector<uint8_t> AutoMask(const NormalField& f, const std::vector<float>& albedo, const std::vector<float>& z,
                               std::string* note);
+
+/// The object's mask from the normals' confidence (a fit's confidence part, W·H values in
+/// [0, 1]): the pixels whose normal is trusted (confidence ≥ kMaskConfidence), specks under
+/// 0.5 % of the image dropped, holes filled, grown by two pixels (a ball's grazing rim belongs to
+/// it). Empty when no object is distinct (everything or nothing trusted): the caller keeps every
+/// pixel. `note` says which.
+constexpr float kMaskConfidence = 0.1f;
+std::vector<uint8_t> ConfidenceMask(const std::vector<float>& confidence, int W, int H, std::string* note);
 
 /// Subtracts the least-squares plane of z over the pixels where `where` is non-zero (every
 /// pixel if `where` is empty): levels a tilted table.
