@@ -7,7 +7,8 @@
 # simulated dome captures (41 lights from 6 to 82 degrees, as a museum dome) of a rough carved
 # stone (cast shadows), the relief and the sphere, matte and glossy, each fitted within 45 degrees:
 # these are the truth images themselves, without camera noise (until December 2026 this script
-# passed --noise and --quantize to `simulate --light`, which ignored them; now it refuses them).
+# passed --noise and --quantize to `simulate --light`, which ignored them; now it refuses them);
+# and two captures as a DSLR photographs them (below).
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 SL=${SCREENLIT:-"$SRC/dist/bin/screenlit"}
@@ -48,6 +49,20 @@ dome_capture() {  # NAME SIMULATE-ARGS...
   fi
 }
 
+# Captures that fail as real photographs do (docs/simulator.md): the same dome's 41 lights, the
+# photos as a DSLR's JPEGs (noise, black level, flare, vignetting), a rough fossil on dark cloth
+# (the real fossil's study: fitted within 45 degrees) and the stone.
+real_capture() {  # NAME SIMULATE-ARGS...
+  local name=$1
+  shift
+  if [ ! -f "$WORK/$name/lights.lp" ]; then
+    PYTHONPATH="$SRC/tests" /usr/bin/python3 -c "import scenes; scenes.dome41_lights('$WORK/dome41.lp')"
+    "$SL" simulate --config "$CFG" "$@" --lights "$WORK/dome41.lp" --camera dslr-jpeg --out "$WORK/$name" --force > /dev/null
+  fi
+}
+real_capture fossil-cloth --scene fossil --material matte
+real_capture stone-dslr --scene stone --material matte
+
 dome_capture stone-matte --scene stone --material matte
 dome_capture stone-glossy --scene stone --material glossy --specular 0.15 --shininess 30
 dome_capture relief-matte --scene relief --material matte
@@ -67,7 +82,7 @@ run_study() {  # LABEL LP CONE
 for cone in 35 45 55; do
   run_study lion "$LION" $cone
 done
-for c in stone-matte stone-glossy relief-matte relief-glossy sphere-matte; do
+for c in stone-matte stone-glossy relief-matte relief-glossy sphere-matte fossil-cloth stone-dslr; do
   run_study "$c" "$WORK/$c/lights.lp" 45
 done
 echo "== blend against the better of paper and lambert, per bin beyond the cone (negative: blend is better)"

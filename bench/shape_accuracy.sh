@@ -43,3 +43,39 @@ for rig in single_monitor:matte:0.003 single_monitor:matte:0.01 dual_monitor:mat
     done
   done
 done
+
+# Captures that fail as real photographs do (docs/simulator.md): a ball on black velvet under a
+# photometric-stereo rig's 96 calibrated lights and a rough fossil on black felt under a dome's 41,
+# both photographed as a DSLR's JPEGs (noise, black level, flare, vignetting). The ball: its RMS
+# deviation from a sphere of its silhouette's radius (as the real benchmark is measured); the
+# fossil: the RMS height error on the rock (the constant free) as % of its thickness. Each with
+# the default (--mask auto: the normals the fit trusts) and with --mask none (every pixel).
+export PYTHONPATH="$SRC/tests"
+/usr/bin/python3 -c "
+import scenes
+scenes.write_config('$SRC/sample_configs/single_monitor.json', '$WORK/ball.json', 612, 512)
+scenes.write_config('$SRC/sample_configs/single_monitor.json', '$WORK/fossil.json', 640, 480)
+scenes.ps96_lights('$WORK/ps96.json'); scenes.dome41_lights('$WORK/dome41.lp')"
+for scene in ball fossil; do
+  d="$WORK/$scene-cloth"
+  if [ ! -f "$d.rexr" ]; then
+    lights=$([ $scene = ball ] && echo "$WORK/ps96.json" || echo "$WORK/dome41.lp")
+    "$SL" simulate --config "$WORK/$scene.json" --scene $scene --material matte --lights "$lights" \
+      --camera dslr-jpeg --out "$d" --force > /dev/null
+    "$SL" fit "$d/capture.json" -o "$d.rexr" --force > /dev/null
+  fi
+  for m in poisson robust; do
+    for mask in auto none; do
+      "$SL" shape "$d.rexr" -o "$WORK/h.exr" --method "$m" --mask $mask --units px --force > /dev/null
+      printf "%-34s %-8s %s\n" "$scene on cloth, dslr-jpeg, mask $mask" "$m" "$(/usr/bin/python3 -c "
+import scenes, numpy as np
+if '$scene' == 'ball':
+    e, R = scenes.ball_error('$d/truth/height.exr', '$WORK/h.exr')
+    print('ball %.2f %% of its radius %.0f px' % (100 * e, R))
+else:
+    t = scenes.read_z('$d/truth/height.exr') / (80.0 / 640); z = scenes.read_z('$WORK/h.exr')
+    rock = t > t.min() + 1e-6; d = (z - t)[rock]; d -= d.mean()
+    print('rock %.2f %% of its thickness %.0f px' % (100 * np.sqrt((d ** 2).mean()) / (t.max() - t.min()), t.max() - t.min()))")"
+    done
+  done
+done

@@ -157,9 +157,10 @@ int RunShape(const ShapeArgs& a) {
             on += mask[i] = m.pixels[i * m.channels] > 0.5f ? 1 : 0;
         if (on == 0)
             throw Error(a.mask + ": the mask marks no pixel as object (object = values above 0.5)");
-        note = "mask " + a.mask + ": object " + std::to_string(int(std::lround(100.0 * on / n))) + " % of the image";
         if (on == n)
-            mask.clear();
+            throw Error(a.mask + ": the mask marks every pixel as object (nothing to leave out: --mask none "
+                        "integrates every pixel)");
+        note = "mask " + a.mask + ": object " + std::to_string(int(std::lround(100.0 * on / n))) + " % of the image";
     }
     ShapeOptions opt;
     opt.method = method;

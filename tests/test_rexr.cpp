@@ -713,3 +713,81 @@ TEST_CASE("The overview part: 2^L-block means of the stored values, the same how
                                                         : "screenlit:overviewLevel"));
     }
 }
+
+TEST_CASE("The confidence part and cast shadows given late: the file again with the horizon, the rest unchanged",
+          "[rexr][shadows]") {
+    test::ScratchDir d;
+    RexrHeader h = SmallHeader(false);
+    h.has_confidence = true;
+    h.horizon_azimuths = 4;
+    RexrBand all;
+    all.Resize(0, h.height, h.width, h.Terms(), 0, kPartAll | kPartConfidence);
+    Fill(all);
+    for (size_t i = 0; i < all.confidence.size(); ++i)
+        all.confidence[i] = float(i % 17) / 16.0f;
+    all.confidence[3] = std::nanf("");  // what a damaged file could hold: read back as 0
+    all.confidence[4] = 7.0f;           // and as 1
+    // The horizon grid (level 0: the image) with known codes.
+    std::vector<uint8_t> codes(size_t(4) * h.width * h.height);
+    for (size_t i = 0; i < codes.size(); ++i)
+        codes[i] = uint8_t(i % 179);
+    const std::string note = "stored: a test's shadows";
+    auto write = [&](const std::string& path, bool early, bool with_codes) {
+        RexrWriter w(path, h, false);
+        if (early)
+            w.SetCastShadows(with_codes ? codes : std::vector<uint8_t>{}, note);
+        w.WriteBand(all);
+        if (!early)
+            w.SetCastShadows(with_codes ? codes : std::vector<uint8_t>{}, note);
+        w.SetFitRmse(1.5);
+        w.Finish();
+    };
+    write(d / "early.rexr", true, true);
+    write(d / "late.rexr", false, true);
+    write(d / "none.rexr", false, false);
+    // Given before the first band the part is written directly; after, the file is written again
+    // with it (its parts' chunks copied, so in another order): the same values either way.
+    {
+        RexrReader e(d / "early.rexr"), l(d / "late.rexr");
+        RexrBand be, bl;
+        const unsigned parts = kPartAll | kPartConfidence | kPartHorizon;
+        e.ReadBand(0, h.height, be, parts);
+        l.ReadBand(0, h.height, bl, parts);
+        CHECK(be.coeff == bl.coeff);
+        CHECK(be.normal == bl.normal);
+        CHECK(be.albedo == bl.albedo);
+        CHECK(be.preview == bl.preview);
+        CHECK(be.confidence == bl.confidence);
+        CHECK(be.horizon == bl.horizon);
+        CHECK(e.Header().cast_shadows == l.Header().cast_shadows);
+        CHECK(test::ReadBytes(d / "early.rexr").size() == test::ReadBytes(d / "late.rexr").size());
+    }
+    RexrReader late(d / "late.rexr"), none(d / "none.rexr");
+    CHECK(late.Header().has_confidence);
+    CHECK(late.Header().cast_shadows == note);
+    CHECK(late.Header().horizon_azimuths == 4);
+    CHECK(late.Header().fit_rmse == Approx(1.5));
+    CHECK(late.ReadHorizonCodes() == codes);
+    CHECK(none.Header().horizon_azimuths == 0);  // asked for, but none stored: no part
+    CHECK(none.Header().cast_shadows == note);
+    CHECK(none.ReadHorizonCodes().empty());
+    RexrBand b;
+    late.ReadBand(0, h.height, b, kPartConfidence | kPartNormal);
+    REQUIRE(b.confidence.size() == all.confidence.size());
+    CHECK(b.confidence[3] == 0.0f);
+    CHECK(b.confidence[4] == 1.0f);
+    for (size_t i = 5; i < b.confidence.size(); ++i)
+        CHECK(b.confidence[i] == all.confidence[i]);  // multiples of 1/16: exact in half
+    // The rewrite leaves no temporary behind, and a writer never finished leaves nothing at all.
+    {
+        RexrWriter w(d / "gone.rexr", h, false);
+        w.WriteBand(all);
+    }
+    for (const auto& e : std::filesystem::directory_iterator(d.Path()))
+        CHECK(e.path().filename().string().find(".tmp-") == std::string::npos);
+    CHECK(!std::filesystem::exists(d / "gone.rexr"));
+    // The shadows must be given when the header asks for them.
+    RexrWriter w(d / "missing.rexr", h, false);
+    w.WriteBand(all);
+    CHECK_THROWS_WITH(w.Finish(), Catch::Contains("cast shadows were never given"));
+}

@@ -3,6 +3,8 @@
 #pragma once
 
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <random>
 #include <string>
 
@@ -27,6 +29,12 @@ public:
 private:
     std::filesystem::path m_path;
 };
+
+/// A whole file's bytes ("" if it cannot be read).
+inline std::string ReadBytes(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
 
 inline std::string SampleConfig(const std::string& name) {
     return std::string(SCREENLIT_SOURCE_DIR) + "/sample_configs/" + name;

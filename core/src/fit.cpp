@@ -349,6 +349,7 @@ struct BandFitter {
     double mu;
     std::vector<double> bdef;   // the HSH basis at the default light (the full layout's preview)
     ShadowCheckPlan check;      // where the cast shadows' check samples the photos
+    double noise_floor = 0.0;   // the photos' noise floor: what the confidence compares albedos with
 
     // Fits rows [y0, y0 + rows) of `samples` (a band of every photo) into `band`; each row's
     // squared residuals into sq[0..rows) (summed later in row order, so that the statistics do
@@ -416,8 +417,10 @@ struct BandFitter {
                     const Eigen::Vector3f n(float(lp.normal.x), float(lp.normal.y), float(lp.normal.z));
                     for (int a = 0; a < 3; ++a)  // as the file holds it (FinishCompactBand is told so)
                         band.normal[size_t(a) * px + p] = compact ? QuantizeToStep(n(a), enc->model.normal_step) : n(a);
-                    // The confidence as the file holds it: steps of 1/256.
-                    band.confidence[p] = std::round(NormalConfidence(lp.sigma_deg) * 256.0f) / 256.0f;
+                    // The confidence as the file holds it: steps of 1/32 (0.19 bytes a pixel at 12 MP
+                    // against 0.47 for 1/256; a weight needs no finer).
+                    const double rho_y = (double(lp.albedo[0]) + lp.albedo[1] + lp.albedo[2]) / 3.0;
+                    band.confidence[p] = std::round(NormalConfidence(lp.sigma_deg, rho_y, noise_floor) * 32.0f) / 32.0f;
                     if (mu > 0.0 && (!compact || measure)) {  // the penalty pulls towards the pixel's lobe
                         const Eigen::VectorXf g = bp.QG * n;
                         for (int c = 0; c < 3; ++c)
@@ -636,6 +639,7 @@ FitPlan MakePlan(FitInputs& in, const FitOptions& opt, SampleBuf& first) {
     p.lambda = choice.lambda;
     p.mu = choice.mu;
     p.loocv = choice.loocv;
+    p.noise_floor = NoiseFloor(in.dirs, sample.choice, choice.order);
 
     // 3. Near field: the light at each point of the object, on its estimated surface.
     std::vector<float> heights;
@@ -698,7 +702,7 @@ struct BandEngine {
         const int W = p.hdr.width;
         fitter.reset(new BandFitter{p.hdr, field, np, p.compact ? &p.encoder : nullptr, p.photos, W,
                                     HshTerms(choice.order), field.NearField() ? std::max(1, (W + 63) / 64) : std::min(W, 256),
-                                    choice.mu, {}, MakeShadowCheckPlan(p.hdr)});
+                                    choice.mu, {}, MakeShadowCheckPlan(p.hdr), p.noise_floor});
         fitter->bdef.resize(size_t(fitter->T));
         HshBasis(choice.order, p.hdr.default_light, fitter->bdef.data());
     }

@@ -106,6 +106,7 @@ void WriteFitPlan(const FitPlan& p, const std::string& path) {
     j["sampledHull"] = Vecs(h.sampled_hull);
     j["blendWidthDeg"] = h.blend_width_deg;
     j["horizonAzimuths"] = h.horizon_azimuths;
+    j["noiseFloor"] = p.noise_floor;
     j["shadowSoftnessDeg"] = h.shadow_softness_deg;
     j["defaultLight"] = {h.default_light.x, h.default_light.y, h.default_light.z};
     j["lambda"] = p.lambda;
@@ -159,6 +160,7 @@ FitPlan ReadFitPlan(const std::string& path) {
     h.sampled_hull = ReadVecs(r.At("sampledHull"), 100000);
     h.blend_width_deg = r.At("blendWidthDeg").Number(0.0, 90.0);
     h.horizon_azimuths = r.At("horizonAzimuths").Int(0, 64);
+    p.noise_floor = r.At("noiseFloor").Number(0.0, 1e6);
     h.shadow_softness_deg = r.At("shadowSoftnessDeg").Number(0.1, 45.0);
     h.has_confidence = true;  // every fit writes one
     h.default_light = r.At("defaultLight").Vector3();

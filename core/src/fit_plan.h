@@ -35,6 +35,7 @@ struct FitPlan {
     bool compact = false;
     CompactEncoder encoder;   ///< compact layout
     double noise_sigma = 0.0, signal_tail = 0.0, quant_error = 0.0;
+    double noise_floor = 0.0;  ///< the photos' noise floor (NoiseFloor), what the confidence compares albedos with
     double depth_min_mm = 0.0, depth_max_mm = 0.0;
     std::string encoding;     ///< how the photos were decoded
     size_t photos = 0;

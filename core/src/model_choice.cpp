@@ -86,4 +86,25 @@ ModelChoice ChooseModel(const std::vector<Vec3>& dirs, const PixelSamples& sub, 
     return ch;
 }
 
+double NoiseFloor(const std::vector<Vec3>& dirs, const PixelSamples& sub, int order) {
+    const size_t N = dirs.size(), n = sub.n;
+    while (order > 1 && size_t(HshTerms(order)) + 2 > N)
+        --order;
+    const size_t T = size_t(HshTerms(order));
+    if (n == 0 || N <= T)
+        return 0.0;
+    const Eigen::MatrixXd A = BasisMatrix(dirs, order);
+    const Eigen::MatrixXd R = Eigen::MatrixXd::Identity(Eigen::Index(N), Eigen::Index(N)) - A * Projection(A, order, 0.0);
+    std::vector<double> sd(n);
+    Eigen::MatrixXd Y(Eigen::Index(N), 3);
+    for (size_t j = 0; j < n; ++j) {
+        for (size_t i = 0; i < N; ++i)
+            for (int c = 0; c < 3; ++c)
+                Y(Eigen::Index(i), c) = sub.Pixel(i, j)[c];
+        sd[j] = std::sqrt((R * Y).squaredNorm() / double(3 * (N - T)));
+    }
+    std::nth_element(sd.begin(), sd.begin() + long(n / 4), sd.end());
+    return sd[n / 4];
+}
+
 }  // namespace screenlit

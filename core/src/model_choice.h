@@ -41,4 +41,10 @@ struct ModelChoice {
 ModelChoice ChooseModel(const std::vector<Vec3>& dirs, const PixelSamples& samples, int order, double lambda,
                         double mu);
 
+/// The photos' noise floor (the units of `samples`): the lower quartile over the pixels of the
+/// residual standard deviation of a plain least-squares HSH fit of `order` (order 1 when the lights
+/// leave too few degrees of freedom), √(RSS/(3(N − T))) — the noise where the model fits, i.e.
+/// at the darkest and flattest pixels a capture has. What a pixel's albedo is compared with.
+double NoiseFloor(const std::vector<Vec3>& dirs, const PixelSamples& samples, int order);
+
 }  // namespace screenlit

@@ -157,10 +157,9 @@ bool RobustLambert(const std::vector<Vec3>& lights, const std::vector<double>& Y
     return true;
 }
 
-// The normal's error (photometric_stereo.h) of the fit g = ρn of signal v over `keep`: with
-// s² the residual variance, M = Σ l lᵀ and Q = M⁻¹ restricted to the plane ⊥ n, the random part
-// s²·tr Q (least squares' covariance of g, over ρ²) and the largest bias a residual vector of that
-// size could cause if it were systematic, s²·K·λ_max(Q) (δg = M⁻¹Lᵀe, |e|² = K·s²).
+// The normal's standard error (photometric_stereo.h) of the fit g = ρn of signal v over `keep`:
+// with s² the residual variance, M = Σ l lᵀ and Q = M⁻¹ restricted to the plane ⊥ n, least
+// squares' covariance of g gives √(s²·tr Q)/ρ.
 float NormalSigmaDeg(const std::vector<Vec3>& L, const std::vector<double>& v, const std::vector<size_t>& keep,
                      const PsWorkspace& ws, Vec3 n, double rho) {
     if (keep.size() < 5 || !(rho > 0.0))
@@ -186,10 +185,9 @@ float NormalSigmaDeg(const std::vector<Vec3>& L, const std::vector<double>& v, c
     // An orthonormal basis t1, t2 of the plane ⊥ n.
     const Vec3 t1 = Normalize(std::fabs(n.x) < 0.9 ? Cross(n, Vec3(1, 0, 0)) : Cross(n, Vec3(0, 1, 0)));
     const Vec3 t2 = Cross(n, t1);
-    const double q11 = minv(t1, t1), q12 = minv(t1, t2), q22 = minv(t2, t2);
-    const double tr = q11 + q22, lmax = 0.5 * (tr + std::sqrt((q11 - q22) * (q11 - q22) + 4.0 * q12 * q12));
+    const double tr = minv(t1, t1) + minv(t2, t2);  // tr Q
     const double s2 = rss / double(keep.size() - 3);
-    const double var = s2 * (std::max(0.0, tr) + double(keep.size()) * std::max(0.0, lmax));
+    const double var = s2 * std::max(0.0, tr);
     const double deg = std::sqrt(var) / rho * (180.0 / kPi);
     return float(std::min(90.0, deg));
 }

@@ -329,22 +329,33 @@ void RexrWriter::Impl::WriteHorizon(Imf::OutputPart& part) const {
 // copied as they are (OpenEXR's copyPixels), the horizon part added when there is one.
 void RexrWriter::Impl::Rewrite() {
     Imf::MultiPartInputFile in(model_pass->Path().c_str());
+    // The parts in the order a direct write has them (PartIndex): the horizon in its place, so
+    // that the file is the same bytes as one whose shadows were known from the start.
     std::vector<Imf::Header> out;
-    for (int q = 0; q < in.parts(); ++q)
-        out.push_back(in.header(q));
-    AddShadowAttributes(out[0]);
-    if (!codes.empty())
-        out.push_back(hdrs[kHorizon]);
-    {
-        Imf::MultiPartOutputFile o(staged.Path().c_str(), out.data(), int(out.size()));
-        for (int q = 0; q < in.parts(); ++q) {
-            Imf::InputPart ip(in, q);
-            Imf::OutputPart op(o, q);
-            op.copyPixels(ip);
+    std::vector<int> source;  // per output part: the first pass's part, or -1 for the horizon
+    int q = 0;
+    for (int p = 0; p < kParts; ++p) {
+        if (!HasPart(header, p))
+            continue;
+        if (p == kHorizon) {
+            if (!codes.empty()) {
+                out.push_back(hdrs[kHorizon]);
+                source.push_back(-1);
+            }
+            continue;
         }
-        if (!codes.empty()) {
-            Imf::OutputPart op(o, in.parts());
+        out.push_back(in.header(q));
+        source.push_back(q++);
+    }
+    AddShadowAttributes(out[0]);
+    Imf::MultiPartOutputFile o(staged.Path().c_str(), out.data(), int(out.size()));
+    for (size_t k = 0; k < out.size(); ++k) {
+        Imf::OutputPart op(o, int(k));
+        if (source[k] < 0) {
             WriteHorizon(op);
+        } else {
+            Imf::InputPart ip(in, source[k]);
+            op.copyPixels(ip);
         }
     }
 }

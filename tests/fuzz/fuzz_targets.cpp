@@ -71,8 +71,12 @@ void Exercise(screenlit::RelightableReader& r) {
                                             screenlit::RelightMode::Normal};
     for (int y0 = 0; y0 < h.height; y0 += 64) {
         const int rows = std::min(64, h.height - y0);
-        // Every part (a compact file's coefficients expanded) and the horizon (files with one).
-        r.ReadBand(y0, rows, band, screenlit::kPartAll | screenlit::kPartHorizon);
+        // Every part (a compact file's coefficients expanded), the horizon and the normals'
+        // confidence (files with them).
+        r.ReadBand(y0, rows, band, screenlit::kPartAll | screenlit::kPartHorizon | screenlit::kPartConfidence);
+        for (float c : band.confidence)
+            if (!(c >= 0.0f && c <= 1.0f))
+                __builtin_trap();  // the reader hands on confidences in [0, 1] only
         rgb.resize(band.Pixels() * 3);
         for (auto m : modes)
             screenlit::RelightBand(h, band, screenlit::Vec3(0.3, -0.2, 0.93), m, 1.0, rgb.data());
@@ -82,6 +86,8 @@ void Exercise(screenlit::RelightableReader& r) {
         r.ReadBand(y0, rows, band, screenlit::RelightParts(h, l, screenlit::RelightMode::Relit));
         screenlit::RelightBand(h, band, l, screenlit::RelightMode::Relit, 1.0, rgb.data());
     }
+    // The horizon grid as a copy of the file hands it to its writer.
+    (void)r.ReadHorizonCodes();
     // The overview, as the viewer reads it first (large files only).
     if (h.overview_level > 0) {
         r.ReadOverview(band, screenlit::kPartAll);

@@ -3,6 +3,7 @@
 // with a specular-free refit for shiny (dielectric) pixels.
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <utility>
 #include <vector>
@@ -14,25 +15,27 @@ namespace screenlit {
 struct LambertPixel {
     Vec3 normal{0, 0, 1};
     float albedo[3] = {0, 0, 0};
-    /// The normal's error (degrees): with g = ρn fitted to the K inliers' signal by least squares,
-    /// s² = Σ r²/(K − 3) their residual variance and Q = M⁻¹ (M = Σ l lᵀ over them) restricted
-    /// to the plane ⊥ n, σ = √(s²·(tr Q + K·λ_max(Q)))/ρ: the random error least squares gives
-    /// (s²·tr Q) and the largest bias a residual of that size could cause were it systematic (an
-    /// offset or flare near the noise floor, a cloth's fibres, interreflection: s²·K·λ_max Q).
-    /// Photo noise, JPEG, anything the Lambertian model leaves unexplained, a dark albedo, few or
-    /// badly spread lights, in one number. 90 when fewer than 5 inliers are left, the fit failed
-    /// or the error is larger.
+    /// The normal's standard error (degrees): with g = ρn fitted to the K inliers' signal by least
+    /// squares, s² = Σ r²/(K − 3) their residual variance and Q = M⁻¹ (M = Σ l lᵀ over them)
+    /// restricted to the plane ⊥ n, σ = √(s²·tr Q)/ρ — photo noise, JPEG, anything the
+    /// Lambertian model leaves unexplained, few or badly spread lights. 90 when fewer than 5
+    /// inliers are left, the fit failed or the error is larger.
     float sigma_deg = 90.0f;
     bool ok = false;
 };
 
-/// The confidence in a normal of standard error σ (degrees): θ₀²/(θ₀² + σ²) with
-/// θ₀ = kNormalErrorFloorDeg, the inverse-variance weight with a floor (the stored normal's
-/// quantisation and the model's error are never zero), 1 for an exact normal, ½ at σ = θ₀.
+/// The confidence in a normal (docs/format.md, "The confidence"): θ₀²/(θ₀² + σ² + σ_f²) with
+/// σ its standard error (degrees), σ_f = (n₀/ρ)·180/π the tilt an offset of the capture's noise
+/// floor n₀ (a black level, flare, a sensor's dark signal: systematic, so no number of photos
+/// averages it away) gives a pixel of luminance albedo ρ, and θ₀ = kNormalErrorFloorDeg the
+/// floor of every normal's error (the stored normal's quantisation, the model's own): the
+/// inverse-variance weight, 1 for an exact normal, ½ at σ² + σ_f² = θ₀², 0.1 at 6°.
 constexpr double kNormalErrorFloorDeg = 2.0;
-inline float NormalConfidence(float sigma_deg) {
-    const float t = float(kNormalErrorFloorDeg);
-    return t * t / (t * t + sigma_deg * sigma_deg);
+inline float NormalConfidence(float sigma_deg, double rho, double noise_floor) {
+    const double t = kNormalErrorFloorDeg;
+    const double f = rho > 0.0 ? noise_floor / rho * (180.0 / 3.14159265358979323846) : 90.0;
+    const double sf = std::min(90.0, f);
+    return float(t * t / (t * t + double(sigma_deg) * sigma_deg + sf * sf));
 }
 
 /// Scratch space of one thread, so that the per-pixel solve allocates nothing; it also keeps
