@@ -71,6 +71,11 @@ void CastShadowBuilder::AddBand(const RexrBand& b, const std::vector<ShadowSampl
         }
     }
     m_samples.insert(m_samples.end(), samples.begin(), samples.end());
+    // The check pixels' confidence: only where the normal is trusted does Lambert predict a photo.
+    for (int r = 0; r < b.rows; ++r)
+        if (m_plan.Row(b.y0 + r))
+            for (int x = 0; x < b.width; x += m_plan.stride)
+                m_check_conf.push_back(b.confidence[size_t(r) * b.width + size_t(x)]);
     m_next += b.rows;
 }
 
@@ -127,7 +132,7 @@ CastShadows CastShadowBuilder::Finish() {
     const size_t M = m_plan.lights.size(), per_row = size_t(m_plan.PerRow(m_hdr.width));
     double with = 0.0, without = 0.0;
     std::vector<double> delta;  // per shadowed sample: its square error with shadows less without
-    size_t k = 0, shadowed = 0;
+    size_t k = 0, shadowed = 0, pixel = 0;
     auto code = [&](int a, int gx, int gy) {
         return float(codes[size_t(a) * G + size_t(std::clamp(gy, 0, H - 1)) * W + size_t(std::clamp(gx, 0, W - 1))]);
     };
@@ -137,8 +142,12 @@ CastShadows CastShadowBuilder::Finish() {
         // The horizon at the pixel as a reader gives it: bilinear on the grid, the edge repeated.
         const double gy = (y + 0.5) / B - 0.5, fy = std::floor(gy);
         const float ty = gy < 0 ? 0.0f : float(gy - fy);
-        for (size_t j = 0; j < per_row; ++j) {
+        for (size_t j = 0; j < per_row; ++j, ++pixel) {
             const int x = int(j) * m_plan.stride;
+            if (m_check_conf[pixel] < kMaskConfidence) {  // an untrusted pixel (dark cloth): no evidence
+                k += M;
+                continue;
+            }
             const double gx = (x + 0.5) / B - 0.5, fx = std::floor(gx);
             const float tx = gx < 0 ? 0.0f : float(gx - fx);
             const int x0 = int(fx), y0 = int(fy);

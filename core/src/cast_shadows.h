@@ -67,6 +67,7 @@ private:
     std::vector<float> m_nsum, m_csum;      // the grid's Σ c·n per axis, Σ c
     std::vector<uint16_t> m_count;          // pixels per cell
     std::vector<ShadowSample> m_samples;    // every check sample, in row order
+    std::vector<float> m_check_conf;        // every check pixel's confidence, in row order
 };
 
 }  // namespace screenlit

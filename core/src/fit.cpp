@@ -635,11 +635,14 @@ FitPlan MakePlan(FitInputs& in, const FitOptions& opt, SampleBuf& first) {
     // 2. The pixels the choices look at; order, λ and μ by leave-one-out cross-validation.
     const bool depth = set.geometry != nullptr && opt.depth;
     const ModelSample sample = ReadModelSample(in, depth, first);
-    const ModelChoice choice = ChooseModel(in.dirs, sample.choice, opt.order, opt.lambda, opt.lambert_prior);
+    // The photos' noise floor, then the model chosen on the pixels that hold a signal above it (a
+    // frame of dark cloth would otherwise choose the model that fits the cloth's noise best).
+    p.noise_floor = NoiseFloor(in.dirs, sample.choice, 2);
+    const ModelChoice choice = ChooseModel(in.dirs, SignalPixels(in.dirs, sample.choice, p.noise_floor, 200),
+                                           opt.order, opt.lambda, opt.lambert_prior);
     p.lambda = choice.lambda;
     p.mu = choice.mu;
     p.loocv = choice.loocv;
-    p.noise_floor = NoiseFloor(in.dirs, sample.choice, choice.order);
 
     // 3. Near field: the light at each point of the object, on its estimated surface.
     std::vector<float> heights;

@@ -8,6 +8,7 @@
 #include "hsh_fit.h"
 #include "screenlit/fit.h"
 #include "screenlit/hsh.h"
+#include "screenlit/shape.h"
 
 namespace screenlit {
 
@@ -105,6 +106,37 @@ double NoiseFloor(const std::vector<Vec3>& dirs, const PixelSamples& sub, int or
     }
     std::nth_element(sd.begin(), sd.begin() + long(n / 4), sd.end());
     return sd[n / 4];
+}
+
+PixelSamples SignalPixels(const std::vector<Vec3>& dirs, const PixelSamples& all, double noise_floor,
+                           size_t min_count) {
+    const size_t N = dirs.size();
+    std::vector<size_t> keep;
+    PsWorkspace ws;
+    std::vector<float> rgb(N * 3);
+    for (size_t j = 0; j < all.n; ++j) {
+        for (size_t i = 0; i < N; ++i)
+            for (int c = 0; c < 3; ++c)
+                rgb[i * 3 + c] = all.Pixel(i, j)[c];
+        const LambertPixel lp = PhotometricStereo(dirs, rgb.data(), ws);
+        const double rho = (double(lp.albedo[0]) + lp.albedo[1] + lp.albedo[2]) / 3.0;
+        // The albedo against the noise floor alone (σ_f of NormalConfidence): a grazing rim, whose
+        // normal is uncertain for want of lights, still holds a signal the model must fit.
+        if (lp.ok && NormalConfidence(0.0f, rho, noise_floor) >= kMaskConfidence)
+            keep.push_back(j);
+    }
+    if (keep.size() < min_count || keep.size() == all.n)
+        return all;
+    PixelSamples t;
+    t.Resize(all.lights, keep.size());
+    for (size_t k = 0; k < keep.size(); ++k) {
+        for (size_t i = 0; i < all.lights; ++i)
+            for (int c = 0; c < 3; ++c)
+                t.values[(i * t.n + k) * 3 + c] = all.Pixel(i, keep[k])[c];
+        t.x[k] = all.x[keep[k]];
+        t.y[k] = all.y[keep[k]];
+    }
+    return t;
 }
 
 }  // namespace screenlit

@@ -41,6 +41,13 @@ struct ModelChoice {
 ModelChoice ChooseModel(const std::vector<Vec3>& dirs, const PixelSamples& samples, int order, double lambda,
                         double mu);
 
+/// The pixels of `samples` that hold a signal above the photos' noise floor: whose luminance
+/// albedo (photometric stereo under the declared lights) gives NormalConfidence(0, ρ, floor) ≥
+/// kMaskConfidence (ρ ≥ 9.5·floor), not a dark cloth's noise. All of them when fewer than
+/// `min_count` (or every one) are.
+PixelSamples SignalPixels(const std::vector<Vec3>& dirs, const PixelSamples& samples, double noise_floor,
+                          size_t min_count);
+
 /// The photos' noise floor (the units of `samples`): the lower quartile over the pixels of the
 /// residual standard deviation of a plain least-squares HSH fit of `order` (order 1 when the lights
 /// leave too few degrees of freedom), √(RSS/(3(N − T))) — the noise where the model fits, i.e.
