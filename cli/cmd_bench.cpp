@@ -34,7 +34,7 @@
 #include "screenlit/image_io.h"
 #include "screenlit/light_set.h"
 #include "screenlit/photo_stack.h"
-#include "screenlit/relight.h"
+#include "screenlit/render.h"
 #include "screenlit/rexr.h"
 
 extern char** environ;

@@ -9,6 +9,7 @@
 #include "screenlit/ocio.h"
 #include "progress.h"
 #include "screenlit/error.h"
+#include "screenlit/rexr.h"
 #include "screenlit/evaluate.h"
 #include "screenlit/plot.h"
 #include "screenlit/staged_output.h"

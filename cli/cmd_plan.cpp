@@ -6,7 +6,7 @@
 
 #include "command.h"
 #include "progress.h"
-#include "screenlit/plan.h"
+#include "screenlit/capture_plan.h"
 #include "screenlit/staged_output.h"
 
 namespace screenlit::cli {

@@ -12,7 +12,7 @@
 #include "screenlit/ocio.h"
 #include "screenlit/error.h"
 #include "screenlit/image_io.h"
-#include "screenlit/relight.h"
+#include "screenlit/render.h"
 #include "screenlit/rti_formats.h"
 #include "screenlit/staged_output.h"
 

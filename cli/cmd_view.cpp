@@ -20,7 +20,7 @@
 #include "progress.h"
 #include "screenlit/error.h"
 #include "screenlit/image_io.h"
-#include "screenlit/relight.h"
+#include "screenlit/render.h"
 #include "screenlit/rti_formats.h"
 #include "screenlit/staged_output.h"
 #include "screenlit/view_pyramid.h"

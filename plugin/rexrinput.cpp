@@ -24,7 +24,7 @@
 
 #include "screenlit/error.h"
 #include "screenlit/parse.h"
-#include "screenlit/relight.h"
+#include "screenlit/render.h"
 #include "screenlit/rexr.h"
 #include "screenlit/rti_formats.h"
 

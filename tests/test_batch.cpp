@@ -13,7 +13,7 @@
 #include "screenlit/fit.h"
 #include "screenlit/image_io.h"
 #include "screenlit/light_set.h"
-#include "screenlit/plan.h"
+#include "screenlit/capture_plan.h"
 #include "screenlit/rexr.h"
 #include "screenlit/simulator.h"
 #include "test_util.h"

@@ -10,7 +10,7 @@
 #include "screenlit/enhance.h"
 #include "screenlit/error.h"
 #include "screenlit/image_io.h"
-#include "screenlit/relight.h"
+#include "screenlit/render.h"
 
 using namespace screenlit;
 

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <random>
 
+#include "hsh_fit.h"
 #include "screenlit/fit.h"
 #include "screenlit/hsh.h"
 #include "screenlit/sampled_region.h"

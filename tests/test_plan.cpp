@@ -10,7 +10,7 @@
 #include "screenlit/image_io.h"
 #include "screenlit/light_field.h"
 #include "screenlit/light_set.h"
-#include "screenlit/plan.h"
+#include "screenlit/capture_plan.h"
 #include "test_util.h"
 
 using namespace screenlit;

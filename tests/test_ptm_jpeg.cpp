@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "../core/src/jpeg_codec.h"
+#include "jpeg_codec.h"
 #include "screenlit/error.h"
 #include "screenlit/ptm_jpeg.h"
 #include "screenlit/rti_formats.h"

@@ -9,7 +9,7 @@
 #include <filesystem>
 
 #include "screenlit/error.h"
-#include "screenlit/relight.h"
+#include "screenlit/render.h"
 #include "screenlit/rti_formats.h"
 #include "screenlit/view_pyramid.h"
 #include "smooth_rexr.h"

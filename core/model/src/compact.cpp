@@ -1,0 +1,147 @@
+// SPDX-License-Identifier: MIT
+#include "screenlit/compact.h"
+
+#include <Imath/half.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "parallel.h"
+#include "screenlit/error.h"
+#include "screenlit/hsh.h"
+
+namespace screenlit {
+
+float NearestPowerOfTwo(double v) {
+    if (!(v > 0.0) || !std::isfinite(v))
+        throw Error("internal error: a quantisation step must be a positive number");
+    return float(std::exp2(std::round(std::log2(v))));
+}
+
+float QuantizeToStep(float v, float step) {
+    constexpr float kHalfMax = 65504.0f;
+    // Round half to even, as nearbyint in the default mode, without a library call: adding and
+    // taking away 1.5·2⁵² leaves the nearest integer of any |x| < 2⁵¹ (and v/step is exact).
+    constexpr double kRound = 6755399441055744.0;
+    float q = v;
+    if (step > 0.0f) {
+        const double x = std::clamp(double(v) / step, -1e15, 1e15);
+        const double n = (x + kRound) - kRound;
+        q = float(n * step);
+        // n·step with |n| < 2048 and a power-of-two step of at least 2⁻²⁴ is a half already.
+        if (std::fabs(n) < 2048.0 && step >= 0x1p-24f && std::fabs(q) <= kHalfMax)
+            return q;
+    }
+    q = std::clamp(q, -kHalfMax, kHalfMax);
+    return float(Imath::half(q));
+}
+
+void ValidateCompactModel(const RexrHeader& h, const std::string& source) {
+    const CompactModel& cm = h.compact;
+    const int T = h.Terms();
+    const int kmax = std::min(3 * T, kRexrMaxComponents);
+    if (cm.components < 1 || cm.components > kmax)
+        throw Error(source + ": screenlit:compactComponents " + std::to_string(cm.components) + " is outside 1.." +
+                    std::to_string(kmax) + " (3 x " + std::to_string(T) + " terms, at most " +
+                    std::to_string(kRexrMaxComponents) + ")");
+    if (cm.mean.size() != size_t(3 * T))
+        throw Error(source + ": screenlit:compactMean has " + std::to_string(cm.mean.size()) + " values, not 3 x " +
+                    std::to_string(T) + " terms");
+    if (cm.basis.size() != size_t(cm.components) * size_t(3 * T))
+        throw Error(source + ": screenlit:compactBasis has " + std::to_string(cm.basis.size()) + " values, not " +
+                    std::to_string(cm.components) + " components x 3 x " + std::to_string(T) + " terms");
+    auto bad = [](float v) { return !std::isfinite(v) || std::fabs(v) > 1e6f; };
+    if (std::any_of(cm.mean.begin(), cm.mean.end(), bad) || std::any_of(cm.basis.begin(), cm.basis.end(), bad))
+        throw Error(source + ": screenlit:compactMean/compactBasis hold a value that is not finite or beyond 1e6");
+    auto step_ok = [](float s, bool zero_ok) { return std::isfinite(s) && s <= 1.0f && (s > 0.0f || (zero_ok && s == 0.0f)); };
+    if (!step_ok(cm.step, false))
+        throw Error(source + ": screenlit:compactStep " + std::to_string(cm.step) + " is outside (0, 1]");
+    if (!step_ok(cm.albedo_step, true) || !step_ok(cm.normal_step, true))
+        throw Error(source + ": screenlit:albedoStep/normalStep outside [0, 1]");
+    if (!(cm.chroma_epsilon > 0.0f && cm.chroma_epsilon <= 1.0f))
+        throw Error(source + ": screenlit:chromaEpsilon " + std::to_string(cm.chroma_epsilon) + " is outside (0, 1]");
+}
+
+void CompactLightWeights(const CompactModel& cm, int terms, const double* w, double* b, double* m) {
+    const int K = cm.components, D = 3 * terms;
+    for (int c = 0; c < 3; ++c) {
+        double s = 0.0;
+        for (int t = 0; t < terms; ++t)
+            s += w[t] * cm.mean[size_t(t) * 3 + c];
+        m[c] = s;
+    }
+    for (int k = 0; k < K; ++k)
+        for (int c = 0; c < 3; ++c) {
+            double s = 0.0;
+            const float* e = &cm.basis[size_t(k) * D];
+            for (int t = 0; t < terms; ++t)
+                s += w[t] * e[t * 3 + c];
+            b[k * 3 + c] = s;
+        }
+}
+
+void ExpandCompactBand(const RexrHeader& h, RexrBand& b) {
+    const CompactModel& cm = h.compact;
+    const int T = h.Terms(), K = cm.components, D = 3 * T;
+    const size_t px = b.Pixels();
+    if (b.components != K || b.planes.size() != size_t(K) * px || b.albedo.size() != 3 * px)
+        throw Error("internal error: a compact band without its planes and albedo");
+    b.terms = T;
+    b.coeff.resize(size_t(D) * px);
+    ParallelFor(0, b.rows, [&](int64_t r) {
+        std::vector<float> z(static_cast<size_t>(D));
+        for (int x = 0; x < b.width; ++x) {
+            const size_t p = size_t(r) * b.width + x;
+            std::copy(cm.mean.begin(), cm.mean.end(), z.begin());
+            for (int k = 0; k < K; ++k) {
+                const float pk = b.planes[size_t(k) * px + p];
+                const float* e = &cm.basis[size_t(k) * D];
+                for (int j = 0; j < D; ++j)
+                    z[size_t(j)] += pk * e[j];
+            }
+            float chi[3];
+            ChromaFactors(b.albedo[p], b.albedo[px + p], b.albedo[2 * px + p], cm.chroma_epsilon, chi);
+            for (int t = 0; t < T; ++t)
+                for (int c = 0; c < 3; ++c)
+                    b.coeff[(size_t(t) * 3 + c) * px + p] = chi[c] * z[size_t(t) * 3 + c];
+        }
+    });
+}
+
+void FinishCompactBand(const RexrHeader& h, RexrBand& b, bool quantized) {
+    const CompactModel& cm = h.compact;
+    const int T = h.Terms(), K = cm.components;
+    const size_t px = b.Pixels();
+    if (b.components != K || b.planes.size() != size_t(K) * px || b.albedo.size() != 3 * px ||
+        b.normal.size() != 3 * px || b.preview.size() != 3 * px)
+        throw Error("internal error: an incomplete compact band");
+    std::vector<double> w(static_cast<size_t>(T)), bw(size_t(K) * 3);
+    double m[3];
+    ModelBasis(h, h.default_light, w.data());
+    CompactLightWeights(cm, T, w.data(), bw.data(), m);
+    ParallelFor(0, b.rows, [&](int64_t r) {
+        for (int x = 0; x < b.width; ++x) {
+            const size_t p = size_t(r) * b.width + x;
+            if (!quantized)
+                for (int a = 0; a < 3; ++a) {
+                    b.normal[size_t(a) * px + p] = QuantizeToStep(b.normal[size_t(a) * px + p], cm.normal_step);
+                    b.albedo[size_t(a) * px + p] = QuantizeToStep(b.albedo[size_t(a) * px + p], cm.albedo_step);
+                }
+            double v[3] = {m[0], m[1], m[2]};
+            for (int k = 0; k < K; ++k) {
+                float& pk = b.planes[size_t(k) * px + p];
+                if (!quantized)
+                    pk = QuantizeToStep(pk, cm.step);
+                for (int c = 0; c < 3; ++c)
+                    v[c] += pk * bw[size_t(k) * 3 + c];
+            }
+            float chi[3];
+            ChromaFactors(b.albedo[p], b.albedo[px + p], b.albedo[2 * px + p], cm.chroma_epsilon, chi);
+            for (int c = 0; c < 3; ++c)
+                b.preview[size_t(c) * px + p] = float(chi[c] * v[c]);
+        }
+    });
+}
+
+}  // namespace screenlit
