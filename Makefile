@@ -4,7 +4,8 @@
 #   make demo       the same, then run the whole pipeline on a simulated monitor capture
 #   make fuzz       build the libFuzzer targets (clang, ASan+UBSan) into build-fuzz/ and run each
 #                   for FUZZ_SECONDS (60) or FUZZ_RUNS iterations; crashes land in build-fuzz/crashes/
-#                   (FUZZ_TARGETS to choose: rti ptm web rexr plugin lp capture config ocio;
+#                   (FUZZ_TARGETS to choose: rti ptm web rexr plugin lp capture config ocio plan part
+#                   dome lights;
 #                   FUZZ_SANITIZE=undefined for speed, into build-fuzz-ub/, corpus shared)
 #   make fuzz-replay every corpus/seed/regression input once under ASan+UBSan
 #   make asan       the whole tree with AddressSanitizer + UndefinedBehaviorSanitizer in build-asan/,
@@ -32,7 +33,7 @@ ASAN_DIR     ?= build-asan
 # Under ASan: every parser (core, fuzz replays, the RTI files), the fit and the CLI, the plugin in
 # real OIIO programs, the thread test. Not the browser, adaptive-capture, colour and fault tests,
 # which run the same code paths again, slowly (docs/reliability.md).
-ASAN_TESTS   ?= ^(core|cli|plugin|rti|fuzz|threads)
+ASAN_TESTS   ?= ^(core|cli|plugin|rti|fuzz|threads|shape|lights|batch)
 TSAN_DIR     ?= build-tsan
 # Sanitized builds keep assertions (no NDEBUG) at -O2.
 SAN_CMAKE    := -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O2 $(LAUNCHER) --log-level=WARNING
@@ -47,10 +48,11 @@ FUZZ_SANITIZE ?= address,undefined
 FUZZ_DIR     ?= $(if $(filter address%,$(FUZZ_SANITIZE)),build-fuzz,build-fuzz-ub)
 FUZZ_DATA    := build-fuzz
 FUZZ_ENV     := SCREENLIT_FUZZ_WEB_PLANES=$(abspath build-fuzz)/seeds/planes ASAN_OPTIONS=detect_leaks=1 \
+                SCREENLIT_FUZZ_PLAN=$(abspath build-fuzz)/seeds/partplan \
                 SCREENLIT_FUZZ_OCIO=$(abspath sample_configs/ocio-graycard)
 FUZZ_SECONDS ?= 60
 FUZZ_RUNS    ?=
-FUZZ_TARGETS ?= rti ptm web rexr plugin lp capture config ocio
+FUZZ_TARGETS ?= rti ptm web rexr plugin lp capture config ocio plan part dome lights
 
 .PHONY: all deps configure build install test demo asan tsan fuzz fuzz-replay clean
 

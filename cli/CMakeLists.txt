@@ -1,11 +1,12 @@
 # The `screenlit` executable: one file per command, each the same shape (command.h).
 add_executable(screenlit
   main.cpp
-  progress.cpp
+  progress_bar.cpp
   cmd_plan.cpp
   cmd_simulate.cpp
   cmd_fit.cpp
   fit_args.cpp
+  colour_args.cpp
   jobs.cpp
   cmd_batch.cpp
   cmd_lights.cpp

@@ -5,8 +5,9 @@
 #include <filesystem>
 #include <memory>
 
+#include "colour_args.h"
 #include "command.h"
-#include "progress.h"
+#include "progress_bar.h"
 #include "screenlit/adapt.h"
 #include "screenlit/error.h"
 #include "screenlit/ocio.h"
@@ -115,9 +116,7 @@ RunFn SetupAdapt(CLI::App& cmd) {
         ->check(CLI::Range(1, 100000))->capture_default_str();
     cmd.add_option("--max-order", a->max_order, "highest HSH order")->check(CLI::Range(1, 5))->capture_default_str();
     cmd.add_option("-o,--output", a->output, "the final .rexr (default DIR/adapt.rexr)");
-    cmd.add_option("--input-colorspace", a->colorspace,
-                   "decode the photos as sRGB, linear, or a colour space of --ocio-config (default: the config's color)");
-    cmd.add_option("--ocio-config", a->ocio_config, "an OCIO config (e.g. from screenlit graycard)");
+    AddColourOptions(cmd, a->colorspace, a->ocio_config, "the config's calibration, else 8/16-bit sRGB, float linear");
     cmd.add_flag("--force", a->force, "replace an existing -o file");
     return [a] { return RunAdapt(*a); };
 }

@@ -5,7 +5,7 @@
 #include <memory>
 
 #include "command.h"
-#include "progress.h"
+#include "progress_bar.h"
 #include "screenlit/calibrate.h"
 #include "screenlit/error.h"
 #include "screenlit/parse.h"

@@ -21,6 +21,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "colour_args.h"
 #include "command.h"
 #include "screenlit/error.h"
 #include "screenlit/ocio.h"
@@ -71,15 +72,8 @@ std::vector<std::string> SetupSteps(const CaptureConfig& cfg, bool webcam) {
     return s;
 }
 
-int RunCapture(const CaptureArgs& a) {
-    const CaptureConfig cfg = LoadCaptureConfig(a.config);
-    if (a.settle_ms < 0 || a.settle_ms > 60000)
-        throw Error("--settle-ms " + std::to_string(a.settle_ms) + ": outside 0-60000");
-    if (a.max_upload_mb < 1 || a.max_upload_mb > 4096)
-        throw Error("--max-upload-mb " + std::to_string(a.max_upload_mb) + ": outside 1-4096");
-    const bool webcam = a.camera_command.empty();
-    if (!webcam && a.camera_command.find("{file}") == std::string::npos)
-        throw Error("--camera-command: must contain {file}, where the photo is to be written");
+// The shoot's options from the command line and the configuration.
+ShootOptions MakeShootOptions(const CaptureArgs& a, const CaptureConfig& cfg, bool webcam) {
     ShootOptions so;
     so.adaptive = a.adaptive;
     so.photo_extension = webcam ? "png" : cfg.photo_extension;
@@ -94,6 +88,66 @@ int RunCapture(const CaptureArgs& a) {
         so.fit.decode = MakeInputDecode(cfg.color.ocio_config, cfg.color.input_colorspace);
     if (!so.fit.decode)
         so.fit.encoding = ParseInputEncoding(a.colorspace);
+    return so;
+}
+
+// POST /api/trigger/N: the camera command takes photo N into the shoot's folder.
+void TriggerCamera(const CaptureArgs& a, Shoot& shoot, int index, httplib::Response& res) {
+    std::string target;
+    try {
+        target = shoot.CameraTarget(index);
+    } catch (const Error& e) {
+        return Fail(res, 400, e.what());
+    }
+    std::error_code ec;
+    fs::remove(target, ec);
+    std::string cmd = a.camera_command;
+    for (size_t at; (at = cmd.find("{file}")) != std::string::npos;)
+        cmd.replace(at, 6, ShellQuote(target));
+    const int rc = std::system(cmd.c_str());
+    const auto until = Clock::now() + std::chrono::seconds(a.camera_timeout);
+    while (!fs::exists(target) && Clock::now() < until)
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    if (!fs::exists(target))
+        return Fail(res, 502, "the camera command " + std::string(rc ? "failed (exit " + std::to_string(rc) + ")"
+                                                                  : "wrote no file") +
+                                  " within " + std::to_string(a.camera_timeout) + " s: " + cmd);
+    try {
+        shoot.StoreFile(index, target);
+    } catch (const Error& e) {
+        return Fail(res, 400, e.what());
+    }
+    const ShootStatus st = shoot.Status();
+    Json(res, {{"captured", st.captured}, {"total", st.total}});
+}
+
+// GET /api/result.rexr: the fitted file, streamed.
+void SendResult(Shoot& shoot, httplib::Response& res) {
+    if (shoot.Status().state != ShootState::Done)
+        return Fail(res, 409, "no result yet");
+    auto in = std::make_shared<std::ifstream>(shoot.ResultPath(), std::ios::binary);
+    const auto size = fs::file_size(shoot.ResultPath());
+    res.set_header("Content-Disposition", "attachment; filename=\"result.rexr\"");
+    res.set_content_provider(size_t(size), "application/octet-stream",
+                             [in](size_t offset, size_t length, httplib::DataSink& sink) {
+                                 std::vector<char> buf(std::min<size_t>(length, 1 << 20));
+                                 in->seekg(std::streamoff(offset));
+                                 in->read(buf.data(), std::streamsize(buf.size()));
+                                 sink.write(buf.data(), size_t(in->gcount()));
+                                 return bool(*in);
+                             });
+}
+
+int RunCapture(const CaptureArgs& a) {
+    const CaptureConfig cfg = LoadCaptureConfig(a.config);
+    if (a.settle_ms < 0 || a.settle_ms > 60000)
+        throw Error("--settle-ms " + std::to_string(a.settle_ms) + ": outside 0-60000");
+    if (a.max_upload_mb < 1 || a.max_upload_mb > 4096)
+        throw Error("--max-upload-mb " + std::to_string(a.max_upload_mb) + ": outside 1-4096");
+    const bool webcam = a.camera_command.empty();
+    if (!webcam && a.camera_command.find("{file}") == std::string::npos)
+        throw Error("--camera-command: must contain {file}, where the photo is to be written");
+    const ShootOptions so = MakeShootOptions(a, cfg, webcam);
     Shoot shoot(cfg, a.out, so);
 
     std::mutex session_mu;
@@ -191,33 +245,7 @@ int RunCapture(const CaptureArgs& a) {
             return;
         if (webcam)
             return Fail(res, 400, "no --camera-command: the page uploads webcam frames");
-        const int index = std::stoi(req.matches[1]);
-        std::string target;
-        try {
-            target = shoot.CameraTarget(index);
-        } catch (const Error& e) {
-            return Fail(res, 400, e.what());
-        }
-        std::error_code ec;
-        fs::remove(target, ec);
-        std::string cmd = a.camera_command;
-        for (size_t at; (at = cmd.find("{file}")) != std::string::npos;)
-            cmd.replace(at, 6, ShellQuote(target));
-        const int rc = std::system(cmd.c_str());
-        const auto until = Clock::now() + std::chrono::seconds(a.camera_timeout);
-        while (!fs::exists(target) && Clock::now() < until)
-            std::this_thread::sleep_for(std::chrono::milliseconds(100));
-        if (!fs::exists(target))
-            return Fail(res, 502, "the camera command " + std::string(rc ? "failed (exit " + std::to_string(rc) + ")"
-                                                                      : "wrote no file") +
-                                      " within " + std::to_string(a.camera_timeout) + " s: " + cmd);
-        try {
-            shoot.StoreFile(index, target);
-        } catch (const Error& e) {
-            return Fail(res, 400, e.what());
-        }
-        const ShootStatus st = shoot.Status();
-        Json(res, {{"captured", st.captured}, {"total", st.total}});
+        TriggerCamera(a, shoot, std::stoi(req.matches[1]), res);
     });
     svr.Post("/api/finish", [&](const httplib::Request& req, httplib::Response& res) {
         if (!holds(req, res))
@@ -252,21 +280,7 @@ int RunCapture(const CaptureArgs& a) {
             Fail(res, 409, e.what());
         }
     });
-    svr.Get("/api/result.rexr", [&](const httplib::Request&, httplib::Response& res) {
-        if (shoot.Status().state != ShootState::Done)
-            return Fail(res, 409, "no result yet");
-        auto in = std::make_shared<std::ifstream>(shoot.ResultPath(), std::ios::binary);
-        const auto size = fs::file_size(shoot.ResultPath());
-        res.set_header("Content-Disposition", "attachment; filename=\"result.rexr\"");
-        res.set_content_provider(size_t(size), "application/octet-stream",
-                                 [in](size_t offset, size_t length, httplib::DataSink& sink) {
-                                     std::vector<char> buf(std::min<size_t>(length, 1 << 20));
-                                     in->seekg(std::streamoff(offset));
-                                     in->read(buf.data(), std::streamsize(buf.size()));
-                                     sink.write(buf.data(), size_t(in->gcount()));
-                                     return bool(*in);
-                                 });
-    });
+    svr.Get("/api/result.rexr", [&](const httplib::Request&, httplib::Response& res) { SendResult(shoot, res); });
 
     const std::string url = server.Bind(a.listen, a.port);
     std::printf("screenlit: open %s\n", url.c_str());
@@ -303,8 +317,7 @@ RunFn SetupCapture(CLI::App& cmd) {
     cmd.add_option("--threshold", a->threshold, "adaptive: stop at this leave-one-out RMSE (0-255)");
     cmd.add_option("--max-samples", a->max_samples, "adaptive: at most this many photos");
     cmd.add_option("--max-order", a->max_order, "adaptive: highest HSH order");
-    cmd.add_option("--input-colorspace", a->colorspace, "how to decode the photos (default: sRGB, or the config's calibration)");
-    cmd.add_option("--ocio-config", a->ocio_config, "OCIO config for --input-colorspace");
+    AddColourOptions(cmd, a->colorspace, a->ocio_config, "the config's calibration, else sRGB");
     return [a] { return RunCapture(*a); };
 }
 

@@ -5,9 +5,10 @@
 #include <fstream>
 #include <memory>
 
+#include "colour_args.h"
 #include "command.h"
 #include "screenlit/ocio.h"
-#include "progress.h"
+#include "progress_bar.h"
 #include "screenlit/error.h"
 #include "screenlit/rexr.h"
 #include "screenlit/evaluate.h"
@@ -75,9 +76,7 @@ RunFn SetupEval(CLI::App& cmd) {
     cmd.add_option("input", a->input, "a relightable EXR (.rexr)")->required();
     cmd.add_option("test", a->test, "held-out photos: an .lp or capture.json")->required();
     cmd.add_option("--mode", a->mode, "relight mode to evaluate")->capture_default_str();
-    cmd.add_option("--input-colorspace", a->colorspace,
-                   "decode the photos as sRGB, linear, or a colour space of --ocio-config");
-    cmd.add_option("--ocio-config", a->ocio_config, "an OCIO config (e.g. from screenlit graycard)");
+    AddColourOptions(cmd, a->colorspace, a->ocio_config, "a capture.json's calibration, else 8/16-bit sRGB, float linear");
     cmd.add_option("--csv", a->csv, "also write the per-bin table as CSV");
     cmd.add_option("--plot", a->plot, "also draw RMSE against zenith angle (PNG)");
     cmd.add_flag("--force", a->force, "replace existing CSV/plot files");

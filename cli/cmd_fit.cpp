@@ -16,7 +16,7 @@
 #include "fit_args.h"
 #include "jobs.h"
 #include "lights_args.h"
-#include "progress.h"
+#include "progress_bar.h"
 #include "screenlit/batch.h"
 #include "screenlit/error.h"
 #include "screenlit/fit.h"

@@ -10,7 +10,7 @@
 
 #include "command.h"
 #include "lights_args.h"
-#include "progress.h"
+#include "progress_bar.h"
 #include "screenlit/error.h"
 #include "screenlit/staged_output.h"
 

@@ -5,7 +5,7 @@
 #include <memory>
 
 #include "command.h"
-#include "progress.h"
+#include "progress_bar.h"
 #include "screenlit/capture_plan.h"
 #include "screenlit/staged_output.h"
 

@@ -11,7 +11,7 @@
 #include <string>
 
 #include "command.h"
-#include "progress.h"
+#include "progress_bar.h"
 #include "screenlit/error.h"
 #include "screenlit/publish.h"
 #include "screenlit/rti_formats.h"

@@ -8,7 +8,7 @@
 #include <memory>
 
 #include "command.h"
-#include "progress.h"
+#include "progress_bar.h"
 #include "screenlit/error.h"
 #include "screenlit/image_io.h"
 #include "screenlit/rexr.h"

@@ -10,7 +10,7 @@
 #include <memory>
 
 #include "command.h"
-#include "progress.h"
+#include "progress_bar.h"
 #include "screenlit/error.h"
 #include "screenlit/light_set.h"
 #include "screenlit/simulator.h"

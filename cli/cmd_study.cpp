@@ -7,9 +7,10 @@
 #include <map>
 #include <memory>
 
+#include "colour_args.h"
 #include "command.h"
 #include "screenlit/ocio.h"
-#include "progress.h"
+#include "progress_bar.h"
 #include "screenlit/error.h"
 #include "screenlit/plot.h"
 #include "screenlit/staged_output.h"
@@ -154,9 +155,7 @@ RunFn SetupStudy(CLI::App& cmd) {
         ->check(CLI::Range(0.0, 90.0))->capture_default_str();
     cmd.add_option("--lambert-prior", a->lambert_prior, "the blend model's pull towards Lambert (see fit; default auto)")
         ->check(CLI::Range(0.0, 10.0));
-    cmd.add_option("--input-colorspace", a->colorspace,
-                   "decode the photos as sRGB, linear, or a colour space of --ocio-config");
-    cmd.add_option("--ocio-config", a->ocio_config, "an OCIO config (e.g. from screenlit graycard)");
+    AddColourOptions(cmd, a->colorspace, a->ocio_config, "a capture.json's calibration, else 8/16-bit sRGB, float linear");
     cmd.add_option("--layout", a->layout, "layout of the fitted models' files (as fit --layout)")
         ->check(CLI::IsMember({"compact", "full"}))
         ->capture_default_str();

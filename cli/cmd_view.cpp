@@ -17,7 +17,7 @@
 
 #include "command.h"
 #include "local_server.h"
-#include "progress.h"
+#include "progress_bar.h"
 #include "screenlit/error.h"
 #include "screenlit/image_io.h"
 #include "screenlit/render.h"

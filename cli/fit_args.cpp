@@ -2,6 +2,8 @@
 // The options of a fit and of where its jobs run (fit_args.h).
 #include "fit_args.h"
 
+#include "colour_args.h"
+
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
@@ -19,10 +21,7 @@ void AddFitOptions(CLI::App& cmd, FitArgs& a) {
     cmd.add_option("--lambert-prior", a.lambert_prior,
                    "weight of the pull towards each pixel's Lambertian lobe (0 = off; default: auto, by leave-one-out error)")
         ->check(CLI::Range(0.0, 10.0));
-    cmd.add_option("--input-colorspace", a.colorspace,
-                   "decode the photos as sRGB, linear, or a colour space of --ocio-config (default: 8/16-bit "
-                   "sRGB, float linear)");
-    cmd.add_option("--ocio-config", a.ocio_config, "an OCIO config (e.g. from screenlit graycard)");
+    AddColourOptions(cmd, a.colorspace, a.ocio_config, "a capture.json's calibration, else 8/16-bit sRGB, float linear");
     cmd.add_option("--threads", a.threads, "worker threads (default: all cores)")->check(CLI::Range(0, 256));
     cmd.add_option("--blend-width", a.blend_width, "degrees over which relit blends HSH into Lambert")
         ->check(CLI::Range(0.0, 90.0))

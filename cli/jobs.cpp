@@ -26,7 +26,7 @@
 #include <nlohmann/json.hpp>
 
 #include "command.h"
-#include "progress.h"
+#include "progress_bar.h"
 #include "screenlit/error.h"
 
 extern char** environ;

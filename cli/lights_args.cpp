@@ -8,7 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "progress.h"
+#include "progress_bar.h"
 #include "screenlit/error.h"
 #include "screenlit/light_set.h"
 #include "screenlit/parse.h"

@@ -49,7 +49,7 @@ add_test(NAME threads.imagecache
 # `make asan` too. Each must end in a clean error or a clean read.
 add_executable(fuzz_replay fuzz/fuzz_targets.cpp ${PROJECT_SOURCE_DIR}/plugin/rexrinput.cpp)
 target_link_libraries(fuzz_replay PRIVATE screenlit::core screenlit::ocio OpenImageIO::OpenImageIO)
-foreach(t rti ptm web rexr plugin lp capture config ocio)
+foreach(t rti ptm web rexr plugin lp capture config ocio plan part dome lights)
   file(GLOB regressions ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions/${t}/*)
   list(FILTER regressions EXCLUDE REGEX "README")
   if(regressions)
@@ -59,6 +59,13 @@ foreach(t rti ptm web rexr plugin lp capture config ocio)
   endif()
 endforeach()
 
+# Every fuzz target reads its seeds (valid files of every layout, and the tools' own) cleanly.
+if(SCREENLIT_BUILD_TOOLS)
+  add_test(NAME fuzz.seeds
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/replay_seeds.py $<TARGET_FILE:fuzz_replay>
+                   $<TARGET_FILE:screenlit> ${CMAKE_CURRENT_BINARY_DIR}/fuzz-seeds ${PROJECT_SOURCE_DIR})
+endif()
+
 # The OIIO plugin through the real oiiotool / iinfo / iconvert / iv and Debian's Python.
 if(SCREENLIT_BUILD_TOOLS)
   foreach(case doors subimages errors iv)
@@ -67,7 +74,7 @@ if(SCREENLIT_BUILD_TOOLS)
                      $<TARGET_FILE:screenlit> $<TARGET_FILE_DIR:rexr_imageio>
                      ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
   endforeach()
-  set_tests_properties(plugin.iv PROPERTIES RUN_SERIAL TRUE)
+  set_tests_properties(plugin.iv PROPERTIES RUN_SERIAL TRUE SKIP_RETURN_CODE 77)
   # Adaptive capture: the issue's targets, a real shoot round by round, bad input.
   foreach(case targets folder errors)
     add_test(NAME adapt.${case}

@@ -31,6 +31,16 @@ def srgb_encode(a):
     return np.where(a <= 0.0031308, 12.92 * a, 1.055 * np.power(a, 1 / 2.4) - 0.055)
 
 
+def skip(reason):
+    """This test cannot run here: exit 77 (ctest's SKIP_RETURN_CODE), or under SCREENLIT_STRICT
+    (CI: a skipped test is a failed one) fail with the reason."""
+    if os.environ.get("SCREENLIT_STRICT"):
+        print("FAIL (SCREENLIT_STRICT: a skip is a failure): " + reason)
+        sys.exit(1)
+    print("SKIP: " + reason)
+    sys.exit(77)
+
+
 def finish():
     if failures:
         print("%d check(s) failed" % len(failures))

@@ -191,8 +191,7 @@ def case_slurm():
     own = None
     if not (os.environ.get("SLURM_CONF") and slurm_up(checks.ENV)):
         if os.geteuid() != 0 or not shutil.which("slurmctld", path=os.environ["PATH"] + ":/usr/sbin"):
-            print("skipped: no running Slurm (SLURM_CONF) and not root with slurm-wlm to start one")
-            sys.exit(77)
+            checks.skip("no running Slurm (SLURM_CONF) and not root with slurm-wlm to start one")
         own = os.path.join(TMP, "slurm")
         run(["bash", os.path.join(SRC, "tests/slurm/cluster.sh"), "start", own])
         checks.ENV["SLURM_CONF"] = os.path.join(own, "slurm.conf")

@@ -175,6 +175,46 @@ TEST_CASE("enhance: multi-light detail takes the best light per tile", "[enhance
     const std::vector<float> e = r.Render(Vec3(0.5, 0, 0.8), RelightMode::MultiLight, p);
     for (size_t i = 0; i < r.b.Pixels(); ++i)
         REQUIRE(e[i * 3] == Approx(0.5).margin(1e-5));
+
+    // Detail on the left: a sawtooth along x on the first 24 columns (3 px of slope 0.5, 1 px of
+    // slope −1.5: the light from +x sees it best, and no other candidate as well), flat beyond.
+    // Where there is detail the raking light wins the tiles; on the flat part the zenith still
+    // wins; everywhere the result is a convex combination of the candidates' relit images.
+    Region d(96, 32);
+    for (int y = 0; y < 32; ++y)
+        for (int x = 0; x < 24; ++x)
+            d.Normal(size_t(y) * 96 + x, Vec3(x % 4 == 3 ? 1.5 : -0.5, 0.0, 1.0));
+    const std::vector<float> m = d.Render(Vec3(0.5, 0, 0.8), RelightMode::MultiLight, p);
+    const std::vector<Vec3> cands = MultiLightCandidates(d.h, 9);
+    std::vector<std::vector<float>> relit;
+    for (const Vec3& c : cands)
+        relit.push_back(d.Render(c, RelightMode::Relit));
+    auto contrast = [&](const std::vector<float>& img, int x0, int x1) {  // max − min of rows 8..23
+        float lo = 1e9f, hi = -1e9f;
+        for (int y = 8; y < 24; ++y)
+            for (int x = x0; x < x1; ++x) {
+                lo = std::min(lo, img[(size_t(y) * 96 + x) * 3]);
+                hi = std::max(hi, img[(size_t(y) * 96 + x) * 3]);
+            }
+        return hi - lo;
+    };
+    float best = 0.0f;
+    for (const auto& img : relit)
+        best = std::max(best, contrast(img, 4, 12));
+    INFO("ridges' contrast: multi-light " << contrast(m, 4, 12) << ", the best candidate " << best);
+    CHECK(contrast(m, 4, 12) > 0.5f * best);
+    for (int y = 8; y < 24; ++y)
+        for (int x = 64; x < 90; ++x)  // two tiles and more from the ridges: the zenith, 0.5
+            REQUIRE(m[(size_t(y) * 96 + x) * 3] == Approx(0.5).margin(1e-5));
+    for (size_t i = 0; i < d.b.Pixels(); ++i) {
+        float lo = 1e9f, hi = -1e9f;
+        for (const auto& img : relit) {
+            lo = std::min(lo, img[i * 3]);
+            hi = std::max(hi, img[i * 3]);
+        }
+        REQUIRE(m[i * 3] >= lo - 1e-5f);
+        REQUIRE(m[i * 3] <= hi + 1e-5f);
+    }
 }
 
 TEST_CASE("enhance: parameters are named, ranged and printed as the viewer and the plugin carry them", "[enhance]") {

@@ -196,12 +196,24 @@ elif CASE == "inputs":
     os.makedirs(victim)
     fit_fails("a folder where a photo should be", name)
     restore()
+    os.chmod(victim, 0)
     if os.geteuid() != 0:
-        os.chmod(victim, 0)
         fit_fails("an unreadable photo", name)
-        restore()
     else:
-        print("skip: an unreadable photo (running as root: permissions do not stop root)")
+        # Permissions do not stop root: the fit runs as nobody (setpriv, util-linux), with the
+        # capture readable and the output's folder writable by it, the photo still mode 0.
+        os.chmod(tmp, 0o777)
+        for d, dirs, files in os.walk(cap):
+            os.chmod(d, 0o755)
+            for f in files:
+                if os.path.join(d, f) != victim:
+                    os.chmod(os.path.join(d, f), 0o644)
+        r = subprocess.run(["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", SL, "fit", capture, "-o", out,
+                            "--order", "2"], env=ENV, capture_output=True, text=True)
+        check(one_line_error(r, name) and not os.path.exists(out) and leftovers(tmp, ["cap"]) == [],
+              "an unreadable photo (the fit as nobody): one-line error, no output (%s)" % r.stderr.strip())
+        os.chmod(tmp, 0o700)
+    restore()
     data = open(saved, "rb").read()
     with open(victim, "wb") as f:
         f.write(data[:len(data) // 2])

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// HSH basis against the RTIViewer table (rti-math §1.4), orthonormality by quadrature,
+// HSH basis against values of RTIViewer's getHSH (util.h, order 4), orthonormality by quadrature,
 // the fit's linear algebra, and photometric stereo on exact data.
 #include <catch2/catch.hpp>
 

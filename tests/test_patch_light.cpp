@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: MIT
 // The exact vector irradiance of a patch against closed forms, brute-force quadrature
-// and the published numbers of rti-math §6.3.
+// and numbers checked by brute-force quadrature (200² to 400² cells, agreeing to 1e-6).
 #include <catch2/catch.hpp>
 
 #include "screenlit/patch_light.h"
@@ -52,7 +52,7 @@ TEST_CASE("Lambert's polygon formula equals the parallel-rectangle closed form",
     }
 }
 
-TEST_CASE("Published exact directions (rti-math 6.3)", "[patch]") {
+TEST_CASE("Exact directions checked by brute-force quadrature", "[patch]") {
     // 5×5 cm patch centred at (10, 5, 30) cm.
     Vec3 s1 = Normalize(QuadVectorIrradiance(Rect(75, 125, 25, 75, 300), Vec3()));
     CHECK(s1.x == Approx(0.31013).margin(2e-5));

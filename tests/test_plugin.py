@@ -176,16 +176,14 @@ try:
     elif CASE == "iv":
         xvfb = shutil.which("Xvfb")
         if not xvfb or not shutil.which("xwd") or not shutil.which("xdotool"):
-            print("SKIP: Xvfb, xwd or xdotool not installed")
-            sys.exit(0)
+            checks.skip("Xvfb, xwd or xdotool not installed")
         import time
         disp = ":%d" % (90 + os.getpid() % 500)
         x = subprocess.Popen([xvfb, disp, "-screen", "0", "800x600x24", "-nolisten", "tcp"],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         time.sleep(1.5)
         if x.poll() is not None:
-            print("SKIP: Xvfb cannot run here")
-            sys.exit(0)
+            checks.skip("Xvfb cannot run here")
         env = dict(ENV, DISPLAY=disp)
         # -F: in the foreground. Without it iv forks a detached copy of itself and returns, and
         # that copy outlived every run of this test (found after the suite: one iv per run).

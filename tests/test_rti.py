@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 # SPDX-License-Identifier: MIT
 """The RTI ecosystem's files (.rti, .ptm, relight web) end to end. This script writes them
-itself from the layouts in the rti-math notes §2 (independently of screenlit's writers:
+itself from the layouts RTIViewer's and relight's readers use (docs/format.md; independently of screenlit's writers:
 CRLF headers, comment lines, legacy term counts, bottom-up PTM rows, JPEG planes with a
 reference plane, overflow records and a permuted order), renders them with RTIViewer's
 formulas in numpy, and compares with what the OIIO plugin (and `screenlit relight`)
@@ -45,7 +45,7 @@ def plugin_read(path, light, mode="relit"):
     return spec, px
 
 
-# ---- RTIViewer's formulas (rti-math §1.2 Cartesian table, §2.1, §2.2) --------------------
+# ---- RTIViewer's formulas (getHSH's Cartesian form, universalrti.cpp, ptm.cpp) --------------------
 
 def hsh(l, terms):
     lx, ly, lz = np.asarray(l, float) / np.linalg.norm(l)

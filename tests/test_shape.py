@@ -133,16 +133,42 @@ def case_outputs():
     table = est[:5, :].ravel()
     check(abs(np.median(table)) < 0.02, "the table is at 0 mm: median %.4f" % np.median(table))
     with open(TMP + "/m.ply", "rb") as f:
-        head = f.read(400).split(b"end_header")[0].decode()
+        raw = f.read()
+    head = raw.split(b"end_header\n")[0].decode()
+    body = raw[len(head) + len("end_header\n"):]
     faces = int(head.split("element face ")[1].split()[0])
+    nv = int(head.split("element vertex ")[1].split()[0])
     check(0 < faces <= 20000, "PLY: %d triangles within the budget of 20000" % faces)
     check("property uchar red" in head, "PLY: vertex colours")
+    # Every vertex is a pixel of the height map, at its height (mm), x right and y up about the
+    # image centre; every face's indices name vertices.
+    vt = np.frombuffer(body[:nv * 15], dtype=np.dtype([("p", "<f4", 3), ("rgb", "u1", 3)]))
+    fc = np.frombuffer(body[nv * 15:], dtype=np.dtype([("n", "u1"), ("i", "<i4", 3)]))
+    Hh, Ww = est.shape
+    col = vt["p"][:, 0] / PIX + (Ww - 1) / 2.0
+    row = (Hh - 1) / 2.0 - vt["p"][:, 1] / PIX
+    on_grid = np.all(np.abs(col - np.round(col)) < 1e-3) and np.all(np.abs(row - np.round(row)) < 1e-3)
+    ci, ri = np.round(col).astype(int), np.round(row).astype(int)
+    inside = on_grid and ci.min() >= 0 and ci.max() < Ww and ri.min() >= 0 and ri.max() < Hh
+    dz = np.abs(vt["p"][:, 2] - est[ri.clip(0, Hh - 1), ci.clip(0, Ww - 1)]).max() if inside else 1e9
+    check(len(fc) == faces and np.all(fc["n"] == 3) and fc["i"].min() >= 0 and fc["i"].max() < nv,
+          "PLY: %d faces of three indices into %d vertices" % (len(fc), nv))
+    check(inside and dz < 1e-5, "PLY: every vertex on a pixel of the height map, at its height (worst %.2g mm)" % dz)
     r = run([SL, "shape", relief + ".rexr", "-o", TMP + "/h2.exr", "--mesh", TMP + "/m.obj", "--mask", "none"])
     obj = open(TMP + "/m.obj").read()
     check("mtllib m.mtl" in obj and os.path.exists(TMP + "/m.mtl") and os.path.exists(TMP + "/m_albedo.png"),
           "OBJ + MTL + albedo texture")
     nf = sum(1 for line in obj.splitlines() if line.startswith("f "))
     check(nf == 2 * 255 * 191, "OBJ, no mask, 2M budget: every pixel's two triangles (%d)" % nf)
+    h2, _ = height(TMP + "/h2.exr")
+    v = np.array([[float(t) for t in line.split()[1:4]] for line in obj.splitlines() if line.startswith("v ")])
+    check(len(v) == 256 * 192, "OBJ: a vertex per pixel (%d)" % len(v))
+    # Each vertex at its pixel's height (mm, printed to 6 significant digits).
+    ci = np.round(v[:, 0] / PIX + 255 / 2.0).astype(int).clip(0, 255)
+    ri = np.round(191 / 2.0 - v[:, 1] / PIX).astype(int).clip(0, 191)
+    err = np.abs(v[:, 2] - h2[ri, ci]).max()
+    check(err < 1e-5 * max(1.0, np.abs(h2).max()) and len(set(zip(ci, ri))) == len(v),
+          "OBJ: every pixel once, each vertex at its height (worst %.2g mm)" % err)
     png = oiio.ImageBuf(TMP + "/p.png")
     check(png.spec().width == 256 and png.spec().nchannels == 3, "preview written")
     # A .ptm stores no normals: they are derived, and said so.

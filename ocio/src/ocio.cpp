@@ -111,9 +111,7 @@ void OcioDecoder::Apply(float* rgb, size_t pixels) const {
 
 const float* OcioDecoder::Table8(int c) const { return m->separable ? m->table[c].data() : nullptr; }
 std::string OcioDecoder::Name() const { return m->space + " (OCIO " + m->path + ")"; }
-const std::string& OcioDecoder::ConfigPath() const { return m->path; }
 const std::string& OcioDecoder::ColorSpace() const { return m->space; }
-std::string OcioDecoder::LinearName() const { return m->linear; }
 
 struct OcioDisplayEncoder::Impl {
     OCIO::ConstCPUProcessorRcPtr cpu;
@@ -305,6 +303,5 @@ std::shared_ptr<const PixelDecode> MakeInputDecode(const std::string& config, co
     return MakeInputDecode(config, colorspace);
 }
 
-const char* OcioVersion() { return OCIO::GetVersion(); }
 
 }  // namespace screenlit

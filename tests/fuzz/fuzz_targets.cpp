@@ -3,6 +3,8 @@
 // plugin, a failed open with a message) or a readable file whose every part is then used.
 //   rti  ptm  web (info.json)  rexr (core reader)  plugin (the OIIO ImageInput)
 //   lp   capture (capture.json)  config (capture config)  ocio (calibration sidecar)
+//   plan (a tiled fit's plan)  part (a tile part, against a seed plan)  dome (a highlight-RTI
+//   rig for the simulator)  lights (the lights manifest `screenlit lights` writes)
 // Two builds of this file: `make fuzz` (clang, -fsanitize=fuzzer,address,undefined) makes one
 // libFuzzer binary, build-fuzz/tests/fuzz/fuzz_screenlit, linked as fuzz_TARGET: the name it
 // is run by picks the target. The normal (and `make asan`) build makes `fuzz_replay TARGET
@@ -23,6 +25,8 @@
 #include <vector>
 
 #include "screenlit/capture_config.h"
+#include "screenlit/fit.h"
+#include "screenlit/simulator.h"
 #include "screenlit/error.h"
 #include "screenlit/light_field.h"
 #include "screenlit/light_set.h"
@@ -104,7 +108,8 @@ void ExerciseLights(const screenlit::LightSet& set) {
     }
 }
 
-const char* const kTargets[] = {"rti", "ptm", "web", "rexr", "plugin", "lp", "capture", "config", "ocio"};
+const char* const kTargets[] = {"rti",  "ptm",    "web",  "rexr", "plugin", "lp",
+                                "capture", "config", "ocio", "plan", "part", "dome", "lights"};
 
 // "read" when the input was read whole, else "error: " and the one-line message.
 std::string RunOne(const std::string& target, const uint8_t* data, size_t size) {
@@ -170,6 +175,19 @@ std::string RunOne(const std::string& target, const uint8_t* data, size_t size) 
             ExerciseLights(screenlit::ReadLp(WriteScratch("lights.lp", data, size)));
         } else if (target == "capture") {
             ExerciseLights(screenlit::ReadCaptureJson(WriteScratch("capture.json", data, size)));
+        } else if (target == "plan") {
+            (void)screenlit::FitPlanHeight(WriteScratch("plan.json", data, size));
+        } else if (target == "part") {
+            // A tile part read whole against the seeds' plan ($SCREENLIT_FUZZ_PLAN: plan.json).
+            CopyFromEnv("SCREENLIT_FUZZ_PLAN", {"plan.json"});
+            (void)screenlit::ReadTilePart(WriteScratch("tile.part", data, size), Scratch() + "/plan.json");
+        } else if (target == "dome") {
+            const screenlit::DomeScene d = screenlit::LoadDomeScene(WriteScratch("rig.json", data, size));
+            (void)screenlit::DomeLightDirection(d.lights.empty() ? screenlit::DomeLight() : d.lights[0],
+                                                screenlit::Vec3(1.0, 2.0, 0.0));
+        } else if (target == "lights") {
+            // A lights manifest (directions, intensities, positions and the camera): what `fit` reads.
+            ExerciseLights(screenlit::ReadLightSet(WriteScratch("photos.lights.json", data, size)));
         } else if (target == "config") {
             (void)screenlit::ParseCaptureConfig(std::string(reinterpret_cast<const char*>(data), size), "fuzz.json");
         } else if (target == "ocio") {
@@ -205,7 +223,8 @@ extern "C" int LLVMFuzzerInitialize(int* argc, char*** argv) {
     g_target = self.rfind("fuzz_", 0) == 0 ? self.substr(5) : "";
     if (std::find(std::begin(kTargets), std::end(kTargets), g_target) == std::end(kTargets)) {
         std::fprintf(stderr, "fuzz_screenlit: run it as fuzz_TARGET (a link), TARGET one of "
-                             "rti ptm web rexr plugin lp capture config ocio; not '%s'\n", self.c_str());
+                             "rti ptm web rexr plugin lp capture config ocio plan part dome lights; not '%s'\n",
+                     self.c_str());
         std::exit(2);
     }
     return 0;
@@ -221,7 +240,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
 int main(int argc, char** argv) {
     std::string target = argc > 1 ? argv[1] : "";
     if (std::find(std::begin(kTargets), std::end(kTargets), target) == std::end(kTargets)) {
-        std::fprintf(stderr, "usage: fuzz_replay rti|ptm|web|rexr|plugin|lp|capture|config|ocio FILE...\n");
+        std::fprintf(stderr, "usage: fuzz_replay rti|ptm|web|rexr|plugin|lp|capture|config|ocio|plan|part|dome|lights "
+                             "FILE...\n");
         return 2;
     }
     OIIO::attribute("threads", 1);

@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 # SPDX-License-Identifier: MIT
 """Seed corpora for the fuzz targets: small valid files of every layout the RTI readers know
-(8x4 pixels), written from the rti-math notes' layouts; with the screenlit executable, also
+(8x4 pixels), written from the formats' published layouts (docs/format.md); with the screenlit executable, also
 the tools' own files (configs, capture.json, .lp, .rexr, the gray-card calibration).
 usage: make_seeds.py OUT_DIR [SCREENLIT]"""
 import json
@@ -77,7 +77,7 @@ if len(sys.argv) > 2:
     sl = sys.argv[2]
     here = os.path.dirname(os.path.abspath(__file__))
     root = os.path.dirname(os.path.dirname(here))
-    for d in ("rexr", "plugin", "lp", "capture", "config", "ocio"):
+    for d in ("rexr", "plugin", "lp", "capture", "config", "ocio", "plan", "part", "dome", "lights"):
         os.makedirs(os.path.join(out, d), exist_ok=True)
     work = os.path.join(out, "work")
     shutil.rmtree(work, ignore_errors=True)
@@ -125,6 +125,28 @@ if len(sys.argv) > 2:
     data = open(os.path.join(work, "wide.rexr"), "rb").read()
     put("rexr", "overview.rexr", data)
     put("plugin", "overview.rexr", data)
+    # A tiled fit's plan and parts (kept), the plan beside the parts for the part target.
+    tiled = os.path.join(work, "tiled.rexr")
+    sh("fit", os.path.join(work, "cap_single_monitor", "capture.json"), "-o", tiled, "--tiles", "2", "--local", "1",
+       "--keep-tiles")
+    tiles = tiled + ".tiles"
+    put("plan", "plan.json", open(os.path.join(tiles, "plan.json"), "rb").read())
+    for f in sorted(os.listdir(tiles)):
+        if f.endswith(".part"):
+            put("part", f, open(os.path.join(tiles, f), "rb").read())
+    os.makedirs(os.path.join(out, "partplan"), exist_ok=True)  # $SCREENLIT_FUZZ_PLAN: the parts' plan
+    put("partplan", "plan.json", open(os.path.join(tiles, "plan.json"), "rb").read())
+    # The highlight-RTI rigs, and the lights manifest `screenlit lights` writes from one.
+    for f in sorted(os.listdir(os.path.join(root, "sample_configs"))):
+        if f.startswith("dome_"):
+            put("dome", f, open(os.path.join(root, "sample_configs", f), "rb").read())
+    rig = json.load(open(os.path.join(root, "sample_configs", "dome_two_spheres.json")))
+    rig["camera"]["resolution"] = [160, 120]
+    small_rig = os.path.join(work, "rig.json")
+    json.dump(rig, open(small_rig, "w"))
+    sh("simulate", "--dome", small_rig, "--out", os.path.join(work, "dome"))
+    sh("lights", os.path.join(work, "dome", "images"), "-o", os.path.join(work, "dome", "l.json"), "--sphere-mm", "25")
+    put("lights", "lights.json", open(os.path.join(work, "dome", "l.json"), "rb").read())
     lion = os.path.join(root, "..", "shared", "data", "lion-real-rti", "lights.lp")
     if os.path.exists(lion):
         put("lp", "lion.lp", open(lion, "rb").read())

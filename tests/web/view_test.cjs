@@ -72,7 +72,10 @@ const launch = (userDir, w, h) => launchChromium(CHROMIUM, userDir, w, h);
     catch (e) { refused = true; }
     check(refused, "not served on " + ext.address + " (loopback only)");
   } else {
-    console.log("skip: no non-loopback address to try");
+    if (process.env.SCREENLIT_STRICT)
+      check(false, "a non-loopback address to try the loopback-only binding on (SCREENLIT_STRICT: a skip is a failure)");
+    else
+      console.log("skip: no non-loopback address to try");
   }
   for (const [qs, want] of [["w=100000&h=100000", "outside 1-8192 a side"], ["w=8000&h=8000", "3840x2160 pixels"],
     ["w=100&h=100&scale=0", "invalid position or scale"], ["w=100&h=100&mode=x", "unknown mode 'x'"],

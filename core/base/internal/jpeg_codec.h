@@ -31,7 +31,6 @@ public:
     /// (not baseline/progressive YCbCr/RGB/gray, or not `width` × `height`): use OIIO then.
     static std::unique_ptr<JpegRowReader> Open(const std::string& path, int width, int height);
     ~JpegRowReader();
-    int Channels() const { return m_channels; }
     /// Rows [y0, y0 + rows) as width × channels bytes each.
     void ReadRows(int y0, int rows, uint8_t* dest);
 

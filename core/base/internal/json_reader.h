@@ -59,7 +59,6 @@ public:
 
     [[noreturn]] void Fail(const std::string& problem) const;
     const std::string& Path() const { return m_path; }
-    const std::string& Source() const { return m_source; }
 
 private:
     const nlohmann::json& m_j;

@@ -4,6 +4,9 @@
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
 #include <cmath>
 #include <mutex>
 
@@ -47,6 +50,12 @@ PhotoStack::PhotoStack(const std::vector<std::string>& files, InputEncoding enc,
         auto in = OIIO::ImageInput::open(files[i]);
         if (!in) {
             std::string e = OIIO::geterror();
+            // A file that cannot be opened at all: say why (OIIO's readers each guess a format).
+            errno = 0;
+            if (std::FILE* f = std::fopen(files[i].c_str(), "rb"))
+                std::fclose(f);
+            else if (errno != 0)
+                throw Error(files[i] + ": cannot open: " + std::strerror(errno));
             throw Error(files[i] + ": cannot read image" + (e.empty() ? "" : ": " + e));
         }
         const OIIO::ImageSpec& s = in->spec();

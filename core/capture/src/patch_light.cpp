@@ -36,7 +36,8 @@ Vec3 QuadVectorIrradiance(const Quad& q, Vec3 o, double radiance) {
 
 Vec3 ParallelRectangleVectorIrradiance(double x1, double x2, double y1, double y2, double h,
                                        double radiance) {
-    // rti-math §6.2: integrate h·x/d⁴, h·y/d⁴ and h²/d⁴ over the rectangle.
+    // The exact vector irradiance of a uniform rectangle (Clark, "Photometric stereo using LCD
+    // displays", Image and Vision Computing, doi 10.1016/j.imavis.2008.10.011): integrate h·x/d⁴, h·y/d⁴ and h²/d⁴ over it.
     auto H = [](double X, double Y) {
         double r = std::sqrt(1.0 + X * X);
         return std::atan(Y / r) / r;

@@ -458,6 +458,17 @@ bool TilePartDone(const std::string& part, const std::string& plan_path, int til
     }
 }
 
+std::pair<int, int> ReadTilePart(const std::string& part, const std::string& plan_path) {
+    const FitPlan plan = ReadFitPlan(plan_path);
+    TilePartReader reader(part, FitPlanId(plan_path), plan.hdr);
+    RexrBand band;
+    std::vector<RowSq> rows;
+    std::vector<ShadowSample> samples;
+    while (reader.Next(band, rows, samples)) {
+    }
+    return {reader.Y0(), reader.Y1()};
+}
+
 int FitPlanStage(const LightSet& set, const FitOptions& opt, const std::string& out, const std::string& plan_path) {
     FitInputs in(set, opt, CheckFitRequest(set, opt, out));
     if (PlanCurrent(in, opt, plan_path))  // a rerun: keep the plan its parts were made with

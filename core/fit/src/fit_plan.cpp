@@ -21,7 +21,7 @@ namespace {
 
 using nlohmann::json;
 
-constexpr int kPlanVersion = 3;  // 2: horizonAzimuths, shadowSoftnessDeg; 3: the confidence part, the check
+constexpr int kPlanVersion = 4;  // 2: the horizon; 3: the confidence part, the check; 4: snake_case keys
 constexpr char kPartMagic[8] = {'S', 'L', 'T', 'I', 'L', 'E', '0', '2'};  // 02: confidence, check samples
 
 json Vecs(const std::vector<Vec3>& v) {
@@ -95,33 +95,33 @@ std::string FitPlanKey(const LightSet& set, const FitOptions& opt, int width, in
 void WriteFitPlan(const FitPlan& p, const std::string& path) {
     const RexrHeader& h = p.hdr;
     json j;
-    j["screenlitFitPlan"] = kPlanVersion;
+    j["screenlit_fit_plan"] = kPlanVersion;
     j["key"] = p.key;
     j["width"] = h.width;
     j["height"] = h.height;
     j["order"] = h.order;
     j["layout"] = h.layout;
-    j["lightDirections"] = Vecs(h.light_directions);
-    j["sampledConeDeg"] = h.sampled_cone_deg;
-    j["sampledHull"] = Vecs(h.sampled_hull);
-    j["blendWidthDeg"] = h.blend_width_deg;
-    j["horizonAzimuths"] = h.horizon_azimuths;
-    j["noiseFloor"] = p.noise_floor;
-    j["shadowSoftnessDeg"] = h.shadow_softness_deg;
-    j["defaultLight"] = {h.default_light.x, h.default_light.y, h.default_light.z};
+    j["light_directions"] = Vecs(h.light_directions);
+    j["sampled_cone_deg"] = h.sampled_cone_deg;
+    j["sampled_hull"] = Vecs(h.sampled_hull);
+    j["blend_width_deg"] = h.blend_width_deg;
+    j["horizon_azimuths"] = h.horizon_azimuths;
+    j["noise_floor"] = p.noise_floor;
+    j["shadow_softness_deg"] = h.shadow_softness_deg;
+    j["default_light"] = {h.default_light.x, h.default_light.y, h.default_light.z};
     j["lambda"] = p.lambda;
     j["mu"] = p.mu;
     j["loocv"] = p.loocv;
-    j["pixelMm"] = h.pixel_mm;
-    j["floatCoefficients"] = h.float_coefficients;
-    j["colorSpace"] = h.color_space;
-    j["inputColorSpace"] = h.input_colorspace;
-    j["heightGrid"] = {h.height_grid_w, h.height_grid_h};
-    j["heightGridMm"] = Numbers(h.height_grid_mm.data(), h.height_grid_mm.size());
-    j["depthMm"] = {p.depth_min_mm, p.depth_max_mm};
+    j["pixel_mm"] = h.pixel_mm;
+    j["float_coefficients"] = h.float_coefficients;
+    j["color_space"] = h.color_space;
+    j["input_color_space"] = h.input_colorspace;
+    j["height_grid"] = {h.height_grid_w, h.height_grid_h};
+    j["height_grid_mm"] = Numbers(h.height_grid_mm.data(), h.height_grid_mm.size());
+    j["depth_mm"] = {p.depth_min_mm, p.depth_max_mm};
     j["encoding"] = p.encoding;
     j["photos"] = p.photos;
-    j["bandRows"] = p.band_rows;
+    j["band_rows"] = p.band_rows;
     if (p.compact) {
         const CompactModel& cm = h.compact;
         const CompactEncoder& e = p.encoder;
@@ -129,14 +129,14 @@ void WriteFitPlan(const FitPlan& p, const std::string& path) {
                         {"mean", Numbers(cm.mean.data(), cm.mean.size())},
                         {"basis", Numbers(cm.basis.data(), cm.basis.size())},
                         {"step", cm.step},
-                        {"albedoStep", cm.albedo_step},
-                        {"normalStep", cm.normal_step},
-                        {"chromaEpsilon", cm.chroma_epsilon},
+                        {"albedo_step", cm.albedo_step},
+                        {"normal_step", cm.normal_step},
+                        {"chroma_epsilon", cm.chroma_epsilon},
                         {"analysis", Numbers(e.analysis.data(), size_t(e.analysis.size()))},  // column-major
                         {"offset", Numbers(e.offset.data(), size_t(e.offset.size()))},
-                        {"noiseSigma", p.noise_sigma},
-                        {"signalTail", p.signal_tail},
-                        {"quantError", p.quant_error}};
+                        {"noise_sigma", p.noise_sigma},
+                        {"signal_tail", p.signal_tail},
+                        {"quant_error", p.quant_error}};
     }
     WriteTextFile(path, j.dump(1) + "\n");
 }
@@ -144,7 +144,7 @@ void WriteFitPlan(const FitPlan& p, const std::string& path) {
 FitPlan ReadFitPlan(const std::string& path) {
     const json j = JsonReader::ParseFile(path);
     const JsonReader r(j, path);
-    if (r.Int("screenlitFitPlan", 0, 0, 1 << 20) != kPlanVersion)
+    if (r.Int("screenlit_fit_plan", 0, 0, 1 << 20) != kPlanVersion)
         r.Fail("not a screenlit fit plan of version " + std::to_string(kPlanVersion));
     FitPlan p;
     RexrHeader& h = p.hdr;
@@ -155,34 +155,34 @@ FitPlan ReadFitPlan(const std::string& path) {
     h.layout = r.At("layout").String();
     if (h.layout != "full" && h.layout != "compact")
         r.At("layout").Fail("expected full or compact");
-    h.light_directions = ReadVecs(r.At("lightDirections"), 100000);
-    h.sampled_cone_deg = r.At("sampledConeDeg").Number(0.0, 90.0);
-    h.sampled_hull = ReadVecs(r.At("sampledHull"), 100000);
-    h.blend_width_deg = r.At("blendWidthDeg").Number(0.0, 90.0);
-    h.horizon_azimuths = r.At("horizonAzimuths").Int(0, 64);
-    p.noise_floor = r.At("noiseFloor").Number(0.0, 1e6);
-    h.shadow_softness_deg = r.At("shadowSoftnessDeg").Number(0.1, 45.0);
+    h.light_directions = ReadVecs(r.At("light_directions"), 100000);
+    h.sampled_cone_deg = r.At("sampled_cone_deg").Number(0.0, 90.0);
+    h.sampled_hull = ReadVecs(r.At("sampled_hull"), 100000);
+    h.blend_width_deg = r.At("blend_width_deg").Number(0.0, 90.0);
+    h.horizon_azimuths = r.At("horizon_azimuths").Int(0, 64);
+    p.noise_floor = r.At("noise_floor").Number(0.0, 1e6);
+    h.shadow_softness_deg = r.At("shadow_softness_deg").Number(0.1, 45.0);
     h.has_confidence = true;  // every fit writes one
-    h.default_light = r.At("defaultLight").Vector3();
+    h.default_light = r.At("default_light").Vector3();
     p.lambda = h.regularization = r.At("lambda").Number(0.0, 1e12);
     p.mu = h.lambert_prior = r.At("mu").Number(0.0, 1e12);
     p.loocv = r.At("loocv").Number(0.0, 1e12);
-    h.pixel_mm = r.At("pixelMm").Number(0.0, 1e6);
-    h.float_coefficients = r.At("floatCoefficients").Bool();
-    h.color_space = r.At("colorSpace").String();
-    h.input_colorspace = r.At("inputColorSpace").String();
-    const auto grid = r.At("heightGrid").Numbers<2>(0, kRexrMaxHeightGrid);
+    h.pixel_mm = r.At("pixel_mm").Number(0.0, 1e6);
+    h.float_coefficients = r.At("float_coefficients").Bool();
+    h.color_space = r.At("color_space").String();
+    h.input_colorspace = r.At("input_color_space").String();
+    const auto grid = r.At("height_grid").Numbers<2>(0, kRexrMaxHeightGrid);
     h.height_grid_w = int(grid[0]);
     h.height_grid_h = int(grid[1]);
-    h.height_grid_mm = ReadFloats(r.At("heightGridMm"), size_t(h.height_grid_w) * size_t(h.height_grid_h));
-    const auto depth = r.At("depthMm").Numbers<2>(-1e9, 1e9);
+    h.height_grid_mm = ReadFloats(r.At("height_grid_mm"), size_t(h.height_grid_w) * size_t(h.height_grid_h));
+    const auto depth = r.At("depth_mm").Numbers<2>(-1e9, 1e9);
     p.depth_min_mm = depth[0];
     p.depth_max_mm = depth[1];
     p.encoding = r.At("encoding").String();
     p.photos = size_t(r.At("photos").Int(1, 100000));
-    p.band_rows = r.At("bandRows").Int(1, h.height);
+    p.band_rows = r.At("band_rows").Int(1, h.height);
     if (h.light_directions.size() != p.photos)
-        r.At("lightDirections").Fail("expected one direction per photo");
+        r.At("light_directions").Fail("expected one direction per photo");
     p.compact = h.layout == "compact";
     if (p.compact) {
         const JsonReader c = r.At("compact");
@@ -193,16 +193,16 @@ FitPlan ReadFitPlan(const std::string& path) {
         cm.mean = ReadFloats(c.At("mean"), D);
         cm.basis = ReadFloats(c.At("basis"), K * D);
         cm.step = float(c.At("step").Number(0.0, 1e6));
-        cm.albedo_step = float(c.At("albedoStep").Number(0.0, 1e6));
-        cm.normal_step = float(c.At("normalStep").Number(0.0, 1e6));
-        cm.chroma_epsilon = float(c.At("chromaEpsilon").Number(0.0, 1e6));
+        cm.albedo_step = float(c.At("albedo_step").Number(0.0, 1e6));
+        cm.normal_step = float(c.At("normal_step").Number(0.0, 1e6));
+        cm.chroma_epsilon = float(c.At("chroma_epsilon").Number(0.0, 1e6));
         const std::vector<float> an = ReadFloats(c.At("analysis"), K * D), off = ReadFloats(c.At("offset"), K);
         p.encoder.model = cm;
         p.encoder.analysis = Eigen::Map<const Eigen::MatrixXf>(an.data(), Eigen::Index(K), Eigen::Index(D));
         p.encoder.offset = Eigen::Map<const Eigen::VectorXf>(off.data(), Eigen::Index(K));
-        p.noise_sigma = c.At("noiseSigma").Number(0.0, 1e12);
-        p.signal_tail = c.At("signalTail").Number(0.0, 1e12);
-        p.quant_error = c.At("quantError").Number(0.0, 1e12);
+        p.noise_sigma = c.At("noise_sigma").Number(0.0, 1e12);
+        p.signal_tail = c.At("signal_tail").Number(0.0, 1e12);
+        p.quant_error = c.At("quant_error").Number(0.0, 1e12);
         ValidateCompactModel(h, path);
     }
     return p;

@@ -102,41 +102,94 @@ const std::vector<std::string>& PublishedModes() {
     return m;
 }
 
-PublishSummary PublishModel(RelightableReader& reader, const std::string& name, const std::string& dir,
-                            const PublishOptions& opt, const ProgressFn& progress) {
-    const RexrHeader& h = reader.Header();
+namespace {
+
+// One publish: the layout of the tiles' channels, each channel's range (pass 1), the levels'
+// tiles (pass 2, with the relit error the codes add), the light grid and model.json.
+class PublishJob {
+public:
+    PublishJob(RelightableReader& reader_, const std::string& name_, const std::string& dir_,
+               const PublishOptions& opt_, const ProgressFn& progress_)
+        : reader(reader_), h(reader_.Header()), name(name_), dir(dir_), opt(opt_), progress(progress_) {}
+    PublishSummary Run() {
+        Setup();
+        Ranges();
+        Tiles();
+        WriteLightGrid();
+        WriteModelJson();
+        for (const auto& e : fs::recursive_directory_iterator(dir))
+            if (e.is_regular_file())
+                sum.bytes += e.file_size();
+        return sum;
+    }
+
+private:
+    void Setup();
+    void Ranges();
+    void Tiles();
+    void Measure(const RexrBand& b);
+    void Feed(int L, const RexrBand& b);
+    void WriteLightGrid();
+    void WriteModelJson();
+
+    RelightableReader& reader;
+    const RexrHeader& h;
+    const std::string& name;
+    const std::string& dir;
+    const PublishOptions& opt;
+    const ProgressFn& progress;
+    Layout lay;
+    unsigned parts = 0;
+    int C = 0, T = 0, bytes = 1, strips = 0, levels = 0;
+    uint32_t top = 255;
+    std::vector<int> lw, lh;    // the levels' sizes
+    size_t total = 0;           // progress: one read for the ranges, one for the tiles
+    std::vector<Range> range;   // per channel
+    PublishSummary sum;
+    RexrBand band;
+    std::vector<std::vector<RexrBand>> pending;  // per level: the halved bands of its next tile row
+    std::vector<int> pending_rows;
+    std::vector<Vec3> lights;   // where the codes' relit error is measured
+    double sq = 0.0;
+    size_t sq_n = 0;
+};
+
+void PublishJob::Setup() {
     if (opt.tile < 64 || opt.tile > 1024 || (opt.tile & (opt.tile - 1)))
         throw Error("--tile " + std::to_string(opt.tile) + ": not a power of two in 64-1024");
     if (opt.bits != 8 && opt.bits != 16)
         throw Error("--bits " + std::to_string(opt.bits) + ": 8 or 16");
     if (opt.grid < 9 || opt.grid > 257 || opt.grid % 2 == 0)
         throw Error("light grid " + std::to_string(opt.grid) + ": not an odd number in 9-257");
-    Layout lay;
     lay.compact = h.Compact();
     lay.J = lay.compact ? h.compact.components : 3 * h.Terms();
     lay.A = h.horizon_azimuths;
-    const unsigned parts =
+    parts =
         (lay.compact ? kPartPlanes : kPartCoefficients) | kPartNormal | kPartAlbedo | (lay.A > 0 ? kPartHorizon : 0u);
     // Each channel is one byte in a tile (8 bits) or two, high then low (16 bits).
-    const int C = lay.Count(), T = opt.tile, bytes = opt.bits / 8, strips = (C * bytes + 2) / 3;
-    const uint32_t top = opt.bits == 16 ? 65535u : 255u;
-    std::vector<int> lw, lh;
+    C = lay.Count();
+    T = opt.tile;
+    bytes = opt.bits / 8;
+    strips = (C * bytes + 2) / 3;
+    top = opt.bits == 16 ? 65535u : 255u;
     for (int L = 0;; ++L) {
         lw.push_back(int((int64_t(h.width) + (int64_t(1) << L) - 1) >> L));
         lh.push_back(int((int64_t(h.height) + (int64_t(1) << L) - 1) >> L));
         if (std::max(lw.back(), lh.back()) <= T || L >= 20)
             break;
     }
-    const int levels = int(lw.size());
+    levels = int(lw.size());
     // One read for the ranges, one for the tiles: progress over both.
-    const size_t total = 2 * size_t(h.height);
-    const int read_rows = 64;
+    total = 2 * size_t(h.height);
 
-    // ---- pass 1: each channel's range, from the quantiles of a regular sample -----------------
+}
+
+// Pass 1: each channel's range, from the quantiles of a regular sample.
+void PublishJob::Ranges() {
     const uint64_t pixels = uint64_t(h.width) * h.height;
     const uint64_t stride = std::max<uint64_t>(1, pixels / kSamplePerChannel);
     std::vector<std::vector<float>> sample(static_cast<size_t>(C));
-    RexrBand band;
+    const int read_rows = 64;
     for (int y = 0; y < h.height; y += read_rows) {
         const int rows = std::min(read_rows, h.height - y);
         reader.ReadBand(y, rows, band, parts);
@@ -151,7 +204,7 @@ PublishSummary PublishModel(RelightableReader& reader, const std::string& name, 
         if (progress)
             progress(size_t(y + rows), total);
     }
-    std::vector<Range> range(static_cast<size_t>(C));
+    range.assign(static_cast<size_t>(C), Range());
     for (int ch = 0; ch < C; ++ch) {
         Range& r = range[size_t(ch)];
         if (ch >= lay.J && ch < lay.J + 3) {
@@ -178,16 +231,17 @@ PublishSummary PublishModel(RelightableReader& reader, const std::string& name, 
         std::vector<float>().swap(s);
     }
 
-    // ---- pass 2: the levels, a tile row at a time ------------------------------------------------
-    PublishSummary sum;
+}
+
+// Pass 2: the levels, a tile row at a time.
+void PublishJob::Tiles() {
     sum.levels = levels;
     for (int L = 0; L < levels; ++L)
         fs::create_directories(fs::path(dir) / "tiles" / std::to_string(L));
-    std::vector<std::vector<RexrBand>> pending(static_cast<size_t>(levels));
-    std::vector<int> pending_rows(static_cast<size_t>(levels), 0);
+    pending.assign(static_cast<size_t>(levels), {});
+    pending_rows.assign(static_cast<size_t>(levels), 0);
     // The relit error the 8-bit codes add: at up to 8 of the sampled lights (or the standard
     // sweep's 30° ring for files that list none), every 8th row of level 0.
-    std::vector<Vec3> lights;
     if (!h.light_directions.empty()) {
         const size_t n = h.light_directions.size(), k = std::min<size_t>(8, n);
         for (size_t i = 0; i < k; ++i)
@@ -197,86 +251,91 @@ PublishSummary PublishModel(RelightableReader& reader, const std::string& name, 
             if (v.name.find("zen30") != std::string::npos)
                 lights.push_back(v.light);
     }
-    double sq = 0.0;
-    size_t sq_n = 0;
-    auto measure = [&](const RexrBand& b) {
-        RexrBand s;
-        const int rows = (b.rows + 7) / 8;
-        s.Resize(0, rows, b.width, b.terms, b.components, parts, b.azimuths);
-        RexrBand q = s;
-        const size_t spx = s.Pixels();
-        for (int ch = 0; ch < C; ++ch) {
-            const float* src = ChannelOf(lay, b, ch);
-            float* a = ChannelOf(lay, s, ch);
-            float* d = ChannelOf(lay, q, ch);
-            for (int r = 0; r < rows; ++r)
-                for (int x = 0; x < b.width; ++x) {
-                    const float v = src[size_t(r) * 8 * b.width + x];
-                    a[size_t(r) * b.width + x] = v;
-                    d[size_t(r) * b.width + x] = range[size_t(ch)].Value(range[size_t(ch)].Code(v, top), top);
-                }
-        }
-        std::vector<float> ra(spx * 3), rq(spx * 3);
-        for (const Vec3& l : lights) {
-            RelightBand(h, s, l, RelightMode::Relit, 1.0, ra.data());
-            RelightBand(h, q, l, RelightMode::Relit, 1.0, rq.data());
-            for (size_t i = 0; i < ra.size(); ++i) {
-                const double e = 255.0 * (double(ra[i]) - rq[i]);
-                sq += e * e;
-            }
-            sq_n += ra.size();
-        }
-    };
-    std::function<void(int, const RexrBand&)> feed = [&](int L, const RexrBand& b) {
-        // b: level-L rows [b.y0, b.y0 + b.rows), b.y0 a multiple of T, b.rows = T or the level's last.
-        const int ty = b.y0 / T, tiles_x = (lw[size_t(L)] + T - 1) / T;
-        if (L == 0)
-            measure(b);
-        ParallelFor(0, tiles_x, [&](int64_t tx) {
-            const int x0 = int(tx) * T, tw = std::min(T, lw[size_t(L)] - x0), th = b.rows;
-            std::vector<uint8_t> px(size_t(tw) * th * strips * 3, 0);
-            for (int ch = 0; ch < C; ++ch) {
-                const float* v = ChannelOf(lay, b, ch);
-                const Range& r = range[size_t(ch)];
-                for (int y = 0; y < th; ++y)
-                    for (int x = 0; x < tw; ++x) {
-                        const uint32_t code = r.Code(v[size_t(y) * b.width + x0 + x], top);
-                        for (int i = 0; i < bytes; ++i) {
-                            const int at = ch * bytes + i, s = at / 3, k = at % 3;
-                            px[((size_t(s) * th + y) * tw + x) * 3 + k] = uint8_t(code >> (8 * (bytes - 1 - i)));
-                        }
-                    }
-            }
-            const fs::path file = fs::path(dir) / "tiles" / std::to_string(L) /
-                                  (std::to_string(tx) + "_" + std::to_string(ty) + ".png");
-            WriteImageU8(file.string(), tw, th * strips, 3, px);
-        });
-        sum.tiles += size_t(tiles_x);
-        if (L + 1 >= levels)
-            return;
-        RexrBand half;
-        HalveBand(b, half);
-        const size_t next = size_t(L + 1);
-        pending[next].push_back(std::move(half));
-        pending_rows[next] += pending[next].back().rows;
-        const int first = pending[next].front().y0;
-        if (pending_rows[next] == T || first + pending_rows[next] == lh[next]) {
-            const RexrBand chunk = Concat(pending[next]);
-            pending[next].clear();
-            pending_rows[next] = 0;
-            feed(L + 1, chunk);
-        }
-    };
     for (int y = 0; y < h.height; y += T) {
         const int rows = std::min(T, h.height - y);
         reader.ReadBand(y, rows, band, parts);
-        feed(0, band);
+        Feed(0, band);
         if (progress)
             progress(size_t(h.height + y + rows), total);
     }
     sum.rmse_added = sq_n ? std::sqrt(sq / double(sq_n)) : 0.0;
 
-    // ---- the light grid: the model's basis weights and the blend's α at each node -----------------
+}
+
+// The relit error the codes add, on every 8th row of a level-0 band.
+void PublishJob::Measure(const RexrBand& b) {
+    RexrBand s;
+    const int rows = (b.rows + 7) / 8;
+    s.Resize(0, rows, b.width, b.terms, b.components, parts, b.azimuths);
+    RexrBand q = s;
+    const size_t spx = s.Pixels();
+    for (int ch = 0; ch < C; ++ch) {
+        const float* src = ChannelOf(lay, b, ch);
+        float* a = ChannelOf(lay, s, ch);
+        float* d = ChannelOf(lay, q, ch);
+        for (int r = 0; r < rows; ++r)
+            for (int x = 0; x < b.width; ++x) {
+                const float v = src[size_t(r) * 8 * b.width + x];
+                a[size_t(r) * b.width + x] = v;
+                d[size_t(r) * b.width + x] = range[size_t(ch)].Value(range[size_t(ch)].Code(v, top), top);
+            }
+    }
+    std::vector<float> ra(spx * 3), rq(spx * 3);
+    for (const Vec3& l : lights) {
+        RelightBand(h, s, l, RelightMode::Relit, 1.0, ra.data());
+        RelightBand(h, q, l, RelightMode::Relit, 1.0, rq.data());
+        for (size_t i = 0; i < ra.size(); ++i) {
+            const double e = 255.0 * (double(ra[i]) - rq[i]);
+            sq += e * e;
+        }
+        sq_n += ra.size();
+    }
+}
+
+// Level L's rows [b.y0, b.y0 + b.rows): its tiles, and the halved rows for level L + 1.
+void PublishJob::Feed(int L, const RexrBand& b) {
+    // b: level-L rows [b.y0, b.y0 + b.rows), b.y0 a multiple of T, b.rows = T or the level's last.
+    const int ty = b.y0 / T, tiles_x = (lw[size_t(L)] + T - 1) / T;
+    if (L == 0)
+        Measure(b);
+    ParallelFor(0, tiles_x, [&](int64_t tx) {
+        const int x0 = int(tx) * T, tw = std::min(T, lw[size_t(L)] - x0), th = b.rows;
+        std::vector<uint8_t> px(size_t(tw) * th * strips * 3, 0);
+        for (int ch = 0; ch < C; ++ch) {
+            const float* v = ChannelOf(lay, b, ch);
+            const Range& r = range[size_t(ch)];
+            for (int y = 0; y < th; ++y)
+                for (int x = 0; x < tw; ++x) {
+                    const uint32_t code = r.Code(v[size_t(y) * b.width + x0 + x], top);
+                    for (int i = 0; i < bytes; ++i) {
+                        const int at = ch * bytes + i, s = at / 3, k = at % 3;
+                        px[((size_t(s) * th + y) * tw + x) * 3 + k] = uint8_t(code >> (8 * (bytes - 1 - i)));
+                    }
+                }
+        }
+        const fs::path file = fs::path(dir) / "tiles" / std::to_string(L) /
+                              (std::to_string(tx) + "_" + std::to_string(ty) + ".png");
+        WriteImageU8(file.string(), tw, th * strips, 3, px);
+    });
+    sum.tiles += size_t(tiles_x);
+    if (L + 1 >= levels)
+        return;
+    RexrBand half;
+    HalveBand(b, half);
+    const size_t next = size_t(L + 1);
+    pending[next].push_back(std::move(half));
+    pending_rows[next] += pending[next].back().rows;
+    const int first = pending[next].front().y0;
+    if (pending_rows[next] == T || first + pending_rows[next] == lh[next]) {
+        const RexrBand chunk = Concat(pending[next]);
+        pending[next].clear();
+        pending_rows[next] = 0;
+        Feed(L + 1, chunk);
+    }
+}
+
+// The light grid: the model's basis weights and the blend's α at each node.
+void PublishJob::WriteLightGrid() {
     const int terms = h.Terms(), n = opt.grid;
     std::vector<float> grid(size_t(n) * n * size_t(terms + 1));
     std::vector<double> w(static_cast<size_t>(terms));
@@ -298,7 +357,10 @@ PublishSummary PublishModel(RelightableReader& reader, const std::string& name, 
             throw Error(name + ": cannot write " + (fs::path(dir) / "lights.bin").string());
     }
 
-    // ---- model.json ------------------------------------------------------------------------------
+}
+
+void PublishJob::WriteModelJson() {
+    const int terms = h.Terms(), n = opt.grid;
     nlohmann::json j;
     j["screenlit_published"] = 1;
     j["name"] = name;
@@ -356,10 +418,13 @@ PublishSummary PublishModel(RelightableReader& reader, const std::string& name, 
         if (!f)
             throw Error(name + ": cannot write " + (fs::path(dir) / "model.json").string());
     }
-    for (const auto& e : fs::recursive_directory_iterator(dir))
-        if (e.is_regular_file())
-            sum.bytes += e.file_size();
-    return sum;
+}
+
+}  // namespace
+
+PublishSummary PublishModel(RelightableReader& reader, const std::string& name, const std::string& dir,
+                            const PublishOptions& opt, const ProgressFn& progress) {
+    return PublishJob(reader, name, dir, opt, progress).Run();
 }
 
 }  // namespace screenlit

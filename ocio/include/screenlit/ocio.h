@@ -28,8 +28,6 @@ public:
     const float* Table8(int c) const override;
     std::string Name() const override;  ///< "capture (OCIO path)"
     const std::string& ColorSpace() const;
-    const std::string& ConfigPath() const;
-    std::string LinearName() const;  ///< the scene_linear role's colour space
 
 private:
     struct Impl;
@@ -65,8 +63,5 @@ std::shared_ptr<const PixelDecode> MakeInputDecode(const std::string& config, co
 /// (capture.json "color"), if any.
 std::shared_ptr<const PixelDecode> MakeInputDecode(const std::string& config, const std::string& colorspace,
                                                    const LightSet& set);
-
-/// OCIO's library version string.
-const char* OcioVersion();
 
 }  // namespace screenlit

@@ -23,7 +23,6 @@ public:
     StagedDir& operator=(const StagedDir&) = delete;
 
     const std::string& Path() const { return m_tmp; }
-    const std::string& FinalPath() const { return m_final; }
     void Commit();
 
 private:

@@ -6,8 +6,8 @@
 // above the receiver's tangent plane gives irradiance E(n) = n·S, with the vector
 // irradiance  S = ∫_A L(θe) cosθe ω / d² dA  (= ∫_Ω L ω dω).  The pixel records
 // I = (ρ/π) n·S, so the patch is exactly a distant light of direction S/|S| and
-// intensity |S|/π.  (J. J. Clark, "Photometric stereo using LCD displays", IVC 2010;
-// the derivation and verified numbers are in the project's rti-math notes §6.)
+// intensity |S|/π.  (J. J. Clark, "Photometric stereo using LCD displays", Image and Vision
+// Computing, doi 10.1016/j.imavis.2008.10.011; Lambert's polygon formula; docs/capture.md.)
 #pragma once
 
 #include <array>
@@ -30,7 +30,7 @@ Vec3 PolygonVectorIrradiance(const std::vector<Vec3>& corners, Vec3 o, double ra
 Vec3 QuadVectorIrradiance(const Quad& q, Vec3 o, double radiance = 1.0);
 
 /// Closed form for the rectangle [x1,x2]×[y1,y2] in the plane z = h > 0 facing −z,
-/// seen from the origin (rti-math §6.2), for uniform radiance. Used as a check.
+/// seen from the origin (Lambert's polygon formula), for uniform radiance. Used as a check.
 Vec3 ParallelRectangleVectorIrradiance(double x1, double x2, double y1, double y2, double h,
                                        double radiance = 1.0);
 

@@ -88,6 +88,9 @@ bool FitPlanCurrent(const LightSet& set, const FitOptions& opt, const std::strin
 int FitPlanHeight(const std::string& plan);
 /// Whether `part` holds tile `tile` of `tiles` of that plan (parts appear whole: they are staged).
 bool TilePartDone(const std::string& part, const std::string& plan, int tile, int tiles);
+/// Reads a tile part whole against its plan, checking every value as the assembly does before it
+/// writes a pixel; returns the rows [first, second) it holds. Throws Error naming the file.
+std::pair<int, int> ReadTilePart(const std::string& part, const std::string& plan);
 /// Stage 3: the .rexr from the parts (together covering every row once), equal in every header
 /// value and pixel to FitCapture's of the same capture and options.
 FitReport FitAssembleStage(const std::string& plan, const std::vector<std::string>& parts, const std::string& out,

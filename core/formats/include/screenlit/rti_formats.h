@@ -2,7 +2,8 @@
 // screenlit — the RTI ecosystem's files: .rti (HSH 1.2), .ptm (PTM 1.1/1.2: RGB, LRGB and
 // their JPEG-compressed variants) and relight's web format (info.json + plane_N.jpg).
 // Readers fill the same RexrHeader/RexrBand as a .rexr, so relight, eval, info and the
-// OIIO plugin take any of them; layouts in docs/format.md and the rti-math notes §2.
+// OIIO plugin take any of them; layouts in docs/format.md (after RTIViewer's universalrti.cpp and
+// ptm.cpp readers, HP's PTM 1.2 format and relight's legacy_rti.cpp).
 //
 // Values: these files hold what the RTI tools fit from JPEGs, i.e. display-encoded
 // (sRGB) values with coefficients in [0, 1] units (RTIViewer renders 255·Σ c·H and clamps).
@@ -80,7 +81,7 @@ QuantReport WriteRti(const std::string& path, const LegacyWriteInfo& info, const
 /// overflow record; 0 = lossless).
 struct PtmWriteOptions {
     std::string format = "rgb";
-    int quality = 95;  ///< the real HP-fitted file in the reference notes has 95
+    int quality = 95;  ///< what HP's PTMfitter writes
     int max_error = 16;
 };
 /// .ptm 1.2 (coefficients in [0, 1] units ×255 in the file), written atomically. For LRGB the

@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: MIT
 // screenlit — Hemispherical Harmonics (Gautron et al. 2004) in the convention of the RTI
 // tools (RTIViewer getHSH, hshfitter, relight): index k = l(l+1)+m, cos(|m|φ) for m < 0,
-// sin(mφ) for m > 0, and the signs of the project's rti-math notes §1.2.
+// sin(mφ) for m > 0, and the signs of RTIViewer's getHSH (util.h), which relight's lightWeightsHsh
+// and hshfitter's make_hsh_matrix share (Gautron et al., EGSR 2004, with cos and sin swapped).
 #pragma once
 
 #include "screenlit/vec3.h"

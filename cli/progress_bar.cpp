@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-#include "progress.h"
+#include "progress_bar.h"
 
 #include <unistd.h>
 
