@@ -1,6 +1,7 @@
 # The `screenlit` executable: one file per command, each the same shape (command.h).
 add_executable(screenlit
   main.cpp
+  command.cpp
   progress_bar.cpp
   cmd_plan.cpp
   cmd_simulate.cpp

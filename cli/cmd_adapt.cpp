@@ -32,9 +32,9 @@ constexpr int kWaitingForPhotos = 3;
 int RunAdapt(const AdaptArgs& a) {
     const bool simulated = !a.out.empty();
     if (simulated == !a.capture_dir.empty())
-        throw Error("adapt: give either --out DIR with --scene/--material (simulated) or --capture-dir DIR (a real shoot)");
+        throw UsageError("adapt: give either --out DIR with --scene/--material (simulated) or --capture-dir DIR (a real shoot)");
     if (!simulated && (!a.scene.empty() || !a.material.empty()))
-        throw Error("adapt: --scene and --material belong to the simulated source (--out DIR), not --capture-dir");
+        throw UsageError("adapt: --scene and --material belong to the simulated source (--out DIR), not --capture-dir");
     const std::string dir = simulated ? a.out : a.capture_dir;
     const CaptureConfig cfg = LoadCaptureConfig(a.config);
     AdaptOptions opt;

@@ -212,9 +212,9 @@ int RunBatch(const BatchArgs& a) {
     if (!a.status_dir.empty())
         return PrintStatus(a.status_dir, a.json);
     if (a.out.empty())
-        throw Error("batch: --out DIR is required (or --status DIR)");
+        throw UsageError("batch: --out DIR is required (or --status DIR)");
     if (a.captures.empty())
-        throw Error("batch: no captures given");
+        throw UsageError("batch: no captures given");
     const std::vector<BatchCapture> caps = ResolveCaptures(a.captures);
     const std::string dir = fs::absolute(a.out).lexically_normal().string();
     std::error_code ec;

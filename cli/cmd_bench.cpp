@@ -301,7 +301,9 @@ int RunBench(const BenchArgs& a) {
 RunFn SetupBench(CLI::App& cmd) {
     auto a = std::make_shared<BenchArgs>();
     cmd.add_option("input", a->input, "capture.json or .lp of the photos to benchmark")->required();
-    cmd.add_option("--repeat", a->repeat, "runs of each measurement; the best time is reported")->check(CLI::Range(1, 20));
+    cmd.add_option("--repeat", a->repeat, "runs of each measurement; the best time is reported")
+        ->check(CLI::Range(1, 20))
+        ->capture_default_str();
     cmd.add_option("--keep", a->keep, "keep the fitted files in this folder");
     cmd.add_option("--plugin-dir", a->plugin_dir, "the folder holding rexr.imageio.so (default: beside the install)");
     cmd.add_flag("--no-full", a->no_full, "skip the full-layout fit (and the error the compact layout adds)");

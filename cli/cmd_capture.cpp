@@ -141,12 +141,12 @@ void SendResult(Shoot& shoot, httplib::Response& res) {
 int RunCapture(const CaptureArgs& a) {
     const CaptureConfig cfg = LoadCaptureConfig(a.config);
     if (a.settle_ms < 0 || a.settle_ms > 60000)
-        throw Error("--settle-ms " + std::to_string(a.settle_ms) + ": outside 0-60000");
+        throw UsageError("--settle-ms " + std::to_string(a.settle_ms) + ": outside 0-60000");
     if (a.max_upload_mb < 1 || a.max_upload_mb > 4096)
-        throw Error("--max-upload-mb " + std::to_string(a.max_upload_mb) + ": outside 1-4096");
+        throw UsageError("--max-upload-mb " + std::to_string(a.max_upload_mb) + ": outside 1-4096");
     const bool webcam = a.camera_command.empty();
     if (!webcam && a.camera_command.find("{file}") == std::string::npos)
-        throw Error("--camera-command: must contain {file}, where the photo is to be written");
+        throw UsageError("--camera-command: must contain {file}, where the photo is to be written");
     const ShootOptions so = MakeShootOptions(a, cfg, webcam);
     Shoot shoot(cfg, a.out, so);
 
@@ -273,7 +273,7 @@ int RunCapture(const CaptureArgs& a) {
     });
     svr.Get("/api/relit.png", [&](const httplib::Request& req, httplib::Response& res) {
         try {
-            const Vec3 l = ParseVec3(req.get_param_value("light"), "light");
+            const Vec3 l = ParseLightDirection(req.get_param_value("light"), "light");
             res.set_header("Cache-Control", "no-store");
             res.set_content(shoot.RelitPng(l), "image/png");
         } catch (const Error& e) {
@@ -304,7 +304,7 @@ RunFn SetupCapture(CLI::App& cmd) {
     auto a = std::make_shared<CaptureArgs>();
     cmd.add_option("--config", a->config, "capture configuration (one monitor)")->required();
     cmd.add_option("--out", a->out, "the shoot's folder (created, or resumed)")->required();
-    cmd.add_option("--port", a->port, "TCP port (0 = any free one)")->check(CLI::Range(0, 65535));
+    cmd.add_option("--port", a->port, "TCP port (0 = any free one)")->check(CLI::Range(0, 65535))->capture_default_str();
     cmd.add_option("--listen", a->listen, "address to listen on (default loopback only)");
     cmd.add_option("--camera-command", a->camera_command,
                    "instead of the webcam, run this per pattern; {file} is where the photo must appear "

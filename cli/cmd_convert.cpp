@@ -47,9 +47,9 @@ RunFn SetupConvert(CLI::App& cmd) {
         // A .ptm's options given for another output are a mistake, not something to ignore.
         for (const CLI::Option* opt : ptm_opts)
             if (opt->count() && OutputFormatFor(a->output) != RelightableFormat::Ptm)
-                throw Error(opt->get_name() + ": applies to a .ptm output, not " + a->output);
+                throw UsageError(opt->get_name() + ": applies to a .ptm output, not " + a->output);
         if ((ptm_opts[1]->count() || ptm_opts[2]->count()) && a->ptm_format != "jpeg-lrgb")
-            throw Error((ptm_opts[1]->count() ? ptm_opts[1] : ptm_opts[2])->get_name() +
+            throw UsageError((ptm_opts[1]->count() ? ptm_opts[1] : ptm_opts[2])->get_name() +
                         ": applies to --ptm-format jpeg-lrgb");
         ConvertOptions o;
         o.encoding = a->encoding;

@@ -10,7 +10,7 @@
 #include "screenlit/ocio.h"
 #include "progress_bar.h"
 #include "screenlit/error.h"
-#include "screenlit/rexr.h"
+#include "screenlit/rti_formats.h"
 #include "screenlit/evaluate.h"
 #include "screenlit/plot.h"
 #include "screenlit/staged_output.h"
@@ -25,8 +25,9 @@ struct EvalArgs {
 };
 
 int RunEval(const EvalArgs& a) {
-    const RelightMode mode = ParseRelightMode(a.mode);
-    RexrReader reader(a.input);
+    const RelightMode mode = AsUsage([&] { return ParseRelightMode(a.mode); });
+    const std::unique_ptr<RelightableReader> source = OpenRelightable(a.input);
+    RelightableReader& reader = *source;
     CheckRelightMode(reader.Header(), mode, a.input);
     const LightSet set = ReadLightSet(a.test);
     for (const std::string& out : {a.csv, a.plot})
@@ -73,7 +74,7 @@ int RunEval(const EvalArgs& a) {
 
 RunFn SetupEval(CLI::App& cmd) {
     auto a = std::make_shared<EvalArgs>();
-    cmd.add_option("input", a->input, "a relightable EXR (.rexr)")->required();
+    cmd.add_option("input", a->input, "a relightable: .rexr, .rti, .ptm or a relight web folder")->required();
     cmd.add_option("test", a->test, "held-out photos: an .lp or capture.json")->required();
     cmd.add_option("--mode", a->mode, "relight mode to evaluate")->capture_default_str();
     AddColourOptions(cmd, a->colorspace, a->ocio_config, "a capture.json's calibration, else 8/16-bit sRGB, float linear");

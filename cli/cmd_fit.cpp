@@ -45,13 +45,20 @@ void PrintReport(const FitReport& rep, double secs, const std::string& out) {
     std::printf("fitted %zu photos (%dx%d, %s) with HSH order %d (%d terms), lambda %.4g, lambert prior %.4g\n",
                 rep.photos, rep.width, rep.height, rep.encoding.c_str(), rep.order, (rep.order + 1) * (rep.order + 1),
                 rep.lambda, rep.lambert_prior);
-    std::printf("fit RMSE %.3f, leave-one-out RMSE %.3f (0-255 of linear values), %.2f s\n", rep.rmse,
-                rep.loocv_rmse, secs);
+    // One line on the error of what was written (the file's model against its photos), and for a
+    // compact file what the lossless layout would give instead.
     if (rep.layout == "compact")
-        std::printf("compact layout: %d components (leaving out %.3f of signal above the photo noise %.3f), "
-                    "planes to %.3g; relit RMSE added at the sampled lights %.3f (the full model's fit RMSE %.3f)\n",
-                    rep.components, rep.signal_tail, rep.noise_sigma, rep.compact_step, rep.compact_rmse_added,
-                    rep.full_rmse);
+        std::printf("the file (compact layout, %d components) fits its photos with RMSE %.3f (0-255 of linear values; "
+                    "--layout full: %.3f, the compact encoding adds %.3f relit at the sampled lights); "
+                    "leave-one-out RMSE %.3f; %.2f s\n",
+                    rep.components, rep.rmse, rep.full_rmse, rep.compact_rmse_added, rep.loocv_rmse, secs);
+    else
+        std::printf("the file (full layout) fits its photos with RMSE %.3f (0-255 of linear values); "
+                    "leave-one-out RMSE %.3f; %.2f s\n",
+                    rep.rmse, rep.loocv_rmse, secs);
+    if (rep.layout == "compact")
+        std::printf("compact layout: the components leave out %.3f of signal above the photo noise %.3f; planes to %.3g\n",
+                    rep.signal_tail, rep.noise_sigma, rep.compact_step);
     if (rep.depth_min_mm != rep.depth_max_mm)
         std::printf("near field: the light evaluated on the estimated surface, %.1f to %.1f mm about the object point\n",
                     rep.depth_min_mm, rep.depth_max_mm);
@@ -218,7 +225,7 @@ int RunTiled(const FitCmd& a, const LightSet& set, const FitOptions& opt) {
 // One stage of a tiled fit, as its job runs it.
 int RunStage(const FitCmd& a, const LightSet& set, const FitOptions& opt) {
     if (a.work.empty() || a.tiles < 1)
-        throw Error("--stage needs --work DIR and --tiles N");
+        throw UsageError("--stage needs --work DIR and --tiles N");
     const std::string plan = (fs::path(a.work) / "plan.json").string();
     if (a.stage == "plan") {
         FitPlanStage(set, opt, a.output, plan);
@@ -245,11 +252,11 @@ int RunStage(const FitCmd& a, const LightSet& set, const FitOptions& opt) {
 
 int RunFit(const FitCmd& a) {
     if (a.output.size() < 5 || a.output.substr(a.output.size() - 5) != ".rexr")
-        throw Error(a.output + ": the output must be a .rexr file");
+        throw UsageError(a.output + ": the output must be a .rexr file");
     if ((a.run.slurm || a.run.local > 0) && a.tiles < 1 && a.stage.empty())
-        throw Error("--local and --slurm run a tiled fit's jobs: give --tiles N (for many captures: screenlit batch)");
+        throw UsageError("--local and --slurm run a tiled fit's jobs: give --tiles N (for many captures: screenlit batch)");
     if (!a.stage.empty() && a.stage != "plan" && a.stage != "tile" && a.stage != "assemble")
-        throw Error("--stage: expected plan, tile or assemble");
+        throw UsageError("--stage: expected plan, tile or assemble");
     const auto t0 = std::chrono::steady_clock::now();
     BatchRecord rec;
     if (!a.record.empty()) {  // a batch job: its record beside the output
@@ -269,7 +276,7 @@ int RunFit(const FitCmd& a) {
         std::string manifest = a.input;
         if (!a.lights.spheres.empty()) {  // photos and spheres: the lights first, written beside the output
             if (!a.stage.empty() || a.tiles > 0 || !a.record.empty())
-                throw Error("--spheres: run screenlit lights first, then fit its .lp (a tiled or batch fit reads one manifest)");
+                throw UsageError("--spheres: run screenlit lights first, then fit its .lp (a tiled or batch fit reads one manifest)");
             const std::vector<std::string> photos = CollectPhotos({a.input});
             const std::string lp = a.output.substr(0, a.output.size() - 5) + ".lights.lp";
             const LightsResult lr = EstimateAndWriteLights(photos, a.lights, lp, "", {a.input}, a.force);

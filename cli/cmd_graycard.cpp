@@ -41,7 +41,7 @@ int RunGray(const GrayArgs& a) {
         if (!a.reflectance_given && set->gray_card.present)
             reflectance = set->gray_card.reflectance;
     } else if (a.roi.empty()) {
-        throw Error("graycard: --roi x,y,w,h is required with a photo (or give a capture.json with a gray_card)");
+        throw UsageError("graycard: --roi x,y,w,h is required with a photo (or give a capture.json with a gray_card)");
     }
     if (!a.roi.empty()) {
         std::string t = a.roi;
@@ -51,7 +51,7 @@ int RunGray(const GrayArgs& a) {
         std::istringstream in(t);
         std::string extra;
         if (!(in >> roi[0] >> roi[1] >> roi[2] >> roi[3]) || (in >> extra))
-            throw Error("--roi: '" + a.roi + "' is not x,y,w,h (four integers)");
+            throw UsageError("--roi: '" + a.roi + "' is not x,y,w,h (four integers)");
     }
     std::vector<std::string> inputs{a.image};
     if (set) {

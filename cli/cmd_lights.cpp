@@ -30,7 +30,7 @@ struct LightsCmd {
 int RunLights(const LightsCmd& a) {
     std::string ext = fs::path(a.output).extension().string();
     if (ext != ".lp" && ext != ".json")
-        throw Error("-o " + a.output + ": name an .lp (with a .json manifest beside when positions are known) or a .json");
+        throw UsageError("-o " + a.output + ": name an .lp (with a .json manifest beside when positions are known) or a .json");
     const std::vector<std::string> photos = CollectPhotos(a.photos);
     const LightsResult r = EstimateAndWriteLights(photos, a.lights, a.output, a.debug, a.photos, a.force);
     PrintLightsSummary(r, photos);

@@ -87,7 +87,7 @@ RunFn SetupPublish(CLI::App& cmd) {
     auto a = std::make_shared<PublishArgs>();
     cmd.add_option("input", a->input, "a relightable: .rexr (any layout), .rti, .ptm or a relight web folder")
         ->required();
-    cmd.add_option("-o,--out", a->out, "the site's folder (written whole, or not at all)")->required();
+    cmd.add_option("-o,--output,--out", a->out, "the site's folder (written whole, or not at all)")->required();
     cmd.add_option("--tile", a->tile, "tile side in pixels (a power of two, 64-1024)")->capture_default_str();
     cmd.add_option("--bits", a->bits, "per channel in the tiles: 8, or 16 for a closer match to relight (more bytes)")
         ->check(CLI::IsMember({8, 16}))

@@ -28,16 +28,14 @@ struct RelightArgs {
 };
 
 int RunRelight(const RelightArgs& a) {
-    const RelightMode mode = ParseRelightMode(a.mode);
+    const RelightMode mode = AsUsage([&] { return ParseRelightMode(a.mode); });
     ModeParams params;
     for (const auto& [name, value] : a.params)
-        SetModeParam(params, mode, name, value, "--" + name);
+        AsUsage([&] { SetModeParam(params, mode, name, value, "--" + name); });
     const std::unique_ptr<RelightableReader> source = OpenRelightable(a.input);
     RelightableReader& reader = *source;
-    Vec3 l = a.light.empty() ? reader.Header().default_light : ParseVec3(a.light, "--light");
-    if (Length(l) < 1e-9)
-        throw Error("--light: zero vector");
-    l = Normalize(l);
+    const Vec3 l = a.light.empty() ? CheckLightDirection(reader.Header().default_light, a.input + ": the default light")
+                                   : ParseLightDirection(a.light, "--light");
     RefuseToOverwriteInput(a.output, {a.input});
     CheckRelightMode(reader.Header(), mode, a.input);
     Image img = RelightFile(reader, l, mode, a.intensity, params);
@@ -59,9 +57,13 @@ int RunRelight(const RelightArgs& a) {
     }
     WriteImage(a.output, img, type, a.force);
     const std::string ps = ModeParamString(params, mode);
-    std::printf("wrote %s (%s%s%s, light %.4f,%.4f,%.4f, blend alpha %.2f)\n", a.output.c_str(), RelightModeName(mode),
-                ps.empty() ? "" : " ", ps.c_str(), l.x, l.y, l.z,
-                mode == RelightMode::Relit ? BlendAlpha(reader.Header(), l) : 0.0);
+    // The blend of HSH with Lambert (and its alpha) is what the relit image is made of; the other
+    // modes do not blend, so their line does not print an alpha.
+    char blend[48] = "";
+    if (mode == RelightMode::Relit)
+        std::snprintf(blend, sizeof blend, ", blend alpha %.2f", BlendAlpha(reader.Header(), l));
+    std::printf("wrote %s (%s%s%s, light %.4f,%.4f,%.4f%s)\n", a.output.c_str(), RelightModeName(mode),
+                ps.empty() ? "" : " ", ps.c_str(), l.x, l.y, l.z, blend);
     return 0;
 }
 
@@ -70,7 +72,8 @@ int RunRelight(const RelightArgs& a) {
 RunFn SetupRelight(CLI::App& cmd) {
     auto a = std::make_shared<RelightArgs>();
     cmd.add_option("input", a->input, "a relightable: .rexr, .rti, .ptm or a relight web folder")->required();
-    cmd.add_option("--light", a->light, "light direction x,y,z (default: the file's default light)");
+    cmd.add_option("--light", a->light, "light direction x,y,z, z >= 0 (default: the file's default light)")
+        ->check(LightDirectionCheck());
     cmd.add_option("--mode", a->mode,
                    "relit | hsh | lambert | normal | albedo | height (the stored height layer; display files stretch "
                    "its range) | the enhancements: specular | diffuse-gain | normal-unsharp | image-unsharp | "
@@ -86,7 +89,8 @@ RunFn SetupRelight(CLI::App& cmd) {
         {"tile", "multi-light: tile size 8, 16 or 32 px (8)"}};
     for (const auto& [name, help] : params)
         cmd.add_option_function<std::string>(
-            std::string("--") + name, [a, n = std::string(name)](const std::string& v) { a->params[n] = v; }, help);
+            std::string("--") + name, [a, n = std::string(name)](const std::string& v) { a->params[n] = v; }, help)
+            ->type_name(std::string(name) == "samples" || std::string(name) == "tile" ? "INT" : "NUM");
     cmd.add_option("--intensity", a->intensity, "scale")->check(CLI::Range(0.0, 1e6))->capture_default_str();
     cmd.add_option("-o,--output", a->output, "output image (.exr linear float; .png/.jpg/.tif display-encoded)")
         ->required();

@@ -82,18 +82,18 @@ int RunShape(const ShapeArgs& a) {
     if (!a.mesh.empty())
         RefuseToOverwriteInput(a.mesh, {a.input});
     if (LowercaseExtension(a.output) != ".exr")
-        throw Error(a.output + ": the height map is written as a float EXR (.exr)");
+        throw UsageError(a.output + ": the height map is written as a float EXR (.exr)");
     if (!a.mesh.empty() && LowercaseExtension(a.mesh) != ".ply" && LowercaseExtension(a.mesh) != ".obj")
-        throw Error(a.mesh + ": --mesh writes .ply or .obj");
+        throw UsageError(a.mesh + ": --mesh writes .ply or .obj");
     if (!a.store.empty()) {
         RefuseToOverwriteInput(a.store, {a.input});
         if (LowercaseExtension(a.store) != ".rexr" && LowercaseExtension(a.store) != ".exr")
-            throw Error(a.store + ": --store writes a .rexr");
+            throw UsageError(a.store + ": --store writes a .rexr");
         if (!IsExrFile(a.input))
-            throw Error(a.input + ": --store adds a layer to a .rexr (convert an .rti or .ptm to .rexr first)");
+            throw UsageError(a.input + ": --store adds a layer to a .rexr (convert an .rti or .ptm to .rexr first)");
     }
     if (!a.preview.empty() && LowercaseExtension(a.preview) != ".png")
-        throw Error(a.preview + ": --preview writes a PNG");
+        throw UsageError(a.preview + ": --preview writes a PNG");
     const auto t0 = std::chrono::steady_clock::now();
     const std::unique_ptr<RelightableReader> source = OpenRelightable(a.input);
     const RexrHeader& h = source->Header();
@@ -243,7 +243,7 @@ int RunShape(const ShapeArgs& a) {
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!note.empty())
         std::printf("%s\n", note.c_str());
-    std::printf("%s: %dx%d, %s, height %.4g to %.4g %s; slope residual %.3g px/px", a.output.c_str(), W, H,
+    std::printf("wrote %s: %dx%d, %s, height %.4g to %.4g %s; slope residual %.3g px/px", a.output.c_str(), W, H,
                 ShapeMethodName(method), lo, hi, units.c_str(), rep.rms_residual);
     if (method == ShapeMethod::Robust)
         std::printf(", %d passes, %d CG steps, %.2f %% of edges torn", rep.passes, rep.cg_steps,

@@ -56,7 +56,7 @@ SimulateOptions CameraOptions(SimulateArgs& a) {
 // positions and the spheres' circles in pixels).
 int RunSimulateDome(const SimulateArgs& a) {
     if (a.out.empty())
-        throw Error("simulate --dome: give --out DIR");
+        throw UsageError("simulate --dome: give --out DIR");
     DomeScene s = LoadDomeScene(a.dome);
     if (a.noise > 0.0)
         s.noise_sigma = a.noise;
@@ -158,17 +158,17 @@ int RunSimulate(SimulateArgs& a) {
     if (!a.dome.empty())
         return RunSimulateDome(a);
     if (a.config.empty())
-        throw Error("simulate: give --config CFG (a monitor capture) or --dome SPEC (a highlight-RTI rig)");
+        throw UsageError("simulate: give --config CFG (a monitor capture) or --dome SPEC (a highlight-RTI rig)");
     if (a.out.empty() == a.output.empty())
-        throw Error("simulate: give either --out DIR (a whole capture) or --light x,y,z -o FILE");
+        throw UsageError("simulate: give either --out DIR (a whole capture) or --light x,y,z -o FILE");
     if (!a.output.empty() && a.light.empty())
-        throw Error("simulate: -o FILE renders a distant-light truth image and needs --light x,y,z");
+        throw UsageError("simulate: -o FILE renders a distant-light truth image and needs --light x,y,z");
     if (!a.output.empty() && (a.given_noise || a.given_shot || a.given_black || a.given_flare || a.given_vignetting || a.quantize ||
                               a.camera != "ideal"))
-        throw Error("simulate: --light x,y,z -o FILE renders the noise-free truth; the camera's options (--noise, "
+        throw UsageError("simulate: --light x,y,z -o FILE renders the noise-free truth; the camera's options (--noise, "
                     "--quantize, --camera, ...) apply to captures: --out DIR, or --lights L.lp --out DIR");
     if (!a.lights.empty() && a.out.empty())
-        throw Error("simulate: --lights L.lp renders a capture: give --out DIR");
+        throw UsageError("simulate: --lights L.lp renders a capture: give --out DIR");
     CaptureConfig cfg = LoadCaptureConfig(a.config);
     const SceneKind scene = ParseSceneKind(a.scene);
     Material mat;
@@ -187,9 +187,7 @@ int RunSimulate(SimulateArgs& a) {
             WriteImageSrgb8(path, img, a.jpeg_quality);
     };
     if (!a.output.empty()) {
-        Vec3 l = ParseVec3(a.light, "--light");
-        if (Length(l) < 1e-9)
-            throw Error("--light: zero vector");
+        const Vec3 l = ParseLightDirection(a.light, "--light");
         RefuseToOverwriteInput(a.output, {a.config});
         Simulator sim(plan, scene, mat, opt);
         WriteImage(a.output, sim.RenderDistant(l), PixelType::Float, a.force);
@@ -271,7 +269,8 @@ RunFn SetupSimulate(CLI::App& cmd) {
                                         "cloth) | fossil (a rough rock on dark cloth)")->capture_default_str();
     cmd.add_option("--material", a->material, "material: matte | glossy")->capture_default_str();
     cmd.add_option("--out", a->out, "write a whole capture into this folder");
-    cmd.add_option("--light", a->light, "with -o: render the truth under a distant light x,y,z");
+    cmd.add_option("--light", a->light, "with -o: render the truth under a distant light x,y,z (z >= 0)")
+        ->check(LightDirectionCheck());
     cmd.add_option("-o,--output", a->output, "with --light: the truth image to write (EXR)");
     cmd.add_option("--lights", a->lights,
                    "with --out: a capture under the distant lights of this .lp or capture.json (a dome, a "

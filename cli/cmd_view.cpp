@@ -52,10 +52,9 @@ ViewRequest ParseView(const httplib::Request& req, const RexrHeader& h) {
                     ": outside 1-8192 a side and 3840x2160 pixels");
     v.out_w = int(w);
     v.out_h = int(hh);
-    v.light = req.has_param("light") ? ParseVec3(req.get_param_value("light"), "light") : h.default_light;
-    if (Length(v.light) < 1e-9)
-        throw Error("light: zero vector");
-    v.light = Normalize(v.light);
+    v.light = CheckLightDirection(req.has_param("light") ? ParseVec3(req.get_param_value("light"), "light")
+                                                         : h.default_light,
+                                  "light");
     v.mode = ParseRelightMode(req.has_param("mode") ? req.get_param_value("mode") : "relit");
     std::map<std::string, std::string> keys;
     for (const std::string& n : ModeParamNames(v.mode))
@@ -70,8 +69,6 @@ ViewRequest ParseView(const httplib::Request& req, const RexrHeader& h) {
 }
 
 int RunView(const ViewArgs& a) {
-    if (a.memory_mb < 64 || a.memory_mb > 1 << 20)
-        throw Error("--memory-mb " + std::to_string(a.memory_mb) + ": outside 64-1048576");
     const std::string path = fs::absolute(a.input).lexically_normal().string();
     const auto t0 = std::chrono::steady_clock::now();
     ViewPyramid pyramid(OpenRelightable(a.input), a.input, uint64_t(a.memory_mb) << 20);
@@ -266,7 +263,8 @@ RunFn SetupView(CLI::App& cmd) {
     cmd.add_option("--listen", a->listen, "address to listen on (default loopback only)");
     cmd.add_option("--memory-mb", a->memory_mb,
                    "keep pyramid levels in memory up to this size; finer levels are read from the file for the "
-                   "region in view")
+                   "region in view (64-1048576)")
+        ->check(CLI::Range(64, 1 << 20))
         ->capture_default_str();
     cmd.add_flag("--open", a->open, "open the page in the default browser");
     return [a] { return RunView(*a); };

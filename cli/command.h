@@ -9,11 +9,41 @@
 #include <functional>
 #include <string>
 
+#include "screenlit/error.h"
 #include "screenlit/parse.h"
 
 namespace screenlit::cli {
 
 using RunFn = std::function<int()>;
+
+/// A command line that cannot run as given (an option missing, contradicting another, or a value
+/// out of range): main() prints `screenlit: error: … (see screenlit CMD --help)` and exits 2.
+/// Everything else that fails is a screenlit::Error: exit 1.
+class UsageError : public Error {
+public:
+    using Error::Error;
+};
+
+/// Runs `parse` (the parse of a value the user typed), a screenlit::Error from it becoming a
+/// UsageError: `Vec3 l = AsUsage([&] { return ParseLightDirection(text, "--light"); });`
+template <class F>
+auto AsUsage(F&& parse) -> decltype(parse()) {
+    try {
+        return parse();
+    } catch (const UsageError&) {
+        throw;
+    } catch (const Error& e) {
+        throw UsageError(e.what());
+    }
+}
+
+/// CLI11 checks of typed values (a failure is a usage error naming the option): a light direction
+/// above the surface ("x,y,z"); an HSH order 1..kMaxHshOrder or "auto".
+CLI::Validator LightDirectionCheck();
+CLI::Validator HshOrderCheck();
+
+/// The known command nearest to a mistyped one (edit distance at most 2), or "".
+std::string NearestName(const std::string& typed, const std::vector<std::string>& names);
 
 /// A whole `screenlit` command line (argv[0] the program), parsed and run as main() runs it:
 /// errors printed as one line, the exit status returned. A local worker runs its jobs with it.

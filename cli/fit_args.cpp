@@ -3,6 +3,7 @@
 #include "fit_args.h"
 
 #include "colour_args.h"
+#include "command.h"
 
 #include <OpenImageIO/imageio.h>
 
@@ -16,7 +17,9 @@
 namespace screenlit::cli {
 
 void AddFitOptions(CLI::App& cmd, FitArgs& a) {
-    cmd.add_option("--order", a.order, "HSH order 1-5, or auto (leave-one-out cross-validation)")->capture_default_str();
+    cmd.add_option("--order", a.order, "HSH order 1-5, or auto (leave-one-out cross-validation)")
+        ->check(HshOrderCheck())
+        ->capture_default_str();
     cmd.add_option("--lambda", a.lambda, "ridge regularisation weight on high orders (default: auto)");
     cmd.add_option("--lambert-prior", a.lambert_prior,
                    "weight of the pull towards each pixel's Lambertian lobe (0 = off; default: auto, by leave-one-out error)")
@@ -50,10 +53,10 @@ FitOptions MakeFitOptions(const FitArgs& a, const LightSet& set) {
             if (used != a.order.size())
                 throw std::invalid_argument("");
         } catch (const std::exception&) {
-            throw Error("--order: expected a number 1-5 or 'auto', got '" + a.order + "'");
+            throw UsageError("--order: expected a number 1-5 or 'auto', got '" + a.order + "'");
         }
         if (opt.order < 1)
-            throw Error("--order: expected a number 1-5 or 'auto', got '" + a.order + "'");
+            throw UsageError("--order: expected a number 1-5 or 'auto', got '" + a.order + "'");
     }
     opt.lambda = a.lambda;
     opt.lambert_prior = a.lambert_prior;
@@ -65,9 +68,9 @@ FitOptions MakeFitOptions(const FitArgs& a, const LightSet& set) {
     opt.float_coefficients = a.float_coeffs;
     opt.components = a.components;
     if (a.components > 0 && (a.float_coeffs || a.layout == "full"))
-        throw Error("--components sets the compact layout's planes; it does not go with --layout full or --float");
+        throw UsageError("--components sets the compact layout's planes; it does not go with --layout full or --float");
     if (a.float_coeffs && a.layout == "compact")
-        throw Error("--float keeps every coefficient as a float: it goes with --layout full, not compact");
+        throw UsageError("--float keeps every coefficient as a float: it goes with --layout full, not compact");
     opt.layout = !a.layout.empty() ? a.layout : a.float_coeffs ? "full" : "compact";
     opt.depth = !a.no_depth;
     opt.shadows = !a.no_shadows;

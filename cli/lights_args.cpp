@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "command.h"
 #include "progress_bar.h"
 #include "screenlit/error.h"
 #include "screenlit/light_set.h"
@@ -52,18 +53,18 @@ SphereLightsOptions MakeOptions(const LightsArgs& a, const std::vector<std::stri
         o.spheres.push_back({v.x, v.y, v.z});
     }
     if (a.exact && o.spheres.empty())
-        throw Error("--sphere-exact: give the circles with --sphere x,y,r");
+        throw UsageError("--sphere-exact: give the circles with --sphere x,y,r");
     o.exact = a.exact;
     o.sphere_diameter_mm = a.sphere_mm;
     camera = "orthographic";
     if (a.camera.rfind("focal_mm=", 0) == 0) {
         const size_t comma = a.camera.find(",sensor_mm=");
         if (comma == std::string::npos)
-            throw Error("--camera " + a.camera + ": expected focal_mm=F,sensor_mm=W");
+            throw UsageError("--camera " + a.camera + ": expected focal_mm=F,sensor_mm=W");
         o.focal_mm = ParseNumber(a.camera.substr(9, comma - 9), "--camera focal_mm");
         o.sensor_mm = ParseNumber(a.camera.substr(comma + 11), "--camera sensor_mm");
         if (!(o.focal_mm > 0.5 && o.focal_mm < 5000 && o.sensor_mm > 1 && o.sensor_mm < 100))
-            throw Error("--camera " + a.camera + ": focal length 0.5-5000 mm and sensor width 1-100 mm expected");
+            throw UsageError("--camera " + a.camera + ": focal length 0.5-5000 mm and sensor width 1-100 mm expected");
     } else if (a.camera == "auto" || a.camera == "exif") {
         if (ExifCamera(photos.at(0), o.focal_mm, o.sensor_mm)) {
             char b[160];
@@ -74,7 +75,7 @@ SphereLightsOptions MakeOptions(const LightsArgs& a, const std::vector<std::stri
         if (a.camera == "exif")
             throw Error(photos[0] + ": its EXIF gives no focal length and sensor size; give --camera focal_mm=F,sensor_mm=W");
     } else if (a.camera != "ortho") {
-        throw Error("--camera " + a.camera + ": expected auto, ortho, exif or focal_mm=F,sensor_mm=W");
+        throw UsageError("--camera " + a.camera + ": expected auto, ortho, exif or focal_mm=F,sensor_mm=W");
     }
     if (o.focal_mm > 0.0) {
         char b[128];
@@ -86,7 +87,7 @@ SphereLightsOptions MakeOptions(const LightsArgs& a, const std::vector<std::stri
         char tail;
         if (std::sscanf(a.intensity_roi.c_str(), "%d,%d,%d,%d%c", &v[0], &v[1], &v[2], &v[3], &tail) != 4 || v[2] < 1 ||
             v[3] < 1)
-            throw Error("--intensity-roi " + a.intensity_roi + ": expected x,y,w,h in pixels");
+            throw UsageError("--intensity-roi " + a.intensity_roi + ": expected x,y,w,h in pixels");
         std::copy(v, v + 4, o.intensity_roi);
     }
     return o;

@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: MIT
 // screenlit — the command-line tool: `screenlit <command> [options]`.
+#include <algorithm>
 #include <cstdio>
 #include <iostream>
 #include <map>
@@ -60,10 +61,33 @@ int screenlit::cli::RunScreenlit(int argc, char** argv) {
     app.set_version_flag("--version", std::string("screenlit ") + SCREENLIT_VERSION);
     app.require_subcommand(1);
     std::map<CLI::App*, screenlit::cli::RunFn> runs;
+    std::vector<std::string> names;
     for (const CommandEntry& c : kCommands) {
         CLI::App* sub = app.add_subcommand(c.name, c.summary);
         runs[sub] = c.setup(*sub);
+        names.push_back(c.name);
     }
+    // No command, or one that does not exist: say so, and which there are (CLI11 would say
+    // "A subcommand is required" to both).
+    std::string list;
+    for (const std::string& n : names)
+        list += (list.empty() ? "" : ", ") + n;
+    if (argc < 2) {
+        std::cerr << "screenlit: error: give a command: " << list << " (see screenlit --help)" << std::endl;
+        return 2;
+    }
+    if (argv[1][0] != '-' && std::find(names.begin(), names.end(), argv[1]) == names.end()) {
+        const std::string near = NearestName(argv[1], names);
+        std::cerr << "screenlit: error: unknown command '" << argv[1] << "'"
+                  << (near.empty() ? "" : "; did you mean '" + near + "'?") << " (commands: " << list
+                  << "; see screenlit --help)" << std::endl;
+        return 2;
+    }
+    // Where a usage error sends the user: the help of the command being read.
+    auto help_of = [&app] {
+        const auto subs = app.get_subcommands();
+        return subs.empty() ? std::string("screenlit --help") : "screenlit " + subs.front()->get_name() + " --help";
+    };
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {
@@ -73,8 +97,7 @@ int screenlit::cli::RunScreenlit(int argc, char** argv) {
     } catch (const CLI::CallForVersion& e) {
         return app.exit(e);
     } catch (const CLI::ParseError& e) {
-        std::string what = e.what();
-        std::cerr << "screenlit: error: " << what << " (see screenlit --help)" << std::endl;
+        std::cerr << "screenlit: error: " << e.what() << " (see " << help_of() << ")" << std::endl;
         return 2;
     }
     for (auto& [sub, run] : runs) {
@@ -82,6 +105,9 @@ int screenlit::cli::RunScreenlit(int argc, char** argv) {
             continue;
         try {
             return run();
+        } catch (const UsageError& e) {
+            std::cerr << "screenlit: error: " << e.what() << " (see " << help_of() << ")" << std::endl;
+            return 2;
         } catch (const screenlit::Error& e) {
             std::cerr << "screenlit: error: " << screenlit::WithFinalNames(e.what()) << std::endl;
             return 1;

@@ -11,11 +11,16 @@
 // call to ImageInput::create()/open() from open() (it deadlocks OIIO's registry) —
 // the EXR is read with the OpenEXR API through core; a cheap magic-number check comes
 // first; reads may arrive from several threads (lock, then seek).
+//
+// One subimage by default (the requested light): pipelines and oiiotool scripts expect one
+// image. `views=all` (or a list of sweep, normal, albedo) adds the sweep and maps.
 ////////////////////////////////////////////////////////////////////////////////////
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 #include <OpenImageIO/strutil.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdlib>
 #include <cstring>
 #include <map>
@@ -40,8 +45,26 @@ struct Request {
     screenlit::RelightMode mode = screenlit::RelightMode::Relit;
     screenlit::ModeParams params;  // the enhancement modes' (?ks=0.7&exp=75, screenlit:ks …)
     double intensity = 1.0;
+    unsigned views = screenlit::kViewLight;  // which subimages beyond the first
     std::string source;  // config | filename | environment | file default
 };
+
+// oiiotool (2.4) asks whether a name that failed to open exists on disk before it asks the
+// reader why, and a `?…` name never exists: it prints "File does not exist" for a bad hint in
+// the name; for a plain name its ImageCache loses the reader's message ("unknown error"). Under
+// oiiotool such an open therefore succeeds on a 1x1 placeholder (carrying the message as
+// screenlit:error) whose first pixel read fails with the message, which oiiotool prints: for a
+// `?…` name always, for a plain name when the file is fine and the request (SCREENLIT_LIGHT, a
+// config hint) is not — a file this reader cannot read must still fail its open, so that OIIO
+// can try its other readers (a plain EXR named .rexr). Every other host (iinfo, Python, iv,
+// ImageCache users) gets the failed open.
+bool ReportOnFirstRead(const std::string& name, const std::string& filename, bool request_error) {
+#ifdef __GLIBC__
+    return (name != filename || request_error) && std::strcmp(program_invocation_short_name, "oiiotool") == 0;
+#else
+    return false;
+#endif
+}
 
 }  // namespace
 
@@ -87,6 +110,7 @@ private:
     std::vector<float> m_pixels;  // relit rows of the cached band
     std::vector<float> m_whole;   // an enhancement mode's whole image (subimage 0 only)
     int m_whole_subimage = -1;
+    std::string m_deferred_error;  // an open that failed, reported at the first read (ReportOnFirstRead)
 };
 
 bool RexrInput::valid_file(const std::string& filename) const {
@@ -112,10 +136,16 @@ bool RexrInput::ResolveRequest(const std::string& filename, const std::map<std::
         r.light = ParseVec3(env, "SCREENLIT_LIGHT");
         r.source = "environment";
     }
+    if (const char* env = std::getenv("SCREENLIT_VIEWS"); env && *env)
+        r.views = screenlit::ParseViewSet(env, "SCREENLIT_VIEWS");
     if (auto it = rest.find("light"); it != rest.end()) {
         r.light = ParseVec3(it->second, filename + ": light");
         r.source = "filename";
     }
+    if (auto it = rest.find("views"); it != rest.end())
+        r.views = screenlit::ParseViewSet(it->second, filename + ": views");
+    if (const ParamValue* p = config.find_attribute("screenlit:views"))
+        r.views = screenlit::ParseViewSet(p->get_string(), "screenlit:views");
     if (auto it = rest.find("mode"); it != rest.end())
         r.mode = screenlit::ParseRelightMode(it->second);
     if (auto it = rest.find("intensity"); it != rest.end())
@@ -144,11 +174,13 @@ bool RexrInput::ResolveRequest(const std::string& filename, const std::map<std::
     }
     if (const ParamValue* p = config.find_attribute("screenlit:intensity"))
         r.intensity = p->get_float(1.0f);
-    if (!screenlit::IsFinite(r.light) || screenlit::Length(r.light) < 1e-9)
-        throw screenlit::Error("light direction is a zero or invalid vector (" + r.source + ")");
+    const std::string door = r.source == "config"        ? std::string("screenlit:light")
+                             : r.source == "filename"    ? filename + ": light"
+                             : r.source == "environment" ? std::string("SCREENLIT_LIGHT")
+                                                         : filename + ": screenlit:defaultLight";
+    r.light = screenlit::CheckLightDirection(r.light, door);
     if (!(r.intensity >= 0.0) || !std::isfinite(r.intensity))
         throw screenlit::Error("intensity must be a finite number >= 0");
-    r.light = screenlit::Normalize(r.light);
     return true;
 }
 
@@ -161,19 +193,41 @@ bool RexrInput::open(const std::string& name, ImageSpec& newspec, const ImageSpe
         return false;
     }
     const auto format = screenlit::DetectRelightableFormat(filename);
-    if (format != screenlit::RelightableFormat::Rexr && format != screenlit::RelightableFormat::Rti &&
+    std::string error;
+    bool request_error = false;  // the file is fine, what was asked of it is not
+    if (!Filesystem::exists(filename)) {
+        error = filename + ": no such file";
+    } else if (format != screenlit::RelightableFormat::Rexr && format != screenlit::RelightableFormat::Rti &&
         format != screenlit::RelightableFormat::Ptm) {
-        errorfmt("{}: not a relightable image (no EXR magic number, nor #HSH1.2 or PTM_1.x)", filename);
-        return false;
+        error = filename + ": not a relightable image (no EXR magic number, nor #HSH1.2 or PTM_1.x)";
+    } else {
+        try {
+            m_reader = screenlit::OpenRelightable(filename);
+        } catch (const std::exception& e) {
+            error = e.what();
+        }
+        if (error.empty()) {
+            try {
+                ResolveRequest(filename, rest, config);
+                screenlit::CheckRelightMode(m_reader->Header(), m_request.mode, filename);
+            } catch (const std::exception& e) {
+                error = e.what();
+                request_error = true;
+            }
+        }
     }
-    try {
-        m_reader = screenlit::OpenRelightable(filename);
-        ResolveRequest(filename, rest, config);
-        screenlit::CheckRelightMode(m_reader->Header(), m_request.mode, filename);
-    } catch (const std::exception& e) {
-        errorfmt("{}", e.what());
+    if (!error.empty()) {
         close();
-        return false;
+        if (!ReportOnFirstRead(name, filename, request_error)) {
+            errorfmt("{}", error);
+            return false;
+        }
+        m_deferred_error = error;
+        m_spec = ImageSpec(1, 1, 3, TypeFloat);
+        m_spec.attribute("screenlit:error", error);
+        m_subimage = 0;
+        newspec = m_spec;
+        return true;
     }
     m_filename = filename;
     const screenlit::RexrHeader& h = m_reader->Header();
@@ -197,7 +251,7 @@ bool RexrInput::open(const std::string& name, ImageSpec& newspec, const ImageSpe
     a.attribute("screenlit:fitRMSE", float(h.fit_rmse));
     a.attribute("screenlit:colorSpace", h.color_space);
     a.attribute("screenlit:lightCount", int(h.light_directions.size()));
-    m_views = screenlit::StandardViews(m_request.light, m_request.mode);
+    m_views = screenlit::StandardViews(m_request.light, m_request.mode, m_request.views);
     MakeSpec(0);
     newspec = m_spec;
     return true;
@@ -231,6 +285,8 @@ void RexrInput::MakeSpec(int subimage) {
 
 bool RexrInput::seek_subimage(int subimage, int miplevel) {
     lock_guard lock(*this);
+    if (!m_deferred_error.empty())
+        return subimage == 0 && miplevel == 0;
     if (!m_reader)
         return false;
     if (subimage < 0 || subimage >= int(m_views.size()) || miplevel != 0)
@@ -277,6 +333,10 @@ bool RexrInput::FillBand(int y0, float* dest) {
 
 bool RexrInput::read_native_scanlines(int subimage, int miplevel, int ybegin, int yend, int, void* data) {
     lock_guard lock(*this);
+    if (!m_deferred_error.empty()) {
+        errorfmt("{}", m_deferred_error);
+        return false;
+    }
     if (!m_reader || subimage < 0 || subimage >= int(m_views.size()) || miplevel != 0) {
         errorfmt("subimage {} / MIP level {} does not exist", subimage, miplevel);
         return false;
@@ -345,6 +405,7 @@ bool RexrInput::close() {
     m_whole.shrink_to_fit();
     m_whole_subimage = -1;
     m_band = screenlit::RexrBand();
+    m_deferred_error.clear();
     return true;
 }
 

@@ -66,6 +66,17 @@ if(SCREENLIT_BUILD_TOOLS)
                    $<TARGET_FILE:screenlit> ${CMAKE_CURRENT_BINARY_DIR}/fuzz-seeds ${PROJECT_SOURCE_DIR})
 endif()
 
+# The first hour of a new user: the README's commands as printed (in the source tree: it runs
+# `make demo` there, as a user does), docs/cli.md against every --help, the usage messages.
+if(SCREENLIT_BUILD_TOOLS)
+  foreach(case readme clidocs messages)
+    add_test(NAME newuser.${case}
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_newuser.py
+                     $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR} $<TARGET_FILE_DIR:rexr_imageio> ${case})
+    set_tests_properties(newuser.${case} PROPERTIES SKIP_RETURN_CODE 77)
+  endforeach()
+endif()
+
 # The OIIO plugin through the real oiiotool / iinfo / iconvert / iv and Debian's Python.
 if(SCREENLIT_BUILD_TOOLS)
   foreach(case doors subimages errors iv)

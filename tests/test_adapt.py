@@ -40,7 +40,9 @@ def rows(path):
 
 def one_line_error(r, text, what):
     err = r.stdout + r.stderr
-    check(r.returncode == 1 and err.startswith("screenlit: error: ") and err.count("\n") == 1 and text in err,
+    # A usage error (the line ends "(see screenlit CMD --help)") exits 2, any other 1 (docs/cli.md).
+    code = 2 if "--help)" in err else 1
+    check(r.returncode == code and err.startswith("screenlit: error: ") and err.count("\n") == 1 and text in err,
           "%s: %r" % (what, err.strip()))
 
 

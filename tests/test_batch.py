@@ -296,7 +296,7 @@ def case_errors():
     r = run([SL, "batch", "--status", TMP], ok=False)
     check(r.returncode == 1 and "not a batch folder" in r.stderr, "errors: --status of another folder: " + r.stderr.strip())
     r = run([SL, "fit", cap + "/capture.json", "-o", os.path.join(TMP, "x.rexr"), "--local", "2"], ok=False)
-    check(r.returncode == 1 and "--tiles" in r.stderr, "errors: --local without --tiles: " + r.stderr.strip())
+    check(r.returncode == 2 and "--tiles" in r.stderr, "errors: --local without --tiles: " + r.stderr.strip())
     # A damaged part: the assembly refuses it, nothing written.
     out = os.path.join(TMP, "t.rexr")
     run([SL, "fit", cap + "/capture.json", "-o", out, "--tiles", "3", "--keep-tiles"])

@@ -175,9 +175,10 @@ TEST_CASE("fit, info, relight and eval on a simulated matte sphere", "[cli][fit]
     const double rmse = std::stod(e.out.substr(at + 5));
     // On its own photos, relit under the light each pixel received (the near-field light
     // field), eval reproduces the fit's own RMSE (that one on every 4th row): within 10 %.
-    const size_t fr = f.out.find("fit RMSE ");
+    const std::string said = "fits its photos with RMSE ";
+    const size_t fr = f.out.find(said);
     REQUIRE(fr != std::string::npos);
-    const double fit_rmse = std::stod(f.out.substr(fr + 9));
+    const double fit_rmse = std::stod(f.out.substr(fr + said.size()));
     CHECK(rmse > 0.0);
     CHECK(rmse == Approx(fit_rmse).epsilon(0.1));
     std::ifstream csv(d / "e.csv");

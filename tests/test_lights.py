@@ -57,7 +57,7 @@ def simulate(cfg, name, edit=None):
 
 
 def fit_rmse(out):
-    m = re.search(r"fit RMSE ([0-9.]+)", out)
+    m = re.search(r"fits its photos with RMSE ([0-9.]+)", out)
     return float(m.group(1)) if m else float("nan")
 
 

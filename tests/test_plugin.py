@@ -89,15 +89,35 @@ try:
         check(np.array_equal(exr_pixels(tmp + "/pint.exr"), exr_pixels(tmp + "/int.exr")), "intensity=2.5 == --intensity 2.5")
 
     elif CASE == "subimages":
+        # One image by default (what a pipeline or an oiiotool script expects); the sweep and
+        # the maps when asked for, by every door.
         r = run(["iinfo", "-a", "-v", coin])
-        check("19 subimages" in r.stdout, "iinfo: 19 subimages")
+        check("oiio:subimages: 1\n" in r.stdout and r.stdout.count("float rexr") == 1, "iinfo: one subimage by default")
+        run(["oiiotool", "-iconfig:type=float[3]", "screenlit:light", L, coin, "-o", tmp + "/one.exr"])
+        check(oiio.ImageInput.open(tmp + "/one.exr").spec().getattribute("oiio:subimages") in (None, 1)
+              and not oiio.ImageInput.open(tmp + "/one.exr").seek_subimage(1, 0), "oiiotool writes one image")
+        run(["oiiotool", "-iconfig:type=float[3]", "screenlit:light", L, coin, "-o", tmp + "/one.png"])
+        r = run(["iinfo", "-a", "-v", coin + "?views=all"])
+        check("19 subimages" in r.stdout, "iinfo ?views=all: 19 subimages")
         check('oiio:subimagename: "az045_zen30"' in r.stdout, "iinfo: named sweep subimages")
         check(r.stdout.count("float rexr") >= 1, "iinfo: format rexr")
-        spec, normal = pixels(coin, None, 17)
+        r = run(["iinfo", coin], env=dict(ENV, SCREENLIT_VIEWS="normal,albedo"))
+        check("3 subimages" in r.stdout, "SCREENLIT_VIEWS=normal,albedo: 3 subimages")
+        cfg = oiio.ImageSpec()
+        cfg.attribute("screenlit:views", "sweep")
+        inp = oiio.ImageInput.open(coin + "?views=normal", cfg)
+        n = 0
+        while inp.seek_subimage(n, 0):
+            n += 1
+        inp.close()
+        check(n == 17, "config screenlit:views=sweep beats the name's views=normal: 17 subimages (got %d)" % n)
+        spec, normal = pixels(coin + "?views=normal", None, 1)
+        check(spec.getattribute("oiio:subimagename") == "normal", "?views=normal: subimage 1 is the normal map")
+        spec, normal = pixels(coin + "?views=all", None, 17)
         check(spec.getattribute("oiio:subimagename") == "normal", "subimage 17 is the normal map")
         run([SL, "relight", coin, "--mode", "normal", "-o", tmp + "/n.exr"])
         check(np.array_equal(normal, exr_pixels(tmp + "/n.exr")), "normal subimage == relight --mode normal")
-        spec, sweep = pixels(coin, None, 2)
+        spec, sweep = pixels(coin + "?views=all", None, 2)
         run([SL, "relight", coin, "--light", "%.17g,%.17g,%.17g" % tuple(spec.getattribute("screenlit:light")),
              "-o", tmp + "/s.exr"])
         check(np.abs(sweep - exr_pixels(tmp + "/s.exr")).max() < 1e-5, "sweep subimage == relight at its light")
@@ -110,11 +130,12 @@ try:
         spec, tp = pixels(tmp + "/tiled.rexr?light=" + L)
         check(np.array_equal(tp, ref), "tiled .rexr reads the same relit pixels")
         # Reads from 8 threads through one shared ImageCache give the serial pixels.
-        serial = [oiio.ImageBuf(coin, s, 0).get_pixels(oiio.FLOAT) for s in range(8)]
+        every = coin + "?views=all"
+        serial = [oiio.ImageBuf(every, s, 0).get_pixels(oiio.FLOAT) for s in range(8)]
         results = [None] * 8
 
         def work(k):
-            b = oiio.ImageBuf(coin, k, 0)
+            b = oiio.ImageBuf(every, k, 0)
             results[k] = b.get_pixels(oiio.FLOAT)
 
         ts = [threading.Thread(target=work, args=(k,)) for k in range(8)]
@@ -130,6 +151,23 @@ try:
                            (coin + "?mode=shiny", "unknown mode 'shiny'")):
             r = run(["iinfo", name], ok=False)
             check(r.returncode != 0 and want in (r.stdout + r.stderr), "bad hint %s -> error '%s'" % (name, want))
+            # oiiotool says the plugin's message, not "File does not exist" (plugin.md).
+            r = run(["oiiotool", name, "-o", tmp + "/bad.exr"], ok=False)
+            out = r.stdout + r.stderr
+            check(r.returncode != 0 and want in out and "does not exist" not in out
+                  and not os.path.exists(tmp + "/bad.exr"), "oiiotool %s -> error '%s'" % (name, want))
+        r = run(["oiiotool", coin + "?light=0.2,0.1,-0.9", "-o", tmp + "/below.exr"], ok=False)
+        check(r.returncode != 0 and "points below the surface" in (r.stdout + r.stderr),
+              "light below the surface -> error, not a black image")
+        r = run(["oiiotool", coin, "-o", tmp + "/below.exr"], env=dict(ENV, SCREENLIT_LIGHT="0,0,-1"), ok=False)
+        check(r.returncode != 0 and "SCREENLIT_LIGHT" in (r.stdout + r.stderr) and "below the surface" in (r.stdout + r.stderr),
+              "SCREENLIT_LIGHT below the surface -> error naming the variable")
+        r = run(["iinfo", coin + "?views=maps"], ok=False)
+        check(r.returncode != 0 and "unknown view 'maps'" in (r.stdout + r.stderr), "bad views -> error")
+        r = run(["oiiotool", tmp + "/none.rexr?light=0,0,1", "-o", tmp + "/none.exr"], ok=False)
+        check(r.returncode != 0 and "none.rexr: no such file" in (r.stdout + r.stderr), "missing file -> no such file")
+        buf = oiio.ImageBuf(coin + "?light=foo")
+        check(not buf.read() and "expected three numbers" in buf.geterror(), "Python ImageBuf.geterror() has the message")
         cfg = oiio.ImageSpec()
         cfg.attribute("screenlit:light", "int", 3)
         check(oiio.ImageInput.open(coin, cfg) is None and "expected float[3]" in oiio.geterror(),
@@ -187,7 +225,7 @@ try:
         env = dict(ENV, DISPLAY=disp)
         # -F: in the foreground. Without it iv forks a detached copy of itself and returns, and
         # that copy outlived every run of this test (found after the suite: one iv per run).
-        iv = subprocess.Popen(["iv", "-F", coin], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        iv = subprocess.Popen(["iv", "-F", coin + "?views=all"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                               start_new_session=True)
 
         def shot(name):

@@ -370,7 +370,7 @@ try:
         for args, what in (([tmp + "/q.rti", "--quality", "80"], "applies to a .ptm output"),
                            ([tmp + "/q.ptm", "--max-error", "4"], "applies to --ptm-format jpeg-lrgb")):
             r = run([SL, "convert", src, "-o"] + args, ok=False)
-            check(r.returncode == 1 and what in r.stderr and len(r.stderr.strip().splitlines()) == 1 and
+            check(r.returncode == 2 and what in r.stderr and len(r.stderr.strip().splitlines()) == 1 and
                   not os.path.exists(args[0]), "convert %s: %s" % (" ".join(args[1:]), r.stderr.strip()))
         # A JPEG PTM read back and written again (an archive's round trip) stays as close.
         r = run([SL, "convert", tmp + "/j.ptm", "-o", tmp + "/j2.ptm", "--ptm-format", "jpeg-lrgb", "--quality", "90"])

@@ -59,16 +59,16 @@ int main(int argc, char** argv) {
     WriteSmoothRexr(file, 320, 256, 3);  // 5 x 4 ImageCache tiles of 64 x 64, partial edge tiles
 
     // Views: the default light, three REST lights (one outside the sampled cone: the blend),
-    // and subimages 1 (sweep), 17 (normal), 18 (albedo) of the default.
+    // and subimages 1 (sweep), 17 (normal), 18 (albedo) of the default with every view asked for.
     std::vector<View> views = {{file, 0, {}},
                                {file + "?light=0.3,0.2,0.93", 0, {}},
                                {file + "?light=-0.8,0.1,0.4&intensity=1.5", 0, {}},
                                {file + "?light=0,0,1&mode=normal", 0, {}},
                                {file + "?light=0.3,0.2,0.93&mode=specular&ks=0.5", 0, {}},  // whole-image modes
                                {file + "?light=-0.2,0.3,0.9&mode=image-unsharp&gain=2", 0, {}},
-                               {file, 1, {}},
-                               {file, 17, {}},
-                               {file, 18, {}}};
+                               {file + "?views=all", 1, {}},
+                               {file + "?views=all", 17, {}},
+                               {file + "?views=all", 18, {}}};
     for (View& v : views) {
         auto in = OIIO::ImageInput::open(v.name);
         if (!in) {

@@ -152,6 +152,9 @@ std::string RunOne(const std::string& target, const uint8_t* data, size_t size) 
             const std::string file = WriteScratch("fuzz.rexr", data + skip, size - skip);
             std::unique_ptr<OIIO::ImageInput> in(rexr_input_imageio_create());
             OIIO::ImageSpec spec;
+            // Every view (the sweep, normal, albedo subimages) unless the input asks for others.
+            if (rest.find("views=") == std::string::npos)
+                rest += rest.empty() ? "?views=all" : "&views=all";
             if (in->valid_file(file) && in->open(file + rest, spec)) {
                 // The plugin's own reads (read_native_scanlines, what OIIO's read_image and
                 // ImageCache call), all rows of each subimage in uneven runs. (Through

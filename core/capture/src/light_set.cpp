@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <vector>
 
 #include "json_reader.h"
 #include "screenlit/error.h"
@@ -222,6 +223,22 @@ LightSet SubsetLights(const LightSet& set, const std::vector<size_t>& idx) {
 }
 
 LightSet ReadLightSet(const std::string& path) {
+    std::error_code ec;
+    if (fs::is_directory(path, ec)) {
+        // A folder of photos given where a manifest was expected (`screenlit fit photos/`): name
+        // the manifest inside it if there is exactly one, else the way to find the lights.
+        std::vector<std::string> manifests;
+        for (const auto& e : fs::directory_iterator(path, ec)) {
+            const std::string x = e.path().extension().string();
+            if (e.is_regular_file(ec) && (x == ".lp" || x == ".LP" || e.path().filename() == "capture.json"))
+                manifests.push_back(e.path().string());
+        }
+        if (manifests.size() == 1)
+            throw Error(path + ": is a folder, not a capture.json or .lp; its light file is " + manifests[0]);
+        throw Error(path + ": is a folder, not a capture.json or .lp" +
+                    (manifests.empty() ? std::string(" (none inside it)") : " (" + std::to_string(manifests.size()) + " inside it: name one)") +
+                    "; for photos with a reflective sphere in them: screenlit fit FOLDER --spheres auto -o F.rexr");
+    }
     const std::string ext = fs::path(path).extension().string();
     if (ext == ".json" || ext == ".JSON")
         return ReadCaptureJson(path);

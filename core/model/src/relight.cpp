@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <sstream>
 #include <vector>
 
 #include "parallel.h"
@@ -241,18 +242,43 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
     });
 }
 
-std::vector<RelightView> StandardViews(Vec3 light, RelightMode mode) {
+unsigned ParseViewSet(const std::string& text, const std::string& what) {
+    unsigned set = kViewLight;
+    std::string item;
+    std::istringstream ss(text);
+    bool any = false;
+    while (std::getline(ss, item, ',')) {
+        any = true;
+        if (item == "all")
+            set |= kViewAll;
+        else if (item == "sweep")
+            set |= kViewSweep;
+        else if (item == "normal")
+            set |= kViewNormal;
+        else if (item == "albedo")
+            set |= kViewAlbedo;
+        else if (item != "light")
+            throw Error(what + ": unknown view '" + item + "' (light, all, or a list of sweep, normal, albedo)");
+    }
+    if (!any)
+        throw Error(what + ": empty (light, all, or a list of sweep, normal, albedo)");
+    return set;
+}
+
+std::vector<RelightView> StandardViews(Vec3 light, RelightMode mode, unsigned set) {
     std::vector<RelightView> v{{"light", light, mode}};
     for (int zen : {30, 60})
-        for (int az = 0; az < 360; az += 45) {
+        for (int az = 0; az < 360 && (set & kViewSweep); az += 45) {
             const double t = zen * kPi / 180.0, p = az * kPi / 180.0;
             char name[32];
             std::snprintf(name, sizeof name, "az%03d_zen%02d", az, zen);
             v.push_back({name, Vec3(std::sin(t) * std::cos(p), std::sin(t) * std::sin(p), std::cos(t)),
                          RelightMode::Relit});
         }
-    v.push_back({"normal", light, RelightMode::Normal});
-    v.push_back({"albedo", light, RelightMode::Albedo});
+    if (set & kViewNormal)
+        v.push_back({"normal", light, RelightMode::Normal});
+    if (set & kViewAlbedo)
+        v.push_back({"albedo", light, RelightMode::Albedo});
     return v;
 }
 

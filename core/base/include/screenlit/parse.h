@@ -13,6 +13,14 @@ namespace screenlit {
 /// otherwise. Does not normalise.
 Vec3 ParseVec3(const std::string& text, const std::string& what);
 
+/// A light direction as users give it: normalised; Error naming `what` for a zero or
+/// non-finite vector, or one below the surface (z < 0: the object would be lit from behind,
+/// a black image). z = 0 (grazing) is allowed.
+Vec3 CheckLightDirection(Vec3 v, const std::string& what);
+
+/// ParseVec3 + CheckLightDirection.
+Vec3 ParseLightDirection(const std::string& text, const std::string& what);
+
 /// Parses a finite number; Error naming `what` otherwise.
 double ParseNumber(const std::string& text, const std::string& what);
 

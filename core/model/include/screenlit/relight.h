@@ -78,9 +78,22 @@ struct RelightView {
     RelightMode mode;
 };
 
-/// The standard views: 0 = the requested light and mode ("light"), then a sweep of
-/// 8 azimuths (0°, 45°, …) at zenith 30° and 60° ("az045_zen30", relit), then the
-/// normal map ("normal") and the albedo ("albedo").
-std::vector<RelightView> StandardViews(Vec3 light, RelightMode mode);
+/// Which standard views to list beyond the first (bits): the OIIO plugin's `views=`.
+enum ViewSet : unsigned {
+    kViewLight = 0,       // the requested light alone (one subimage): what pipelines expect
+    kViewSweep = 1u << 0,  // 16 relit lights: 8 azimuths at zenith 30° and 60°
+    kViewNormal = 1u << 1,
+    kViewAlbedo = 1u << 2,
+    kViewAll = kViewSweep | kViewNormal | kViewAlbedo,
+};
+
+/// Parses `light`, `all`, or a comma list of `sweep`, `normal`, `albedo` (and `light`, which
+/// is always there); Error naming `what` otherwise.
+unsigned ParseViewSet(const std::string& text, const std::string& what);
+
+/// The standard views: 0 = the requested light and mode ("light"), then those of `set` in this
+/// order: a sweep of 8 azimuths (0°, 45°, …) at zenith 30° and 60° ("az045_zen30", relit), the
+/// normal map ("normal"), the albedo ("albedo").
+std::vector<RelightView> StandardViews(Vec3 light, RelightMode mode, unsigned set = kViewAll);
 
 }  // namespace screenlit
