@@ -31,9 +31,10 @@ endif
 
 ASAN_DIR     ?= build-asan
 # Under ASan: every parser (core, fuzz replays, the RTI files), the fit and the CLI, the plugin in
-# real OIIO programs, the thread test. Not the browser, adaptive-capture, colour and fault tests,
+# real OIIO programs, the thread test, the bad-input cases of shape, lights and batch. Not the
+# browser, adaptive-capture, colour and fault tests, nor shape/lights/batch on good input,
 # which run the same code paths again, slowly (docs/reliability.md).
-ASAN_TESTS   ?= ^(core|cli|plugin|rti|fuzz|threads|shape|lights|batch)
+ASAN_TESTS   ?= ^(core|cli|plugin|rti|fuzz|threads|shape\.errors|lights\.errors|batch\.errors)
 TSAN_DIR     ?= build-tsan
 # Sanitized builds keep assertions (no NDEBUG) at -O2.
 SAN_CMAKE    := -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O2 $(LAUNCHER) --log-level=WARNING
