@@ -24,10 +24,10 @@ CMAKE_ARGS ?=
 
 MAKEFLAGS += --no-print-directory
 
-CCACHE := $(shell command -v ccache 2>/dev/null)
-ifneq ($(CCACHE),)
-  LAUNCHER := -DCMAKE_CXX_COMPILER_LAUNCHER=$(CCACHE)
-endif
+# Looked up when a configure step runs, after `deps` has installed ccache (a value fixed when make
+# started would configure a first, fresh build without it and the next `make` with it: a
+# changed compiler launcher rebuilds every object).
+LAUNCHER = $(if $(shell command -v ccache 2>/dev/null),-DCMAKE_CXX_COMPILER_LAUNCHER=$(shell command -v ccache 2>/dev/null))
 
 ASAN_DIR     ?= build-asan
 # Under ASan: every parser (core, fuzz replays, the RTI files), the fit and the CLI, the plugin in
@@ -37,7 +37,7 @@ ASAN_DIR     ?= build-asan
 ASAN_TESTS   ?= ^(core|cli|plugin|rti|fuzz|threads|shape\.errors|lights\.errors|batch\.errors)
 TSAN_DIR     ?= build-tsan
 # Sanitized builds keep assertions (no NDEBUG) at -O2.
-SAN_CMAKE    := -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O2 $(LAUNCHER) --log-level=WARNING
+SAN_CMAKE    = -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O2 $(LAUNCHER) --log-level=WARNING
 SAN_ENV      := ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:abort_on_error=0:detect_stack_use_after_return=0 \
                 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
                 LSAN_OPTIONS=suppressions=$(abspath tests/sanitizers/lsan.supp):print_suppressions=0 \
