@@ -10,7 +10,7 @@
 #   make fuzz-replay every corpus/seed/regression input once under ASan+UBSan
 #   make asan       the whole tree with AddressSanitizer + UndefinedBehaviorSanitizer in build-asan/,
 #                   then the tests of the parsers, the fit, the CLI and the plugin through ctest
-#                   (ASAN_TESTS; any report fails the test; TEST=. for every test)
+#                   (ASAN_TESTS less ASAN_SKIP; any report fails the test; TEST=. for every test)
 #   make tsan       the core, the plugin and the ImageCache thread test with ThreadSanitizer in build-tsan/
 #   make clean      remove build/, build-asan/, build-tsan/, build-fuzz*/ and dist/
 # Variables: BUILD_TYPE (Release), JOBS (nproc), TEST (ctest -R regex), CMAKE_ARGS.
@@ -35,6 +35,10 @@ ASAN_DIR     ?= build-asan
 # browser, adaptive-capture, colour and fault tests, nor shape/lights/batch on good input,
 # which run the same code paths again, slowly (docs/reliability.md).
 ASAN_TESTS   ?= ^(core|cli|plugin|rti|fuzz|threads|shape\.errors|lights\.errors|batch\.errors)
+# ...but not the two byte-equality checks of fits in many bands and tiles: 3.5 and 4.6 s here,
+# 297 and 399 s under ASan (85x: the minimum-size bands allocate per band), a fifth of the ASan
+# run. Their code runs under ASan in the CLI's fits and batch.errors' tiled fit.
+ASAN_SKIP    ?= Fitting in many row bands|A fit in tiles is byte-equal
 TSAN_DIR     ?= build-tsan
 # Sanitized builds keep assertions (no NDEBUG) at -O2.
 SAN_CMAKE    = -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O2 $(LAUNCHER) --log-level=WARNING
@@ -81,7 +85,7 @@ demo: install
 asan: deps
 	@cmake -S . -B $(ASAN_DIR) -DSCREENLIT_SANITIZE=address $(SAN_CMAKE)
 	@cmake --build $(ASAN_DIR) -j $(JOBS)
-	@cd $(ASAN_DIR) && $(SAN_ENV) ctest --output-on-failure -j $(JOBS) -R '$(if $(TEST),$(TEST),$(ASAN_TESTS))' 
+	@cd $(ASAN_DIR) && $(SAN_ENV) ctest --output-on-failure -j $(JOBS) -R '$(if $(TEST),$(TEST),$(ASAN_TESTS))' $(if $(TEST),,-E '$(ASAN_SKIP)') 
 
 tsan: deps
 	@cmake -S . -B $(TSAN_DIR) -DSCREENLIT_SANITIZE=thread -DSCREENLIT_BUILD_TOOLS=OFF $(SAN_CMAKE)
