@@ -36,7 +36,7 @@ ASAN_DIR     ?= build-asan
 # which run the same code paths again, slowly (docs/reliability.md).
 ASAN_TESTS   ?= ^(core|cli|plugin|rti|fuzz|threads|shape\.errors|lights\.errors|batch\.errors)
 # ...but not the two byte-equality checks of fits in many bands and tiles: 3.5 and 4.6 s here,
-# 297 and 399 s under ASan (85x: the minimum-size bands allocate per band), a fifth of the ASan
+# 297 and 399 s under ASan (85x, not yet profiled), a fifth of the ASan
 # run. Their code runs under ASan in the CLI's fits and batch.errors' tiled fit.
 ASAN_SKIP    ?= Fitting in many row bands|A fit in tiles is byte-equal
 TSAN_DIR     ?= build-tsan
