@@ -152,7 +152,17 @@ def case_readme():
     finally:
         x.terminate()
         x.wait(timeout=10)
-        subprocess.run(["pkill", "-f", "coin.rexr.views=all"], capture_output=True)
+        # Any iv still there (it dies with its display; this is in case it did not).
+        for pid in os.listdir("/proc"):
+            try:
+                cmdline = open("/proc/%s/cmdline" % pid, "rb").read()
+            except OSError:
+                continue
+            if pid.isdigit() and cmdline.startswith(b"iv\0") and b"coin.rexr?views=all" in cmdline:
+                try:
+                    os.kill(int(pid), signal.SIGKILL)
+                except OSError:
+                    pass
 
 
 def case_messages():
