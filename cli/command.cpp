@@ -23,20 +23,30 @@ CLI::Validator LightDirectionCheck() {
         "x,y,z");
 }
 
+int ParseHshOrder(const std::string& text) {
+    if (text == "auto")
+        return 0;
+    size_t used = 0;
+    int n = 0;
+    try {
+        n = std::stoi(text, &used);
+    } catch (const std::exception&) {
+        used = 0;
+    }
+    if (used != text.size() || n < 1 || n > kMaxHshOrder)
+        throw UsageError("expected auto or an order 1-" + std::to_string(kMaxHshOrder) + ", got '" + text + "'");
+    return n;
+}
+
 CLI::Validator HshOrderCheck() {
     return CLI::Validator(
         [](std::string& text) -> std::string {
-            if (text == "auto")
-                return "";
-            const std::string want = "expected auto or an order 1-" + std::to_string(kMaxHshOrder) + ", got '" + text + "'";
-            size_t used = 0;
-            int n = 0;
             try {
-                n = std::stoi(text, &used);
-            } catch (const std::exception&) {
-                return want;
+                ParseHshOrder(text);
+            } catch (const UsageError& e) {
+                return e.what();
             }
-            return used == text.size() && n >= 1 && n <= kMaxHshOrder ? "" : want;
+            return "";
         },
         "1-" + std::to_string(kMaxHshOrder) + "|auto");
 }

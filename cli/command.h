@@ -41,6 +41,9 @@ auto AsUsage(F&& parse) -> decltype(parse()) {
 /// above the surface ("x,y,z"); an HSH order 1..kMaxHshOrder or "auto".
 CLI::Validator LightDirectionCheck();
 CLI::Validator HshOrderCheck();
+/// An HSH order as typed: 0 for "auto", else 1..kMaxHshOrder; a UsageError otherwise (what
+/// HshOrderCheck runs).
+int ParseHshOrder(const std::string& text);
 
 /// The known command nearest to a mistyped one (edit distance at most 2), or "".
 std::string NearestName(const std::string& typed, const std::vector<std::string>& names);

@@ -46,17 +46,10 @@ void AddFitOptions(CLI::App& cmd, FitArgs& a) {
 
 FitOptions MakeFitOptions(const FitArgs& a, const LightSet& set) {
     FitOptions opt;
-    if (a.order != "auto") {
-        try {
-            size_t used = 0;
-            opt.order = std::stoi(a.order, &used);
-            if (used != a.order.size())
-                throw std::invalid_argument("");
-        } catch (const std::exception&) {
-            throw UsageError("--order: expected a number 1-5 or 'auto', got '" + a.order + "'");
-        }
-        if (opt.order < 1)
-            throw UsageError("--order: expected a number 1-5 or 'auto', got '" + a.order + "'");
+    try {
+        opt.order = ParseHshOrder(a.order);
+    } catch (const UsageError& e) {
+        throw UsageError(std::string("--order: ") + e.what());
     }
     opt.lambda = a.lambda;
     opt.lambert_prior = a.lambert_prior;
