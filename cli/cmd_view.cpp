@@ -263,7 +263,7 @@ RunFn SetupView(CLI::App& cmd) {
     cmd.add_option("--listen", a->listen, "address to listen on (default loopback only)");
     cmd.add_option("--memory-mb", a->memory_mb,
                    "keep pyramid levels in memory up to this size; finer levels are read from the file for the "
-                   "region in view (64-1048576)")
+                   "region in view")
         ->check(CLI::Range(64, 1 << 20))
         ->capture_default_str();
     cmd.add_flag("--open", a->open, "open the page in the default browser");
