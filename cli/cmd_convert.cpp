@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: MIT
-// screenlit convert IN -o OUT [--encoding srgb|linear] [--order N] [--layout compact|full]
+// screenlit convert IN -o OUT [--encoding srgb|linear] [--order N] [--layout compact|full] [--tiles deepzoom]
 //                   [--ptm-format rgb|lrgb|jpeg-lrgb] [--quality Q] [--max-error E] [--force]
 #include <cstdio>
 #include <filesystem>
@@ -16,6 +16,7 @@ RunFn SetupConvert(CLI::App& cmd) {
         std::string input, output, encoding, layout = "compact", ptm_format = "rgb";
         int order = 0, quality = 95, max_error = 16;
         bool force = false;
+        std::string tiles;
     };
     auto a = std::make_shared<Args>();
     cmd.add_option("input", a->input, "a .rexr, .rti, .ptm or relight web folder")->required();
@@ -42,8 +43,14 @@ RunFn SetupConvert(CLI::App& cmd) {
                    "exactly (overflow records); 0 = lossless")
         ->check(CLI::Range(0, 255))
         ->capture_default_str();
+    CLI::Option* tiles = cmd.add_option("--tiles", a->tiles,
+                   "web output: also tile each plane for web viewers (deepzoom: plane_N.dzi + plane_N_files/, "
+                   "openlime's and relight's deepzoom layout)")
+        ->check(CLI::IsMember({"deepzoom"}));
     cmd.add_flag("--force", a->force, "replace an existing output");
-    return [a, ptm_opts] {
+    return [a, ptm_opts, tiles] {
+        if (tiles->count() && OutputFormatFor(a->output) != RelightableFormat::RelightWeb)
+            throw UsageError("--tiles: applies to a relight web folder output, not " + a->output);
         // A .ptm's options given for another output are a mistake, not something to ignore.
         for (const CLI::Option* opt : ptm_opts)
             if (opt->count() && OutputFormatFor(a->output) != RelightableFormat::Ptm)
@@ -56,13 +63,18 @@ RunFn SetupConvert(CLI::App& cmd) {
         o.order = a->order;
         o.force = a->force;
         o.layout = a->layout;
+        o.deepzoom = a->tiles == "deepzoom";
         o.ptm.format = a->ptm_format;
         o.ptm.quality = a->quality;
         o.ptm.max_error = a->max_error;
         const ConvertReport r = Convert(a->input, a->output, o);
         std::printf("wrote %s (%s, %d terms per channel, %s)\n", a->output.c_str(), RelightableFormatName(r.to),
                     r.out_terms, r.out_encoding.c_str());
-        if (r.exact)
+        if (r.kept_basis)
+            std::printf("  relight's tabulated light basis kept, coefficients copied exactly from %s (%d terms, %s); "
+                        "full layout (the compact layout holds HSH: --order N refits into it)\n",
+                        RelightableFormatName(r.from), r.in_terms, r.in_encoding.c_str());
+        else if (r.exact)
             std::printf("  coefficients copied exactly from %s (%d terms, %s)\n", RelightableFormatName(r.from),
                         r.in_terms, r.in_encoding.c_str());
         else

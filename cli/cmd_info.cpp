@@ -24,12 +24,19 @@ RunFn SetupInfo(CLI::App& cmd) {
             std::printf("  size            %d x %d\n", h.width, h.height);
             if (h.basis == "ptm")
                 std::printf("  model           PTM biquadratic, 6 coefficients per channel, 8-bit\n");
+            else if (h.Tabulated())
+                std::printf("  model           relight %s: %d principal components of the light response, "
+                            "tabulated at %d %s, 8-bit\n",
+                            h.basis == "rbf" ? "RBF" : "bilinear", h.table.planes, h.table.samples,
+                            h.basis == "rbf" ? "lights (Gaussian interpolation)" : "octahedral grid samples");
             else
                 std::printf("  model           HSH (RTI convention) order %d, %d coefficients per channel, 8-bit\n",
                             h.order, h.Terms());
             std::printf("  colour space    %s%s\n", h.color_space.c_str(),
                         h.DisplayEncoded() ? " (display-encoded, as the RTI tools fit JPEGs; relit values clamp to 0-1)"
-                                           : " (scene-linear: written by screenlit convert --encoding linear)");
+                                           : h.format == "relight-web"
+                                                 ? " (scene-linear: relight fitted linear RGB, its \"colorprofile\")"
+                                                 : " (scene-linear: written by screenlit convert --encoding linear)");
             if (h.sampled_hull.empty())
                 std::printf("  sampled region  %s\n", h.sampled_cone_deg >= 90 ? "not recorded (the whole hemisphere)"
                                                                                : "a cone (recorded by screenlit)");

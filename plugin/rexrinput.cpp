@@ -23,6 +23,7 @@
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <map>
 #include <memory>
 #include <vector>
@@ -120,7 +121,8 @@ bool RexrInput::valid_file(const std::string& filename) const {
     Strutil::get_rest_arguments(filename, base, rest);
     const auto f = screenlit::DetectRelightableFormat(base);
     return f == screenlit::RelightableFormat::Rexr || f == screenlit::RelightableFormat::Rti ||
-           f == screenlit::RelightableFormat::Ptm;
+           f == screenlit::RelightableFormat::Ptm ||
+           (f == screenlit::RelightableFormat::RelightWeb && !std::filesystem::is_directory(base));
 }
 
 bool RexrInput::ResolveRequest(const std::string& filename, const std::map<std::string, std::string>& rest,
@@ -197,9 +199,9 @@ bool RexrInput::open(const std::string& name, ImageSpec& newspec, const ImageSpe
     bool request_error = false;  // the file is fine, what was asked of it is not
     if (!Filesystem::exists(filename)) {
         error = filename + ": no such file";
-    } else if (format != screenlit::RelightableFormat::Rexr && format != screenlit::RelightableFormat::Rti &&
-        format != screenlit::RelightableFormat::Ptm) {
-        error = filename + ": not a relightable image (no EXR magic number, nor #HSH1.2 or PTM_1.x)";
+    } else if (format == screenlit::RelightableFormat::Unknown || Filesystem::is_directory(filename)) {
+        error = filename + ": not a relightable image (no EXR magic number, nor #HSH1.2 or PTM_1.x, nor a relight "
+                           "folder's info.json)";
     } else {
         try {
             m_reader = screenlit::OpenRelightable(filename);
@@ -413,7 +415,8 @@ OIIO_PLUGIN_EXPORTS_BEGIN
 OIIO_EXPORT int rexr_imageio_version = OIIO_PLUGIN_VERSION;
 OIIO_EXPORT const char* rexr_imageio_library_version() { return "screenlit rexr 0.1"; }
 OIIO_EXPORT ImageInput* rexr_input_imageio_create() { return new RexrInput; }
-OIIO_EXPORT const char* rexr_input_extensions[] = {"rexr", "rti", "ptm", nullptr};
+// "json": a relight web folder's info.json (valid_file checks the name; no other OIIO reader takes .json).
+OIIO_EXPORT const char* rexr_input_extensions[] = {"rexr", "rti", "ptm", "json", nullptr};
 OIIO_PLUGIN_EXPORTS_END
 
 OIIO_PLUGIN_NAMESPACE_END

@@ -105,8 +105,8 @@ if(SCREENLIT_BUILD_TOOLS)
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_lights.py
                      $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs ${case})
   endforeach()
-  # .rti / .ptm / relight web: read as RTIViewer renders, convert, bad files.
-  foreach(case viewer roundtrip errors)
+  # .rti / .ptm / relight web: read as RTIViewer (and relight) render, convert, bad files.
+  foreach(case viewer relight roundtrip errors)
     add_test(NAME rti.${case}
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_rti.py
                      $<TARGET_FILE:screenlit> $<TARGET_FILE_DIR:rexr_imageio>

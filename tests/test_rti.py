@@ -6,7 +6,7 @@ CRLF headers, comment lines, legacy term counts, bottom-up PTM rows, JPEG planes
 reference plane, overflow records and a permuted order), renders them with RTIViewer's
 formulas in numpy, and compares with what the OIIO plugin (and `screenlit relight`)
 returns. Run by ctest with Debian's Python:
-    test_rti.py SCREENLIT_EXE PLUGIN_DIR CONFIG CASE      (CASE: viewer, roundtrip, errors)
+    test_rti.py SCREENLIT_EXE PLUGIN_DIR CONFIG CASE      (CASE: viewer, relight, roundtrip, errors)
 """
 import json
 import os
@@ -252,6 +252,171 @@ def render_web(kind, deq, l):
 
 LIGHTS = [(0, 0, 1), (0.5, 0, 0.866), (0.3, -0.4, 0.866), (-0.6, 0.5, 0.62), (0.1, 0.8, 0.59)]
 
+
+# ---- relight's PCA bases and YCC (rti.cpp Rti::load/render/lightWeights*, rtibuilder.cpp save) ----
+
+def fib_lights(n, max_deg):
+    out = []
+    zmin = np.cos(np.radians(max_deg))
+    for i in range(n):
+        z = 1 - (1 - zmin) * (i + 0.5) / n
+        r, phi = np.sqrt(1 - z * z), i * np.pi * (3 - np.sqrt(5))
+        out.append([round(r * np.cos(phi), 3), round(r * np.sin(phi), 3), round(z, 3)])  # 3 decimals, as relight
+    return np.array(out)
+
+
+def from_octa(x, y, res):  # rtibuilder.cpp fromOcta
+    ox, oy = 2.0 * x / (res - 1) - 1, 2.0 * y / (res - 1) - 1
+    X, Y = (ox - oy) / 2, (ox + oy) / 2
+    n = np.array([X, Y, max(0.0, 1 - abs(X) - abs(Y))])
+    return n / np.linalg.norm(n)
+
+
+def ycc_to_rgb(c):  # relight Color3::toRgb (YCoCg by lifting)
+    tmp = c[0] - c[2] / 2
+    g = c[2] + tmp
+    b = tmp - c[1] / 2
+    return [b + c[1], g, b]
+
+
+def write_planes(folder, files, deepzoom, tile=16, overlap=1):
+    """plane_j.jpg, or a Deep Zoom pyramid's full level (what the reader assembles); the bytes decoded."""
+    tex = []
+    for j in range(files):
+        img = smooth_bytes((H, W, 3))
+        if not deepzoom:
+            tex.append(write_jpeg(os.path.join(folder, "plane_%d.jpg" % j), img)[1].astype(np.float64))
+            continue
+        level = int(np.ceil(np.log2(max(W, H))))
+        d = os.path.join(folder, "plane_%d_files" % j, str(level))
+        os.makedirs(d)
+        got = np.zeros((H, W, 3))
+        for ty in range(0, (H + tile - 1) // tile):
+            for tx in range(0, (W + tile - 1) // tile):
+                x0, y0 = tx * tile - (overlap if tx else 0), ty * tile - (overlap if ty else 0)
+                x1, y1 = min(W, (tx + 1) * tile + overlap), min(H, (ty + 1) * tile + overlap)
+                _, dec = write_jpeg(os.path.join(d, "%d_%d.jpg" % (tx, ty)), np.ascontiguousarray(img[y0:y1, x0:x1]))
+                cx, cy = tx * tile - x0, ty * tile - y0
+                got[ty * tile:(ty + 1) * tile, tx * tile:(tx + 1) * tile] = dec[cy:cy + tile, cx:cx + tile]
+        with open(os.path.join(folder, "plane_%d.dzi" % j), "w") as f:
+            f.write('<?xml version="1.0" encoding="UTF-8"?>\n<Image xmlns="http://schemas.microsoft.com/deepzoom/2008" '
+                    'Format="jpg" Overlap="%d" TileSize="%d"><Size Height="%d" Width="%d"/></Image>\n' % (overlap, tile, H, W))
+        tex.append(got)
+    return tex
+
+
+def write_relight_folder(folder, kind, cs, deepzoom=False, bin_basis=False, profile=None):
+    """A relight folder of `kind` (rbf, bilinear, hsh, ptm) in colorspace `cs` as relight-cli saves it."""
+    os.makedirs(folder)
+    info = {"width": W, "height": H, "format": "jpg", "type": kind, "colorspace": cs, "quality": 95}
+    if profile:
+        info["colorprofile"] = profile
+    pca = kind in ("rbf", "bilinear")
+    if cs == "mycc":
+        ycc = [4, 1, 1]
+        nplanes = sum(ycc)
+        info["yccplanes"] = ycc
+    else:
+        nplanes = {"rbf": 6, "bilinear": 6, "hsh": 27, "ptm": 18}[kind]
+        info["nplanes"] = nplanes
+    files = (nplanes - 1) // 3 + 1
+    tex = write_planes(folder, files, deepzoom)
+    # relight's finalizeMaterial: scale = (max − min)/255, bias = −min/(max − min); dequantize
+    # = 255·(q/255 − bias)·scale, in 0..255 units.
+    lo, hi = (np.full(nplanes, -45.0), np.full(nplanes, 45.0)) if pca else (np.full(nplanes, -60.0), np.full(nplanes, 60.0))
+    if not pca:
+        lo[[0, 1, 2]], hi[[0, 1, 2]] = 0.0, (640.0 if kind == "hsh" else 255.0)
+        if cs == "ycc":
+            lo[[1, 2]], hi[[1, 2]] = 40.0, 215.0  # Cb, Cr around 127.5
+    scale, bias = (hi - lo) / 255, -lo / (hi - lo)
+    deq = [255 * (tex[p // 3][:, :, p % 3] / 255 - bias[p]) * scale[p] for p in range(nplanes)]
+    mat = {"scale": list(scale), "bias": list(bias)}
+    table = None
+    if pca:
+        if kind == "rbf":
+            lights = fib_lights(27, 72)
+            info["sigma"] = 0.2
+            samples = [l / np.linalg.norm(l) for l in lights]
+        else:
+            info["resolution"] = res = 8
+            samples = [from_octa(x, y, res) for y in range(res) for x in range(res)]
+            lights = fib_lights(20, 60)
+        info["lights"] = [float(v) for v in lights.ravel()]
+        # Smooth light responses (as real ones are): the mean and components over the samples.
+        mean = np.array([[255 * (0.22 + 0.3 * d[2] + 0.08 * k * d[0]) for k in range(3)] for d in samples])
+        eig = np.array([[[np.cos(1.3 * p + k) * d[0] + np.sin(0.7 * p - k) * d[1] + 0.5 * (d[2] - 0.7) * (p % 2)
+                          for k in range(3)] for d in samples] for p in range(nplanes)])
+        rng_ = 127 / np.abs(eig).reshape(nplanes, -1).max(axis=1)  # relight: range = 127/max|e|
+        mat["range"] = list(rng_)
+        raw = [np.trunc(mean).astype(int).ravel()] + [np.trunc(127 + rng_[p] * eig[p]).astype(int).ravel()
+                                                      for p in range(nplanes)]
+        raw = np.concatenate(raw)
+        if bin_basis:
+            raw.astype(np.uint8).tofile(os.path.join(folder, "materials.bin"))
+        else:
+            info["basis"] = [int(v) for v in raw]
+        n = len(samples)
+        table = raw.reshape(nplanes + 1, n, 3).astype(np.float64)
+        table[1:] = (table[1:] - 127) / rng_[:, None, None]
+        table = dict(values=table, lights=lights, sigma=info.get("sigma"), res=info.get("resolution"), ycc=info.get("yccplanes"))
+    info["materials"] = [mat]
+    with open(os.path.join(folder, "info.json"), "w") as f:
+        json.dump(info, f)
+    return dict(kind=kind, cs=cs, deq=deq, table=table, nplanes=nplanes)
+
+
+def relight_weights(t, kind, l):
+    """rti.cpp lightWeightsRbf / lightWeightsBilinear: lw[P][k]."""
+    lx, ly, _ = np.asarray(l, float) / np.linalg.norm(l)
+    lz = np.sqrt(1 - lx * lx - ly * ly)
+    n = np.array([lx, ly, lz])
+    v = t["values"]
+    if kind == "rbf":
+        radius = 1 / (t["sigma"] ** 2)
+        w = np.array([np.exp(-radius * np.sum((n - li) ** 2)) for li in t["lights"]])
+        w /= w.sum()
+        keep = w > 0.001
+        w = np.where(keep, w, 0.0)
+        w /= w.sum()
+        return np.einsum("s,psk->pk", w, v)
+    res = t["res"]
+    s = abs(lx) + abs(ly) + abs(lz)
+    x, y = ((lx + ly) / s + 1) / 2 * (res - 1), ((ly - lx) / s + 1) / 2 * (res - 1)
+    sx, sy = min(res - 2, max(0, int(np.floor(x)))), min(res - 2, max(0, int(np.floor(y))))
+    dx, dy = x - sx, y - sy
+    at = lambda X, Y: v[:, X + Y * res, :]
+    return (1 - dx) * (1 - dy) * at(sx, sy) + dx * (1 - dy) * at(sx + 1, sy) + (1 - dx) * dy * at(sx, sy + 1) + \
+        dx * dy * at(sx + 1, sy + 1)
+
+
+def relight_render(f, l, clip=True):
+    """Rti::render in floats (relight truncates to bytes; the comparison allows for that)."""
+    deq, kind, cs = f["deq"], f["kind"], f["cs"]
+    if cs in ("mrgb", "mycc"):
+        lw = relight_weights(f["table"], kind, l)
+        c = [np.full((H, W), lw[0, k]) for k in range(3)]
+        if cs == "mrgb":
+            for p in range(f["nplanes"]):
+                for k in range(3):
+                    c[k] = c[k] + deq[p] * lw[p + 1, k]
+        else:
+            ycc = f["table"]["ycc"]
+            for p in range(ycc[1]):
+                for k in range(3):
+                    c[k] = c[k] + deq[p * 3 + k] * lw[p * 3 + k + 1, k]
+            for p in range(ycc[1] * 3, f["nplanes"]):
+                c[0] = c[0] + deq[p] * lw[p + 1, 0]
+            c = ycc_to_rgb(c)
+        out = np.stack(c, axis=2)
+    else:  # ycc: Y per term, Cb and Cr from planes 1 and 2 (YCbCrToRgb)
+        lx, ly, _ = np.asarray(l, float) / np.linalg.norm(l)
+        w = hsh(l, 9) if kind == "hsh" else [1, lx, ly, lx * lx, lx * ly, ly * ly]
+        Y = sum(w[p // 3] * deq[p] for p in range(0, f["nplanes"], 3)) / 255
+        cb, cr = deq[1] / 255 - 0.5, deq[2] / 255 - 0.5
+        out = 255 * np.stack([Y + 1.402 * cr, Y - 0.344136 * cb - 0.714136 * cr, Y + 1.772 * cb], axis=2)
+    return (np.clip(out, 0, 255) if clip else out) / 255
+
+
 tmp = tempfile.mkdtemp(prefix="screenlit-rti-")
 try:
     if CASE == "viewer":
@@ -295,6 +460,140 @@ try:
                 worst = max(worst, np.abs(got - render_web(kind, deq, l)).max() * 255)
                 check(unclipped(render_web(kind, deq, l)) > 0.3, "web %s: test values mostly unclipped" % kind)
             check(worst <= 1.5, "relight web %s matches relight's formula: max %.4f/255" % (kind, worst))
+
+    elif CASE == "relight":
+        # relight-cli's default bases (rbf, bilinear; mrgb and the YCoCg mycc), relight's ycc
+        # PTM/HSH, a basis in materials.bin (older folders) and Deep Zoom planes, against Rti::render.
+        variants = [("rbf", "mrgb", {}), ("rbf", "mycc", {}), ("bilinear", "mrgb", {}), ("bilinear", "mycc", {}),
+                    ("rbf", "mrgb", {"bin_basis": True}), ("rbf", "mycc", {"deepzoom": True}),
+                    ("hsh", "ycc", {}), ("ptm", "ycc", {}), ("hsh", "ycc", {"deepzoom": True})]
+        folders = {}
+        for kind, cs, kw in variants:
+            name = "%s_%s%s" % (kind, cs, "".join("_" + k for k in kw))
+            folder = os.path.join(tmp, name)
+            f = write_relight_folder(folder, kind, cs, **kw)
+            folders[name] = (folder, f)
+            worst = mean = 0.0
+            for i, l in enumerate(LIGHTS):
+                out = os.path.join(tmp, "%s_%d.exr" % (name, i))
+                run([SL, "relight", folder, "--light", ",".join(map(str, l)), "-o", out])
+                got = oiio.ImageBuf(out).get_pixels(oiio.FLOAT)
+                ref = relight_render(f, l)
+                check(unclipped(ref) > 0.5, "%s: test values mostly unclipped at light %d (%.2f)" % (name, i, unclipped(ref)))
+                worst, mean = max(worst, np.abs(got - ref).max() * 255), max(mean, np.abs(got - ref).mean() * 255)
+            # The same decoded bytes and relight's formulas: only float rounding differs.
+            check(worst <= 0.05, "relight %s matches Rti::render at 5 lights: max %.4f/255 (<= 0.05)" % (name, worst))
+        r = run([SL, "info", folders["rbf_mycc"][0]])
+        check("relight RBF: 6 principal components" in r.stdout and "27 lights" in r.stdout,
+              "info names the RBF basis: %s" % r.stdout.splitlines()[2].strip())
+        # The plugin relights a folder too, by its info.json.
+        folder, f = folders["bilinear_mycc"]
+        _, px = plugin_read(os.path.join(folder, "info.json"), LIGHTS[2])
+        d = np.abs(px - relight_render(f, LIGHTS[2])).max() * 255
+        check(d <= 0.05, "plugin reads bilinear/mycc as Rti::render: max %.4f/255" % d)
+
+        # "colorprofile": relight fitted linear RGB: the values are linear and stay so.
+        lin = write_relight_folder(os.path.join(tmp, "lin"), "hsh", "ycc", profile="RGB")
+        enc = write_relight_folder(os.path.join(tmp, "enc"), "hsh", "ycc")
+        spec_l, px_l = plugin_read(os.path.join(tmp, "lin", "info.json"), LIGHTS[1])
+        spec_e, px_e = plugin_read(os.path.join(tmp, "enc", "info.json"), LIGHTS[1])
+        ref_l = relight_render(lin, LIGHTS[1], clip=False)
+        dl = np.abs(px_l - ref_l).max() * 255
+        check(spec_l.getattribute("oiio:ColorSpace") == "Linear" and spec_e.getattribute("oiio:ColorSpace") == "sRGB",
+              "colorprofile RGB reads as linear, none as sRGB (%s, %s)" % (spec_l.getattribute("oiio:ColorSpace"),
+                                                                          spec_e.getattribute("oiio:ColorSpace")))
+        check(dl <= 0.05, "a linear folder relights to relight's linear values: max %.4f/255" % dl)
+        out = os.path.join(tmp, "lin.exr")
+        run([SL, "relight", os.path.join(tmp, "lin"), "--light", ",".join(map(str, LIGHTS[1])), "-o", out])
+        got = oiio.ImageBuf(out).get_pixels(oiio.FLOAT)
+        ratio = got.mean() / ref_l.mean()
+        check(abs(ratio - 1) < 0.002, "screenlit relight of a linear folder: mean %.4f, relight's %.4f" % (got.mean(), ref_l.mean()))
+
+        # convert: to .rexr (a refit into HSH, its loss said), relit through the plugin as the folder.
+        for name in ("rbf_mrgb", "bilinear_mycc"):
+            folder, f = folders[name]
+            rexr = os.path.join(tmp, name + ".rexr")
+            r = run([SL, "convert", folder, "-o", rexr])
+            m = re.search(r"rmse ([0-9.]+) inside", r.stdout)
+            check("tabulated light basis kept, coefficients copied exactly from relight-web (21 terms" in r.stdout,
+                  "convert %s keeps relight's basis: %s" % (name, r.stdout.splitlines()[1].strip()[:90]))
+            worst = max(np.abs(plugin_read(rexr, l)[1] - relight_render(f, l)).max() * 255 for l in LIGHTS)
+            # Half coefficients (a relative step of 1/2048 on values of ±0.2) times the basis.
+            check(worst <= 0.1, "converted %s relights through the plugin as the folder: max %.4f/255 (<= 0.1)" % (name, worst))
+            # --order N: a refit into HSH, its loss said (RBF plateaus are not HSH's).
+            r = run([SL, "convert", folder, "-o", rexr.replace(".rexr", "_hsh.rexr"), "--order", "5"])
+            m = re.search(r"rmse ([0-9.]+) inside", r.stdout)
+            check(m is not None and "refitted from relight-web (21 terms" in r.stdout,
+                  "convert %s --order 5 says it refits and its loss (rmse %s)" % (name, m.group(1) if m else "?"))
+
+        # convert --tiles deepzoom: a web folder with Deep Zoom pyramids, read from its tiles alone.
+        # 600 x 300: 3 x 2 tiles of 254 (+1 overlap) at the full level.
+        W, H = 600, 300
+        write_relight_folder(os.path.join(tmp, "big"), "hsh", "ycc")
+        web = os.path.join(tmp, "dzout")
+        run([SL, "convert", os.path.join(tmp, "big"), "-o", web, "--tiles", "deepzoom"])
+        level = int(np.ceil(np.log2(max(W, H))))
+        top = oiio.ImageBuf(os.path.join(web, "plane_0_files", "0", "0_0.jpg")).spec()
+        corner = oiio.ImageBuf(os.path.join(web, "plane_8_files", str(level), "2_1.jpg")).spec()
+        check((top.width, top.height) == (1, 1) and (corner.width, corner.height) == (600 - 508 + 1, 300 - 254 + 1),
+              "convert --tiles deepzoom writes levels %d..0 (level 0: %dx%d; tile 2_1: %dx%d)" %
+              (level, top.width, top.height, corner.width, corner.height))
+        tiles_only = os.path.join(tmp, "dzonly")
+        shutil.copytree(web, tiles_only)
+        for j in range(9):
+            os.remove(os.path.join(tiles_only, "plane_%d.jpg" % j))
+        # The tiles' cells, assembled here, are the flat planes again up to JPEG (a tile's 8x8 blocks
+        # start 253 pixels in: other blocks, other rounding; a cell off by one pixel would differ
+        # by the planes' noise, ~28 levels).
+        tex, off = [], 0.0
+        for j in range(9):
+            got = np.zeros((H, W, 3))
+            for ty in range(2):
+                for tx in range(3):
+                    t = oiio.ImageBuf(os.path.join(web, "plane_%d_files" % j, str(level), "%d_%d.jpg" % (tx, ty))).get_pixels(oiio.UINT8)
+                    cx, cy = (1 if tx else 0), (1 if ty else 0)
+                    cell = got[ty * 254:(ty + 1) * 254, tx * 254:(tx + 1) * 254]
+                    cell[:] = t[cy:cy + cell.shape[0], cx:cx + cell.shape[1]]
+            tex.append(got)
+            flat = oiio.ImageBuf(os.path.join(web, "plane_%d.jpg" % j)).get_pixels(oiio.UINT8).astype(float)
+            off = max(off, np.abs(got - flat).mean())
+        check(off <= 3.0, "Deep Zoom cells hold the flat planes: mean %.2f levels apart (<= 3: JPEG)" % off)
+        with open(os.path.join(web, "info.json")) as fh:
+            mat = json.load(fh)["materials"][0]
+        deq = [255 * (tex[p // 3][:, :, p % 3] / 255 - mat["bias"][p]) * mat["scale"][p] for p in range(27)]
+        d = np.abs(plugin_read(os.path.join(tiles_only, "info.json"), LIGHTS[2])[1] - render_web("hsh", deq, LIGHTS[2])).max() * 255
+        check(d <= 0.05, "a folder of tiles alone relights as relight renders its assembled planes: max %.4f/255" % d)
+        W, H = 40, 24
+
+        # Bad folders: one line naming info.json (or the file) and the problem.
+        bad = [("yccplanes", lambda j: j.update(yccplanes=3), "yccplanes"),
+               ("basis", lambda j: j.update(basis=j["basis"][:-3]), "basis"),
+               ("profile", lambda j: j.update(colorprofile="Wide Gamut"), "colorprofile"),
+               ("sigma", lambda j: j.pop("sigma"), "sigma"),
+               ("range", lambda j: j["materials"][0].update(range=[0] * 6), "range")]
+        src = folders["rbf_mrgb"][0]
+        for tag, edit, word in bad:
+            d = os.path.join(tmp, "bad_" + tag)
+            shutil.copytree(src, d)
+            with open(os.path.join(d, "info.json")) as fh:
+                j = json.load(fh)
+            if tag == "yccplanes":
+                j.update(colorspace="mycc")
+                j.pop("nplanes")
+            edit(j)
+            with open(os.path.join(d, "info.json"), "w") as fh:
+                json.dump(j, fh)
+            r = run([SL, "info", d], ok=False)
+            lines = r.stderr.strip().splitlines()
+            check(r.returncode == 1 and len(lines) == 1 and "info.json" in lines[0] and word in lines[0],
+                  "bad %s: one line naming info.json and %s (%s)" % (tag, word, lines[0][:110] if lines else ""))
+        d = os.path.join(tmp, "bad_tile")
+        shutil.copytree(folders["rbf_mycc_deepzoom"][0], d)
+        os.remove(os.path.join(d, "plane_1_files", "6", "1_0.jpg"))  # level 6: ceil(log2(40))
+        r2 = run([SL, "relight", d, "--light", "0,0,1", "-o", os.path.join(tmp, "x.exr")], ok=False)
+        lines = r2.stderr.strip().splitlines()
+        check(r2.returncode == 1 and len(lines) == 1 and "1_0.jpg" in lines[0] and not os.path.exists(os.path.join(tmp, "x.exr")),
+              "a missing tile: one line naming it, no output (%s)" % (lines[0][:110] if lines else ""))
 
     elif CASE == "roundtrip":
         run([SL, "simulate", "--config", CONFIG, "--scene", "sphere", "--material", "matte", "--out", tmp + "/cap"])

@@ -68,6 +68,16 @@ for kind, cs, n in (("hsh", "rgb", 27), ("ptm", "rgb", 18), ("ptm", "lrgb", 9), 
             "quality": 95, "lights": [0, 0, 1, 0.5, 0, 0.866],
             "materials": [{"scale": [1.0] * n, "bias": [0.2] * n}]}
     put("web", "%s_%s_%d.json" % (kind, cs, n), json.dumps(info).encode())
+# relight's PCA bases (rbf, bilinear; mrgb, mycc), ycc and a colour profile (docs/interop.md).
+for kind, cs, extra in (("rbf", "mrgb", {"sigma": 0.125, "nplanes": 6}), ("bilinear", "mycc", {"resolution": 2, "yccplanes": [2, 1, 1]}),
+                        ("hsh", "ycc", {"nplanes": 27, "colorprofile": "RGB"})):
+    n = extra.get("nplanes") or sum(extra["yccplanes"])
+    info = dict({"width": W, "height": H, "format": "jpg", "type": kind, "colorspace": cs, "quality": 95,
+                 "lights": [0, 0, 1, 0.5, 0, 0.866, -0.5, 0, 0.866, 0, 0.5, 0.866],
+                 "materials": [{"scale": [1.0] * n, "bias": [0.2] * n, "range": [300.0] * n}]}, **extra)
+    if kind != "hsh":
+        info["basis"] = [int(v) for v in rng.integers(0, 256, (n + 1) * 3 * 4)]
+    put("web", "%s_%s.json" % (kind, cs), json.dumps(info).encode())
 
 # The parsers of the tools' own files: seeds are files the tools write (a tiny simulated
 # capture, fitted), when the screenlit executable is given.

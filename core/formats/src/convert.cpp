@@ -169,14 +169,19 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
     RexrHeader dst = src;
     dst.format = RelightableFormatName(rep.to);
     dst.color_space = rep.out_encoding == "srgb" ? "sRGB" : "lin_rec709";
-    const bool src_hsh = src.basis != "ptm";
+    const bool src_hsh = src.basis == "hsh-rti";
     if (rep.to == RelightableFormat::Ptm) {
         dst.basis = "ptm";
         dst.order = 2;
         if (opt.order)
             throw Error("--order: a .ptm has its own biquadratic basis (6 terms)");
+    } else if (src.Tabulated() && rep.to == RelightableFormat::Rexr && !opt.order) {
+        // relight's PCA basis goes into the .rexr as it is (docs/format.md): no HSH holds its
+        // RBF plateaus. Its terms are not HSH's, so no compact layout (a refit: --order N).
+        rep.kept_basis = true;
     } else {
         dst.basis = "hsh-rti";
+        dst.table = TabulatedLightBasis();
         const int cap = rep.to == RelightableFormat::Rti ? 3 : rep.to == RelightableFormat::RelightWeb ? 2 : kMaxHshOrder;
         // A refit into display encoding is less smooth than the linear model: give it the
         // format's most terms. Exact copies keep the source's order.
@@ -187,7 +192,8 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
                         " holds HSH orders up to " + std::to_string(cap));
         dst.order = std::min(order, cap);
     }
-    rep.exact = src_hsh && dst.basis == "hsh-rti" && dst.order >= src.order && rep.in_encoding == rep.out_encoding;
+    rep.exact = ((src_hsh && dst.basis == "hsh-rti" && dst.order >= src.order) || rep.kept_basis) &&
+                rep.in_encoding == rep.out_encoding;
     rep.in_terms = src.Terms();
     rep.width = src.width;
     rep.height = src.height;
@@ -204,8 +210,8 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
         if (opt.layout != "compact" && opt.layout != "full")
             throw Error("--layout: expected compact or full, got '" + opt.layout + "'");
         dst.float_coefficients = src.float_coefficients;
-        dst.layout = opt.layout;
-        rep.layout = opt.layout;
+        dst.layout = rep.kept_basis ? "full" : opt.layout;
+        rep.layout = dst.layout;
         // One band of the target model: coefficients, normal, albedo (and preview).
         RexrBand sb;
         // A height layer (screenlit shape --store) goes along unchanged; so do the normals'
@@ -300,6 +306,7 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
         info.blend_width_deg = src.blend_width_deg;
         info.default_light = src.default_light;
         info.lights = src.light_directions;
+        info.deepzoom = opt.deepzoom;
         RexrBand sb;
         bool counting = true;  // the first pass (ranges) accumulates the refit error
         const CoeffBandFn band = [&](int y0, int rows, std::vector<float>& coeff) {

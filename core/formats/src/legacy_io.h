@@ -42,6 +42,7 @@ public:
     bool lrgb = false;
     std::vector<PlaneRef> coeff;  // [term·3 + channel]; for LRGB: [term] luminance (÷255)
     std::vector<PlaneRef> rgb;    // LRGB chroma, ÷255
+    std::vector<std::pair<size_t, PlaneRef>> extra;  // planes added to coeff[first] (relight's ycc chroma)
 
     const RexrHeader& Header() const override { return header; }
     void ReadBand(int y0, int rows, RexrBand& b, unsigned /*parts: every part is derived*/) override {
@@ -59,6 +60,8 @@ public:
                     for (int c = 0; c < 3; ++c)
                         b.coeff[(size_t(k) * 3 + c) * px + p] =
                             lrgb ? coeff[size_t(k)].At(x, y) * rgb[size_t(c)].At(x, y) : coeff[size_t(k) * 3 + c].At(x, y);
+                for (const auto& [i, ref] : extra)
+                    b.coeff[i * px + p] += ref.At(x, y);
             }
         });
         DeriveLambertian(H, b);

@@ -103,6 +103,36 @@ std::vector<Vec3> ReadDirections(const Imf::Header& h, const char* name, const s
     return out;
 }
 
+// relight's PCA light basis (screenlit:basis rbf or bilinear; a converted relight folder), checked
+// before anything is sized by it.
+void ReadTable(const Imf::Header& h, const std::string& path, RexrHeader& H) {
+    TabulatedLightBasis& t = H.table;
+    t.planes = int(CheckRange(Find<Imf::IntAttribute>(h, "screenlit:tablePlanes", path)->value(), 1, 256, path,
+                              "screenlit:tablePlanes"));
+    t.samples = int(CheckRange(Find<Imf::IntAttribute>(h, "screenlit:tableSamples", path)->value(), 1, 65536, path,
+                               "screenlit:tableSamples"));
+    if (H.basis == "rbf") {
+        t.lights = ReadDirections(h, "screenlit:tableLights", path, false);
+        t.sigma = CheckRange(Find<Imf::FloatAttribute>(h, "screenlit:tableSigma", path)->value(), 1e-4, 100.0, path,
+                             "screenlit:tableSigma");
+        if (int(t.lights.size()) != t.samples)
+            throw Error(path + ": screenlit:tableLights holds " + std::to_string(t.lights.size()) +
+                        " lights, not screenlit:tableSamples (" + std::to_string(t.samples) + ")");
+    } else {
+        t.resolution = int(CheckRange(Find<Imf::IntAttribute>(h, "screenlit:tableResolution", path)->value(), 2, 256,
+                                      path, "screenlit:tableResolution"));
+        if (t.resolution * t.resolution != t.samples)
+            throw Error(path + ": screenlit:tableSamples is not screenlit:tableResolution squared");
+    }
+    t.values = FloatVector(h, "screenlit:tableValues", path);
+    const size_t n = size_t(t.planes + 1) * 3 * size_t(t.samples);
+    if (t.values.size() != n)
+        throw Error(path + ": screenlit:tableValues holds " + std::to_string(t.values.size()) + " values, not " +
+                    std::to_string(n) + " ((planes + 1) x 3 x samples)");
+    if (!std::all_of(t.values.begin(), t.values.end(), [](float v) { return std::isfinite(v) && std::fabs(v) < 1e6f; }))
+        throw Error(path + ": screenlit:tableValues holds a value that is not finite");
+}
+
 // The screenlit:* header (part 0's) into H; the layout's channels are checked by the caller.
 void ReadScreenlitHeader(const Imf::Header& h, const std::string& path, RexrHeader& H) {
     H.version = Find<Imf::IntAttribute>(h, "screenlit:version", path)->value();
@@ -110,8 +140,8 @@ void ReadScreenlitHeader(const Imf::Header& h, const std::string& path, RexrHead
         throw Error(path + ": screenlit:version " + std::to_string(H.version) +
                     " is not supported (this reader knows 1 and 2)");
     H.basis = Find<Imf::StringAttribute>(h, "screenlit:basis", path)->value();
-    if (H.basis != "hsh-rti")
-        throw Error(path + ": screenlit:basis '" + H.basis + "' is not supported (hsh-rti)");
+    if (H.basis != "hsh-rti" && !(H.version >= 2 && H.Tabulated()))
+        throw Error(path + ": screenlit:basis '" + H.basis.substr(0, 64) + "' is not supported (hsh-rti, rbf, bilinear)");
     H.order = int(CheckRange(Find<Imf::IntAttribute>(h, "screenlit:order", path)->value(), 1, 5, path, "screenlit:order"));
     H.layout = "full";
     if (H.version >= 2) {
@@ -119,6 +149,8 @@ void ReadScreenlitHeader(const Imf::Header& h, const std::string& path, RexrHead
         if (H.layout != "full" && H.layout != "compact")
             throw Error(path + ": screenlit:layout '" + H.layout.substr(0, 64) + "' is not supported (full, compact)");
     }
+    if (H.Tabulated())
+        ReadTable(h, path, H);
     H.light_directions = ReadDirections(h, "screenlit:lightDirections", path, false);
     const std::string region = Find<Imf::StringAttribute>(h, "screenlit:sampledRegion", path)->value();
     if (region == "hull")

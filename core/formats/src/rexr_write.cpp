@@ -241,6 +241,8 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     : m(std::make_unique<Impl>(path, h, force)) {
     if (h.Compact())
         ValidateCompactModel(h, path + ": internal error");
+    if (h.Compact() && h.basis != "hsh-rti")
+        throw Error(path + ": internal error: the compact layout holds HSH only, not '" + h.basis + "'");
     m->header.overview_level = RexrOverviewLevel(h.width, h.height);
     const int OL = m->header.overview_level;
     m->channels = LayoutChannels(h);
@@ -298,6 +300,18 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     hdr.insert("screenlit:fitRMSE", Imf::FloatAttribute(float(h.fit_rmse)));
     hdr.insert("screenlit:regularization", Imf::FloatAttribute(float(h.regularization)));
     hdr.insert("screenlit:lambertPrior", Imf::FloatAttribute(float(h.lambert_prior)));
+    if (h.Tabulated()) {  // relight's PCA light bases, kept by convert (docs/format.md)
+        const TabulatedLightBasis& t = h.table;
+        hdr.insert("screenlit:tablePlanes", Imf::IntAttribute(t.planes));
+        hdr.insert("screenlit:tableSamples", Imf::IntAttribute(t.samples));
+        hdr.insert("screenlit:tableValues", Imf::FloatVectorAttribute(t.values));
+        if (h.basis == "rbf") {
+            hdr.insert("screenlit:tableLights", Flat(t.lights));
+            hdr.insert("screenlit:tableSigma", Imf::FloatAttribute(float(t.sigma)));
+        } else {
+            hdr.insert("screenlit:tableResolution", Imf::IntAttribute(t.resolution));
+        }
+    }
     if (h.pixel_mm > 0.0)
         hdr.insert("screenlit:pixelSizeMm", Imf::FloatAttribute(float(h.pixel_mm)));
     if (!h.height_grid_mm.empty()) {

@@ -20,11 +20,13 @@ struct ConvertOptions {
     bool force = false;
     std::string layout = "compact";  ///< of a .rexr output: compact (the default) or full
     PtmWriteOptions ptm;             ///< of a .ptm output: rgb (the default), lrgb or jpeg-lrgb
+    bool deepzoom = false;           ///< of a web output: Deep Zoom pyramids beside the planes
 };
 
 struct ConvertReport {
     RelightableFormat from = RelightableFormat::Unknown, to = RelightableFormat::Unknown;
     bool exact = false;               ///< coefficients copied, no refit
+    bool kept_basis = false;          ///< relight's rbf/bilinear basis kept in the .rexr (full layout)
     std::string in_encoding, out_encoding;
     int in_terms = 0, out_terms = 0;
     int width = 0, height = 0;

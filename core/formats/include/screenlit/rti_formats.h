@@ -59,6 +59,9 @@ struct LegacyWriteInfo {
     Vec3 default_light{0, 0, 1};
     std::vector<Vec3> lights;            ///< relight web: info.json "lights"
     int jpeg_quality = 95;
+    /// relight web: also a Deep Zoom pyramid per plane (plane_N.dzi + plane_N_files/L/C_R.jpg,
+    /// 254-pixel tiles overlapping by 1), as published folders and openlime's deepzoom layout have.
+    bool deepzoom = false;
 };
 
 /// Quantisation statistics a writer reports: how many coefficients it had to clip (0 by
@@ -91,7 +94,8 @@ struct PtmWriteOptions {
 QuantReport WritePtm(const std::string& path, const LegacyWriteInfo& info, const CoeffBandFn& band, bool force,
                      const PtmWriteOptions& opt = {});
 
-/// relight web folder: info.json + plane_N.jpg, HSH "rgb" (4 or 9 terms, relight's limit).
+/// relight web folder: info.json + plane_N.jpg (and with info.deepzoom their Deep Zoom pyramids),
+/// HSH "rgb" (4 or 9 terms, relight's limit).
 QuantReport WriteRelightWeb(const std::string& dir, const LegacyWriteInfo& info, const CoeffBandFn& band,
                             bool force);
 

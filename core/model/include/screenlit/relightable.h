@@ -46,10 +46,29 @@ struct CompactModel {
     float rmse_added = 0.0f;         ///< measured by the writer: relit RMSE (0–255) the layout adds at the sampled lights
 };
 
+/// relight's PCA light bases (RexrHeader::basis "rbf" or "bilinear"; read from relight web
+/// folders only, docs/interop.md): one light function per plane P = 0..planes and colour k,
+/// tabulated at `samples` light samples as values[(P·samples + s)·3 + k]; P = 0 is the mean
+/// image's (in [0, 1] units), P ≥ 1 the principal components'. Term P·3 + k of the model is
+/// that function interpolated at the light: RBF (Gaussians of width sigma around `lights`,
+/// as the file gives them, renormalised over those above 1/1000) or bilinear on the
+/// octahedral grid of side `resolution`.
+struct TabulatedLightBasis {
+    int planes = 0;
+    int samples = 0;
+    std::vector<float> values;
+    std::vector<Vec3> lights;  ///< rbf
+    double sigma = 0.125;      ///< rbf
+    int resolution = 0;        ///< bilinear
+};
+
 struct RexrHeader {
     int width = 0, height = 0;
     int order = 2;                     ///< HSH order n: (n+1)² coefficients per channel
-    std::string basis = "hsh-rti";     ///< the RTI tools' HSH convention; "ptm" (read from .ptm only)
+    /// The RTI tools' HSH convention "hsh-rti"; "ptm" (from .ptm and relight folders); "rbf" or
+    /// "bilinear" (relight folders: `table`).
+    std::string basis = "hsh-rti";
+    TabulatedLightBasis table;
     std::string format = "rexr";       ///< the file it came from: rexr, rti, ptm, relight-web
     int version = 2;                   ///< of a .rexr read (2 is written; 1: one part, full layout)
     std::string layout = "full";       ///< "full" (every coefficient) or "compact" (CompactModel)
@@ -99,7 +118,10 @@ struct RexrHeader {
     int horizon_level = 0;
     double shadow_softness_deg = 4.0;  ///< the visibility's ramp (screenlit:shadowSoftnessDeg)
 
-    int Terms() const { return basis == "ptm" ? 6 : (order + 1) * (order + 1); }
+    bool Tabulated() const { return basis == "rbf" || basis == "bilinear"; }
+    int Terms() const {
+        return basis == "ptm" ? 6 : Tabulated() ? 3 * (table.planes + 1) : (order + 1) * (order + 1);
+    }
     bool DisplayEncoded() const { return color_space == "sRGB"; }
     bool Compact() const { return layout == "compact"; }
 };
@@ -157,7 +179,8 @@ public:
 };
 
 /// The model's basis functions at light `l` (normalised) into w[0..h.Terms()): HSH in
-/// the RTI convention, or for "ptm" the biquadratic (lu², lv², lu·lv, lu, lv, 1).
+/// the RTI convention, for "ptm" the biquadratic (lu², lv², lu·lv, lu, lv, 1), for "rbf" and
+/// "bilinear" the tabulated functions interpolated as relight does (TabulatedLightBasis).
 void ModelBasis(const RexrHeader& h, Vec3 l, double* w);
 
 }  // namespace screenlit
