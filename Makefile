@@ -37,8 +37,10 @@ ASAN_DIR     ?= build-asan
 ASAN_TESTS   ?= ^(core|cli|plugin|rti|fuzz|threads|shape\.errors|lights\.errors|batch\.errors)
 # ...but not the two byte-equality checks of fits in many bands and tiles: 3.5 and 4.6 s here,
 # 297 and 399 s under ASan (85x, not yet profiled), a fifth of the ASan
-# run. Their code runs under ASan in the CLI's fits and batch.errors' tiled fit.
-ASAN_SKIP    ?= Fitting in many row bands|A fit in tiles is byte-equal
+# run. Their code runs under ASan in the CLI's fits and batch.errors' tiled fit. Nor the two
+# realistic domes with mounted balls (17 s each here, ray tracing the mounts' rings): the
+# detection runs under ASan in the other lights tests, the rings' rendering in the simulator's.
+ASAN_SKIP    ?= Fitting in many row bands|A fit in tiles is byte-equal|in mounts: the ball, not its ring
 TSAN_DIR     ?= build-tsan
 # Sanitized builds keep assertions (no NDEBUG) at -O2.
 SAN_CMAKE    = -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O2 $(LAUNCHER) --log-level=WARNING

@@ -60,3 +60,23 @@ P
   printf "%-20s " "12 MP two balls"; direction_errors "$OUT/big/lights.lp" "$OUT/big/est.lp"
   awk '{ printf "; %.2f s, peak %.0f MiB\n", $1, $2 / 1024 }' "$OUT/time"
 fi
+
+# MOUNTS=1: a dome as real ones are (sample_configs/dome_mounts_12mp.json; docs/simulator.md): two
+# chrome balls of 64 px radius at 12 MP, each in a mount whose polished ring mirrors the lit LED,
+# the dome's unlit LEDs as static dots, vignetting, dark cloth, JPEG at quality 92 (~2 min to simulate).
+# Prints what `screenlit lights` finds by itself and with the balls' circles given exactly.
+if [ "${MOUNTS:-0}" = 1 ]; then
+  "$SL" simulate --dome "$HERE/sample_configs/dome_mounts_12mp.json" --out "$OUT/mounts" --photo-format jpg >/dev/null
+  printf "%-20s " "12 MP mounts, auto"
+  if "$SL" lights "$OUT/mounts/images" --camera focal_mm=50,sensor_mm=36 --sphere-mm 5.6 -o "$OUT/mounts/est.lp" \
+      >/dev/null 2>"$OUT/mounts/err"; then
+    direction_errors "$OUT/mounts/lights.lp" "$OUT/mounts/est.lp"; echo
+  else
+    cut -c1-160 "$OUT/mounts/err"
+  fi
+  # The balls' projected centres (pinhole, f = 6400 px, depth 277.2 mm) and radius 64.6 px.
+  printf "%-20s " "12 MP mounts, exact"
+  "$SL" lights "$OUT/mounts/images" --camera focal_mm=50,sensor_mm=36 --sphere-mm 5.6 --sphere 641.7,1180.6,64.6 \
+      --sphere 3966.3,1411.4,64.6 --sphere-exact -o "$OUT/mounts/exact.lp" >/dev/null
+  direction_errors "$OUT/mounts/lights.lp" "$OUT/mounts/exact.lp"; echo
+fi

@@ -339,7 +339,8 @@ RunFn SetupFit(CLI::App& cmd) {
     cmd.add_option("-o,--output", a->output, "the relightable EXR to write (.rexr)")->required();
     AddFitOptions(cmd, a->fit);
     AddLightsOptions(cmd, a->lights, "--spheres");
-    for (const char* name : {"--spheres", "--sphere-exact", "--camera", "--sphere-mm", "--intensity-roi", "--drop-bad"})
+    for (const char* name : {"--spheres", "--sphere-exact", "--camera", "--sphere-mm", "--intensity-roi", "--drop-bad",
+                             "--exclude", "--report"})
         cmd.get_option(name)->group("Lights from spheres (INPUT: photos; screenlit lights)");
     cmd.add_flag("--force", a->force, "replace an existing output");
     cmd.add_option("--tiles", a->tiles,

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: MIT
 // screenlit lights PHOTOS... [--sphere auto | --sphere x,y,r ...] [--camera ortho|exif|focal_mm=F,sensor_mm=W]
-//                  [--sphere-mm D] [--intensity-roi x,y,w,h] [--drop-bad] -o lights.lp [--debug DIR]
+//                  [--sphere-mm D] [--intensity-roi x,y,w,h] [--drop-bad] [--exclude N[:S]] [--report F.tsv]
+//                  -o lights.lp [--debug DIR]
 #include <nlohmann/json.hpp>
 
 #include <cmath>

@@ -33,6 +33,12 @@ void AddLightsOptions(CLI::App& cmd, LightsArgs& a, const std::string& sphere_op
     cmd.add_option("--intensity-roi", a.intensity_roi,
                    "x,y,w,h (pixels) of a flat matte region (or the gray card): relative light intensities from it");
     cmd.add_flag("--drop-bad", a.drop_bad, "leave out the photos without a clean highlight (each said) instead of failing");
+    cmd.add_option("--exclude", a.exclude,
+                   "N (a photo, 1-based, in the order given) or N:S (sphere S's detection in it only, the other "
+                   "spheres' kept): a bad detection to leave out; repeat for each");
+    cmd.add_option("--report", a.report,
+                   "FILE.tsv: per photo and sphere the highlight found (x, y) or why not, and the spheres' "
+                   "disagreement");
 }
 
 namespace {
@@ -82,6 +88,16 @@ SphereLightsOptions MakeOptions(const LightsArgs& a, const std::vector<std::stri
         std::snprintf(b, sizeof b, "pinhole f=%.1f mm, sensor %.1f mm", o.focal_mm, o.sensor_mm);
         camera = b;
     }
+    for (const std::string& e : a.exclude) {
+        unsigned long photo = 0, sphere = 0;
+        char tail = 0;
+        const int got = std::sscanf(e.c_str(), "%lu:%lu%c", &photo, &sphere, &tail);
+        if (!((got == 1 || got == 2) && photo >= 1 && photo <= photos.size() && (got == 1 || (sphere >= 1 && sphere <= 16))) ||
+            e.find_first_not_of("0123456789:") != std::string::npos)
+            throw UsageError("--exclude " + e + ": expected N or N:S, N a photo 1.." + std::to_string(photos.size()) +
+                             ", S a sphere (1-based)");
+        o.exclude.push_back({size_t(photo - 1), got == 2 ? int(sphere - 1) : -1});
+    }
     if (!a.intensity_roi.empty()) {
         int v[4];
         char tail;
@@ -95,6 +111,37 @@ SphereLightsOptions MakeOptions(const LightsArgs& a, const std::vector<std::stri
 
 }  // namespace
 
+static void WriteLightsReport(const SphereLightsResult& r, const std::vector<std::string>& photos, const std::string& path) {
+    std::string t = "photo\tfile";
+    for (size_t s = 0; s < r.spheres.size(); ++s)
+        t += "\tsphere" + std::to_string(s + 1);
+    t += "\tdisagree_deg\tdirection\n";
+    for (size_t i = 0; i < photos.size(); ++i) {
+        char b[160];
+        t += std::to_string(i + 1) + "\t" + fs::path(photos[i]).filename().string();
+        for (const PhotoHighlight& h : r.highlights[i]) {
+            if (h.ok)
+                std::snprintf(b, sizeof b, "\t%.1f,%.1f%s", h.x, h.y, h.clipped ? " clipped" : "");
+            else
+                std::snprintf(b, sizeof b, "\t%s", h.problem.c_str());
+            t += b;
+        }
+        if (std::isnan(r.disagreement_deg[i]))
+            t += "\t";
+        else {
+            std::snprintf(b, sizeof b, "\t%.2f", r.disagreement_deg[i]);
+            t += b;
+        }
+        const Vec3 d = r.directions[i];
+        if (r.problems[i].empty())
+            std::snprintf(b, sizeof b, "\t%.4f %.4f %.4f\n", d.x, d.y, d.z);
+        else
+            std::snprintf(b, sizeof b, "\tnone\n");
+        t += b;
+    }
+    WriteTextFile(path, t);
+}
+
 LightsResult EstimateAndWriteLights(const std::vector<std::string>& photos, const LightsArgs& a,
                                     const std::string& output, const std::string& debug_dir,
                                     const std::vector<std::string>& inputs, bool force) {
@@ -103,6 +150,8 @@ LightsResult EstimateAndWriteLights(const std::vector<std::string>& photos, cons
     std::vector<std::string> targets{output};
     if (!json_out)
         targets.push_back(fs::path(output).replace_extension(".json").string());
+    if (!a.report.empty())
+        targets.insert(targets.begin(), a.report);
     for (const std::string& t : targets) {
         RefuseToOverwriteInput(t, photos);
         RefuseToOverwriteInput(t, inputs);
@@ -116,13 +165,20 @@ LightsResult EstimateAndWriteLights(const std::vector<std::string>& photos, cons
         out.est = EstimateLights(photos, opt, [&](size_t d, size_t t) { bar.Update(d, t); });
     }
     const SphereLightsResult& r = out.est;
-    std::vector<std::string> bad;
+    std::vector<std::string> bad, excluded;
     for (size_t i = 0; i < photos.size(); ++i) {
+        bool all_excluded = !r.problems[i].empty();
+        for (const PhotoHighlight& h : r.highlights[i])
+            all_excluded = all_excluded && h.problem == "excluded (--exclude)";
         if (r.problems[i].empty())
             out.kept.push_back(i);
         else
-            bad.push_back(photos[i] + ": " + r.problems[i]);
+            (all_excluded ? excluded : bad).push_back(photos[i] + ": " + r.problems[i]);
     }
+    for (const std::string& x : excluded)
+        std::fprintf(stderr, "screenlit: left out %s\n", x.c_str());
+    if (!a.report.empty())
+        WriteLightsReport(r, photos, a.report);
     if (!debug_dir.empty())
         WriteLightsDebug(r, photos, opt, debug_dir);
     if (!bad.empty() && !a.drop_bad) {

@@ -19,6 +19,8 @@ struct LightsArgs {
     std::string camera = "auto";       ///< auto (EXIF, else orthographic) | ortho | exif | focal_mm=F,sensor_mm=W
     double sphere_mm = 0.0;
     std::string intensity_roi;
+    std::vector<std::string> exclude;  ///< N (photo, 1-based) or N:S (sphere S's detection only)
+    std::string report;                ///< a per-photo, per-sphere table (TSV) to write
 };
 
 /// The options; `sphere_option` is "--sphere" (lights) or "--spheres" (fit).

@@ -127,6 +127,113 @@ TEST_CASE("a chrome sphere with a static lamp in it: the moving highlight is the
     CheckDirectionTargets(r, s);
 }
 
+TEST_CASE("the dome simulator's mounts, unlit LEDs and vignetting, against closed forms", "[lights][simulator]") {
+    // Orthographic, 0.5 mm/px, a chrome ball of 44 px at the origin, no noise, no room lamp.
+    DomeScene s;
+    s.camera.width_px = 400;
+    s.camera.height_px = 300;
+    s.camera.field_width_mm = 200;
+    s.balls.push_back({0, 0, 22, BallKind::Chrome});
+    s.lamp = false;
+    s.source_deg = 5.0;  // discs of several pixels on the ball
+    s.lights = {{Vec3(0, 0, 1), false, 1.0}, {Normalize(Vec3(0.6, 0, 0.8)), false, 1.0}};
+    const double mm = 0.5;
+    auto px = [&](double x_mm, double y_mm) { return std::pair<int, int>(int((x_mm + 100) / mm), int((75 - y_mm) / mm)); };
+    const Image plain = RenderDome(s, s.lights[0], 1);
+    // The mount: the top of the ring's tube (1.55 R out, normal +z) mirrors the zenith light
+    // (clipped); its outer flank mirrors the room (0.8 × 0.03) where the table shows 0.38·E.
+    s.balls[0].mount = true;
+    const Image mounted = RenderDome(s, s.lights[0], 1);
+    const auto top = px(1.55 * 22, 0);
+    CHECK(plain.at(top.first, top.second, 0) == Approx(0.38 * (1 + 0.15 * std::sin(34.1 / 7) * std::sin(0.0))).margin(0.01));
+    CHECK(mounted.at(top.first, top.second, 0) == Approx(1.0));
+    const auto flank = px(1.75 * 22, 0);  // tube normal tilted 30° outwards: mirrors the room
+    CHECK(mounted.at(flank.first, flank.second, 0) == Approx(0.8 * 0.03).margin(0.002));
+    // Unlit LEDs: under light 0, the ball's mirror point of light 1 (normal bisecting +z and
+    // l1) shows the dim disc, 0.8·(0.03 + unlit_led); without unlit LEDs the room, 0.8·0.03.
+    s.unlit_led = 0.5;
+    const Vec3 h = Normalize(Vec3(0.6, 0, 0.8) + Vec3(0, 0, 1));
+    const auto dot = px(22 * h.x, 22 * h.y);
+    const Image lit0 = RenderDome(s, s.lights[0], 1);
+    CHECK(lit0.at(dot.first, dot.second, 0) == Approx(0.8 * (0.03 + 0.5)).margin(0.01));
+    CHECK(mounted.at(dot.first, dot.second, 0) == Approx(0.8 * 0.03).margin(0.002));
+    // Vignetting: 1 − k·(r/r_corner)², at the corner pixel's centre against the plain render.
+    s.balls[0].mount = false;
+    s.unlit_led = 0.0;
+    s.vignetting = 0.3;
+    const Image vig = RenderDome(s, s.lights[0], 1);
+    const double rx = 0.5 / 400 - 0.5, ry = (0.5 / 300 - 0.5) * 300.0 / 400.0;
+    const double expect = 1.0 - 0.3 * (rx * rx + ry * ry) / (0.25 * (1 + 0.75 * 0.75));
+    CHECK(vig.at(0, 0, 0) / plain.at(0, 0, 0) == Approx(expect).epsilon(1e-4));
+    CHECK(vig.at(200, 150, 0) / plain.at(200, 150, 0) == Approx(1.0 - 0.3 * (0.25 / 400.0 / 400.0 + 0.25 / 400.0 / 400.0) / 0.390625).epsilon(1e-4));
+}
+
+namespace {
+
+// A dome as the real ones (../shared/reference/real-captures.md), a third of the width of a
+// 12 MP frame: two balls of ~64 px radius left and right in polished mounts, a pinhole camera
+// 280 mm up, 28 LEDs 250 mm away up to 84°, the unlit LEDs as static dots, vignetting, dark
+// cloth, a white box in a corner, noise and quality-92 JPEG.
+DomeScene MountedDome(BallKind kind) {
+    DomeScene s;
+    s.camera.width_px = 1536;
+    s.camera.height_px = 864;
+    s.camera.distance_mm = 280;
+    s.camera.focal_mm = 50;
+    s.camera.sensor_mm = 36;
+    for (double x : {-60.0, 60.0}) {
+        DomeBall b{x, x < 0 ? 5.0 : -5.0, 8.2, kind};
+        b.mount = true;
+        s.balls.push_back(b);
+    }
+    s.label = true;
+    s.label_mm[0] = 80;
+    s.label_mm[1] = 45;
+    s.label_mm[2] = 20;
+    s.label_mm[3] = 14;
+    s.lamp = false;
+    s.lights = Spiral(28, 5, 84, 250);  // the real domes have 41 (bench/lights.sh MOUNTS=1)
+    s.source_mm = 2;
+    s.unlit_led = 0.8;
+    s.vignetting = 0.3;
+    s.gain = 0.05;
+    s.noise_sigma = 0.002;
+    s.quantize8 = true;
+    return s;
+}
+
+void CheckMountedDome(BallKind kind) {
+    test::ScratchDir dir;
+    const DomeScene s = MountedDome(kind);
+    std::vector<std::string> files;
+    for (size_t i = 0; i < s.lights.size(); ++i) {
+        char name[64];
+        std::snprintf(name, sizeof name, "dome_%03zu.jpg", i);
+        files.push_back(dir / name);
+        WriteImageSrgb8(files.back(), RenderDome(s, s.lights[i], i + 1), 92);
+    }
+    SphereLightsOptions o;
+    o.focal_mm = 50;
+    o.sensor_mm = 36;
+    o.sphere_diameter_mm = 16.4;
+    const SphereLightsResult r = EstimateLights(files, o);
+    REQUIRE(r.spheres.size() == 2);
+    for (const SphereFit& f : r.spheres)  // the balls (r ≈ 66 px), not their rings (≈ 128 px)
+        CHECK(f.circle.r < 80.0);
+    RequireAllLit(r, files);
+    CheckDirectionTargets(r, s);
+}
+
+}  // namespace
+
+TEST_CASE("a real dome's chrome balls in mounts: the ball, not its ring; every photo lit", "[lights][mounts]") {
+    CheckMountedDome(BallKind::Chrome);
+}
+
+TEST_CASE("a real dome's black balls in mounts: the ball, not its ring; every photo lit", "[lights][mounts]") {
+    CheckMountedDome(BallKind::Black);
+}
+
 TEST_CASE("two spheres, pinhole camera, near lights: positions within 3 % of their distance", "[lights]") {
     test::ScratchDir dir;
     DomeScene s;

@@ -83,6 +83,29 @@ def case_cli():
     pngs = [f for f in os.listdir(dbg) if f.endswith(".png")]
     check(len(pngs) == 24 * 2 + 2 and "lights_polar.png" in pngs, "debug: a crop per sphere and photo, the polar plot")
 
+    # A report to act on, and --exclude: photo 3 left out, photo 5's light from sphere 2 alone.
+    rep, ex = os.path.join(TMP, "two.tsv"), os.path.join(TMP, "two_ex.lp")
+    r = run([SL, "lights", d + "/images", "--camera", "focal_mm=50,sensor_mm=36", "-o", ex, "--report", rep,
+             "--exclude", "3", "--exclude", "5:1"])
+    rows = [l.split("\t") for l in open(rep).read().splitlines()]
+    check(rows[0][:4] == ["photo", "file", "sphere1", "sphere2"] and len(rows) == 25,
+          "--report: a header and a row per photo (%s)" % rows[0])
+    check(rows[3][2] == rows[3][3] == "excluded (--exclude)" and rows[5][2] == "excluded (--exclude)" and
+          re.match(r"^[0-9.]+,[0-9.]+", rows[5][3]) and rows[5][4] == "" and rows[5][5] != "none",
+          "--report: photo 3 excluded on both spheres, photo 5 on sphere 1 (its light from sphere 2: %s)" % rows[5][5])
+    got_ex = read_lp(ex)
+    names = [os.path.basename(g[0]) for g in got_ex]
+    check(len(got_ex) == 23 and "002.png" not in names and "left out" in r.stderr,
+          "--exclude 3: 23 lights written, photo 3 (002.png) left out and said (%d)" % len(got_ex))
+    # Sphere 2 alone gives photo 5's light as seen from sphere 2 (the lights are 350 mm away).
+    five = [g for g in got_ex if g[0].endswith("004.png")]
+    pos, c2 = truth["shots"][4]["position_mm"], truth["spheres"][1]["center_mm"]
+    seen = [p - c for p, c in zip(pos, c2)]
+    err = angle(five[0][1], seen) if five else -1
+    check(len(five) == 1 and 0 <= err <= 1.5, "photo 5 kept, its light from sphere 2: %.2f deg from the truth there" % err)
+    r = run([SL, "lights", d + "/images", "-o", os.path.join(TMP, "x.lp"), "--exclude", "99"], ok=False)
+    check(r.returncode == 2 and "--exclude 99" in r.stderr, "--exclude out of range: a usage error")
+
     # The same photos as a camera's JPEGs with EXIF (a 50 mm lens, 35 mm equivalent): the pinhole from it.
     import OpenImageIO as oiio
     jpg = os.path.join(TMP, "jpg")

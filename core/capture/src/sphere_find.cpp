@@ -237,7 +237,9 @@ std::vector<Pt> EdgePoints(const Gray& M, const SphereFit& s, const Camera& cam,
     return keep;
 }
 
-double CircleScore(const Gray& M, double cx, double cy, double r, double delta, double* pol = nullptr) {
+// The mean radial step of M across the circle (outside − inside): with polarity +1 that step,
+// 0 its magnitude (either polarity).
+double CircleScore(const Gray& M, double cx, double cy, double r, double delta, double* pol = nullptr, int polarity = 0) {
     constexpr int K = 64;
     double s = 0.0;
     for (int k = 0; k < K; ++k) {
@@ -246,13 +248,45 @@ double CircleScore(const Gray& M, double cx, double cy, double r, double delta, 
     }
     if (pol)
         *pol = s >= 0.0 ? 1.0 : -1.0;
-    return std::abs(s) / K;
+    return (polarity > 0 ? s : polarity < 0 ? -s : std::abs(s)) / K;
 }
+
+// A highlight pixel: bright (over a quarter of the brightest) in one photo, dark on average.
+struct SpikeTest {
+    float mmax = 0.0f, floor = 0.0f;
+    double need = 3.0;
+    SpikeTest(const Gray& M, size_t n_photos) {
+        mmax = *std::max_element(M.v.begin(), M.v.end());
+        floor = 0.01f * mmax;
+        need = std::max(3.0, double(n_photos) / 8.0);
+    }
+    bool operator()(float m, float a) const { return m > 0.25f * mmax && (m - a) / (a + floor) > need; }
+};
 
 // Refines a circle (a detection or a hint) to the silhouette: search, then sub-pixel fit.
 }  // namespace
 
-SphereFit RefineSphere(const Gray& M, const Camera& cam, SphereCircle guess, double search_px) {
+Gray StaticImage(const Gray& M, const Gray& A, size_t n_photos) {
+    const SpikeTest spiky(M, n_photos);
+    Gray S = M;
+    const int W = M.w, H = M.h;
+    ParallelFor(0, H, [&](int64_t yy) {
+        const int y = int(yy);
+        for (int x = 0; x < W; ++x) {
+            bool near = false;
+            for (int dy = -2; dy <= 2 && !near; ++dy)
+                for (int dx = -2; dx <= 2 && !near; ++dx) {
+                    const int u = x + dx, v = y + dy;
+                    near = u >= 0 && v >= 0 && u < W && v < H && spiky(M.At(u, v), A.At(u, v));
+                }
+            if (near)
+                S.v[size_t(y) * W + x] = A.At(x, y);
+        }
+    });
+    return S;
+}
+
+SphereFit RefineSphere(const Gray& M, const Camera& cam, SphereCircle guess, double search_px, int polarity) {
     SphereCircle best = guess;
     double bscore = -1.0;
     for (int level = 0; level < 2; ++level) {
@@ -265,7 +299,7 @@ SphereFit RefineSphere(const Gray& M, const Camera& cam, SphereCircle guess, dou
                     const double r = c0.r + dr;
                     if (r < 4.0)
                         continue;
-                    const double sc = CircleScore(M, c0.x + dx, c0.y + dy, r, std::max(1.5, g));
+                    const double sc = CircleScore(M, c0.x + dx, c0.y + dy, r, std::max(1.5, g), nullptr, polarity);
                     if (sc > bscore) {
                         bscore = sc;
                         best = {c0.x + dx, c0.y + dy, r};
@@ -276,6 +310,8 @@ SphereFit RefineSphere(const Gray& M, const Camera& cam, SphereCircle guess, dou
     s.circle = best;
     double pol = 1.0;
     CircleScore(M, best.x, best.y, best.r, 1.5, &pol);
+    if (polarity != 0)
+        pol = polarity;
     for (int iter = 0; iter < 3; ++iter) {
         double strength = 0.0;
         std::vector<Pt> pts = EdgePoints(M, s, cam, pol, strength);
@@ -305,19 +341,91 @@ SphereFit RefineSphere(const Gray& M, const Camera& cam, SphereCircle guess, dou
 }
 
 
-std::vector<Candidate> FindTrails(const Gray& M, const Gray& A, size_t n_photos) {
+double BallCircle(const Gray& S, const std::vector<Pt>& trail, double cx0, double cx1, double cy0, double cy1,
+                  double rmin, double rmax, double step, SphereCircle& out, int& polarity) {
+    std::vector<Pt> sample;
+    for (size_t i = 0; i < trail.size(); i += std::max<size_t>(1, trail.size() / 200))
+        sample.push_back(trail[i]);
+    // The best circle per radius; then the smallest radius whose best is at least half the best
+    // of all: a ball in its mount is the inner of two concentric silhouettes, and the ring's
+    // outer one, wholly seen against the table, steps more than the ball's (half hidden by the
+    // ring in a pinhole camera's oblique view) where the ring holds few highlights of its own.
+    const int nr = int(std::floor((rmax - rmin) / step)) + 1;
+    if (nr < 1)
+        return -1.0;
+    std::vector<double> best_r(size_t(nr), -1.0);
+    std::vector<SphereCircle> circles(static_cast<size_t>(nr));
+    std::vector<int> pol_r(size_t(nr), 1);
+    for (double cx = cx0; cx <= cx1; cx += step)
+        for (double cy = cy0; cy <= cy1; cy += step)
+            for (int ri = 0; ri < nr; ++ri) {
+                const double r = rmin + ri * step;
+                // A sphere mirrors a light at normals within 45° of the view: its highlights
+                // lie within sin 45° ≈ 0.71 of its radius, few in the outer band beyond
+                // 0.85 — what tells the ball from the ring of its mount (whose highlights
+                // fill the ring out to its edge) and from the trail's bounding circle. The
+                // ball may hold a fifth of the trail only (the ring mirrors more); its rim
+                // is darker than the table around it (a positive step, on the static image).
+                size_t inside = 0, band = 0;
+                for (const Pt& p : sample) {
+                    const double d = std::hypot(p.x - cx, p.y - cy);
+                    inside += d <= r;
+                    band += d <= r && d > 0.85 * r;
+                }
+                if (inside * 5 < sample.size() || inside < 3 || band * 20 > inside)
+                    continue;
+                // The step across a few pixels (8 % of r): the gap between a ball and its
+                // mount's ring is 15 % of its radius.
+                // Rims lighter than their surroundings (a chrome ball mirroring a bright room over
+                // black cloth) count at half their step: a ring's inner edge, lighter gap inside,
+                // must then be twice as strong as the ball's own rim to be taken for it.
+                double pol = 1.0;
+                const double st = CircleScore(S, cx, cy, r, std::max(1.5, std::min(step, 0.08 * r)), &pol);
+                const double sc = pol > 0 ? st : 0.5 * st;
+                if (sc > best_r[size_t(ri)]) {
+                    best_r[size_t(ri)] = sc;
+                    circles[size_t(ri)] = {cx, cy, r};
+                    pol_r[size_t(ri)] = int(pol);
+                }
+            }
+    const double top = *std::max_element(best_r.begin(), best_r.end());
+    if (!(top > 0.0))
+        return top;
+    for (int ri = 0; ri < nr; ++ri)
+        if (best_r[size_t(ri)] >= 0.5 * top) {
+            // The local peak over radius from there (a silhouette's step is spread over a few).
+            int k = ri;
+            while (k + 1 < nr && best_r[size_t(k + 1)] > best_r[size_t(k)])
+                ++k;
+            out = circles[size_t(k)];
+            polarity = pol_r[size_t(k)];
+            return best_r[size_t(k)];
+        }
+    return top;
+}
+
+std::vector<Pt> TrailInside(const Gray& M, const Gray& A, size_t n_photos, SphereCircle c) {
+    const SpikeTest is_spike(M, n_photos);
+    std::vector<Pt> out;
+    const int x0 = std::max(0, int(c.x - c.r)), x1 = std::min(M.w - 1, int(c.x + c.r));
+    const int y0 = std::max(0, int(c.y - c.r)), y1 = std::min(M.h - 1, int(c.y + c.r));
+    for (int y = y0; y <= y1; ++y)
+        for (int x = x0; x <= x1; ++x)
+            if (std::hypot(x + 0.5 - c.x, y + 0.5 - c.y) <= c.r && is_spike(M.At(x, y), A.At(x, y)))
+                out.push_back({x + 0.5, y + 0.5});
+    return out;
+}
+
+std::vector<Candidate> FindTrails(const Gray& M, const Gray& A, const Gray& S, size_t n_photos) {
     const int W = M.w, H = M.h;
-    const float mmax = *std::max_element(M.v.begin(), M.v.end());
-    const float floor = 0.01f * mmax;
-    const double need = std::max(3.0, double(n_photos) / 8.0);
+    const SpikeTest is_spike(M, n_photos);
     const int f = std::max(1, int(std::lround(std::max(W, H) / 256.0)));
     const int cw = (W + f - 1) / f, ch = (H + f - 1) / f;
     std::vector<uint8_t> cell(size_t(cw) * ch, 0);
     std::vector<Pt> spiky;
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) {
-            const float m = M.At(x, y), a = A.At(x, y);
-            if (m > 0.25f * mmax && (m - a) / (a + floor) > need) {
+            if (is_spike(M.At(x, y), A.At(x, y))) {
                 cell[size_t(y / f) * cw + x / f] = 1;
                 spiky.push_back({x + 0.5, y + 0.5});
             }
@@ -360,31 +468,16 @@ std::vector<Candidate> FindTrails(const Gray& M, const Gray& A, size_t n_photos)
         auto q = [](const std::vector<double>& v, double t) { return v[size_t(t * (v.size() - 1))]; };
         const double x0 = q(xs, 0.02), x1 = q(xs, 0.98), y0 = q(ys, 0.02), y1 = q(ys, 0.98);
         const double s = std::max({x1 - x0, y1 - y0, 4.0});
-        // Coarse search: the circle around the trail that M shows as an edge.
-        const double g_step = std::max(1.0, s / 20.0);
-        double best = -1.0;
+        // Coarse search: the circle around the trail that the static image shows as an edge.
+        const double g_step = std::max(1.0, s / 40.0);
         SphereCircle bc;
-        std::vector<Pt> sample;
-        for (size_t i = 0; i < g.size(); i += std::max<size_t>(1, g.size() / 200))
-            sample.push_back(g[i]);
         const double rmax = std::min(3.0 * s + 10.0, std::min(W, H) / 2.0);
-        for (double cx = x0 - 0.6 * s; cx <= x1 + 0.6 * s; cx += g_step)
-            for (double cy = y0 - 0.6 * s; cy <= y1 + 0.6 * s; cy += g_step)
-                for (double r = std::max(5.0, s / 1.5); r <= rmax; r += g_step) {
-                    size_t outside = 0;
-                    for (const Pt& p : sample)
-                        outside += std::hypot(p.x - cx, p.y - cy) > r;
-                    if (outside * 20 > sample.size())
-                        continue;
-                    const double sc = CircleScore(M, cx, cy, r, std::max(1.5, g_step));
-                    if (sc > best) {
-                        best = sc;
-                        bc = {cx, cy, r};
-                    }
-                }
+        int polarity = 1;
+        const double best = BallCircle(S, g, x0 - 0.6 * s, x1 + 0.6 * s, y0 - 0.6 * s, y1 + 0.6 * s,
+                                       std::max(5.0, s / 6.0), rmax, g_step, bc, polarity);
         if (best <= 0.0)
             continue;
-        out.push_back(Candidate{bc, g_step, std::move(g)});
+        out.push_back(Candidate{bc, g_step, std::move(g), polarity});
     }
     return out;
 }

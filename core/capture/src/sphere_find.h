@@ -58,15 +58,35 @@ struct Candidate {
     SphereCircle guess;
     double search = 0.0;
     std::vector<Pt> trail;
+    int polarity = 1;  ///< of the circle's step on the static image: +1 darker inside, −1 lighter
 };
 
 /// The candidate spheres: clusters of pixels bright in one photo and dark on average (the trails
 /// of the highlights), each with the circle to search around it.
-std::vector<Candidate> FindTrails(const Gray& M, const Gray& A, size_t n_photos);
+/// S: the static image (StaticImage), on which the silhouettes are searched.
+std::vector<Candidate> FindTrails(const Gray& M, const Gray& A, const Gray& S, size_t n_photos);
 
-/// The sphere's silhouette near `guess`, searched within `search_px` on the maximum image M and
+/// The ball among the circles of centre in [cx0, cx1] × [cy0, cy1] and radius in [rmin, rmax]
+/// (grid `step`): the strongest step on S (a rim lighter than its surroundings counts half)
+/// whose interior holds at least a fifth of the trail and next to none of it in its outer band
+/// (beyond 0.85 r), as a sphere's highlights do and a mount's ring's do not. Returns the step
+/// (≤ 0: none) and its polarity.
+double BallCircle(const Gray& S, const std::vector<Pt>& trail, double cx0, double cx1, double cy0, double cy1,
+                  double rmin, double rmax, double step, SphereCircle& out, int& polarity);
+/// The highlight pixels (bright in one photo, dark on average) inside circle c.
+std::vector<Pt> TrailInside(const Gray& M, const Gray& A, size_t n_photos, SphereCircle c);
+
+/// The maximum image M without what moves: the highlights' pixels (bright in one photo, dark on
+/// average; dilated by 2 px) take the mean A. What remains is what a silhouette is seen on: the
+/// table lit in some photo, a sphere's rim and a mount's ring in none — the ring's and the
+/// ball's own highlights no longer step across every circle drawn through them.
+Gray StaticImage(const Gray& M, const Gray& A, size_t n_photos);
+
+/// The sphere's silhouette near `guess`, searched within `search_px` on the static image S and
 /// fitted sub-pixel to edge points along rays (a circle; a cone of rays in a pinhole camera).
-SphereFit RefineSphere(const Gray& M, const Camera& cam, SphereCircle guess, double search_px);
+/// `polarity` +1: only circles darker inside than out (a sphere's rim is lit in no photo, the
+/// table around it in some: not the inner edge of a mount's ring), −1 only lighter, 0 either.
+SphereFit RefineSphere(const Gray& S, const Camera& cam, SphereCircle guess, double search_px, int polarity = 0);
 
 // A pixel of a sphere's crop inside its silhouette: its index in the crop, the sphere's normal
 // and the view vector there, and whether it lies within 1.5 px of the silhouette.

@@ -28,6 +28,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <cstdio>
 #include <mutex>
@@ -148,13 +149,27 @@ void LightsRun::MaxAndMean() {
 // 2. The spheres.
 void LightsRun::FindSpheres() {
     if (!opt.spheres.empty()) {
+        const Gray S = opt.exact ? Gray() : StaticImage(M, A, N);
         for (const SphereCircle& c : opt.spheres) {
             if (!(c.r >= 4.0))
                 throw Error(Fmt("--sphere %.1f,%.1f,%.1f: the radius must be at least 4 pixels", c.x, c.y, c.r));
             SphereFit s;
             s.circle = c;
-            if (!opt.exact)
-                s = RefineSphere(M, cam, c, std::max(2.0, 0.15 * c.r));
+            if (!opt.exact) {
+                // A circle drawn around the ball and its mount's ring (or loosely): the ball
+                // inside it, as the trail search finds it, where the highlights say so.
+                SphereCircle guess = c, ball;
+                const std::vector<Pt> trail = TrailInside(M, A, N, c);
+                const double step = std::max(1.0, c.r / 40.0);
+                int polarity = 0;
+                if (!(trail.size() >= 3 &&
+                      BallCircle(S, trail, c.x - 0.3 * c.r, c.x + 0.3 * c.r, c.y - 0.3 * c.r, c.y + 0.3 * c.r,
+                                 std::max(5.0, 0.25 * c.r), 1.1 * c.r, step, ball, polarity) > 0.0))
+                    polarity = 0;  // no highlights inside it: the circle as given, either polarity
+                else
+                    guess = ball;
+                s = RefineSphere(S, cam, guess, std::max(2.0, 0.15 * guess.r), polarity);
+            }
             else if (cam.Persp()) {
                 s.axis = cam.Ray(c.x, c.y);
                 s.sin_half = std::sin(std::atan(c.r / cam.F));
@@ -165,8 +180,9 @@ void LightsRun::FindSpheres() {
         if (N < 4)
             throw Error("lights: finding the spheres needs at least 4 photos (" + std::to_string(N) +
                         " given); give the circle with --sphere x,y,r");
-        for (const Candidate& c : FindTrails(M, A, N)) {
-            SphereFit s = RefineSphere(M, cam, c.guess, 2.0 * c.search);
+        const Gray S = StaticImage(M, A, N);
+        for (const Candidate& c : FindTrails(M, A, S, N)) {
+            SphereFit s = RefineSphere(S, cam, c.guess, 2.0 * c.search, c.polarity);
             const double tol = std::max(1.0, 0.03 * s.circle.r);
             if (s.edge_points < 32 || s.edge_rms_px > tol || s.circle.r < 8.0) {
                 // (Under 8 px a "circle" is the edge of a highlight itself, and a sphere that
@@ -476,6 +492,16 @@ void LightsRun::Scale() {
 
 // 6. Per photo: the direction, the spheres' disagreement, the position.
 void LightsRun::Directions() {
+    for (const auto& [photo, sphere] : opt.exclude) {
+        if (photo >= N || sphere >= int(spheres.size()))
+            throw Error(Fmt("--exclude %.0f:%.0f: there are %.0f photos", double(photo + 1), double(sphere + 1), double(N)) +
+                        " and " + std::to_string(spheres.size()) + " sphere(s)");
+        for (size_t si = 0; si < spheres.size(); ++si)
+            if (sphere < 0 || size_t(sphere) == si) {
+                res.highlights[photo][si].ok = false;
+                res.highlights[photo][si].problem = "excluded (--exclude)";
+            }
+    }
     res.directions.assign(N, Vec3());
     res.problems.assign(N, "");
     res.disagreement_deg.assign(N, std::nan(""));

@@ -163,6 +163,10 @@ struct DomeBall {
     double x_mm = 0, y_mm = 0, radius_mm = 12.5;  ///< resting on the table: centre at z = radius
     BallKind kind = BallKind::Black;
     double shininess = 500.0;                    ///< black: the lobe's exponent
+    /// A polished metal ring the ball sits in (a mount): a torus lying on the table around the
+    /// ball, its tube from 1.15 to 1.95 ball radii out (major radius 1.55 R, minor 0.4 R), an
+    /// 80 % mirror like chrome: it mirrors the lit light too (a second highlight beside the ball's).
+    bool mount = false;
 };
 
 struct DomeCamera {
@@ -192,6 +196,12 @@ struct DomeScene {
     double source_deg = 1.0;           ///< the light's angular radius as the chrome sees it (distant)
     double source_mm = 10.0;           ///< the light's radius (point lights)
     double gain = 1.0;                 ///< exposure: values above 1 clip
+    /// The dome's unlit LEDs: the mirrors (chrome, mounts) and the glossy black balls see every
+    /// light of the rig that is not lit in the photo as a dim static source of this radiance
+    /// (0 = none; the room is 0.03), the faint grid of dots a real dome leaves on its balls.
+    double unlit_led = 0.0;
+    /// Lens vignetting: the image is multiplied by 1 − vignetting·(r/r_corner)².
+    double vignetting = 0.0;
     double noise_sigma = 0.0;
     bool quantize8 = false;
     uint64_t seed = 1;

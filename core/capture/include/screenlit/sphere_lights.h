@@ -8,6 +8,7 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "screenlit/photo_stack.h"
@@ -31,6 +32,10 @@ struct SphereLightsOptions {
     int intensity_roi[4] = {0, 0, 0, 0};///< x, y, w, h of a matte region: relative intensities (w = 0: none)
     InputEncoding encoding = InputEncoding::Auto;
     const PixelDecode* decode = nullptr;
+    /// Detections to leave out (relight's users' "delete this highlight"): {photo, sphere}, both
+    /// 0-based, sphere −1 for all of them; their highlight's problem becomes "excluded". A photo
+    /// excluded on one sphere keeps the others'.
+    std::vector<std::pair<size_t, int>> exclude;
 };
 
 /// One sphere as found: its silhouette and, in a pinhole camera, its cone of rays.
