@@ -64,7 +64,7 @@ fi
 # MOUNTS=1: a dome as real ones are (sample_configs/dome_mounts_12mp.json; docs/simulator.md): two
 # chrome balls of 64 px radius at 12 MP, each in a mount whose polished ring mirrors the lit LED,
 # the dome's unlit LEDs as static dots, vignetting, dark cloth, JPEG at quality 92 (~2 min to simulate).
-# Prints what `screenlit lights` finds by itself and with the balls' circles given exactly.
+# Prints what `screenlit lights` finds by itself and from circles drawn around ball and ring.
 if [ "${MOUNTS:-0}" = 1 ]; then
   "$SL" simulate --dome "$HERE/sample_configs/dome_mounts_12mp.json" --out "$OUT/mounts" --photo-format jpg >/dev/null
   printf "%-20s " "12 MP mounts, auto"
@@ -74,9 +74,9 @@ if [ "${MOUNTS:-0}" = 1 ]; then
   else
     cut -c1-160 "$OUT/mounts/err"
   fi
-  # The balls' projected centres (pinhole, f = 6400 px, depth 277.2 mm) and radius 64.6 px.
-  printf "%-20s " "12 MP mounts, exact"
-  "$SL" lights "$OUT/mounts/images" --camera focal_mm=50,sensor_mm=36 --sphere-mm 5.6 --sphere 641.7,1180.6,64.6 \
-      --sphere 3966.3,1411.4,64.6 --sphere-exact -o "$OUT/mounts/exact.lp" >/dev/null
-  direction_errors "$OUT/mounts/lights.lp" "$OUT/mounts/exact.lp"; echo
+  # Circles drawn by hand around ball and ring (radius 128 px), as a user of the real captures did.
+  printf "%-20s " "12 MP mounts, hint"
+  "$SL" lights "$OUT/mounts/images" --camera focal_mm=50,sensor_mm=36 --sphere-mm 5.6 --sphere 642,1181,128 \
+      --sphere 3966,1411,128 -o "$OUT/mounts/hint.lp" >/dev/null
+  direction_errors "$OUT/mounts/lights.lp" "$OUT/mounts/hint.lp"; echo
 fi
