@@ -22,13 +22,15 @@ using Catch::Matchers::Contains;
 
 namespace {
 
-std::vector<std::string> RenderAll(const DomeScene& s, const test::ScratchDir& dir, const std::string& prefix = "img") {
+// The photos as 8-bit sRGB PNGs, or JPEGs of that quality.
+std::vector<std::string> RenderAll(const DomeScene& s, const test::ScratchDir& dir, const std::string& prefix = "img",
+                                   int jpeg_quality = 0) {
     std::vector<std::string> files;
     for (size_t i = 0; i < s.lights.size(); ++i) {
         char name[64];
-        std::snprintf(name, sizeof name, "%s_%03zu.png", prefix.c_str(), i);
+        std::snprintf(name, sizeof name, "%s_%03zu.%s", prefix.c_str(), i, jpeg_quality ? "jpg" : "png");
         files.push_back(dir / name);
-        WriteImageSrgb8(files.back(), RenderDome(s, s.lights[i], i + 1));
+        WriteImageSrgb8(files.back(), RenderDome(s, s.lights[i], i + 1), jpeg_quality ? jpeg_quality : 92);
     }
     return files;
 }
@@ -205,13 +207,7 @@ DomeScene MountedDome(BallKind kind) {
 void CheckMountedDome(BallKind kind) {
     test::ScratchDir dir;
     const DomeScene s = MountedDome(kind);
-    std::vector<std::string> files;
-    for (size_t i = 0; i < s.lights.size(); ++i) {
-        char name[64];
-        std::snprintf(name, sizeof name, "dome_%03zu.jpg", i);
-        files.push_back(dir / name);
-        WriteImageSrgb8(files.back(), RenderDome(s, s.lights[i], i + 1), 92);
-    }
+    const std::vector<std::string> files = RenderAll(s, dir, "dome", 92);
     SphereLightsOptions o;
     o.focal_mm = 50;
     o.sensor_mm = 36;
