@@ -237,8 +237,8 @@ std::vector<Pt> EdgePoints(const Gray& M, const SphereFit& s, const Camera& cam,
     return keep;
 }
 
-// The mean radial step of M across the circle (outside − inside): with polarity +1 that step,
-// 0 its magnitude (either polarity).
+// The mean radial step of M across the circle (outside − inside): polarity +1 that step, −1 its
+// negative, 0 its magnitude (either polarity); *pol its sign.
 double CircleScore(const Gray& M, double cx, double cy, double r, double delta, double* pol = nullptr, int polarity = 0) {
     constexpr int K = 64;
     double s = 0.0;
@@ -268,17 +268,20 @@ struct SpikeTest {
 
 Gray StaticImage(const Gray& M, const Gray& A, size_t n_photos) {
     const SpikeTest spiky(M, n_photos);
-    Gray S = M;
     const int W = M.w, H = M.h;
+    std::vector<uint8_t> mask(M.v.size());
+    ParallelFor(0, H, [&](int64_t y) {
+        for (int x = 0; x < W; ++x)
+            mask[size_t(y) * W + x] = spiky(M.At(x, int(y)), A.At(x, int(y)));
+    });
+    Gray S = M;
     ParallelFor(0, H, [&](int64_t yy) {
         const int y = int(yy);
         for (int x = 0; x < W; ++x) {
-            bool near = false;
-            for (int dy = -2; dy <= 2 && !near; ++dy)
-                for (int dx = -2; dx <= 2 && !near; ++dx) {
-                    const int u = x + dx, v = y + dy;
-                    near = u >= 0 && v >= 0 && u < W && v < H && spiky(M.At(u, v), A.At(u, v));
-                }
+            bool near = false;  // within 2 px of a highlight pixel
+            for (int v = std::max(0, y - 2); v <= std::min(H - 1, y + 2) && !near; ++v)
+                for (int u = std::max(0, x - 2); u <= std::min(W - 1, x + 2) && !near; ++u)
+                    near = mask[size_t(v) * W + u];
             if (near)
                 S.v[size_t(y) * W + x] = A.At(x, y);
         }
@@ -364,8 +367,7 @@ double BallCircle(const Gray& S, const std::vector<Pt>& trail, double cx0, doubl
                 // lie within sin 45° ≈ 0.71 of its radius, few in the outer band beyond
                 // 0.85 — what tells the ball from the ring of its mount (whose highlights
                 // fill the ring out to its edge) and from the trail's bounding circle. The
-                // ball may hold a fifth of the trail only (the ring mirrors more); its rim
-                // is darker than the table around it (a positive step, on the static image).
+                // ball may hold a fifth of the trail only (the ring mirrors more).
                 size_t inside = 0, band = 0;
                 for (const Pt& p : sample) {
                     const double d = std::hypot(p.x - cx, p.y - cy);
@@ -374,11 +376,11 @@ double BallCircle(const Gray& S, const std::vector<Pt>& trail, double cx0, doubl
                 }
                 if (inside * 5 < sample.size() || inside < 3 || band * 20 > inside)
                     continue;
-                // The step across a few pixels (8 % of r): the gap between a ball and its
-                // mount's ring is 15 % of its radius.
-                // Rims lighter than their surroundings (a chrome ball mirroring a bright room over
-                // black cloth) count at half their step: a ring's inner edge, lighter gap inside,
-                // must then be twice as strong as the ball's own rim to be taken for it.
+                // The step across a few pixels (8 % of r; the gap between a ball and its mount's
+                // ring is 15 % of its radius). A sphere's rim is lit in no photo, the table around
+                // it in some: a rim lighter than its surroundings (possible: a chrome ball
+                // mirroring a bright room over black cloth) counts at half its step, so that a
+                // ring's inner edge (a lit gap inside it) must step twice as much as the ball's.
                 double pol = 1.0;
                 const double st = CircleScore(S, cx, cy, r, std::max(1.5, std::min(step, 0.08 * r)), &pol);
                 const double sc = pol > 0 ? st : 0.5 * st;
