@@ -261,10 +261,12 @@ void PrintLightsSummary(const LightsResult& r, const std::vector<std::string>& p
         std::sort(dis.begin(), dis.end());
         std::printf("spheres disagree by %.2f deg (median), %.2f deg (worst) per photo\n", dis[dis.size() / 2], dis.back());
     }
-    if (e.has_positions)
+    if (e.has_positions) {
         std::printf("light positions triangulated: camera %.0f mm above the table, %.0f mm of table across the image\n",
                     e.camera_distance_mm, e.field_width_mm);
-    else if (!e.positions_note.empty())
+        if (!e.positions_note.empty())
+            std::printf("  %s\n", e.positions_note.c_str());
+    } else if (!e.positions_note.empty())
         std::printf("no light positions: %s\n", e.positions_note.c_str());
     std::printf("wrote %s%s%s (%zu lights)\n", r.lp.c_str(), r.lp.empty() || r.manifest.empty() ? "" : " and ",
                 r.manifest.c_str(), r.kept.size());

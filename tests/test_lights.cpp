@@ -262,6 +262,15 @@ TEST_CASE("two spheres, pinhole camera, near lights: positions within 3 % of the
     INFO("worst position error " << 100 * worst << " % of the distance, direction " << worst_dir << "°");
     CHECK(worst <= 0.03);
     CHECK(worst_dir <= 1.5);
+    // Photo 6 seen by sphere 2 only (its detection on sphere 1 excluded): placed where sphere 2's
+    // ray meets the dome fitted through the other 23 positions, and the others keep theirs.
+    opt.exclude = {{5, 0}};
+    const SphereLightsResult one = EstimateLights(files, opt);
+    INFO(one.positions_note);
+    REQUIRE(one.has_positions);
+    CHECK_THAT(one.positions_note, Contains("1 photo(s) with a highlight on one sphere only"));
+    CHECK(Length(one.positions_mm[5] - s.lights[5].vec) / Length(s.lights[5].vec) <= 0.03);
+    CHECK(Length(one.positions_mm[4] - r.positions_mm[4]) < 1e-9);
 }
 
 TEST_CASE("lights: bad input is named", "[lights]") {

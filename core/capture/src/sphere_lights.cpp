@@ -94,6 +94,7 @@ private:
     void DropFalseSpheres();
     void Scale();
     void Directions();
+    void PlaceOnDome(const std::vector<std::pair<size_t, size_t>>& singles);
     void Triangulate(size_t i, const std::vector<size_t>& ok);
     void Intensities();
 
@@ -507,6 +508,7 @@ void LightsRun::Directions() {
     res.disagreement_deg.assign(N, std::nan(""));
     res.positions_mm.assign(N, Vec3());
     res.intensities.assign(N, 1.0);
+    std::vector<std::pair<size_t, size_t>> singles;  // {photo, its one sphere}
     const bool want_pos = R > 0.0 && spheres.size() >= 2;
     res.has_positions = want_pos;
     if (R > 0.0 && spheres.size() < 2)
@@ -540,15 +542,67 @@ void LightsRun::Directions() {
         if (!want_pos)
             continue;
         if (ok.size() < 2) {
-            res.has_positions = false;
-            if (res.positions_note.empty())
-                res.positions_note = photos[i] + ": a highlight on one sphere only";
+            singles.push_back({i, ok[0]});
             continue;
         }
         Triangulate(i, ok);
     }
+    if (res.has_positions && !singles.empty())
+        PlaceOnDome(singles);
     if (!res.has_positions)
         res.positions_mm.assign(N, Vec3());
+}
+
+// Photos whose highlight is on one sphere only: their light where that sphere's reflected ray
+// meets the dome (a sphere) fitted through the triangulated lights, when there are enough of
+// them (8) and they lie on one (RMS ≤ 5 % of its radius: the triangulation's own scatter on
+// small balls, 4.5 % at 40 px). Else no positions at all, as before.
+void LightsRun::PlaceOnDome(const std::vector<std::pair<size_t, size_t>>& singles) {
+    std::vector<Vec3> pts;
+    for (size_t i = 0; i < N; ++i)
+        if (res.problems[i].empty() && !std::isnan(res.disagreement_deg[i]))
+            pts.push_back(res.positions_mm[i]);
+    // |x|² = 2 c·x + (ρ² − |c|²): linear in c and k = ρ² − |c|².
+    Eigen::MatrixXd A(pts.size(), 4);
+    Eigen::VectorXd b(pts.size());
+    for (size_t k = 0; k < pts.size(); ++k) {
+        A.row(Eigen::Index(k)) << 2 * pts[k].x, 2 * pts[k].y, 2 * pts[k].z, 1.0;
+        b(Eigen::Index(k)) = Dot(pts[k], pts[k]);
+    }
+    bool ok = pts.size() >= 8;
+    Vec3 c;
+    double rho = 0.0, rms = 0.0;
+    if (ok) {
+        const Eigen::Vector4d x = A.colPivHouseholderQr().solve(b);
+        c = Vec3(x[0], x[1], x[2]);
+        rho = std::sqrt(std::max(0.0, x[3] + Dot(c, c)));
+        for (const Vec3& p : pts)
+            rms += (Length(p - c) - rho) * (Length(p - c) - rho) / double(pts.size());
+        rms = std::sqrt(rms);
+        ok = rho > 0.0 && IsFinite(c) && rms <= 0.05 * rho;
+    }
+    for (const auto& [i, si] : singles) {
+        const Vec3 P = spheres[si].center_mm + res.highlights[i][si].normal * R;
+        const Vec3 l = res.highlights[i][si].direction;
+        // |P + t l − c| = ρ, the root in front of the sphere.
+        const Vec3 q = P - c;
+        const double bq = Dot(q, l), disc = bq * bq - (Dot(q, q) - rho * rho);
+        const double t = disc >= 0.0 ? -bq + std::sqrt(disc) : -1.0;
+        if (!ok || !(t > 0.0)) {
+            res.has_positions = false;
+            res.positions_note = photos[i] + ": a highlight on one sphere only" +
+                                 (ok ? std::string(", whose ray misses the dome of the other lights")
+                                     : Fmt(" (and %.0f other lights do not fix a dome: %.0f needed, on a sphere within 5 %%)",
+                                           double(pts.size()), 8.0));
+            return;
+        }
+        res.positions_mm[i] = P + l * t;
+        res.directions[i] = Normalize(res.positions_mm[i]);
+    }
+    res.positions_note = Fmt("%.0f photo(s) with a highlight on one sphere only: placed where its ray meets the dome "
+                             "through the other %.0f lights (radius %.0f mm",
+                             double(singles.size()), double(pts.size()), rho) +
+                         Fmt(", RMS %.1f mm)", rms, 0.0);
 }
 
 // Photo i's light position: the point nearest to every sphere's reflected ray (its highlights

@@ -65,7 +65,7 @@ struct SphereLightsResult {
     std::vector<std::string> problems;     ///< per photo: "" or why it has no direction
     std::vector<double> disagreement_deg;  ///< per photo: the largest angle between two spheres' (NaN: one)
     bool has_positions = false;            ///< every usable photo has a position
-    std::string positions_note;            ///< why not, when the size was given
+    std::string positions_note;            ///< why not, when the size was given; or how one-sphere photos were placed
     std::vector<Vec3> positions_mm;        ///< per photo, object frame (origin on the table under the image centre)
     std::vector<double> intensities;       ///< per photo, relative (median 1); 1 without a region
     double camera_distance_mm = 0.0;       ///< object frame: the camera at (0, 0, this)
