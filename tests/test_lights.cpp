@@ -204,15 +204,20 @@ DomeScene MountedDome(BallKind kind) {
     return s;
 }
 
+// The 50 mm lens on a full-frame sensor the pinhole rigs use, and the spheres' diameter.
+SphereLightsOptions PinholeOptions(double sphere_mm) {
+    SphereLightsOptions o;
+    o.focal_mm = 50;
+    o.sensor_mm = 36;
+    o.sphere_diameter_mm = sphere_mm;
+    return o;
+}
+
 void CheckMountedDome(BallKind kind) {
     test::ScratchDir dir;
     const DomeScene s = MountedDome(kind);
     const std::vector<std::string> files = RenderAll(s, dir, "dome", 92);
-    SphereLightsOptions o;
-    o.focal_mm = 50;
-    o.sensor_mm = 36;
-    o.sphere_diameter_mm = 16.4;
-    const SphereLightsResult r = EstimateLights(files, o);
+    const SphereLightsResult r = EstimateLights(files, PinholeOptions(16.4));
     REQUIRE(r.spheres.size() == 2);
     for (const SphereFit& f : r.spheres)  // the balls (r ≈ 66 px), not their rings (≈ 128 px)
         CHECK(f.circle.r < 80.0);
@@ -244,10 +249,7 @@ TEST_CASE("two spheres, pinhole camera, near lights: positions within 3 % of the
     s.quantize8 = true;
     s.lights = Spiral(24, 15, 70, 350);  // a dome of 35 cm radius around the origin
     const auto files = RenderAll(s, dir);
-    SphereLightsOptions opt;
-    opt.focal_mm = 50;
-    opt.sensor_mm = 36;
-    opt.sphere_diameter_mm = 40;
+    SphereLightsOptions opt = PinholeOptions(40);
     const SphereLightsResult r = EstimateLights(files, opt);
     REQUIRE(r.spheres.size() == 2);
     INFO(r.positions_note);
