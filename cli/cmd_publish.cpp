@@ -12,6 +12,7 @@
 
 #include "command.h"
 #include "progress_bar.h"
+#include "screenlit/annotations.h"
 #include "screenlit/error.h"
 #include "screenlit/publish.h"
 #include "screenlit/rti_formats.h"
@@ -28,6 +29,7 @@ struct PublishArgs {
     std::string input, out;
     int tile = 256, bits = 8;
     bool force = false;
+    std::string iiif;  // the site's URL: IIIF tiles and manifest
 };
 
 const WebAsset& Asset(const std::string& name) {
@@ -46,6 +48,9 @@ void WriteAsset(const fs::path& dir, const std::string& to, const std::string& c
 
 int RunPublish(const PublishArgs& a) {
     auto reader = OpenRelightable(a.input);  // a bad file: one line before anything is written
+    const std::string notes = ReadAnnotations(a.input);  // checked: a bad page is one line too
+    if (!a.iiif.empty() && a.iiif.find("://") == std::string::npos)
+        throw Error("--iiif " + a.iiif + ": needs the site's absolute URL (https://HOST/PATH/): IIIF ids are URLs");
     StagedDir site(a.out, a.force);
     PublishOptions opt;
     opt.tile = a.tile;
@@ -55,6 +60,16 @@ int RunPublish(const PublishArgs& a) {
         ProgressBar bar("publish");
         s = PublishModel(*reader, fs::path(a.input).filename().string(), site.Path(), opt, bar.Fn());
     }
+    IiifSummary iiif;
+    if (!a.iiif.empty()) {
+        IiifOptions io;
+        io.base_url = a.iiif;
+        io.tile = a.tile < 64 ? 64 : a.tile;
+        ProgressBar bar("publish: IIIF");
+        iiif = PublishIiif(*reader, fs::path(a.input).filename().string(), site.Path(), io, notes, bar.Fn());
+    }
+    if (!notes.empty())  // the page shows them; the IIIF manifest has them on its canvas
+        WriteAsset(site.Path(), "annotations.json", notes);
     // The page: the viewer's, with the static renderer loaded before it.
     const WebAsset& html = Asset("view.html");
     std::string page(reinterpret_cast<const char*>(html.data), html.size);
@@ -75,6 +90,10 @@ int RunPublish(const PublishArgs& a) {
     std::printf("screenlit: %s: %d levels, %zu tiles, %.1f MB; the %d-bit tiles add a relit RMSE of %.3f (0-255) at the "
                 "sampled lights; modes %s\n",
                 a.out.c_str(), s.levels, s.tiles, double(s.bytes) / 1e6, a.bits, s.rmse_added, modes.c_str());
+    if (!a.iiif.empty())
+        std::printf("screenlit: IIIF: %s (Presentation 3) and %d level-0 image services, %zu files, %.1f MB\n",
+                    (a.iiif + (a.iiif.back() == '/' ? "" : "/") + "manifest.json").c_str(), iiif.images, iiif.files,
+                    double(iiif.bytes) / 1e6);
     std::printf("screenlit: serve the folder as it is (any static web server), e.g. "
                 "/usr/bin/python3 -m http.server -d %s\n",
                 a.out.c_str());
@@ -92,6 +111,9 @@ RunFn SetupPublish(CLI::App& cmd) {
     cmd.add_option("--bits", a->bits, "per channel in the tiles: 8, or 16 for a closer match to relight (more bytes)")
         ->check(CLI::IsMember({8, 16}))
         ->capture_default_str();
+    cmd.add_option("--iiif", a->iiif,
+                   "also IIIF: level-0 tiles of the preview, albedo and normal map and a Presentation 3 manifest; "
+                   "URL is where the site will be served (IIIF ids are absolute)");
     cmd.add_flag("--force", a->force, "replace an existing folder");
     return [a] { return RunPublish(*a); };
 }

@@ -8,6 +8,7 @@
 // the server at the window's pixels by the same RelightRegion as `relight` and the plugin,
 // and sent as raw RGBA (docs/viewer.md: why the server, what it costs).
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <cstdio>
 #include <filesystem>
@@ -18,6 +19,7 @@
 #include "command.h"
 #include "local_server.h"
 #include "progress_bar.h"
+#include "screenlit/annotations.h"
 #include "screenlit/error.h"
 #include "screenlit/image_io.h"
 #include "screenlit/render.h"
@@ -117,7 +119,8 @@ int RunView(const ViewArgs& a) {
         ~Joiner() { t.join(); }
     } joiner{loader};
 
-    LocalServer server("screenlit view", 1 << 16);
+    double pixel_mm = h.pixel_mm;  // the file's; a stored scale changes it (under load_mu)
+    LocalServer server("screenlit view", (size_t(8) << 20) + 4096);  // an annotation page: 8 MiB at most
     httplib::Server& svr = server.Http();
     server.ServeAssets("view.html", {"view.html", "view.js", "view.css"});
     svr.Get("/api/info", [&](const httplib::Request&, httplib::Response& res) {
@@ -141,6 +144,10 @@ int RunView(const ViewArgs& a) {
                    {"color_space", h.color_space},
                    {"default_light", {h.default_light.x, h.default_light.y, h.default_light.z}},
                    {"sampled_cone_deg", h.sampled_cone_deg},
+                   {"pixel_size_mm", pixel_mm},
+                   {"has_height", h.has_height},
+                   {"height_units", h.height_units},
+                   {"annotations_file", AnnotationsPathFor(path)},
                    {"levels", pyramid.Levels()},
                    {"kept_level", pyramid.FinestKept()},
                    {"kept_mb", double(pyramid.KeptBytes()) / (1 << 20)},
@@ -229,6 +236,78 @@ int RunView(const ViewArgs& a) {
         res.set_header("Content-Disposition", "attachment; filename=\"" + fs::path(path).stem().string() + "_" +
                                                   RelightModeName(v.mode) + ".png\"");
         res.set_content(reinterpret_cast<const char*>(bytes.data()), bytes.size(), "image/png");
+    });
+
+    // The annotations and measures beside the file (annotations.h): read as they are, written
+    // whole (checked, then a temporary renamed into place).
+    std::mutex notes_mu;
+    svr.Get("/api/annotations", [&](const httplib::Request&, httplib::Response& res) {
+        std::lock_guard<std::mutex> lock(notes_mu);
+        try {
+            const std::string text = ReadAnnotations(path);
+            res.set_header("Cache-Control", "no-store");
+            res.set_content(text.empty() ? std::string("{\"type\": \"AnnotationPage\", \"items\": []}") : text,
+                            "application/ld+json");
+        } catch (const Error& e) {
+            Fail(res, 422, e.what());
+        }
+    });
+    svr.Put("/api/annotations", [&](const httplib::Request& req, httplib::Response& res) {
+        std::lock_guard<std::mutex> lock(notes_mu);
+        try {
+            const AnnotationSummary s = WriteAnnotations(path, req.body);
+            Json(res, {{"file", AnnotationsPathFor(path)}, {"annotations", s.annotations}, {"measures", s.measures}});
+        } catch (const Error& e) {
+            Fail(res, 400, e.what());
+        }
+    });
+    // A scale drawn on a ruler in the photo, stored into the file on request: the .rexr rewritten
+    // with it (the same model; a temporary renamed over the file), and read from then on.
+    svr.Post("/api/pixel-size", [&](const httplib::Request& req, httplib::Response& res) {
+        try {
+            const double mm = ParseNumber(req.get_param_value("mm"), "mm");
+            if (!(mm >= 1e-6 && mm <= 1e3))
+                throw Error("mm: outside 1e-6 to 1000");
+            if (h.format != "rexr")
+                throw Error(path + ": only a .rexr stores its pixel size (screenlit convert it to one); the scale stays "
+                                   "in the annotations");
+            if (!pyramid.Loaded()) {
+                Fail(res, 503, path + ": the model is still being read; store the scale once it is in");
+                return;
+            }
+            const auto t0 = std::chrono::steady_clock::now();
+            CopyRexr(path, path, [&](RexrHeader& x) { x.pixel_mm = mm; }, {}, true);
+            pyramid.Reopen(OpenRelightable(path));
+            {
+                std::lock_guard<std::mutex> lock(load_mu);
+                pixel_mm = mm;
+            }
+            Json(res, {{"file", path},
+                       {"pixel_size_mm", mm},
+                       {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()}});
+        } catch (const Error& e) {
+            Fail(res, 400, e.what());
+        }
+    });
+    // The height layer along a drawn line (the profile the page plots).
+    svr.Get("/api/profile", [&](const httplib::Request& req, httplib::Response& res) {
+        try {
+            auto num = [&](const char* key) {
+                if (!req.has_param(key))
+                    throw Error(std::string("profile: ") + key + " is missing");
+                return ParseNumber(req.get_param_value(key), key);
+            };
+            const double x0 = num("x0"), y0 = num("y0"), x1 = num("x1"), y1 = num("y1"), n = num("n");
+            if (!(n >= 2 && n <= 4096))
+                throw Error("profile: n outside 2-4096");
+            const std::vector<float> z = pyramid.HeightProfile(x0, y0, x1, y1, int(n));
+            nlohmann::json v = nlohmann::json::array();
+            for (float f : z)
+                v.push_back(std::isfinite(f) ? nlohmann::json(f) : nlohmann::json(nullptr));
+            Json(res, {{"units", h.height_units}, {"heights", v}});
+        } catch (const Error& e) {
+            Fail(res, 400, e.what());
+        }
     });
 
     const std::string url = server.Bind(a.listen, a.port);

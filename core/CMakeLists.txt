@@ -77,7 +77,7 @@ screenlit_layer(fit
   PRIVATE_DEPS Eigen3::Eigen screenlit_fftw)
 
 screenlit_layer(view
-  SOURCES view/src/view_pyramid.cpp view/src/publish.cpp
+  SOURCES view/src/view_pyramid.cpp view/src/publish.cpp view/src/annotations.cpp view/src/iiif.cpp
   LAYERS formats model base
   PRIVATE_DEPS Eigen3::Eigen)
 

@@ -130,6 +130,13 @@ if(SCREENLIT_BUILD_TOOLS)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/web/run.sh publish_test.cjs $<TARGET_FILE:screenlit>
                    ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${CMAKE_BINARY_DIR}/web-test)
   set_tests_properties(web.publish PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE TIMEOUT 600)
+  # The scholar's tools (measure, annotate, compare, IIIF) in the viewer and a published site:
+  # rulers against the pixel size, the height profile, annotations saved and reloaded, the split
+  # and side-by-side views against relight, the IIIF manifest and tiles against the specs' rules.
+  add_test(NAME web.annotate
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/web/run.sh annotate_test.cjs $<TARGET_FILE:screenlit>
+                   ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${CMAKE_BINARY_DIR}/web-test)
+  set_tests_properties(web.annotate PROPERTIES SKIP_RETURN_CODE 77 RUN_SERIAL TRUE TIMEOUT 600)
   # Fault injection: SIGKILL during fit, a full disk, broken and changing inputs.
   foreach(case kill disk inputs)
     add_test(NAME faults.${case}

@@ -84,5 +84,17 @@ async function canvasPng(page, file, q, w, h) {
   fs.writeFileSync(file, Buffer.from(data, "base64"));
 }
 
+// The page's last snapshot (window.screenlit.snapshotPng, after a click on #snapshot) into a file.
+async function savedSnapshot(page, file) {
+  await waitFor(() => page.evaluate(() => !!window.screenlit.snapshotPng), 10000, "the snapshot");
+  const b64 = await page.evaluate(() => {
+    const p = window.screenlit.snapshotPng;
+    let s = "";
+    for (let i = 0; i < p.length; ++i) s += String.fromCharCode(p[i]);
+    return btoa(s);
+  });
+  fs.writeFileSync(file, Buffer.from(b64, "base64"));
+}
+
 module.exports = { failures, check, sleep, waitFor, stop, base, tokenOf, get, maxDiff, codes, queryOf, launchChromium, settled,
-  canvasPng };
+  canvasPng, savedSnapshot };

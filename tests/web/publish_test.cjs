@@ -10,7 +10,7 @@
 const { spawn, execFileSync, spawnSync } = require("child_process");
 const fs = require("fs");
 const path = require("path");
-const { failures, check, waitFor, stop, maxDiff, codes, queryOf, launchChromium, settled, canvasPng } = require("./lib.cjs");
+const { failures, check, waitFor, stop, maxDiff, codes, queryOf, launchChromium, settled, canvasPng, savedSnapshot } = require("./lib.cjs");
 
 const [SL, CONFIG, WORK, CHROMIUM] = process.argv.slice(2);
 const run = (args, opts = {}) => execFileSync(args[0], args.slice(1), Object.assign({ encoding: "utf8" }, opts));
@@ -100,16 +100,10 @@ function staticServer(dir) {
     const d = maxDiff(shots[mode], shots.relit);
     check(d.max > codes(10), mode + " differs from relit (max " + (d.max * 255).toFixed(0) + "/255)");
   }
-  // The snapshot: the view's pixels, and its metadata.
+  // The snapshot: the view's pixels, and its metadata (the overlay off: the scale bar is not in the canvas).
+  await page.click("#notes-show");
   await page.click("#snapshot");
-  await waitFor(() => page.evaluate(() => !!window.screenlit.snapshotPng), 10000, "the snapshot");
-  const b64 = await page.evaluate(() => {
-    const p = window.screenlit.snapshotPng;
-    let s = "";
-    for (let i = 0; i < p.length; ++i) s += String.fromCharCode(p[i]);
-    return btoa(s);
-  });
-  fs.writeFileSync(f("snapshot.png"), Buffer.from(b64, "base64"));
+  await savedSnapshot(page, f("snapshot.png"));
   const meta = run(["oiiotool", "--info", "-v", f("snapshot.png")]);
   const q = queryOf(st.lastQuery);
   const d = maxDiff(f("snapshot.png"), f("canvas_diffuse-gain.png"), W + "x" + H + "+" + -Number(q.x0) + "+" + -Number(q.y0), "");

@@ -76,8 +76,14 @@ void WriteImage(const std::string& path, const Image& img, PixelType type, bool 
 }
 
 void WriteImageU8(const std::string& path, int width, int height, int channels,
-                  const std::vector<uint8_t>& pixels) {
+                  const std::vector<uint8_t>& pixels, int jpeg_quality) {
     OIIO::ImageSpec spec(width, height, channels, OIIO::TypeDesc::UINT8);
+    if (jpeg_quality > 0) {
+        if (jpeg_quality > 100)
+            throw Error(path + ": JPEG quality " + std::to_string(jpeg_quality) + " is outside 1..100");
+        spec.attribute("Compression", "jpeg:" + std::to_string(jpeg_quality));
+        spec.attribute("jpeg:subsampling", "4:4:4");
+    }
     Write(path, spec, OIIO::TypeDesc::UINT8, pixels.data(), true);
 }
 

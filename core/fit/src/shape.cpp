@@ -373,32 +373,19 @@ void StoreHeight(const std::string& in, const std::string& out, const std::vecto
         throw Error(in + ": --store adds a layer to a .rexr (convert an .rti or .ptm to .rexr first)");
     if (units != "mm" && units != "px")
         throw Error("internal error: height units '" + units + "'");
-    RexrReader reader(in);
-    RexrHeader h = reader.Header();
-    if (height.size() != size_t(h.width) * h.height)
-        throw Error(in + ": internal error: the height map is not the file's size");
-    h.has_height = true;
-    h.height_units = units;
-    // What the file stores, as it stores it: a compact file's planes (not their expansion), the
-    // confidence, the cast shadows.
-    const unsigned parts = (h.Compact() ? kPartPlanes : kPartCoefficients) | kPartNormal | kPartAlbedo | kPartPreview |
-                           (h.has_confidence ? kPartConfidence : 0u);
-    std::vector<uint8_t> codes;
-    const bool shadows = CopyCastShadows(reader, h, codes);
-    RexrWriter writer(out, h, force);
-    if (shadows)
-        writer.SetCastShadows(std::move(codes), h.cast_shadows);
-    RexrBand band;
-    for (int y0 = 0; y0 < h.height; y0 += 64) {
-        const int rows = std::min(64, h.height - y0);
-        reader.ReadBand(y0, rows, band, parts);
-        const size_t off = size_t(y0) * h.width;
-        band.height.assign(height.begin() + std::ptrdiff_t(off), height.begin() + std::ptrdiff_t(off + band.Pixels()));
-        writer.WriteBand(band);
-    }
-    writer.SetFitRmse(h.fit_rmse);
-    writer.SetCompactRmse(h.compact.rmse_added);
-    writer.Finish();
+    CopyRexr(
+        in, out,
+        [&](RexrHeader& h) {
+            if (height.size() != size_t(h.width) * h.height)
+                throw Error(in + ": internal error: the height map is not the file's size");
+            h.has_height = true;
+            h.height_units = units;
+        },
+        [&](RexrBand& band) {
+            const size_t off = size_t(band.y0) * band.width;
+            band.height.assign(height.begin() + std::ptrdiff_t(off), height.begin() + std::ptrdiff_t(off + band.Pixels()));
+        },
+        force);
 }
 
 }  // namespace screenlit

@@ -419,6 +419,31 @@ bool CopyCastShadows(RelightableReader& src, RexrHeader& dst, std::vector<uint8_
     return true;
 }
 
+void CopyRexr(const std::string& in, const std::string& out, const std::function<void(RexrHeader&)>& edit,
+              const std::function<void(RexrBand&)>& band_edit, bool force) {
+    RexrReader reader(in);
+    RexrHeader h = reader.Header();
+    const bool had_height = h.has_height;
+    edit(h);
+    const unsigned parts = (h.Compact() ? kPartPlanes : kPartCoefficients) | kPartNormal | kPartAlbedo | kPartPreview |
+                           (h.has_confidence ? kPartConfidence : 0u) | (had_height ? kPartHeight : 0u);
+    std::vector<uint8_t> codes;
+    const bool shadows = CopyCastShadows(reader, h, codes);
+    RexrWriter writer(out, h, force);
+    if (shadows)
+        writer.SetCastShadows(std::move(codes), h.cast_shadows);
+    RexrBand band;
+    for (int y0 = 0; y0 < h.height; y0 += 64) {
+        reader.ReadBand(y0, std::min(64, h.height - y0), band, parts);
+        if (band_edit)
+            band_edit(band);
+        writer.WriteBand(band);
+    }
+    writer.SetFitRmse(h.fit_rmse);
+    writer.SetCompactRmse(h.compact.rmse_added);
+    writer.Finish();
+}
+
 std::vector<uint8_t> RexrReader::ReadHorizonCodes() {
     const RexrHeader& H = m->header;
     if (H.horizon_azimuths <= 0)

@@ -374,6 +374,7 @@ void PublishJob::WriteModelJson() {
     j["display_encoded"] = h.DisplayEncoded();
     j["default_light"] = {h.default_light.x, h.default_light.y, h.default_light.z};
     j["sampled_cone_deg"] = h.sampled_cone_deg;
+    j["pixel_size_mm"] = h.pixel_mm;  // the scale bar and the ruler
     j["tile"] = T;
     nlohmann::json lv = nlohmann::json::array();
     for (int L = 0; L < levels; ++L)

@@ -115,6 +115,7 @@ void HalveBand(const RexrBand& a, RexrBand& b) {
 
 struct ViewPyramid::Impl {
     std::unique_ptr<RelightableReader> reader;
+    std::vector<std::unique_ptr<RelightableReader>> retired;  // readers replaced by Reopen
     std::string path;
     Stamp stamp;
     unsigned parts = 0;  // what each level holds
@@ -399,6 +400,54 @@ ViewPixels ViewPyramid::Impl::Finish(const RexrHeader& h, const ViewRequest& r, 
     for (size_t i = 0; i < px; ++i)
         if (!inside[i])
             out.rgba[i * 4 + 3] = 0;
+    return out;
+}
+
+void ViewPyramid::Reopen(std::unique_ptr<RelightableReader> reader) {
+    std::lock_guard<std::mutex> lock(m->render_mu);
+    if (!loaded_)
+        throw Error(m->path + ": the model is still being read");
+    const RexrHeader &a = m->reader->Header(), &b = reader->Header();
+    if (a.width != b.width || a.height != b.height || a.Terms() != b.Terms() || a.Compact() != b.Compact() ||
+        a.compact.components != b.compact.components || a.has_height != b.has_height)
+        throw Error(m->path + ": the rewritten file is not the same model");
+    m->retired.push_back(std::move(m->reader));
+    m->reader = std::move(reader);
+    m->stamp = StampOf(m->path);
+}
+
+std::vector<float> ViewPyramid::HeightProfile(double x0, double y0, double x1, double y1, int samples) {
+    std::lock_guard<std::mutex> lock(m->render_mu);
+    const RexrHeader& h = Header();
+    if (!h.has_height)
+        throw Error(m->path + ": no height layer (screenlit shape --store adds one)");
+    for (double v : {x0, y0, x1, y1})
+        if (!(std::fabs(v) <= 1e7))
+            throw Error("profile: a coordinate outside +-1e7 px");
+    if (samples < 2 || samples > 4096)
+        throw Error("profile: samples outside 2-4096");
+    if (!(StampOf(m->path) == m->stamp))
+        throw Error(m->path + ": the file changed while it was being viewed; reopen it (screenlit view)");
+    // Pixel centres at +0.5: the sample's position in pixel-index coordinates, clamped to the image.
+    auto cx = [&](double v) { return std::clamp(v - 0.5, 0.0, double(h.width - 1)); };
+    auto cy = [&](double v) { return std::clamp(v - 0.5, 0.0, double(h.height - 1)); };
+    const int top = int(std::floor(std::min(cy(y0), cy(y1))));
+    const int bottom = std::min(h.height - 1, int(std::floor(std::max(cy(y0), cy(y1)))) + 1);
+    RexrBand band;
+    m->reader->ReadBand(top, bottom - top + 1, band, kPartHeight);
+    if (band.height.size() != band.Pixels())
+        throw Error(m->path + ": the height layer could not be read");
+    std::vector<float> out(static_cast<size_t>(samples), 0.0f);
+    for (int i = 0; i < samples; ++i) {
+        const double t = double(i) / (samples - 1);
+        const double x = cx(x0 + t * (x1 - x0)), y = cy(y0 + t * (y1 - y0));
+        const int ix = std::min(int(x), std::max(0, h.width - 2)), iy = std::clamp(int(y), top, std::max(top, bottom - 1));
+        const int jx = std::min(ix + 1, h.width - 1), jy = std::min(iy + 1, bottom);
+        const double fx = x - ix, fy = y - iy;
+        auto at = [&](int px, int py) { return double(band.height[size_t(py - top) * h.width + size_t(px)]); };
+        out[size_t(i)] = float((1 - fy) * ((1 - fx) * at(ix, iy) + fx * at(jx, iy)) +
+                               fy * ((1 - fx) * at(ix, jy) + fx * at(jx, jy)));
+    }
     return out;
 }
 

@@ -34,8 +34,10 @@ void WriteImage(const std::string& path, const Image& img, PixelType type, bool 
 void WriteImage(const std::string& path, const Image& img, PixelType type, bool force,
                 const std::vector<std::string>& channel_names,
                 const std::vector<std::pair<std::string, std::string>>& attributes = {});
+/// 8-bit pixels as they are; jpeg_quality > 0: a JPEG at that quality without chroma
+/// subsampling (4:4:4: colour edges of maps and derivatives kept), 0: OIIO's defaults.
 void WriteImageU8(const std::string& path, int width, int height, int channels,
-                  const std::vector<uint8_t>& pixels);
+                  const std::vector<uint8_t>& pixels, int jpeg_quality = 0);
 /// A linear image as a camera writes it: sRGB-encoded, clamped, rounded to 8 bits; a `.jpg`
 /// path is JPEG-compressed at `jpeg_quality` (1–100; libjpeg's 4:2:0 chroma, as cameras write).
 void WriteImageSrgb8(const std::string& path, const Image& img, int jpeg_quality = 92);

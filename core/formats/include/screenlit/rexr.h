@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -54,6 +55,14 @@ private:
 /// to be given them (SetCastShadows(codes, dst.cast_shadows), before the first band): whenever
 /// src has a horizon or a note saying why it has none.
 bool CopyCastShadows(RelightableReader& src, RexrHeader& dst, std::vector<uint8_t>& codes);
+
+/// Copies the .rexr `in` into `out` as it stores it (a compact file's planes, not their
+/// expansion; the confidence, the height, the cast shadows, the statistics), with `edit`
+/// applied to the header first and `band_edit` (when given) to each band of 64 rows before it is
+/// written. The output is written under a temporary name and renamed at the end, so `out` may
+/// be `in` (with `force`). What `shape --store` and the viewer's stored scale use.
+void CopyRexr(const std::string& in, const std::string& out, const std::function<void(RexrHeader&)>& edit,
+              const std::function<void(RexrBand&)>& band_edit, bool force);
 
 /// Opens a .rexr (or any EXR with screenlit:* attributes) and reads bands; each part of the
 /// file is read only when asked for.

@@ -36,4 +36,26 @@ const std::vector<std::string>& PublishedModes();
 PublishSummary PublishModel(RelightableReader& reader, const std::string& name, const std::string& dir,
                             const PublishOptions& opt, const ProgressFn& progress = {});
 
+/// `publish --iiif`: where the site will be served, and the tiles' side.
+struct IiifOptions {
+    std::string base_url;  ///< absolute (IIIF ids are URLs): "https://museum.example/coin/"
+    int tile = 256;
+};
+
+struct IiifSummary {
+    int images = 0;
+    size_t files = 0;
+    uint64_t bytes = 0;
+};
+
+/// The profile URI of the model.json a published manifest links in seeAlso (docs/viewer.md).
+inline constexpr const char* kIiifModelProfile = "urn:x-screenlit:published-model:1";
+
+/// Writes `dir`/iiif/{preview,albedo,normal}/ (IIIF Image API 3 level-0 static tiles: info.json,
+/// REGION/W,H/0/default.jpg, full/W,H and full/max up to 2048 px a side) and `dir`/manifest.json
+/// (Presentation 3: one canvas painted with a Choice of the three, `annotations` (a checked
+/// annotation page, "" for none) on it, the page in `rendering`, model.json in `seeAlso`).
+IiifSummary PublishIiif(RelightableReader& reader, const std::string& name, const std::string& dir,
+                        const IiifOptions& opt, const std::string& annotations, const ProgressFn& progress = {});
+
 }  // namespace screenlit

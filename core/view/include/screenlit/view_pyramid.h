@@ -68,6 +68,14 @@ public:
     /// (gathered at the window's pixels) is cached, so a light or mode change repaints without
     /// touching the file.
     ViewPixels Render(const ViewRequest& r);
+    /// After the file was rewritten with the same model (CopyRexr with a header edit: the
+    /// viewer's stored scale), reads from the new file: its header is Header() from now on (the
+    /// old reader stays alive, so references to the old header stay valid). Only once Loaded().
+    void Reopen(std::unique_ptr<RelightableReader> reader);
+    /// The stored height layer along the segment (x0, y0)–(x1, y1) (image pixels, centres at
+    /// +0.5): `samples` values (2–4096), bilinear between level-0 pixels read from the file (the
+    /// rows the segment spans, the height part only). Error when the file has no height layer.
+    std::vector<float> HeightProfile(double x0, double y0, double x1, double y1, int samples);
 
 private:
     struct Impl;
