@@ -21,7 +21,7 @@ async function waitFor(page, fn, arg, ms) {
 const median = (v) => { const s = [...v].sort((a, b) => a - b); return s[Math.floor(s.length / 2)]; };
 
 // A session: `screenlit view FILE EXTRA…`, or with `site` a published folder from a static server.
-async function session(label, extra, site) {
+async function session(label, extra, site, opts = {}) {
   const browser = await puppeteer.launch({
     executablePath: CHROMIUM, headless: true,
     args: ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--user-data-dir=" + path.join(WORK, "chrome-" + label),
@@ -52,6 +52,15 @@ async function session(label, extra, site) {
   await waitFor(page, () => window.screenlit.firstExactMs > 0, null, 120000);
   const exact = (await page.evaluate(() => window.screenlit.firstExactMs)) + (nav - t0);
   const size = await page.evaluate(() => [document.getElementById("view").width, document.getElementById("view").height]);
+  if (opts.compare) {  // the comparison on: every repaint relights A and B
+    const n = await page.evaluate(() => window.screenlit.renders);
+    await page.evaluate((k) => { const e = document.getElementById("compare"); e.value = k; e.dispatchEvent(new Event("change")); }, opts.compare);
+    await waitFor(page, (n) => window.screenlit.renders > n && !window.screenlit.coarse, n, 30000);
+    const m = await page.evaluate(() => window.screenlit.renders);
+    await page.evaluate(() => document.getElementById("fit").click());  // side by side: the image fitted to a half
+    await waitFor(page, (n) => window.screenlit.renders > n && !window.screenlit.coarse, m, 30000);
+  }
+  const notes = await page.evaluate(() => window.screenlit.notes || 0);
   // Light moves: a drag on the hemisphere, each step waited for.
   const hb = await (await page.$("#hemisphere")).boundingBox();
   const moves = [], server = [];
@@ -91,7 +100,8 @@ async function session(label, extra, site) {
     : await page.evaluate(async () => (await fetch("/api/info" + location.search)).json());
   await browser.close();
   srv.kill("SIGTERM");
-  console.log(`${label}: ${info.width}x${info.height} ${info.layout}, canvas ${size[0]}x${size[1]}, levels in memory from ${info.kept_level} (${info.kept_mb.toFixed(0)} MiB)`);
+  console.log(`${label}: ${info.width}x${info.height} ${info.layout}, canvas ${size[0]}x${size[1]}, levels in memory from ${info.kept_level} (${info.kept_mb.toFixed(0)} MiB)` +
+    (notes ? `, ${notes} annotations drawn` : "") + (opts.compare ? `, compare ${opts.compare}` : ""));
   console.log(`  URL printed            ${(tUrl / 1000).toFixed(2)} s after the command`);
   console.log(`  first relit view       ${(first / 1000).toFixed(2)} s ${site ? "(from the coarsest level's tile)" : "(the file's overview relit, half the window's resolution)"}`);
   console.log(`  first full view        ${(exact / 1000).toFixed(2)} s ${site ? "(the view's tiles in)" : "(the whole model in: read in " + info.load_s.toFixed(2) + " s)"}`);
@@ -105,6 +115,16 @@ async function session(label, extra, site) {
 (async () => {
   if (process.env.SITE) {  // bench/view.sh PUBLISH=1: the published site, relit in the page
     await session("published", [], process.env.SITE);
+    return;
+  }
+  if (process.env.ONLY_DEFAULT) {  // bench/view.sh SCHOLAR=1: the baseline of the same run
+    await session("default", []);
+    return;
+  }
+  if (process.env.SCHOLAR) {  // bench/view.sh SCHOLAR=1: with the file's annotations, then comparing
+    await session("annotated", []);
+    await session("split", [], null, { compare: "split" });
+    await session("side-by-side", [], null, { compare: "side" });
     return;
   }
   await session("default", []);

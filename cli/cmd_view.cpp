@@ -40,7 +40,9 @@ struct ViewArgs {
 };
 
 // A view from the query: x0, y0, scale, w, h, light, mode, the mode's parameters, intensity.
-ViewRequest ParseView(const httplib::Request& req, const RexrHeader& h) {
+// With prefix "b.": a comparison's other side, its light, mode and parameters as b.light, b.mode,
+// b.NAME, the rest (the window and its position) the view's own.
+ViewRequest ParseView(const httplib::Request& req, const RexrHeader& h, const std::string& prefix = "") {
     auto num = [&](const char* key, double def) {
         return req.has_param(key) ? ParseNumber(req.get_param_value(key), key) : def;
     };
@@ -54,15 +56,16 @@ ViewRequest ParseView(const httplib::Request& req, const RexrHeader& h) {
                     ": outside 1-8192 a side and 3840x2160 pixels");
     v.out_w = int(w);
     v.out_h = int(hh);
-    v.light = CheckLightDirection(req.has_param("light") ? ParseVec3(req.get_param_value("light"), "light")
-                                                         : h.default_light,
-                                  "light");
-    v.mode = ParseRelightMode(req.has_param("mode") ? req.get_param_value("mode") : "relit");
+    const std::string lk = prefix + "light", mk = prefix + "mode";
+    v.light = CheckLightDirection(req.has_param(lk.c_str()) ? ParseVec3(req.get_param_value(lk.c_str()), lk.c_str())
+                                                            : h.default_light,
+                                  lk);
+    v.mode = ParseRelightMode(req.has_param(mk.c_str()) ? req.get_param_value(mk.c_str()) : "relit");
     std::map<std::string, std::string> keys;
     for (const std::string& n : ModeParamNames(v.mode))
-        if (req.has_param(n.c_str()))
-            keys[n] = req.get_param_value(n.c_str());
-    SetModeParams(v.params, v.mode, keys, "view");
+        if (req.has_param((prefix + n).c_str()))
+            keys[n] = req.get_param_value((prefix + n).c_str());
+    SetModeParams(v.params, v.mode, keys, prefix.empty() ? "view" : "view's B side");
     v.intensity = num("intensity", 1.0);
     if (!(v.intensity >= 0 && v.intensity <= 1e6))
         throw Error("intensity: outside 0-1e6");
@@ -193,6 +196,35 @@ int RunView(const ViewArgs& a) {
         ViewPixels px;
         if (!render(req, res, v, px))
             return;
+        if (req.has_param("compare")) {
+            // A comparison: B relit from the same gathered model (the same window and position),
+            // composed here: "split" (B from window column `at`) or "side" (A's pixels, then B's).
+            const std::string kind = req.get_param_value("compare");
+            ViewPixels pb;
+            try {
+                if (kind != "split" && kind != "side")
+                    throw Error("compare=" + kind + ": not split or side");
+                const ViewRequest vb = ParseView(req, h, "b.");
+                const double at = req.has_param("at") ? ParseNumber(req.get_param_value("at"), "at") : 0.0;
+                if (kind == "split" && !(at >= 0 && at <= px.width))
+                    throw Error("at: outside 0-" + std::to_string(px.width));
+                pb = pyramid.Render(vb);
+                if (pb.rgba.size() != px.rgba.size())
+                    throw Error("internal error: the two sides differ in size");
+                if (kind == "split") {
+                    const size_t from = size_t(at) * 4, row = size_t(px.width) * 4;
+                    for (int y = 0; y < px.height; ++y)
+                        std::copy(pb.rgba.begin() + std::ptrdiff_t(y * row + from), pb.rgba.begin() + std::ptrdiff_t((y + 1) * row),
+                                  px.rgba.begin() + std::ptrdiff_t(y * row + from));
+                } else {
+                    px.rgba.insert(px.rgba.end(), pb.rgba.begin(), pb.rgba.end());
+                }
+                px.provisional = px.provisional || pb.provisional;
+            } catch (const Error& e) {
+                Fail(res, 400, e.what());
+                return;
+            }
+        }
         const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
         res.set_header("Cache-Control", "no-store");
         res.set_header("X-Screenlit-Level", std::to_string(px.level));

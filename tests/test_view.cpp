@@ -251,7 +251,7 @@ TEST_CASE("view: annotation pages are checked before they are kept, and a IIIF c
     CHECK(c["items"][1]["id"] == "https://m/c/1/a/a2");
     CHECK(c["items"][0]["target"]["source"] == "https://m/c/1");
     CHECK(c["items"][0]["target"]["selector"]["value"] == kLine);
-    CHECK(c["items"][1]["motivation"] == "describing");
+    CHECK(c["items"][1]["motivation"] == "commenting");
     CHECK_FALSE(c["items"][1].contains("screenlit:measure"));
     std::filesystem::remove_all(dir);
 }

@@ -224,6 +224,37 @@ function renderJobs(W) {
   return [{ side: sideA(), x: pa.x, w: pa.w, from: 0 }, { side: sideB(), x: pb.x, w: pb.w, from: 0 }];
 }
 
+// One repaint's pictures: jobs [{r (the view), x, w, from}] in canvas pixels (from: the first
+// column drawn) and the views' queries. A comparison on the server is one request: both sides
+// relit from one gathered model (the same window and position) and composed there, one
+// transfer; a published page relights each side itself.
+async function fetchFrame(W, H, k) {
+  const jobs = renderJobs(W);
+  for (const j of jobs) j.query = viewQuery(j.w, H, k, j.side).toString();
+  const queries = jobs.map((j) => j.query);
+  if (jobs.length === 1 || STATIC) {
+    let ms = 0;
+    for (const j of jobs) {
+      j.r = await fetchView(j.query);
+      if (j.r.status !== 200) return { failed: j.r, jobs, queries };
+      ms += j.r.ms;
+    }
+    return { jobs, queries, ms };
+  }
+  const q = new URLSearchParams(jobs[0].query);
+  for (const [key, v] of new URLSearchParams(jobs[1].query))
+    if (!["token", "w", "h", "scale", "x0", "y0", "intensity"].includes(key)) q.set("b." + key, v);
+  q.set("compare", compare.kind);
+  if (compare.kind === "split") q.set("at", String(Math.min(Math.ceil(W / k), Math.round(jobs[1].from / k))));
+  const r = await fetchView(q.toString());
+  if (r.status !== 200) return { failed: r, jobs, queries };
+  if (compare.kind === "split") return { jobs: [Object.assign(jobs[0], { r, from: 0 })], queries, ms: r.ms };
+  const n = Math.ceil(jobs[0].w / k) * Math.ceil(H / k) * 4;
+  jobs[0].r = Object.assign({}, r, { bytes: r.bytes.slice(0, n) });
+  jobs[1].r = Object.assign({}, r, { bytes: r.bytes.slice(n) });
+  return { jobs, queries, ms: r.ms };
+}
+
 async function render() {
   if (!info) return;
   dirty = false;
@@ -236,14 +267,12 @@ async function render() {
   const k = interacting || !modelIn || tilesLoading ? 2 : 1;
   const drawn = { cx: state.cx, cy: state.cy, zoom: state.zoom, W, H };
   try {
-    const jobs = renderJobs(W);
     const tFetch = performance.now();
-    let failed = null;
-    for (const j of jobs) {
-      j.query = viewQuery(j.w, H, k, j.side).toString();
-      j.r = await fetchView(j.query);
+    const frame = await fetchFrame(W, H, k);
+    const jobs = frame.jobs, queries = frame.queries;
+    let failed = frame.failed || null;
+    for (const j of failed ? [] : jobs) {
       j.pw = Math.ceil(j.w / k); j.ph = Math.ceil(H / k);
-      if (j.r.status !== 200) { failed = j.r; break; }
       if (j.r.bytes.length !== j.pw * j.ph * 4) { failed = { status: 0 }; break; }
     }
     const tHeaders = performance.now();
@@ -255,6 +284,7 @@ async function render() {
     } else if (!failed) {
       const r = jobs[0].r;
       const tBody = performance.now();
+      if (frame.ms === undefined) frame.ms = r.ms;
       if (canvas.width !== W || canvas.height !== H) { canvas.width = W; canvas.height = H; }
       const g = canvas.getContext("2d");
       if (k > 1 || jobs.length > 1) g.clearRect(0, 0, W, H);
@@ -277,11 +307,11 @@ async function render() {
       const s = window.screenlit;
       s.phases = [tHeaders - tFetch, tBody - tHeaders, performance.now() - tBody];
       s.renders++;
-      s.lastQuery = jobs[0].query;
-      s.lastQueries = jobs.map((j) => j.query);
+      s.lastQuery = queries[0];
+      s.lastQueries = queries;
       s.coarse = k > 1;
       s.lastMs = performance.now() - started;
-      s.lastServerMs = jobs.reduce((t, j) => t + j.r.ms, 0);
+      s.lastServerMs = frame.ms;
       s.lastLevel = r.level;
       s.provisional = jobs.some((j) => j.r.provisional);
       $("snapshot").classList.toggle("waiting", s.provisional);  // the server refuses it (503) meanwhile
@@ -314,7 +344,7 @@ async function render() {
 }
 
 function fitView() {
-  const [w, h] = canvasSize();
+  const [W, h] = canvasSize(), w = panels(W)[0].w;  // side by side: the image fitted to a half
   state.zoom = Math.min(w / info.width, h / info.height);
   state.cx = info.width / 2; state.cy = info.height / 2;
   changed();
@@ -365,11 +395,14 @@ function updateCommand() {
 const pointers = new Map();
 let pinchStart = null;
 
+// The image point under (px, py) stays there (side by side: under the pointer in its half).
 function zoomAbout(px, py, factor) {
   const [w, h] = canvasSize();
-  const ix = state.cx + (px - w / 2) / state.zoom, iy = state.cy + (py - h / 2) / state.zoom;
+  const pan = panels(w).find((q) => px >= q.x && px < q.x + q.w) || { x: 0, w };
+  const dx = px - pan.x - pan.w / 2;
+  const ix = state.cx + dx / state.zoom, iy = state.cy + (py - h / 2) / state.zoom;
   state.zoom = Math.max(1 / 4096, Math.min(64, state.zoom * factor));
-  state.cx = ix - (px - w / 2) / state.zoom; state.cy = iy - (py - h / 2) / state.zoom;
+  state.cx = ix - dx / state.zoom; state.cy = iy - (py - h / 2) / state.zoom;
   changed();
 }
 
@@ -652,15 +685,23 @@ async function loadNotes() {
       page = await r.json();
     }
     if (page) fromW3C(page);
+    refreshDownload(JSON.stringify(toW3C(), null, 1));
   } catch (e) {
     say("the annotations could not be read: " + e.message, true);
   }
   listNotes();
 }
 let saving = Promise.resolve();
+// The "annotations (JSON)" link: the page as it is now.
+function refreshDownload(page) {
+  const a = $("notes-download");
+  if (a.href.startsWith("blob:")) URL.revokeObjectURL(a.href);
+  a.href = URL.createObjectURL(new Blob([page], { type: "application/ld+json" }));
+  a.download = info.name + ".annotations.json";
+}
 function saveNotes() {
   const page = JSON.stringify(toW3C(), null, 1);
-  $("notes-download").href = URL.createObjectURL(new Blob([page], { type: "application/ld+json" }));
+  refreshDownload(page);
   window.screenlit.notesSaved = false;
   if (STATIC) {  // a static site cannot be written to: this browser keeps the edits
     try { localStorage.setItem(storeKey(), page); } catch (e) { /* private mode: the download link still has them */ }
@@ -976,6 +1017,6 @@ $("split").addEventListener("input", () => { compare.split = Number($("split").v
   compareReadout();
   // Heights along a line need the file's height layer (screenlit shape --store), read by the server.
   $("tool-profile").hidden = !info.has_height || !!STATIC;
-  await loadNotes();
+  loadNotes().then(() => drawOverlay());  // beside the first view, not before it
   if (!fromLink || !(state.zoom > 0)) fitView(); else changed();
 })();

@@ -9,7 +9,8 @@
 // - compare: the split slider (A's pixels left of it, B's right, each relight's) and side by side,
 //   kept in the link;
 // - publish --iiif: the site shows the annotations and the scale; the manifest and image services
-//   follow the IIIF Presentation 3 and Image API 3 rules, every tile they imply is there;
+//   follow the IIIF Presentation 3 and Image API 3 rules, every tile they imply is there; Mirador 3
+//   (a IIIF viewer, from its npm tarball: run.sh) shows the object and lists the annotations;
 // no page errors, every request answered.
 //   node annotate_test.cjs SCREENLIT_EXE CONFIG WORKDIR CHROMIUM
 "use strict";
@@ -44,10 +45,14 @@ function staticServer(dir) {
 }
 // Every response of a page: failed requests and HTTP errors are listed.
 function watch(page) {
-  const w = { errors: [], bad: [], responses: 0 };
+  const w = { errors: [], bad: [], responses: 0, tiles: 0 };  // favicon.ico: the browser's own request
   page.on("pageerror", (e) => w.errors.push(String(e)));
   page.on("requestfailed", (r) => { if (!/^blob:|^data:/.test(r.url())) w.bad.push(r.url() + " failed: " + (r.failure() || {}).errorText); });
-  page.on("response", (r) => { w.responses++; if (r.status() >= 400) w.bad.push(r.url() + " " + r.status()); });
+  page.on("response", (r) => {
+    w.responses++;
+    if (r.status() >= 400 && !/\/favicon\.ico$/.test(r.url())) w.bad.push(r.url() + " " + r.status());
+    if (/\/iiif\/[a-z]+\/[^/]+\/[^/]+\/0\/default\.jpg$/.test(r.url())) w.tiles++;
+  });
   return w;
 }
 
@@ -133,6 +138,9 @@ print(json.dumps(out))`, f("height.exr")]));
   check(prof.heights.length === 211 && prof.hunit === "mm" && dz <= 0.002 * Math.max(1, range) && range > 0.5,
     "the profile: " + prof.heights.length + " heights over " + prof.len.toFixed(2) + " " + prof.unit + ", within " + dz.toExponential(1) +
     " mm of the height layer (range " + range.toFixed(2) + " mm)");
+  await page.click("#fit");
+  st = await settled(page, st.renders);
+  await page.evaluate(() => document.getElementById("profile-plot").scrollIntoView());
   await page.screenshot({ path: path.join(WORK, "annotate_measures.png") });
   // ---- saved beside the file, and there after a reload ------------------------------------------
   await waitFor(() => page.evaluate(() => window.screenlit.notesSaved), 10000, "the annotations saved");
@@ -145,6 +153,7 @@ print(json.dumps(out))`, f("height.exr")]));
     "saved as a W3C annotation page beside the file: " + kinds);
   await page.reload();
   st = await settled(page);
+  await waitFor(() => page.evaluate(() => window.screenlit.notes > 0), 10000, "the annotations read again");
   const n = await page.evaluate(() => [window.screenlit.notes, document.querySelectorAll("#notes li").length]);
   check(n[0] === 6 && n[1] === 6, "after a reload the page has the " + n[0] + " annotations again");
   // ---- the scale from a ruler in the photo, stored into the file --------------------------------
@@ -195,6 +204,10 @@ print(json.dumps(out))`, f("height.exr")]));
     (right.max * 255).toFixed(1) + "/255)");
   await page.evaluate(() => { document.getElementById("notes-show").click(); });
   const link = page.url();
+  await page.click("#fit");
+  st = await settled(page, st.renders);
+  await page.evaluate(() => document.getElementById("compare-box").scrollIntoView());
+  await page.screenshot({ path: path.join(WORK, "annotate_split.png") });
   await page.select("#compare", "side");
   st = await settled(page, st.renders);
   const qq = st.lastQueries.map(queryOf);
@@ -251,8 +264,33 @@ print(json.dumps(out))`, f("height.exr")]));
   check(canvasNotes && canvasNotes.items.length === 8 && canvasNotes.items.every((a) => a.target.source === man.json.items[0].id),
     "the manifest's canvas carries the 8 annotations");
   check(w.errors.length === 0 && w.bad.length === 0, "the published page: no errors, every request answered (" + w.bad.concat(w.errors).join("; ").slice(0, 200) + ")");
+  // ---- a IIIF viewer (Mirador 3) opens the manifest: the image from the tiles, the annotations ----
+  fs.mkdirSync(f("www/mirador"));
+  fs.copyFileSync(path.join(WORK, "mirador/package/dist/mirador.min.js"), f("www/mirador/mirador.min.js"));
+  fs.writeFileSync(f("www/mirador/index.html"), '<!doctype html><meta charset="utf-8"><body style="margin:0">' +
+    '<div id="m" style="position:absolute;inset:0"></div><script src="mirador.min.js"></script><script>' +
+    'Mirador.viewer({ id: "m", windows: [{ manifestId: "' + BASE + 'manifest.json", sideBarOpen: true, sideBarPanel: "annotations" }],' +
+    ' window: { defaultSideBarPanel: "annotations", sideBarOpenByDefault: true }, workspaceControlPanel: { enabled: false } });</script>');
+  const mp = await browser.newPage();
+  const mw = watch(mp);
+  await mp.goto("http://127.0.0.1:" + www.port + "/mirador/index.html");
+  // The annotations panel lists them; the canvas (OpenSeadragon's, WebGL) is measured in a screenshot.
+  await waitFor(() => mp.evaluate(() => /a crack — fissure/.test(document.body.innerText) && !!document.querySelector(".openseadragon-canvas")),
+    30000, "Mirador listing the annotations");
+  await waitFor(() => mw.tiles > 0, 30000, "Mirador asking for tiles");
+  await sleep(4000);  // OpenSeadragon fades finer tiles in
+  await mp.screenshot({ path: path.join(WORK, "annotate_mirador.png") });
+  const osd = await (await mp.$(".openseadragon-canvas")).boundingBox();
+  const stats = run(["oiiotool", path.join(WORK, "annotate_mirador.png"), "--cut",
+    Math.floor(osd.width) + "x" + Math.floor(osd.height) + "+" + Math.ceil(osd.x) + "+" + Math.ceil(osd.y), "--printstats"]);
+  // Drawn: not a blank viewer (its background is one flat grey), the object's contrast.
+  const mean = (stats.match(/StdDev:\s*([0-9.]+)\s+([0-9.]+)\s+([0-9.]+)/) || []).slice(1).map(Number);
+  const ours = mw.bad.filter((u) => u.startsWith(BASE));
+  check(mean.length === 3 && mean.every((v) => v > 0.1) && ours.length === 0 && mw.errors.length === 0,
+    "Mirador 3 opens the manifest: " + mw.tiles + " IIIF tiles and sizes fetched, the canvas drawn (standard deviation " + mean.map((v) => v.toFixed(2)).join(", ") +
+    "), the annotations listed, every request to the site answered (" + ours.concat(mw.errors).join("; ").slice(0, 200) + ")");
   await browser.close();
   await stop(www);
-  console.log("screenshots: " + ["annotate_measures", "annotate_compare", "annotate_published"].map((x) => path.join(WORK, x + ".png")).join(" "));
+  console.log("screenshots: " + ["annotate_measures", "annotate_split", "annotate_compare", "annotate_published", "annotate_mirador"].map((x) => path.join(WORK, x + ".png")).join(" "));
   if (failures.length) { console.log(failures.length + " check(s) failed"); process.exit(1); }
 })().catch((e) => { console.log("FAIL " + e.stack); process.exit(1); });

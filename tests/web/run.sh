@@ -24,5 +24,12 @@ if [ ! -d "$WORK/node_modules/puppeteer-core" ]; then
   (cd "$WORK" && npm install --no-audit --no-fund --loglevel=error) ||
     skip "npm could not install puppeteer-core"
 fi
+# A IIIF viewer to open the published manifest in (web.annotate): Mirador's self-contained
+# bundle, from its npm tarball alone (no dependencies: mirador.min.js holds them).
+if [ ! -f "$WORK/mirador/package/dist/mirador.min.js" ]; then
+  mkdir -p "$WORK/mirador"
+  (cd "$WORK/mirador" && npm pack --silent mirador@3.4.3 >/dev/null && tar xzf mirador-3.4.3.tgz) ||
+    skip "npm could not fetch mirador 3.4.3"
+fi
 flock -u 9
 NODE_PATH="$WORK/node_modules" exec node "$HERE/$TEST" "$SL" "$CONFIG" "$WORK" "$CHROMIUM" "$@"

@@ -153,6 +153,13 @@ std::string AnnotationsForCanvas(const std::string& text, const std::string& pag
                 if (it.key().rfind("screenlit:", 0) != 0 && it.key() != "@context")
                     b[it.key()] = it.value();
             b["id"] = page_id + "/a" + std::to_string(++n);
+            // IIIF viewers list "commenting" annotations (Mirador's default filter): each becomes
+            // one, with its text (a shape without one says what it is).
+            b["motivation"] = "commenting";
+            if (!b.contains("body"))
+                b["body"] = {{"type", "TextualBody"},
+                             {"value", a.value("screenlit:kind", std::string("shape"))},
+                             {"format", "text/plain"}};
             nlohmann::json target = {{"type", "SpecificResource"}, {"source", canvas_id},
                                      {"selector", a["target"]["selector"]}};
             b["target"] = target;

@@ -34,7 +34,8 @@ std::string ReadAnnotations(const std::string& relightable);
 AnnotationSummary WriteAnnotations(const std::string& relightable, const std::string& text);
 
 /// The page as IIIF Presentation 3 wants it on a canvas: the same annotations, each target a
-/// SpecificResource of `canvas_id` with the same SvgSelector, ids under `page_id`.
+/// SpecificResource of `canvas_id` with the same SvgSelector, ids under `page_id`, motivation
+/// "commenting" with a text body (what IIIF viewers list), the screenlit:* members left out.
 std::string AnnotationsForCanvas(const std::string& text, const std::string& page_id, const std::string& canvas_id);
 
 }  // namespace screenlit
