@@ -5,7 +5,7 @@
 #   make fuzz       build the libFuzzer targets (clang, ASan+UBSan) into build-fuzz/ and run each
 #                   for FUZZ_SECONDS (60) or FUZZ_RUNS iterations; crashes land in build-fuzz/crashes/
 #                   (FUZZ_TARGETS to choose: rti ptm web rexr plugin lp capture config ocio plan part
-#                   dome lights;
+#                   dome lights notes;
 #                   FUZZ_SANITIZE=undefined for speed, into build-fuzz-ub/, corpus shared)
 #   make fuzz-replay every corpus/seed/regression input once under ASan+UBSan
 #   make asan       the whole tree with AddressSanitizer + UndefinedBehaviorSanitizer in build-asan/,
@@ -59,7 +59,7 @@ FUZZ_ENV     := SCREENLIT_FUZZ_WEB_PLANES=$(abspath build-fuzz)/seeds/planes ASA
                 SCREENLIT_FUZZ_OCIO=$(abspath sample_configs/ocio-graycard)
 FUZZ_SECONDS ?= 60
 FUZZ_RUNS    ?=
-FUZZ_TARGETS ?= rti ptm web rexr plugin lp capture config ocio plan part dome lights
+FUZZ_TARGETS ?= rti ptm web rexr plugin lp capture config ocio plan part dome lights notes
 
 .PHONY: all deps configure build install test demo asan tsan fuzz fuzz-replay clean
 

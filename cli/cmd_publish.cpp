@@ -49,8 +49,8 @@ void WriteAsset(const fs::path& dir, const std::string& to, const std::string& c
 int RunPublish(const PublishArgs& a) {
     auto reader = OpenRelightable(a.input);  // a bad file: one line before anything is written
     const std::string notes = ReadAnnotations(a.input);  // checked: a bad page is one line too
-    if (!a.iiif.empty() && a.iiif.find("://") == std::string::npos)
-        throw Error("--iiif " + a.iiif + ": needs the site's absolute URL (https://HOST/PATH/): IIIF ids are URLs");
+    if (!a.iiif.empty())
+        CheckIiifBaseUrl(a.iiif);  // before anything is written
     StagedDir site(a.out, a.force);
     PublishOptions opt;
     opt.tile = a.tile;
@@ -68,8 +68,9 @@ int RunPublish(const PublishArgs& a) {
         ProgressBar bar("publish: IIIF");
         iiif = PublishIiif(*reader, fs::path(a.input).filename().string(), site.Path(), io, notes, bar.Fn());
     }
-    if (!notes.empty())  // the page shows them; the IIIF manifest has them on its canvas
-        WriteAsset(site.Path(), "annotations.json", notes);
+    // The page shows them (an empty page when the file has none: the page asks for it); the IIIF
+    // manifest has them on its canvas.
+    WriteAsset(site.Path(), "annotations.json", notes.empty() ? "{\"type\": \"AnnotationPage\", \"items\": []}\n" : notes);
     // The page: the viewer's, with the static renderer loaded before it.
     const WebAsset& html = Asset("view.html");
     std::string page(reinterpret_cast<const char*>(html.data), html.size);

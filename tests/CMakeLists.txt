@@ -49,7 +49,7 @@ add_test(NAME threads.imagecache
 # `make asan` too. Each must end in a clean error or a clean read.
 add_executable(fuzz_replay fuzz/fuzz_targets.cpp ${PROJECT_SOURCE_DIR}/plugin/rexrinput.cpp)
 target_link_libraries(fuzz_replay PRIVATE screenlit::core screenlit::ocio OpenImageIO::OpenImageIO)
-foreach(t rti ptm web rexr plugin lp capture config ocio plan part dome lights)
+foreach(t rti ptm web rexr plugin lp capture config ocio plan part dome lights notes)
   file(GLOB regressions ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions/${t}/*)
   list(FILTER regressions EXCLUDE REGEX "README")
   if(regressions)

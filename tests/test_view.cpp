@@ -243,6 +243,14 @@ TEST_CASE("view: annotation pages are checked before they are kept, and a IIIF c
     CHECK_FALSE(std::filesystem::exists(AnnotationsPathFor(file)));  // nothing written
     WriteAnnotations(file, good);
     CHECK(ReadAnnotations(file) == good);
+    // Someone's file that is not a page is never written over.
+    WriteTextFile(AnnotationsPathFor(file), "my notes, not JSON");
+    CHECK_THROWS_WITH(ReadAnnotations(file), Catch::Matchers::StartsWith(AnnotationsPathFor(file)));
+    CHECK_THROWS_WITH(WriteAnnotations(file, good), Catch::Matchers::Contains("left as it is"));
+    {
+        const auto b = ReadFileBytes(AnnotationsPathFor(file), 100);
+        CHECK(std::string(b.begin(), b.end()) == "my notes, not JSON");
+    }
 
     // On a IIIF canvas: the same selectors, targets on the canvas, ids under the page, no screenlit:*.
     const nlohmann::json c = nlohmann::json::parse(AnnotationsForCanvas(good, "https://m/c/1/a", "https://m/c/1"));
@@ -316,8 +324,10 @@ TEST_CASE("publish: IIIF level-0 tiles cover every scale factor and hold the rel
     IiifOptions o;
     o.base_url = "https://museum.example/v";
     o.tile = 64;
-    CHECK_THROWS_WITH(PublishIiif(*reader, "v.rexr", site, IiifOptions{"museum/v", 64}, ""),
-                      Catch::Matchers::Contains("absolute URL"));
+    for (const char* bad : {"museum/v", "ftp://m/v", "https://", "https:///v", "https://m/v?x=1", "https://m/a b"})
+        CHECK_THROWS_WITH(PublishIiif(*reader, "v.rexr", site, IiifOptions{bad, 64}, ""),
+                          Catch::Matchers::Contains("absolute URL"));
+    CheckIiifBaseUrl("http://127.0.0.1:8000/coin/");
     const IiifSummary s = PublishIiif(*reader, "v.rexr", site, o, Page(Note(kLine)));
     CHECK(s.images == 3);
     // 300×200 in 64-px tiles: scale factors 1, 2, 4, 8 (the last level, 38×25, one tile);

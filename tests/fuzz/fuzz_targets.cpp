@@ -5,6 +5,7 @@
 //   lp   capture (capture.json)  config (capture config)  ocio (calibration sidecar)
 //   plan (a tiled fit's plan)  part (a tile part, against a seed plan)  dome (a highlight-RTI
 //   rig for the simulator)  lights (the lights manifest `screenlit lights` writes)
+//   notes (the annotation page `screenlit view` keeps beside a file, and its IIIF form)
 // Two builds of this file: `make fuzz` (clang, -fsanitize=fuzzer,address,undefined) makes one
 // libFuzzer binary, build-fuzz/tests/fuzz/fuzz_screenlit, linked as fuzz_TARGET: the name it
 // is run by picks the target. The normal (and `make asan`) build makes `fuzz_replay TARGET
@@ -24,6 +25,7 @@
 #include <unistd.h>
 #include <vector>
 
+#include "screenlit/annotations.h"
 #include "screenlit/capture_config.h"
 #include "screenlit/fit.h"
 #include "screenlit/simulator.h"
@@ -109,7 +111,7 @@ void ExerciseLights(const screenlit::LightSet& set) {
 }
 
 const char* const kTargets[] = {"rti",  "ptm",    "web",  "rexr", "plugin", "lp",
-                                "capture", "config", "ocio", "plan", "part", "dome", "lights"};
+                                "capture", "config", "ocio", "plan", "part", "dome", "lights", "notes"};
 
 // "read" when the input was read whole, else "error: " and the one-line message.
 std::string RunOne(const std::string& target, const uint8_t* data, size_t size) {
@@ -191,6 +193,12 @@ std::string RunOne(const std::string& target, const uint8_t* data, size_t size) 
         } else if (target == "lights") {
             // A lights manifest (directions, intensities, positions and the camera): what `fit` reads.
             ExerciseLights(screenlit::ReadLightSet(WriteScratch("photos.lights.json", data, size)));
+        } else if (target == "notes") {
+            // An annotation page as the viewer's server reads it (GET/PUT /api/annotations) and
+            // publish turns it into a IIIF canvas's.
+            const std::string text(reinterpret_cast<const char*>(data), size);
+            (void)screenlit::CheckAnnotations(text, "fuzz.annotations.json");
+            (void)screenlit::AnnotationsForCanvas(text, "https://m/c/1/a", "https://m/c/1");
         } else if (target == "config") {
             (void)screenlit::ParseCaptureConfig(std::string(reinterpret_cast<const char*>(data), size), "fuzz.json");
         } else if (target == "ocio") {
@@ -226,7 +234,7 @@ extern "C" int LLVMFuzzerInitialize(int* argc, char*** argv) {
     g_target = self.rfind("fuzz_", 0) == 0 ? self.substr(5) : "";
     if (std::find(std::begin(kTargets), std::end(kTargets), g_target) == std::end(kTargets)) {
         std::fprintf(stderr, "fuzz_screenlit: run it as fuzz_TARGET (a link), TARGET one of "
-                             "rti ptm web rexr plugin lp capture config ocio plan part dome lights; not '%s'\n",
+                             "rti ptm web rexr plugin lp capture config ocio plan part dome lights notes; not '%s'\n",
                      self.c_str());
         std::exit(2);
     }
@@ -243,7 +251,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
 int main(int argc, char** argv) {
     std::string target = argc > 1 ? argv[1] : "";
     if (std::find(std::begin(kTargets), std::end(kTargets), target) == std::end(kTargets)) {
-        std::fprintf(stderr, "usage: fuzz_replay rti|ptm|web|rexr|plugin|lp|capture|config|ocio|plan|part|dome|lights "
+        std::fprintf(stderr, "usage: fuzz_replay rti|ptm|web|rexr|plugin|lp|capture|config|ocio|plan|part|dome|lights|notes "
                              "FILE...\n");
         return 2;
     }

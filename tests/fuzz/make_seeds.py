@@ -87,7 +87,7 @@ if len(sys.argv) > 2:
     sl = sys.argv[2]
     here = os.path.dirname(os.path.abspath(__file__))
     root = os.path.dirname(os.path.dirname(here))
-    for d in ("rexr", "plugin", "lp", "capture", "config", "ocio", "plan", "part", "dome", "lights"):
+    for d in ("rexr", "plugin", "lp", "capture", "config", "ocio", "plan", "part", "dome", "lights", "notes"):
         os.makedirs(os.path.join(out, d), exist_ok=True)
     work = os.path.join(out, "work")
     shutil.rmtree(work, ignore_errors=True)
@@ -163,6 +163,26 @@ if len(sys.argv) > 2:
     for f in os.listdir(os.path.join(out, "rti"))[:2] + os.listdir(os.path.join(out, "ptm"))[:2]:
         kind = "rti" if f.endswith(".rti") else "ptm"
         put("plugin", "mode_" + f, b"?mode=normal\n" + open(os.path.join(out, kind, f), "rb").read())
+    # An annotation page with every kind the viewer writes (docs/viewer.md, "Annotate").
+    def note(kind, svg, motivation, text=None, measure=None):
+        a = {"id": "urn:uuid:" + kind, "type": "Annotation", "motivation": motivation, "screenlit:kind": kind,
+             "target": {"type": "SpecificResource", "source": "f.rexr",
+                        "selector": {"type": "SvgSelector", "value": '<svg xmlns="http://www.w3.org/2000/svg">' + svg + "</svg>"}},
+             "screenlit:view": {"light": [0.3, 0.2, 0.93], "mode": "specular", "params": {"ks": 0.7}, "cx": 10, "cy": 20, "zoom": 2}}
+        if text:
+            a["body"] = {"type": "TextualBody", "value": text, "format": "text/plain"}
+        if measure:
+            a["screenlit:measure"], a["screenlit:value"], a["screenlit:unit"] = measure, 1.5, "mm"
+        return a
+    page = {"@context": "http://www.w3.org/ns/anno.jsonld", "id": "urn:uuid:page", "type": "AnnotationPage",
+            "screenlit:pixelSizeMm": 0.05, "items": [
+                note("point", '<circle cx="5" cy="6" r="4"/>', "highlighting"),
+                note("polygon", '<polygon points="1,2 30,4 12.5,40"/>', "commenting", "a crack \u2014 fissure"),
+                note("ruler", '<polyline points="1,2 30,4 12.5,40"/>', "describing", "length 1.5 mm", "length"),
+                note("area", '<polygon points="1,2 30,4 12.5,40"/>', "describing", "area 1.5 mm\u00b2", "area"),
+                note("scale", '<polyline points="0,0 200,0"/>', "describing", "10 mm on the ruler: scale 10 mm", "scale")]}
+    put("notes", "page.json", json.dumps(page, indent=1).encode())
+    put("notes", "empty.json", b'{"type": "AnnotationPage", "items": []}')
     calib = os.path.join(root, "sample_configs", "ocio-graycard")
     put("ocio", "config.ocio", b"\0" + open(os.path.join(calib, "config.ocio"), "rb").read())
     put("ocio", "graycard.clf", b"\1" + open(os.path.join(calib, "graycard.clf"), "rb").read())

@@ -16,7 +16,7 @@ subprocess.run(["/usr/bin/python3", os.path.join(src, "tests/fuzz/make_seeds.py"
 env = dict(os.environ, SCREENLIT_FUZZ_PLAN=os.path.join(work, "partplan"),
            SCREENLIT_FUZZ_WEB_PLANES=os.path.join(work, "planes"),
            SCREENLIT_FUZZ_OCIO=os.path.join(src, "sample_configs/ocio-graycard"))
-targets = "rti ptm web rexr plugin lp capture config ocio plan part dome lights".split()
+targets = "rti ptm web rexr plugin lp capture config ocio plan part dome lights notes".split()
 bad = 0
 for t in targets:
     seeds = sorted(os.path.join(work, t, f) for f in os.listdir(os.path.join(work, t)))

@@ -240,6 +240,13 @@ print(json.dumps(out))`, f("height.exr")]));
   const out = run([SL, "publish", f("relief.rexr"), "-o", f("www/coin"), "--tile", "64", "--iiif", BASE]);
   console.log(out.trim());
   check(fs.existsSync(f("www/coin/annotations.json")) && /IIIF: .*manifest\.json/.test(out), "publish --iiif: the annotations and a manifest in the site");
+  // A sidecar that is not an annotation page: publish says so in one line and writes nothing.
+  fs.copyFileSync(f("relief.rexr"), f("other.rexr"));
+  fs.writeFileSync(f("other.rexr.annotations.json"), "{\"type\": \"AnnotationPage\", \"items\": [{\"type\": \"Annotation\"}]}");
+  const bad = require("child_process").spawnSync(SL, ["publish", f("other.rexr"), "-o", f("www/other")], { encoding: "utf8" });
+  const badLines = bad.stderr.trim().split("\n");
+  check(bad.status === 1 && badLines.length === 1 && badLines[0].includes("other.rexr.annotations.json") && !fs.existsSync(f("www/other")),
+    "a bad annotation page: publish exits 1 with one line, nothing written: " + badLines[0].slice(0, 140));
   page = await browser.newPage();
   w = watch(page);
   await page.goto(BASE + "index.html");

@@ -135,6 +135,12 @@ std::string ReadAnnotations(const std::string& relightable) {
 
 AnnotationSummary WriteAnnotations(const std::string& relightable, const std::string& text) {
     const AnnotationSummary s = CheckAnnotations(text, "the annotations for " + relightable);
+    // A file there that is not a page (hand-edited, another tool's) is someone's work: kept.
+    try {
+        ReadAnnotations(relightable);
+    } catch (const Error& e) {
+        throw Error(std::string(e.what()) + "; it is left as it is (move it away to save new annotations)");
+    }
     WriteTextFile(AnnotationsPathFor(relightable), text);
     return s;
 }

@@ -144,11 +144,18 @@ json WriteService(const Image& encoded, const std::string& id_url, const fs::pat
 
 }  // namespace
 
+void CheckIiifBaseUrl(const std::string& url) {
+    const bool scheme = url.rfind("http://", 0) == 0 || url.rfind("https://", 0) == 0;
+    const size_t host = url.find("://") + 3;
+    if (!scheme || url.size() <= host || url[host] == '/' || url.find_first_of(" ?#\"<>\\") != std::string::npos ||
+        url.size() > 2000)
+        throw Error("--iiif " + url + ": needs the site's absolute URL (https://HOST/PATH/, no query): IIIF ids are URLs");
+}
+
 IiifSummary PublishIiif(RelightableReader& reader, const std::string& name, const std::string& dir,
                         const IiifOptions& opt, const std::string& annotations, const ProgressFn& progress) {
     const RexrHeader& h = reader.Header();
-    if (opt.base_url.empty() || opt.base_url.find("://") == std::string::npos)
-        throw Error("--iiif " + opt.base_url + ": needs the site's absolute URL (https://HOST/PATH/): IIIF ids are URLs");
+    CheckIiifBaseUrl(opt.base_url);
     if (opt.tile < 64 || opt.tile > 1024)
         throw Error("IIIF tile side " + std::to_string(opt.tile) + ": outside 64-1024");
     std::string base = opt.base_url;

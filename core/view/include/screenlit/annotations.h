@@ -31,6 +31,7 @@ AnnotationSummary CheckAnnotations(const std::string& text, const std::string& w
 std::string ReadAnnotations(const std::string& relightable);
 
 /// Checks `text` and writes it beside `relightable` atomically (a temporary renamed into place).
+/// An existing file there that is not a valid page is an Error and is left as it is.
 AnnotationSummary WriteAnnotations(const std::string& relightable, const std::string& text);
 
 /// The page as IIIF Presentation 3 wants it on a canvas: the same annotations, each target a

@@ -48,6 +48,10 @@ struct IiifSummary {
     uint64_t bytes = 0;
 };
 
+/// Error unless `url` is an absolute http(s) URL without a query or fragment (what IIIF ids are
+/// made from; the site's folder is its last path segment or below it).
+void CheckIiifBaseUrl(const std::string& url);
+
 /// The profile URI of the model.json a published manifest links in seeAlso (docs/viewer.md).
 inline constexpr const char* kIiifModelProfile = "urn:x-screenlit:published-model:1";
 
