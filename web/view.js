@@ -81,7 +81,6 @@ function readHash() {
     compare.kind = h.get("compare");
     const sp = Number(h.get("split"));
     if (Number.isFinite(sp)) compare.split = Math.min(1, Math.max(0, sp));
-    compare.editingB = h.get("edit") === "b";
     const l = (h.get("b.light") || "").split(",").map(Number);
     if (l.length === 3 && l.every(Number.isFinite) && Math.hypot(...l) > 1e-9) other.light = l.map((v) => v / Math.hypot(...l));
     if (h.get("b.mode") && modeInfo(h.get("b.mode"))) other.mode = h.get("b.mode");
@@ -284,7 +283,6 @@ async function render() {
     } else if (!failed) {
       const r = jobs[0].r;
       const tBody = performance.now();
-      if (frame.ms === undefined) frame.ms = r.ms;
       if (canvas.width !== W || canvas.height !== H) { canvas.width = W; canvas.height = H; }
       const g = canvas.getContext("2d");
       if (k > 1 || jobs.length > 1) g.clearRect(0, 0, W, H);

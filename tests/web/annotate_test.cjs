@@ -14,35 +14,17 @@
 // no page errors, every request answered.
 //   node annotate_test.cjs SCREENLIT_EXE CONFIG WORKDIR CHROMIUM
 "use strict";
-const { spawn, execFileSync } = require("child_process");
+const { execFileSync, spawnSync } = require("child_process");
 const fs = require("fs");
 const path = require("path");
-const { failures, check, waitFor, sleep, stop, get, maxDiff, codes, queryOf, launchChromium, settled, canvasPng, savedSnapshot } = require("./lib.cjs");
+const { failures, check, waitFor, sleep, stop, get, maxDiff, codes, queryOf, launchChromium, settled, canvasPng, savedSnapshot, staticServer } = require("./lib.cjs");
+const startView = (file) => require("./lib.cjs").startView(SL, file);
 const { checkManifest, checkImageService } = require("./iiif_rules.cjs");
 
 const [SL, CONFIG, WORK, CHROMIUM] = process.argv.slice(2);
 const run = (args, opts = {}) => execFileSync(args[0], args.slice(1), Object.assign({ encoding: "utf8" }, opts));
 const PY = "/usr/bin/python3";
 
-function startView(file) {
-  return new Promise((resolve, reject) => {
-    const p = spawn(SL, ["view", file, "--port", "0"], { stdio: ["ignore", "pipe", "pipe"] });
-    let text = "";
-    p.stdout.on("data", (d) => { text += d; const m = text.match(/screenlit: open (http:\/\/[^\s]+)/); if (m && !p.url) { p.url = m[1]; resolve(p); } });
-    p.stderr.on("data", () => {});
-    p.on("exit", (code) => { p.code = code; if (!p.url) reject(new Error("view exited " + code)); });
-  });
-}
-function staticServer(dir) {
-  return new Promise((resolve, reject) => {
-    const p = spawn(PY, ["-u", "-m", "http.server", "--bind", "127.0.0.1", "0", "-d", dir], { stdio: ["ignore", "pipe", "pipe"] });
-    p.log = "";
-    const seen = (d) => { p.log += d; const m = p.log.match(/port (\d+)/); if (m && !p.port) { p.port = Number(m[1]); resolve(p); } };
-    p.stdout.on("data", seen);
-    p.stderr.on("data", seen);
-    p.on("exit", (code) => { p.code = code; if (!p.port) reject(new Error("http.server exited " + code)); });
-  });
-}
 // Every response of a page: failed requests and HTTP errors are listed.
 function watch(page) {
   const w = { errors: [], bad: [], responses: 0, tiles: 0 };  // favicon.ico: the browser's own request
@@ -243,7 +225,7 @@ print(json.dumps(out))`, f("height.exr")]));
   // A sidecar that is not an annotation page: publish says so in one line and writes nothing.
   fs.copyFileSync(f("relief.rexr"), f("other.rexr"));
   fs.writeFileSync(f("other.rexr.annotations.json"), "{\"type\": \"AnnotationPage\", \"items\": [{\"type\": \"Annotation\"}]}");
-  const bad = require("child_process").spawnSync(SL, ["publish", f("other.rexr"), "-o", f("www/other")], { encoding: "utf8" });
+  const bad = spawnSync(SL, ["publish", f("other.rexr"), "-o", f("www/other")], { encoding: "utf8" });
   const badLines = bad.stderr.trim().split("\n");
   check(bad.status === 1 && badLines.length === 1 && badLines[0].includes("other.rexr.annotations.json") && !fs.existsSync(f("www/other")),
     "a bad annotation page: publish exits 1 with one line, nothing written: " + badLines[0].slice(0, 140));

@@ -36,7 +36,7 @@ async function get(url, opts) {
 
 // ---- the viewer's tests (view_test.cjs, publish_test.cjs) ------------------------------------
 const fs = require("fs");
-const { spawnSync } = require("child_process");
+const { spawn, spawnSync } = require("child_process");
 // The largest and mean difference between two images (0..1), by oiiotool --diff; crops "WxH+X+Y"
 // first. (oiiotool says only PASS for identical images.) cropB: a crop of b alone.
 function maxDiff(a, b, crop, cropB) {
@@ -96,5 +96,38 @@ async function savedSnapshot(page, file) {
   fs.writeFileSync(file, Buffer.from(b64, "base64"));
 }
 
+// `screenlit view FILE --port 0 EXTRA…` started; resolves with the process once it printed its URL
+// (p.url; p.code and p.stderrText once it exits).
+function startView(sl, file, extra = []) {
+  return new Promise((resolve, reject) => {
+    const p = spawn(sl, ["view", file, "--port", "0", ...extra], { stdio: ["ignore", "pipe", "pipe"] });
+    let text = "", err = "";
+    p.stdout.on("data", (d) => {
+      text += d;
+      const m = text.match(/screenlit: open (http:\/\/[^\s]+)/);
+      if (m && !p.url) { p.url = m[1]; resolve(p); }
+    });
+    p.stderr.on("data", (d) => { err += d; });
+    p.on("exit", (code) => { p.code = code; p.stderrText = err; if (!p.url) reject(new Error("view exited " + code + ": " + err)); });
+  });
+}
+// Python's plain http.server on DIR (a static site), on a free port: p.port; p.log holds what it
+// logged (each request, on stderr).
+function staticServer(dir) {
+  return new Promise((resolve, reject) => {
+    const p = spawn("/usr/bin/python3", ["-u", "-m", "http.server", "--bind", "127.0.0.1", "0", "-d", dir],
+      { stdio: ["ignore", "pipe", "pipe"] });
+    p.log = "";
+    const seen = (d) => {
+      p.log += d;
+      const m = p.log.match(/port (\d+)/);
+      if (m && !p.port) { p.port = Number(m[1]); resolve(p); }
+    };
+    p.stdout.on("data", seen);
+    p.stderr.on("data", seen);
+    p.on("exit", (code) => { p.code = code; if (!p.port) reject(new Error("http.server exited " + code)); });
+  });
+}
+
 module.exports = { failures, check, sleep, waitFor, stop, base, tokenOf, get, maxDiff, codes, queryOf, launchChromium, settled,
-  canvasPng, savedSnapshot };
+  canvasPng, savedSnapshot, startView, staticServer };

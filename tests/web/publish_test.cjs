@@ -7,29 +7,14 @@
 // bad input (one line, exit 1, nothing written) and an existing folder. Screenshots in WORKDIR.
 //   node publish_test.cjs SCREENLIT_EXE CONFIG WORKDIR CHROMIUM
 "use strict";
-const { spawn, execFileSync, spawnSync } = require("child_process");
+const { execFileSync, spawnSync } = require("child_process");
 const fs = require("fs");
 const path = require("path");
-const { failures, check, waitFor, stop, maxDiff, codes, queryOf, launchChromium, settled, canvasPng, savedSnapshot } = require("./lib.cjs");
+const { failures, check, waitFor, stop, maxDiff, codes, queryOf, launchChromium, settled, canvasPng, savedSnapshot, staticServer } = require("./lib.cjs");
 
 const [SL, CONFIG, WORK, CHROMIUM] = process.argv.slice(2);
 const run = (args, opts = {}) => execFileSync(args[0], args.slice(1), Object.assign({ encoding: "utf8" }, opts));
 
-function staticServer(dir) {
-  return new Promise((resolve, reject) => {
-    const p = spawn("/usr/bin/python3", ["-u", "-m", "http.server", "--bind", "127.0.0.1", "0", "-d", dir],
-      { stdio: ["ignore", "pipe", "pipe"] });
-    p.log = "";
-    const seen = (d) => {
-      p.log += d;
-      const m = p.log.match(/port (\d+)/);
-      if (m && !p.port) { p.port = Number(m[1]); resolve(p); }
-    };
-    p.stdout.on("data", seen);
-    p.stderr.on("data", seen);  // http.server logs each request on stderr
-    p.on("exit", (code) => { p.code = code; if (!p.port) reject(new Error("http.server exited " + code)); });
-  });
-}
 
 (async () => {
   const dir = path.join(WORK, "publish");

@@ -7,29 +7,17 @@
 // file removed while served. Screenshots land in WORKDIR.
 //   node view_test.cjs SCREENLIT_EXE CONFIG WORKDIR CHROMIUM PLUGIN_DIR
 "use strict";
-const { spawn, execFileSync, spawnSync } = require("child_process");
+const { execFileSync, spawnSync } = require("child_process");
 const fs = require("fs");
 const os = require("os");
 const path = require("path");
 const { failures, check, sleep, waitFor, stop, base, tokenOf, get, maxDiff, codes, queryOf, launchChromium, settled, canvasPng } =
   require("./lib.cjs");
+const startView = (file, extra) => require("./lib.cjs").startView(SL, file, extra);
 
 const [SL, CONFIG, WORK, CHROMIUM, PLUGIN_DIR] = process.argv.slice(2);
 const run = (args, opts = {}) => execFileSync(args[0], args.slice(1), Object.assign({ encoding: "utf8" }, opts));
 
-function startView(file, extra = []) {
-  return new Promise((resolve, reject) => {
-    const p = spawn(SL, ["view", file, "--port", "0", ...extra], { stdio: ["ignore", "pipe", "pipe"] });
-    let text = "", err = "";
-    p.stdout.on("data", (d) => {
-      text += d;
-      const m = text.match(/screenlit: open (http:\/\/[^\s]+)/);
-      if (m && !p.url) { p.url = m[1]; resolve(p); }
-    });
-    p.stderr.on("data", (d) => { err += d; });
-    p.on("exit", (code) => { p.code = code; p.stderrText = err; if (!p.url) reject(new Error("view exited " + code + ": " + err)); });
-  });
-}
 const launch = (userDir, w, h) => launchChromium(CHROMIUM, userDir, w, h);
 
 (async () => {

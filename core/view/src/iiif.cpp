@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -77,11 +78,10 @@ std::string Jpeg(const fs::path& dir, const std::string& region, const std::stri
 
 // One image service: DIR/iiif/ID/info.json and its tiles and sizes. Returns info.json's object
 // and the size full/max answers.
-json WriteService(const Image& encoded, const std::string& id_url, const fs::path& dir, int tile, Written& w,
+json WriteService(Image level, const std::string& id_url, const fs::path& dir, int tile, Written& w,
                   int& max_w, int& max_h) {
-    const int W = encoded.width, H = encoded.height;
+    const int W = level.width, H = level.height;  // level: the display-encoded image, then its halvings
     json scale_factors = json::array(), sizes = json::array();
-    Image level = encoded;
     max_w = max_h = 0;
     for (int s = 1;; s *= 2) {
         scale_factors.push_back(s);
@@ -178,7 +178,7 @@ IiifSummary PublishIiif(RelightableReader& reader, const std::string& name, cons
         EncodeForDisplay(h, layer.mode, img.pixels.data(), img.pixels.size());
         const std::string id = base + "iiif/" + layer.id;
         int mw = 0, mh = 0;
-        const json info = WriteService(img, id, fs::path(dir) / "iiif" / layer.id, opt.tile, w, mw, mh);
+        const json info = WriteService(std::move(img), id, fs::path(dir) / "iiif" / layer.id, opt.tile, w, mw, mh);
         json service = json::array({json{{"id", id}, {"type", "ImageService3"}, {"profile", "level0"}}});
         choice.push_back({{"id", id + "/full/max/0/default.jpg"},
                           {"type", "Image"},
