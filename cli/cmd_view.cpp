@@ -295,7 +295,9 @@ int RunView(const ViewArgs& a) {
     });
     // A scale drawn on a ruler in the photo, stored into the file on request: the .rexr rewritten
     // with it (the same model; a temporary renamed over the file), and read from then on.
+    std::mutex store_mu;  // one rewrite of the file at a time
     svr.Post("/api/pixel-size", [&](const httplib::Request& req, httplib::Response& res) {
+        std::lock_guard<std::mutex> store(store_mu);
         try {
             const double mm = ParseNumber(req.get_param_value("mm"), "mm");
             if (!(mm >= 1e-6 && mm <= 1e3))

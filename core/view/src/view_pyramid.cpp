@@ -142,6 +142,12 @@ struct ViewPyramid::Impl {
     int g_level = -1, g_w = 0, g_h = 0;
     double g_x0 = 0, g_y0 = 0, g_scale = 0;
 
+    // Error when the file is not the one the levels came from (rewritten, removed).
+    void CheckUnchanged() const {
+        if (!(StampOf(path) == stamp))
+            throw Error(path + ": the file changed while it was being viewed; reopen it (screenlit view)");
+    }
+
     void SizeBand(RexrBand& b, int w, int h) const {
         b.Resize(0, h, w, terms, components, parts, azimuths);
         for (auto mem : kMembers)
@@ -426,8 +432,7 @@ std::vector<float> ViewPyramid::HeightProfile(double x0, double y0, double x1, d
             throw Error("profile: a coordinate outside +-1e7 px");
     if (samples < 2 || samples > 4096)
         throw Error("profile: samples outside 2-4096");
-    if (!(StampOf(m->path) == m->stamp))
-        throw Error(m->path + ": the file changed while it was being viewed; reopen it (screenlit view)");
+    m->CheckUnchanged();
     // Pixel centres at +0.5: the sample's position in pixel-index coordinates, clamped to the image.
     auto cx = [&](double v) { return std::clamp(v - 0.5, 0.0, double(h.width - 1)); };
     auto cy = [&](double v) { return std::clamp(v - 0.5, 0.0, double(h.height - 1)); };
@@ -460,8 +465,7 @@ ViewPixels ViewPyramid::Render(const ViewRequest& r) {
         std::snprintf(buf, sizeof buf, ": loading (%.0f %%)", 100.0 * LoadedRows() / std::max(1, h.height));
         throw Error(m->path + buf);
     }
-    if (!(StampOf(m->path) == m->stamp))
-        throw Error(m->path + ": the file changed while it was being viewed; reopen it (screenlit view)");
+    m->CheckUnchanged();
     CheckViewRequest(r);
     CheckRelightMode(h, r.mode, m->path);
     // While the model loads, every view from the overview's level (finer ones are not in yet).
