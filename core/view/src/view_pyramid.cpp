@@ -3,9 +3,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <system_error>
+
+#include <sys/mman.h>
 
 #include <Imath/half.h>
 
@@ -58,6 +61,32 @@ Stamp StampOf(const std::string& path) {
     if (ec)
         throw Error(path + ": the file disappeared while it was being viewed");
     return s;
+}
+
+// Makes room in `b` for a w × h band of these parts (each member as Resize sizes it) without
+// touching the memory, advised as transparent huge pages first: the first view's gathered band
+// (~60 MB at full HD) is then faulted in as ~30 2-MiB pages instead of ~15 000 4-KiB ones, which
+// were most of the first view's time on this machine (docs/viewer.md). Where the kernel offers
+// no huge pages the advice is ignored.
+void ReserveHuge(RexrBand& b, int w, int h, int terms, int components, unsigned parts, int azimuths) {
+    RexrBand unit;  // one pixel: how many floats each member holds per pixel
+    unit.Resize(0, 1, 1, terms, components, parts, azimuths);
+    const size_t n = size_t(w) * size_t(h);
+    for (auto mem : kMembers) {
+        const size_t count = (unit.*mem).size() * n;
+        std::vector<float>& v = b.*mem;
+        if (count == 0 || v.capacity() >= count)
+            continue;
+        std::vector<float>().swap(v);
+        v.reserve(count);
+#ifdef MADV_HUGEPAGE
+        constexpr uintptr_t kHuge = uintptr_t(2) << 20;
+        const uintptr_t lo = (uintptr_t(v.data()) + kHuge - 1) & ~(kHuge - 1);
+        const uintptr_t hi = uintptr_t(v.data() + count) & ~(kHuge - 1);
+        if (hi > lo)
+            madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);
+#endif
+    }
 }
 
 }  // namespace
@@ -501,6 +530,7 @@ ViewPixels ViewPyramid::Render(const ViewRequest& r) {
     }
     if (!(m->g_level == L && m->g_overview == from_overview && m->g_w == r.out_w && m->g_h == r.out_h &&
           m->g_x0 == r.x0 && m->g_y0 == r.y0 && m->g_scale == r.scale)) {
+        ReserveHuge(m->gathered, r.out_w, r.out_h, m->terms, m->components, m->parts, m->azimuths);
         m->gathered.Resize(0, r.out_h, r.out_w, m->terms, m->components, m->parts, m->azimuths);
         m->Gather(src, L, r, m->gathered);
         m->g_overview = from_overview;
