@@ -331,9 +331,15 @@ TEST_CASE("publish: IIIF level-0 tiles cover every scale factor and hold the rel
     const IiifSummary s = PublishIiif(*reader, "v.rexr", site, o, Page(Note(kLine)));
     CHECK(s.images == 3);
     // 300×200 in 64-px tiles: scale factors 1, 2, 4, 8 (the last level, 38×25, one tile);
-    // 20 + 6 + 2 + 1 tiles, the whole image's also under "full", sizes for each level (+ max).
+    // 20 + 6 + 2 + 1 tiles, the whole image's also under "full" (which is also its size's file),
+    // the three other levels' sizes and max; an info.json each, and the manifest. Each file once,
+    // and the summary counts what is on disk.
     const int tiles = 20 + 6 + 2 + 1;
-    CHECK(s.files == 3 * (tiles + 1 + 4 + 1) + 3 + 1);
+    CHECK(s.files == 3 * (tiles + 1 + 3 + 1 + 1) + 1);
+    size_t on_disk = 0;
+    for (const auto& e : std::filesystem::recursive_directory_iterator(site))
+        on_disk += e.is_regular_file();
+    CHECK(on_disk == s.files);
     const Image relit = RelightFile(*reader, reader->Header().default_light, RelightMode::Relit);
     Image want = relit;
     EncodeForDisplay(reader->Header(), RelightMode::Relit, want.pixels.data(), want.pixels.size());

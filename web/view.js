@@ -766,6 +766,8 @@ function addVertex(ev) {
   if (draft.kind === "point" || (TWO_POINTS.has(draft.kind) && draft.pts.length === 2)) finishDraft();
   else { if (MEASURES[draft.kind]) showMeasure(draft); drawOverlay(); }
 }
+// A shape's points as shown: the one being drawn follows the pointer to its next vertex.
+const shownPoints = (n) => (n === draft && n.hover ? n.pts.concat([n.hover]) : n.pts);
 function hoverDraft(ev) { if (draft) { draft.hover = toImage(ev); if (MEASURES[draft.kind]) showMeasure(draft); drawOverlay(); } }
 canvas.addEventListener("pointermove", (ev) => { if (!pointers.size && draft) hoverDraft(ev); });
 canvas.addEventListener("dblclick", (ev) => { ev.preventDefault(); finishDraft(); });
@@ -776,7 +778,7 @@ document.addEventListener("keydown", (ev) => {
 });
 
 function showMeasure(n) {
-  const pts = n.hover && n === draft ? n.pts.concat([n.hover]) : n.pts;
+  const pts = shownPoints(n);
   const m = MEASURES[n.kind] && pts.length >= 2 ? measureOf(n.kind, pts) : null;
   $("measure-readout").textContent = m ? m.text + (pixelMm() ? "" : "  (pixel size unknown: the scale tool sets it)") : "";
   window.screenlit.measure = m;
@@ -863,7 +865,7 @@ function scaleBar(g, pan, v) {
 }
 
 function drawShape(g, pan, v, n, colour) {
-  const pts = (n === draft && n.hover ? n.pts.concat([n.hover]) : n.pts).map((p) => toScreen(v, pan, p[0], p[1]));
+  const img = shownPoints(n), pts = img.map((p) => toScreen(v, pan, p[0], p[1]));
   if (!pts.length) return;
   g.strokeStyle = colour; g.fillStyle = colour; g.lineWidth = 2;
   if (n.kind === "point") {
@@ -876,7 +878,7 @@ function drawShape(g, pan, v, n, colour) {
     if (n.kind === "area" && n !== draft) { g.globalAlpha = 0.15; g.fill(); g.globalAlpha = 1; }
     for (const p of pts) g.fillRect(p[0] - 2, p[1] - 2, 4, 4);
   }
-  const m = MEASURES[n.kind] && pts.length >= 2 ? measureOf(n.kind, n === draft && n.hover ? n.pts.concat([n.hover]) : n.pts) : null;
+  const m = MEASURES[n.kind] && pts.length >= 2 ? measureOf(n.kind, img) : null;
   const label = [n.text, m ? m.text : ""].filter(Boolean).join(": ");
   if (label) {
     const [x, y] = pts[pts.length - 1];

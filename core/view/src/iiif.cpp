@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <set>
 #include <utility>
 
 #include <nlohmann/json.hpp>
@@ -60,21 +61,36 @@ std::vector<uint8_t> Crop8(const Image& img, int x0, int y0, int w, int h) {
     return out;
 }
 
+// What a service wrote: each path once (a picture with two names, "max" and W,H, or a tile that is
+// the whole image under "full" too, is encoded once and copied).
 struct Written {
     size_t files = 0;
     uint64_t bytes = 0;
+    std::set<std::string> paths;
+    void Jpeg(const fs::path& dir, const std::vector<std::pair<std::string, std::string>>& names, int w, int h,
+              const std::vector<uint8_t>& px) {
+        std::string first;
+        for (const auto& [region, size] : names) {
+            const fs::path d = dir / region / size / "0";
+            const std::string p = (d / "default.jpg").string();
+            if (!paths.insert(p).second)
+                continue;
+            fs::create_directories(d);
+            if (first.empty()) {
+                WriteImageU8(p, w, h, 3, px, kJpegQuality);
+                first = p;
+            } else {
+                fs::copy_file(first, p, fs::copy_options::overwrite_existing);
+            }
+            Add(p);
+        }
+    }
     void Add(const std::string& path) {
         ++files;
         std::error_code ec;
         bytes += fs::file_size(path, ec);
     }
 };
-
-std::string Jpeg(const fs::path& dir, const std::string& region, const std::string& size) {
-    const fs::path p = dir / region / size / "0";
-    fs::create_directories(p);
-    return (p / "default.jpg").string();
-}
 
 // One image service: DIR/iiif/ID/info.json and its tiles and sizes. Returns info.json's object
 // and the size full/max answers.
@@ -91,34 +107,22 @@ json WriteService(Image level, const std::string& id_url, const fs::path& dir, i
                 const int x = tx * tile * s, y = ty * tile * s;
                 const int rw = std::min(tile * s, W - x), rh = std::min(tile * s, H - y);
                 const int sw = std::min(tile, lw - tx * tile), sh = std::min(tile, lh - ty * tile);
-                const std::vector<uint8_t> px = Crop8(level, tx * tile, ty * tile, sw, sh);
                 const std::string size = std::to_string(sw) + "," + std::to_string(sh);
-                std::vector<std::string> regions = {std::to_string(x) + "," + std::to_string(y) + "," +
-                                                    std::to_string(rw) + "," + std::to_string(rh)};
+                std::vector<std::pair<std::string, std::string>> names = {
+                    {std::to_string(x) + "," + std::to_string(y) + "," + std::to_string(rw) + "," + std::to_string(rh), size}};
                 if (rw == W && rh == H)
-                    regions.push_back("full");  // the canonical name of the whole image's region
-                for (const std::string& region : regions) {
-                    const std::string p = Jpeg(dir, region, size);
-                    WriteImageU8(p, sw, sh, 3, px, kJpegQuality);
-                    w.Add(p);
-                }
+                    names.push_back({"full", size});  // the canonical name of the whole image's region
+                w.Jpeg(dir, names, sw, sh, Crop8(level, tx * tile, ty * tile, sw, sh));
             }
         if (lw <= kMaxSize && lh <= kMaxSize) {
             sizes.insert(sizes.begin(), json{{"width", lw}, {"height", lh}});
+            std::vector<std::pair<std::string, std::string>> names = {{"full", std::to_string(lw) + "," + std::to_string(lh)}};
             if (max_w == 0) {  // the largest listed size is what full/max answers
                 max_w = lw;
                 max_h = lh;
-                const std::vector<uint8_t> px = Crop8(level, 0, 0, lw, lh);
-                for (const std::string& size : {std::string("max"), std::to_string(lw) + "," + std::to_string(lh)}) {
-                    const std::string p = Jpeg(dir, "full", size);
-                    WriteImageU8(p, lw, lh, 3, px, kJpegQuality);
-                    w.Add(p);
-                }
-            } else {
-                const std::string p = Jpeg(dir, "full", std::to_string(lw) + "," + std::to_string(lh));
-                WriteImageU8(p, lw, lh, 3, Crop8(level, 0, 0, lw, lh), kJpegQuality);
-                w.Add(p);
+                names.push_back({"full", "max"});
             }
+            w.Jpeg(dir, names, lw, lh, Crop8(level, 0, 0, lw, lh));
         }
         if (lw <= tile && lh <= tile)
             break;
