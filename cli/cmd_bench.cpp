@@ -47,6 +47,7 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 struct BenchArgs {
+    std::vector<std::string> inputs;
     std::string input, keep, plugin_dir;
     int repeat = 1;
     bool no_full = false;
@@ -165,9 +166,59 @@ std::string FindPluginDir(const std::string& given) {
     return env ? env : "";
 }
 
+// The coefficients part of a .rexr (OpenEXR's reader, whatever the extension) as half planes.
+struct Planes {
+    OIIO::ImageSpec spec;
+    std::vector<uint16_t> px;  // half bits, interleaved
+};
+
+Planes ReadPlanes(const std::string& rexr) {
+    auto in = OIIO::ImageInput::create("openexr");
+    OIIO::ImageSpec first;
+    if (!in || !in->open(rexr, first))
+        throw Error(rexr + ": cannot open as OpenEXR: " + OIIO::geterror());
+    for (int sub = 0; in->seek_subimage(sub, 0); ++sub) {
+        if (in->spec().get_string_attribute("name") != "coefficients")
+            continue;
+        Planes p;
+        p.spec = in->spec();
+        p.px.resize(size_t(p.spec.width) * p.spec.height * p.spec.nchannels);
+        if (!in->read_image(sub, 0, 0, p.spec.nchannels, OIIO::TypeDesc::HALF, p.px.data()))
+            throw Error(rexr + ": cannot read the coefficients: " + in->geterror());
+        return p;
+    }
+    throw Error(rexr + ": no coefficients part");
+}
+
+void BenchPlaneCodecs(const std::string& rexr, const std::string& tmp, int repeat, double plain_read) {
+    const Planes p = ReadPlanes(rexr);
+    const double pixels = double(p.spec.width) * p.spec.height;
+    std::printf("planes codecs   the %d planes (half) in each codec; decoded to float with OIIO, all cores; x = against "
+                "the plain RGB EXR's read\n", p.spec.nchannels);
+    for (const char* codec : {"piz", "zip", "zips", "rle", "b44", "none"}) {
+        OIIO::ImageSpec spec(p.spec.width, p.spec.height, p.spec.nchannels, OIIO::TypeDesc::HALF);
+        spec.channelnames = p.spec.channelnames;
+        spec.attribute("compression", codec);
+        {
+            auto out = OIIO::ImageOutput::create("openexr");
+            if (!out || !out->open(tmp, spec) || !out->write_image(OIIO::TypeDesc::HALF, p.px.data()) || !out->close())
+                throw Error(tmp + ": cannot write: " + (out ? out->geterror() : OIIO::geterror()));
+        }
+        std::vector<float> back(p.px.size());
+        const double t = Best(3 * repeat, [&] {
+            auto in = OIIO::ImageInput::open(tmp);
+            if (!in || !in->read_image(0, 0, 0, p.spec.nchannels, OIIO::TypeFloat, back.data()))
+                throw Error(tmp + ": cannot read back");
+        });
+        std::printf("  %-5s %6.2f bytes/pixel  %.3f s = %.2f x%s\n", codec, double(fs::file_size(tmp)) / pixels, t,
+                    t / plain_read, std::string(codec) == "b44" ? "  (lossy)" : "");
+    }
+    fs::remove(tmp);
+}
+
 }  // namespace
 
-int RunBench(const BenchArgs& a) {
+int RunBenchOne(const BenchArgs& a) {
     const LightSet set = ReadLightSet(a.input);
     std::vector<std::string> files;
     for (const LightSample& l : set.lights)
@@ -260,7 +311,7 @@ int RunBench(const BenchArgs& a) {
             const std::string plain = (work / "plain.exr").string();
             {
                 Image img = RelightFile(rd, hd.default_light, RelightMode::Relit);
-                WriteImage(plain, img, PixelType::Half);  // 3 channels of half, OIIO's default compression
+                WriteImage(plain, img, PixelType::Half, true, {}, {{"compression", "piz"}});  // 3 half channels, PIZ
             }
             const std::string rest = def + "?light=0.3,0.2,0.93";
             auto read_buf = [](const std::string& name) {
@@ -285,10 +336,13 @@ int RunBench(const BenchArgs& a) {
             const double tr = Best(3 * a.repeat, [&] { read_buf(rest); });
             const double cp = Best(3 * a.repeat, [&] { read_cache(plain, W, H); });
             const double cr = Best(3 * a.repeat, [&] { read_cache(rest, W, H); });
-            std::printf("plain RGB EXR   %.3f s ImageBuf, %.3f s ImageCache  (3 half channels, %.2f bytes/pixel)\n", tp, cp,
+            std::printf("plain RGB EXR   %.3f s ImageBuf, %.3f s ImageCache  (3 half channels, PIZ, %.2f bytes/pixel)\n", tp, cp,
                         double(fs::file_size(plain)) / (double(W) * H));
             std::printf("plugin relit    %.3f s ImageBuf = %.2f x, %.3f s ImageCache = %.2f x  (target <= 2)\n", tr,
                         tr / tp, cr, cr / cp);
+            // 5. The EXR codecs on the file's planes: size and the time to decode them all to float.
+            if (hd.compact.components > 0)
+                BenchPlaneCodecs(def, (work / "planes.exr").string(), a.repeat, tp);
         }
     } catch (...) {
         cleanup();
@@ -298,9 +352,49 @@ int RunBench(const BenchArgs& a) {
     return 0;
 }
 
+// Each capture in turn (the bench's synthetic one and the one that looks like a real capture),
+// every figure of one capture measured in the same run. Several captures: each in a child
+// `screenlit bench` of its own, because Linux hands a spawned child its parent's peak memory as
+// its own starting ru_maxrss (the high-water mark survives exec): the second capture's fits
+// would report the first one's peak.
+int RunBench(const BenchArgs& a) {
+    std::setvbuf(stdout, nullptr, _IOLBF, 0);  // each figure as it is measured, also into a pipe
+    if (a.inputs.size() == 1) {
+        BenchArgs one = a;
+        one.input = a.inputs[0];
+        return RunBenchOne(one);
+    }
+    const std::string self = fs::read_symlink("/proc/self/exe").string();
+    for (size_t i = 0; i < a.inputs.size(); ++i) {
+        if (i > 0)
+            std::printf("\n");
+        std::fflush(stdout);
+        std::vector<std::string> argv{self, "bench", a.inputs[i], "--repeat", std::to_string(a.repeat)};
+        if (!a.keep.empty())
+            argv.insert(argv.end(), {"--keep", (fs::path(a.keep) / std::to_string(i + 1)).string()});
+        if (!a.plugin_dir.empty())
+            argv.insert(argv.end(), {"--plugin-dir", a.plugin_dir});
+        if (a.no_full)
+            argv.push_back("--no-full");
+        std::vector<char*> cargv;
+        for (std::string& s : argv)
+            cargv.push_back(s.data());
+        cargv.push_back(nullptr);
+        pid_t pid;
+        const int rc = posix_spawn(&pid, self.c_str(), nullptr, nullptr, cargv.data(), environ);
+        if (rc != 0)
+            throw Error(self + ": cannot start a bench: " + std::strerror(rc));
+        int status = 0;
+        waitpid(pid, &status, 0);
+        if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
+            throw Error(a.inputs[i] + ": the bench failed (above)");
+    }
+    return 0;
+}
+
 RunFn SetupBench(CLI::App& cmd) {
     auto a = std::make_shared<BenchArgs>();
-    cmd.add_option("input", a->input, "capture.json or .lp of the photos to benchmark")->required();
+    cmd.add_option("input", a->inputs, "capture.json or .lp of the photos to benchmark (one or more captures)")->required();
     cmd.add_option("--repeat", a->repeat, "runs of each measurement; the best time is reported")
         ->check(CLI::Range(1, 20))
         ->capture_default_str();

@@ -23,13 +23,14 @@ namespace {
 struct SimulateArgs {
     std::string dome, config, scene = "relief", material = "glossy", out, output, light, lights, camera = "ideal",
         photo_format = "exr";
-    double noise = 0.0, shot_noise = 0.0, black_level = 0.0, flare = 0.0, vignetting = 0.0, ambient = 0.0, specular = 0.35,
+    double noise = 0.0, shot_noise = 0.0, black_level = 0.0, flare = 0.0, vignetting = 0.0, blur = 0.0, ambient = 0.0, specular = 0.35,
            shininess = 60.0, albedo_scale = 1.0;
     int jpeg_quality = 92;
     bool quantize = false, force = false;
     uint64_t seed = 1;
     // Which camera options were given (they override the --camera preset's).
-    bool given_noise = false, given_shot = false, given_black = false, given_flare = false, given_vignetting = false, given_format = false;
+    bool given_noise = false, given_shot = false, given_black = false, given_flare = false, given_vignetting = false, given_blur = false,
+         given_format = false;
 };
 
 // The camera: the preset, then every option given on the command line.
@@ -45,6 +46,7 @@ SimulateOptions CameraOptions(SimulateArgs& a) {
     if (a.given_black || a.camera == "ideal") o.black_level = a.black_level;
     if (a.given_flare || a.camera == "ideal") o.flare = a.flare;
     if (a.given_vignetting || a.camera == "ideal") o.vignetting = a.vignetting;
+    if (a.given_blur || a.camera == "ideal") o.blur_px = a.blur;
     o.quantize8 = a.quantize;
     o.ambient = a.ambient;
     o.seed = a.seed;
@@ -137,6 +139,7 @@ void WriteTruth(const SimulateArgs& a, const CaptureConfig& cfg, const Simulator
                             {"black_level", opt.black_level},
                             {"flare", opt.flare},
                             {"vignetting", opt.vignetting},
+                            {"blur_px", opt.blur_px},
                             {"quantize8", opt.quantize8},
                             {"ambient", opt.ambient},
                             {"seed", opt.seed},
@@ -163,7 +166,7 @@ int RunSimulate(SimulateArgs& a) {
         throw UsageError("simulate: give either --out DIR (a whole capture) or --light x,y,z -o FILE");
     if (!a.output.empty() && a.light.empty())
         throw UsageError("simulate: -o FILE renders a distant-light truth image and needs --light x,y,z");
-    if (!a.output.empty() && (a.given_noise || a.given_shot || a.given_black || a.given_flare || a.given_vignetting || a.quantize ||
+    if (!a.output.empty() && (a.given_noise || a.given_shot || a.given_black || a.given_flare || a.given_vignetting || a.given_blur || a.quantize ||
                               a.camera != "ideal"))
         throw UsageError("simulate: --light x,y,z -o FILE renders the noise-free truth; the camera's options (--noise, "
                     "--quantize, --camera, ...) apply to captures: --out DIR, or --lights L.lp --out DIR");
@@ -289,6 +292,8 @@ RunFn SetupSimulate(CLI::App& cmd) {
         ->check(CLI::Range(0.0, 0.5))->capture_default_str()->each([a](const std::string&) { a->given_flare = true; });
     cmd.add_option("--vignetting", a->vignetting, "the lens's fall-off: gain 1 - v*r^2, r = 1 at the corners")
         ->check(CLI::Range(0.0, 0.9))->capture_default_str()->each([a](const std::string&) { a->given_vignetting = true; });
+    cmd.add_option("--blur", a->blur, "the lens, demosaicing and noise reduction: a Gaussian blur of this sigma in pixels, after the noise")
+        ->check(CLI::Range(0.0, 8.0))->capture_default_str()->each([a](const std::string&) { a->given_blur = true; });
     cmd.add_flag("--quantize", a->quantize, "quantise the linear values to 8 bits");
     cmd.add_option("--photo-format", a->photo_format,
                    "exr (linear float), png or jpg (8-bit sRGB-encoded, as a camera writes)")

@@ -11,7 +11,9 @@
 #include <cstdlib>
 #include <limits>
 #include <new>
+#include <random>
 
+#include "compact_basis.h"
 #include "screenlit/compact.h"
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
@@ -333,6 +335,87 @@ TEST_CASE("Compact .rexr: the stored values read back exactly, relit from the pl
     CHECK(RelightParts(g, Normalize(Vec3(0.2, 0.1, 0.95)), RelightMode::Relit) == kPartPlanes);
     CHECK(RelightParts(g, Vec3(1, 0, 0.1), RelightMode::Relit) == (kPartNormal | kPartAlbedo));
     CHECK(RelightParts(g, Vec3(0, 0, 1), RelightMode::Normal) == kPartNormal);
+}
+
+TEST_CASE("Each pixel pays for its own signal: its normal to its error, its trailing planes at the mean",
+          "[rexr][compact]") {
+    const float base = 1.0f / 512.0f;
+    // The normal's step: the largest power of two at most half of σ = 2°·√(1/C − 1).
+    CHECK(NormalStepForConfidence(1.0f, base) == base);
+    CHECK(NormalStepForConfidence(31.0f / 32.0f, base) == base);  // σ = 0.36°: 2⁻⁹
+    CHECK(NormalStepForConfidence(0.0f, base) == 0.125f);
+    CHECK(NormalStepForConfidence(std::nanf(""), base) == 0.125f);
+    CHECK(NormalStepForConfidence(0.5f, 0.0f) == 0.0f);
+    for (int k = 1; k < 32; ++k) {
+        const float c = float(k) / 32.0f, s = NormalStepForConfidence(c, base);
+        const double sigma = 2.0 * kPi / 180.0 * std::sqrt(1.0 / c - 1.0);
+        INFO("C = " << c << ", sigma " << sigma << " rad, step " << s);
+        CHECK(s == float(std::exp2(std::round(std::log2(s)))));  // a power of two
+        if (s > base && s < 0.125f) {
+            CHECK(s <= 0.5 * sigma);
+            CHECK(2.0 * s > 0.5 * sigma);
+        }
+    }
+    CHECK(NormalStepForConfidence(0.5f, base) == 1.0f / 64.0f);   // σ = 2°: 0.0175
+    CHECK(NormalStepForConfidence(1.0f / 32.0f, base) == 1.0f / 16.0f);  // σ = 11.1°
+
+    // Rounded normals: unit within 2⁻⁹, x and y on the step's lattice, idempotent, and each
+    // within s·√2/z of the fit's (x and y move by s/2 at most, by s towards zero at the unit
+    // disc's edge, and z follows).
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    for (const float s : {base, 1.0f / 64.0f, 1.0f / 16.0f, 0.125f}) {
+        double worst_len = 0.0, worst_angle = 0.0;
+        for (int i = 0; i < 4000; ++i) {
+            Vec3 v(u(rng), u(rng), u(rng));
+            if (Length(v) < 0.1 || Length(v) > 1.0)
+                continue;
+            v = Normalize(v);
+            float n[3] = {float(v.x), float(v.y), float(v.z)};
+            QuantizeNormal(n, s, base);
+            float again[3] = {n[0], n[1], n[2]};
+            QuantizeNormal(again, s, base);
+            REQUIRE(again[0] == n[0]);
+            REQUIRE(again[1] == n[1]);
+            REQUIRE(again[2] == n[2]);
+            const Vec3 q(n[0], n[1], n[2]);
+            if (s > base) {
+                REQUIRE(std::fmod(n[0] / s, 1.0f) == 0.0f);
+                REQUIRE(std::fmod(n[1] / s, 1.0f) == 0.0f);
+                REQUIRE((n[2] == 0.0f || std::signbit(n[2]) == std::signbit(float(v.z))));
+                worst_len = std::max(worst_len, std::fabs(Length(q) - 1.0));
+            }
+            if (std::fabs(v.z) >= 0.3) {
+                const double angle = std::acos(std::clamp(Dot(Normalize(q), v), -1.0, 1.0));
+                const double bound = s * std::sqrt(2.0) / std::fabs(v.z) + base;
+                worst_angle = std::max(worst_angle, angle / bound);
+                REQUIRE(angle <= bound);
+            }
+        }
+        INFO("step " << s << ": worst | |n| - 1 | " << worst_len << ", worst angle " << worst_angle << " of its bound");
+        CHECK(worst_len <= base);
+        CHECK(worst_angle > 0.1);  // the bound is not loose by more than 10x
+    }
+
+    // Trailing planes: set to their value at the mean while together they hold at most tail_sq.
+    CompactEncoder enc;
+    enc.analysis = Eigen::MatrixXf::Zero(4, 9);
+    enc.zero = Eigen::Vector4f(0.5f, 0.25f, 1.0f, 0.75f);
+    enc.tail_sq = 0.01f;
+    float v[4] = {3.0f, 2.0f, 1.05f, 0.70f};  // tail: 0.05² + 0.05² = 0.005, then + 1.75² > 0.01
+    TruncatePlanes(enc, v);
+    CHECK(v[0] == 3.0f);
+    CHECK(v[1] == 2.0f);
+    CHECK(v[2] == 1.0f);
+    CHECK(v[3] == 0.75f);
+    float w[4] = {0.5f, 0.25f, 1.0f, 0.90f};  // the last plane alone holds 0.0225: nothing moves
+    TruncatePlanes(enc, w);
+    CHECK(w[3] == 0.90f);
+    CHECK(w[2] == 1.0f);
+    float x[4] = {0.55f, 0.30f, 1.02f, 0.76f};  // 0.0055 + 0.0004 + 0.0025 + 0.0001 ≤ 0.01: all
+    TruncatePlanes(enc, x);
+    CHECK(x[0] == 0.5f);
+    CHECK(x[3] == 0.75f);
 }
 
 TEST_CASE("Bad compact headers give one-line errors before anything is allocated", "[rexr][compact][errors]") {
@@ -673,11 +756,18 @@ TEST_CASE("The overview part: 2^L-block means of the stored values, the same how
                         want[a * OW * OH + p] /= len;
                 }
             // Half channels hold the mean to 11 bits (2^-11 relative); float coefficients to float's.
+            // Compact: each mean on its channel's lattice, within half a step of the exact mean.
             const double rel = (mem == &RexrBand::coeff) ? 1e-6 : 1.0 / 2048;
+            const double step = !compact                      ? 0.0
+                                : mem == &RexrBand::normal ? h.compact.normal_step
+                                : mem == &RexrBand::albedo ? h.compact.albedo_step
+                                                           : h.compact.step;
             for (size_t i = 0; i < want.size(); ++i) {
-                const double err = std::abs(o[i] - want[i]) / (std::abs(want[i]) + 1e-4);
+                const double err = std::abs(o[i] - want[i]) / (std::abs(want[i]) + 0.5 * step + 1e-4);
                 worst = std::max(worst, err / rel);
-                REQUIRE(std::abs(o[i] - want[i]) <= rel * std::abs(want[i]) + 1e-7);
+                REQUIRE(std::abs(o[i] - want[i]) <= 0.5 * step + rel * std::abs(want[i]) + 1e-7);
+                if (step > 0.0)
+                    REQUIRE(o[i] == QuantizeToStep(o[i], float(step)));
             }
         }
         INFO("worst error " << worst << " of its bound");

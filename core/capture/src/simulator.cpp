@@ -393,6 +393,41 @@ void Scene::BuildHorizon() {
                ay * ((1 - ax) * H(x0, y0 + 1) + ax * H(x0 + 1, y0 + 1));
     };
     const double maxt = 2.0 * std::max(m_w, m_h);
+    // What rises above the lowest ground: its bounding box, two pixels wider for the bilinear
+    // samples. Beyond the box a ray sees nothing higher than the ground outside it, so a pixel
+    // on flat cloth stops marching once its ray has left the box (exact: only ties are skipped).
+    const float hmin = *std::min_element(m_height.begin(), m_height.end());
+    int bx0 = m_w, by0 = m_h, bx1 = -1, by1 = -1;
+    for (int y = 0; y < m_h; ++y)
+        for (int x = 0; x < m_w; ++x)
+            if (m_height[size_t(y) * m_w + x] > hmin) {
+                bx0 = std::min(bx0, x), bx1 = std::max(bx1, x);
+                by0 = std::min(by0, y), by1 = std::max(by1, y);
+            }
+    bx0 -= 2, by0 -= 2, bx1 += 2, by1 += 2;
+    float hout = hmin;
+    for (int y = 0; y < m_h; ++y)
+        for (int x = 0; x < m_w; ++x)
+            if (x < bx0 || x > bx1 || y < by0 || y > by1)
+                hout = std::max(hout, m_height[size_t(y) * m_w + x]);
+    // The last t at which the ray from (x, y) along (dc, dr) is inside the box (-1: never).
+    auto box_exit = [&](double x, double y, double dc, double dr) {
+        double lo = 0.0, hi = maxt;
+        const double o[2] = {x, y}, d[2] = {dc, dr}, b0[2] = {double(bx0), double(by0)},
+                     b1[2] = {double(bx1), double(by1)};
+        for (int k = 0; k < 2; ++k) {
+            if (std::abs(d[k]) < 1e-12) {
+                if (o[k] < b0[k] || o[k] > b1[k])
+                    return -1.0;
+                continue;
+            }
+            double t0 = (b0[k] - o[k]) / d[k], t1 = (b1[k] - o[k]) / d[k];
+            if (t0 > t1)
+                std::swap(t0, t1);
+            lo = std::max(lo, t0), hi = std::min(hi, t1);
+        }
+        return lo <= hi ? hi : -1.0;
+    };
     ParallelFor(int64_t(0), int64_t(m_h), [&](int64_t y) {
         for (int x = 0; x < m_w; ++x) {
             const size_t i = size_t(y) * m_w + x;
@@ -400,11 +435,16 @@ void Scene::BuildHorizon() {
             for (int a = 0; a < kAzimuths; ++a) {
                 const double phi = 2.0 * kPi * a / kAzimuths;
                 const double dc = std::cos(phi), dr = -std::sin(phi);  // image rows grow downwards
+                const double t_exit = box_exit(double(x), double(y), dc, dr);
                 double best = -1e9;
                 for (double t = 0.75; t < maxt; t = t * 1.04 + 0.5) {
                     const double dist = t * m_pixel_mm;
-                    if ((hmax - h0) / dist < best)
-                        break;  // nothing further can rise above the current horizon
+                    // Nothing further can rise above the current horizon: the highest ground
+                    // still ahead, seen from here (below h0 it looks highest from farthest).
+                    const double top = t > t_exit ? hout : hmax;
+                    const double bound = top >= h0 ? (top - h0) / dist : (top - h0) / (maxt * m_pixel_mm);
+                    if (bound < best || (t > t_exit && bound <= best))
+                        break;
                     const double fx = x + dc * t, fy = y + dr * t;
                     if (fx < -1 || fy < -1 || fx > m_w || fy > m_h)
                         break;
@@ -543,6 +583,43 @@ void Simulator::Shade(const std::vector<Emitter>& emitters, Image& img) const {
     });
 }
 
+namespace {
+
+// A separable Gaussian of σ pixels (the kernel to 3σ, the edge repeated), in place.
+void BlurGaussian(Image& img, double sigma) {
+    const int r = std::max(1, int(std::ceil(3.0 * sigma)));
+    std::vector<float> k(size_t(2 * r + 1));
+    double sum = 0.0;
+    for (int i = -r; i <= r; ++i)
+        sum += k[size_t(i + r)] = float(std::exp(-0.5 * i * i / (sigma * sigma)));
+    for (float& v : k)
+        v = float(v / sum);
+    const int w = img.width, h = img.height, c = img.channels;
+    std::vector<float> tmp(img.pixels.size());
+    ParallelFor(int64_t(0), int64_t(h), [&](int64_t y) {  // rows into tmp
+        const float* src = &img.pixels[size_t(y) * w * c];
+        float* dst = &tmp[size_t(y) * w * c];
+        for (int x = 0; x < w; ++x)
+            for (int ch = 0; ch < c; ++ch) {
+                float acc = 0.0f;
+                for (int i = -r; i <= r; ++i)
+                    acc += k[size_t(i + r)] * src[size_t(std::clamp(x + i, 0, w - 1)) * c + ch];
+                dst[size_t(x) * c + ch] = acc;
+            }
+    });
+    ParallelFor(int64_t(0), int64_t(h), [&](int64_t y) {  // columns back
+        float* dst = &img.pixels[size_t(y) * w * c];
+        for (int x = 0; x < w * c; ++x) {
+            float acc = 0.0f;
+            for (int i = -r; i <= r; ++i)
+                acc += k[size_t(i + r)] * tmp[size_t(std::clamp(int(y) + i, 0, h - 1)) * w * c + x];
+            dst[x] = acc;
+        }
+    });
+}
+
+}  // namespace
+
 void Simulator::ApplyCamera(Image& img, uint64_t stream) const {
     const SimulateOptions& o = m_opt;
     if (o.vignetting > 0.0 || o.black_level > 0.0 || o.flare > 0.0 || o.noise_sigma > 0.0 || o.shot_noise > 0.0) {
@@ -574,6 +651,8 @@ void Simulator::ApplyCamera(Image& img, uint64_t stream) const {
             }
         });
     }
+    if (o.blur_px > 0.0)  // the lens, the demosaicing and the camera's noise reduction: scene and noise alike
+        BlurGaussian(img, o.blur_px);
     if (o.quantize8)
         for (float& v : img.pixels)
             v = std::round(std::clamp(v, 0.0f, 1.0f) * 255.0f) / 255.0f;

@@ -80,7 +80,7 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
         static thread_local std::vector<float> blk;  // the span's samples, pixel-major: [x][light][channel]
         static thread_local BlendedProjection bp;
         static thread_local Eigen::MatrixXf C, R, G[3], Pl, Zh, Ch;
-        static thread_local std::vector<float> chis;
+        static thread_local std::vector<float> chis, pv;
         double l_fit = 0.0, l_full = 0.0, l_added = 0.0;
         const bool measure = (y0 + r) % 4 == 0;  // the fit RMSE is measured on every 4th row
         for (int xs = 0; xs < W; xs += span) {
@@ -116,12 +116,18 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
                 const size_t p = size_t(r) * W + xs + xx;
                 const LambertPixel lp = PhotometricStereo(lights, &blk[size_t(xx) * N * 3], ws);
                 const Eigen::Vector3f n(float(lp.normal.x), float(lp.normal.y), float(lp.normal.z));
-                for (int a = 0; a < 3; ++a)  // as the file holds it (FinishCompactBand is told so)
-                    band.normal[size_t(a) * px + p] = compact ? QuantizeToStep(n(a), enc->model.normal_step) : n(a);
                 // The confidence as the file holds it: steps of 1/32 (0.19 bytes a pixel at 12 MP
                 // against 0.47 for 1/256; a weight needs no finer).
                 const double rho_y = (double(lp.albedo[0]) + lp.albedo[1] + lp.albedo[2]) / 3.0;
-                band.confidence[p] = std::round(NormalConfidence(lp.sigma_deg, rho_y, noise_floor) * 32.0f) / 32.0f;
+                const float conf = std::round(NormalConfidence(lp.sigma_deg, rho_y, noise_floor) * 32.0f) / 32.0f;
+                band.confidence[p] = conf;
+                float nq[3] = {n(0), n(1), n(2)};
+                if (compact) {  // as the file holds it (FinishCompactBand is told so)
+                    const float base = enc->model.normal_step;
+                    QuantizeNormal(nq, NormalStepForConfidence(conf, base), base);
+                }
+                for (int a = 0; a < 3; ++a)
+                    band.normal[size_t(a) * px + p] = nq[a];
                 if (mu > 0.0 && (!compact || measure)) {  // the penalty pulls towards the pixel's lobe
                     const Eigen::VectorXf g = bp.QG * n;
                     for (int c = 0; c < 3; ++c)
@@ -149,6 +155,7 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
                     band.albedo[size_t(c) * px + p] = rho[c];
                 }
                 ChromaFactors(rho[0], rho[1], rho[2], cm.chroma_epsilon, chi);
+                pv.resize(size_t(K));
                 for (int k = 0; k < K; ++k) {
                     double v = -enc->offset(k);
                     for (int c = 0; c < 3; ++c) {
@@ -157,7 +164,11 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
                             g += double(bp.FQG[c].row(k).dot(n)) * lp.albedo[c];
                         v += g / chi[c];
                     }
-                    const float q = QuantizeToStep(float(v), cm.step);
+                    pv[size_t(k)] = float(v);
+                }
+                TruncatePlanes(*enc, pv.data());
+                for (int k = 0; k < K; ++k) {
+                    const float q = QuantizeToStep(pv[size_t(k)], cm.step);
                     band.planes[size_t(k) * px + p] = q;
                     Pl(k, xx) = q;
                 }

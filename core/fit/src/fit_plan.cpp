@@ -21,7 +21,8 @@ namespace {
 
 using nlohmann::json;
 
-constexpr int kPlanVersion = 4;  // 2: the horizon; 3: the confidence part, the check; 4: snake_case keys
+constexpr int kPlanVersion = 5;  // 2: the horizon; 3: the confidence part, the check; 4: snake_case keys;
+                                 // 5: the planes' zeros and tail (a pixel's own component count)
 constexpr char kPartMagic[8] = {'S', 'L', 'T', 'I', 'L', 'E', '0', '2'};  // 02: confidence, check samples
 
 json Vecs(const std::vector<Vec3>& v) {
@@ -134,6 +135,8 @@ void WriteFitPlan(const FitPlan& p, const std::string& path) {
                         {"chroma_epsilon", cm.chroma_epsilon},
                         {"analysis", Numbers(e.analysis.data(), size_t(e.analysis.size()))},  // column-major
                         {"offset", Numbers(e.offset.data(), size_t(e.offset.size()))},
+                        {"zero", Numbers(e.zero.data(), size_t(e.zero.size()))},
+                        {"tail_sq", e.tail_sq},
                         {"noise_sigma", p.noise_sigma},
                         {"signal_tail", p.signal_tail},
                         {"quant_error", p.quant_error}};
@@ -200,6 +203,9 @@ FitPlan ReadFitPlan(const std::string& path) {
         p.encoder.model = cm;
         p.encoder.analysis = Eigen::Map<const Eigen::MatrixXf>(an.data(), Eigen::Index(K), Eigen::Index(D));
         p.encoder.offset = Eigen::Map<const Eigen::VectorXf>(off.data(), Eigen::Index(K));
+        const std::vector<float> zero = ReadFloats(c.At("zero"), K);
+        p.encoder.zero = Eigen::Map<const Eigen::VectorXf>(zero.data(), Eigen::Index(K));
+        p.encoder.tail_sq = float(c.At("tail_sq").Number(0.0, 1.0));
         p.noise_sigma = c.At("noise_sigma").Number(0.0, 1e12);
         p.signal_tail = c.At("signal_tail").Number(0.0, 1e12);
         p.quant_error = c.At("quant_error").Number(0.0, 1e12);

@@ -47,14 +47,22 @@ struct CompactEncoder {
     CompactModel model;
     Eigen::MatrixXf analysis;      ///< K × 3T
     Eigen::VectorXf offset;        ///< K
+    Eigen::VectorXf zero;          ///< K: each plane's stored value at the mean (its shift)
+    float tail_sq = 0.0f;          ///< TruncatePlanes: the sum of squares a pixel's tail may leave out
 };
+/// A pixel's own component count: its trailing planes set to their `zero` (the mean's value)
+/// while together they hold at most enc.tail_sq (3·(error/255)²: a relit RMS of `error` per
+/// channel, the quantisation's own, so that the two add at most √2 of it). Where the photos
+/// carry no signal (dark cloth, background) the planes beyond the first few are then constant,
+/// which PIZ stores in almost nothing; readers see ordinary planes. v: the K unquantised planes.
+void TruncatePlanes(const CompactEncoder& enc, float* v);
 /// `error` (0–255): the relit RMS the quantisation may add; it sets the planes' step
 /// (q·√K/6 = error) and the albedo's (RMS error/2), each the nearest power of two; normals are
 /// stored to 2⁻⁹ (every direction within 0.097°). Each plane is shifted by a multiple of its
 /// step so that it is non-negative over the sample `z` (n vectors of 3T): PIZ's value table
 /// orders half floats by bit pattern, negatives after every positive, which breaks its
 /// wavelet's smoothness (a zero-mean plane took 2.3× the bytes); the shift is folded into the
-/// stored mean, so decoding does not change.
+/// stored mean, so decoding does not change. Sets `zero` and `tail_sq` (TruncatePlanes).
 CompactEncoder MakeCompactEncoder(const CompactPca& pca, int components, double error, float chroma_epsilon,
                                   const std::vector<float>& z, size_t n);
 

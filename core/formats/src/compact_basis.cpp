@@ -156,6 +156,7 @@ double EncodeCompactBand(const CompactEncoder& enc, const RexrHeader& h, const E
                 for (int c = 0; c < 3; ++c)
                     z(t * 3 + c) = b.coeff[(size_t(t) * 3 + c) * px + q] / chi[c];
             p.noalias() = enc.analysis * z - enc.offset;
+            TruncatePlanes(enc, p.data());
             for (int k = 0; k < K; ++k)
                 b.planes[size_t(k) * px + q] = p(k) = QuantizeToStep(p(k), cm.step);
             zh.noalias() = mean + B * p;
@@ -173,6 +174,19 @@ double EncodeCompactBand(const CompactEncoder& enc, const RexrHeader& h, const E
     for (double e : err)
         sum += e;
     return sum;
+}
+
+void TruncatePlanes(const CompactEncoder& enc, float* v) {
+    if (!(enc.tail_sq > 0.0f) || enc.zero.size() != enc.analysis.rows())
+        return;
+    double tail = 0.0;
+    for (Eigen::Index k = enc.zero.size() - 1; k >= 0; --k) {
+        const double d = double(v[k]) - enc.zero(k);
+        tail += d * d;
+        if (tail > enc.tail_sq)
+            return;
+        v[k] = enc.zero(k);
+    }
 }
 
 CompactEncoder MakeCompactEncoder(const CompactPca& pca, int components, double error, float chroma_epsilon,
@@ -203,12 +217,15 @@ CompactEncoder MakeCompactEncoder(const CompactPca& pca, int components, double 
     m.normal_step = 1.0f / 512.0f;  // each component within 2⁻¹⁰: the direction within 0.097°
     m.chroma_epsilon = chroma_epsilon;
     // The shifts: each plane's minimum over the sample, down to a multiple of its step.
+    enc.zero = Eigen::VectorXf::Zero(K);
+    enc.tail_sq = float(3.0 * (error / 255.0) * (error / 255.0));
     if (n && z.size() >= n * size_t(Dm)) {
         Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> Z(z.data(), Eigen::Index(n), Dm);
         const Eigen::MatrixXf P = (Z * enc.analysis.transpose()).rowwise() - enc.offset.transpose();  // n × K
         for (int k = 0; k < K; ++k) {
             const double shift = std::ceil(-double(P.col(k).minCoeff()) / m.step) * m.step;
             enc.offset(k) -= float(shift);
+            enc.zero(k) = float(shift);
             for (int j = 0; j < Dm; ++j)  // mean' = mean − Σ_k shift_k·basis_k
                 m.mean[size_t(j)] -= float(shift) * m.basis[size_t(k) * Dm + j];
         }

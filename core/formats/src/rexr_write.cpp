@@ -221,6 +221,19 @@ void RexrWriter::Impl::WriteOverviewRow() {
             for (float* a : n)
                 a[x] = float(a[x] / len);
     }
+    // Compact: each mean on its channel's lattice, as the model's own values are (docs/format.md):
+    // what the rounding adds is the model's own quantisation noise, and a mean of 2^2L lattice
+    // values, finer-grained, costs three times the bytes.
+    if (header.Compact()) {
+        const CompactModel& cm = header.compact;
+        for (size_t c = 0; c < nch; ++c) {
+            const int kind = ov_channels[c].kind;
+            const float step = kind == 1 ? cm.normal_step : kind == 2 ? cm.albedo_step : kind == 4 ? cm.step : 0.0f;
+            if (step > 0.0f)
+                for (size_t x = 0; x < ow; ++x)
+                    ov_out[c * ow + x] = QuantizeToStep(ov_out[c * ow + x], step);
+        }
+    }
     ov_half.resize(nch * ow);
     Imf::FrameBuffer fb;
     for (size_t c = 0; c < nch; ++c) {

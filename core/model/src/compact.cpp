@@ -10,6 +10,7 @@
 #include "parallel.h"
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
+#include "screenlit/photometric_stereo.h"
 
 namespace screenlit {
 
@@ -19,10 +20,8 @@ float NearestPowerOfTwo(double v) {
     return float(std::exp2(std::round(std::log2(v))));
 }
 
-float QuantizeToStep(float v, float step) {
+float QuantizeToStepSlow(float v, float step) {
     constexpr float kHalfMax = 65504.0f;
-    // Round half to even, as nearbyint in the default mode, without a library call: adding and
-    // taking away 1.5·2⁵² leaves the nearest integer of any |x| < 2⁵¹ (and v/step is exact).
     constexpr double kRound = 6755399441055744.0;
     float q = v;
     if (step > 0.0f) {
@@ -35,6 +34,39 @@ float QuantizeToStep(float v, float step) {
     }
     q = std::clamp(q, -kHalfMax, kHalfMax);
     return float(Imath::half(q));
+}
+
+float NormalStepForConfidence(float confidence, float base) {
+    constexpr float kCoarsest = 0.125f;
+    if (!(base > 0.0f))
+        return 0.0f;
+    if (!(confidence > 0.0f))
+        return std::max(base, kCoarsest);
+    if (confidence >= 1.0f)
+        return base;
+    const double sigma = kNormalErrorFloorDeg * (kPi / 180.0) * std::sqrt(1.0 / double(confidence) - 1.0);
+    const float s = float(std::exp2(std::floor(std::log2(std::max(0.5 * sigma, 1e-30)))));
+    return std::clamp(s, base, std::max(base, kCoarsest));
+}
+
+void QuantizeNormal(float n[3], float step, float base) {
+    if (!(step > base)) {
+        for (int a = 0; a < 3; ++a)
+            n[a] = QuantizeToStep(n[a], base);
+        return;
+    }
+    // x and y on the coarse lattice (towards zero where the nearest points would leave the unit
+    // disc: a normal near the horizon), z the unit vector's, its sign kept. Rounding the result
+    // again changes nothing: x and y are lattice points inside the disc.
+    float x = QuantizeToStep(n[0], step), y = QuantizeToStep(n[1], step);
+    if (double(x) * x + double(y) * y > 1.0) {
+        x = std::trunc(n[0] / step) * step;
+        y = std::trunc(n[1] / step) * step;
+    }
+    n[0] = x;
+    n[1] = y;
+    const double rest = 1.0 - double(n[0]) * n[0] - double(n[1]) * n[1];
+    n[2] = QuantizeToStep(std::copysign(float(std::sqrt(std::max(0.0, rest))), n[2]), base);
 }
 
 void ValidateCompactModel(const RexrHeader& h, const std::string& source) {
@@ -120,14 +152,20 @@ void FinishCompactBand(const RexrHeader& h, RexrBand& b, bool quantized) {
     double m[3];
     ModelBasis(h, h.default_light, w.data());
     CompactLightWeights(cm, T, w.data(), bw.data(), m);
+    const bool conf = b.confidence.size() == px;  // normals rounded by their confidence
     ParallelFor(0, b.rows, [&](int64_t r) {
         for (int x = 0; x < b.width; ++x) {
             const size_t p = size_t(r) * b.width + x;
-            if (!quantized)
+            if (!quantized) {
+                float n[3] = {b.normal[p], b.normal[px + p], b.normal[2 * px + p]};
+                const float step =
+                    conf ? NormalStepForConfidence(b.confidence[p], cm.normal_step) : cm.normal_step;
+                QuantizeNormal(n, step, cm.normal_step);
                 for (int a = 0; a < 3; ++a) {
-                    b.normal[size_t(a) * px + p] = QuantizeToStep(b.normal[size_t(a) * px + p], cm.normal_step);
+                    b.normal[size_t(a) * px + p] = n[a];
                     b.albedo[size_t(a) * px + p] = QuantizeToStep(b.albedo[size_t(a) * px + p], cm.albedo_step);
                 }
+            }
             double v[3] = {m[0], m[1], m[2]};
             for (int k = 0; k < K; ++k) {
                 float& pk = b.planes[size_t(k) * px + p];

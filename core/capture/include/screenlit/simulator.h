@@ -60,6 +60,7 @@ struct SimulateOptions {
     double black_level = 0.0;  ///< an offset in every photo (a camera's black level), linear
     double flare = 0.0;        ///< veiling glare: this fraction of the photo's mean added to every pixel
     double vignetting = 0.0;   ///< the lens's fall-off: gain 1 − v·r², r = 1 at the image's corners
+    double blur_px = 0.0;      ///< the lens's, demosaicing's and noise reduction's blur: a Gaussian of this σ (pixels), after the noise
     bool quantize8 = false;    ///< round linear values to multiples of 1/255, clamp to [0,1]
     double ambient = 0.0;      ///< ambient irradiance, in units of the capture's intensity
     uint64_t seed = 1;

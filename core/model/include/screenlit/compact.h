@@ -18,8 +18,36 @@ namespace screenlit {
 float NearestPowerOfTwo(double v);
 
 /// v rounded to the nearest multiple of `step` (0: not rounded), then to half precision:
-/// exactly the value a half channel of the file holds. Idempotent.
-float QuantizeToStep(float v, float step);
+/// exactly the value a half channel of the file holds. Idempotent. Inline: the fit calls it
+/// K + 6 times a pixel; the values half cannot hold exactly take the call.
+float QuantizeToStepSlow(float v, float step);
+inline float QuantizeToStep(float v, float step) {
+    // Round half to even, as nearbyint in the default mode, without a library call: adding and
+    // taking away 1.5·2⁵² leaves the nearest integer of any |x| < 2⁵¹ (and v/step is exact).
+    constexpr double kRound = 6755399441055744.0;
+    if (step >= 0x1p-24f && step <= 1.0f) {
+        const double x = double(v) / step;
+        if (std::fabs(x) < 2048.0) {  // n·step, |n| ≤ 2048, a power-of-two step in [2⁻²⁴, 1]: a half already
+            const double n = (x + kRound) - kRound;
+            return float(n * step);
+        }
+    }
+    return QuantizeToStepSlow(v, step);
+}
+
+/// The step a compact file rounds a pixel's normal to, from its stored confidence C (the
+/// normal's error σ = θ₀·√(1/C − 1), photometric_stereo.h): the largest power of two at most σ/2,
+/// within [base, 2⁻³]. Rounding x and y to s (QuantizeNormal) adds s²·(1 + 1/z²)/12 to the
+/// angular variance, at most σ²/24 facing the camera (the standard error grows by 2 %), 5 % at
+/// 60° of tilt. C ≥ 1: base; C not above 0 (NaN included): 2⁻³; base 0: 0 (not rounded).
+float NormalStepForConfidence(float confidence, float base);
+
+/// A unit normal as a compact file stores it at step s (NormalStepForConfidence): s = base, each
+/// component rounded to base (QuantizeToStep); a coarser s, x and y rounded to s (towards zero
+/// where the nearest would leave the unit disc) and z the unit vector's (its sign kept) rounded
+/// to base, so that the stored normal stays unit within base (no reader renormalises) and z, a
+/// function of x and y, costs few bits. Idempotent.
+void QuantizeNormal(float n[3], float step, float base);
 
 /// χ of a pixel from its stored albedo (rexr.h, CompactModel). Inline: the relight's per-pixel
 /// step; encoder and decoder use this one function.
