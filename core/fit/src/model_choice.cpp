@@ -60,14 +60,20 @@ ModelChoice ChooseModel(const std::vector<Vec3>& dirs, const PixelSamples& sub, 
                         prior[size_t(k) * want + j * 3 + c] = float(g(k) * ch.lambert[j].albedo[c]);
             }
         }
+        // The columns' Gram matrices, without and with the prior (which μ only weighs): each
+        // (λ, μ) below is then an N×N computation, whatever the number of pixels.
+        const Eigen::MatrixXd gram = SampleGram(dirs, o, sub.values.data(), want, nullptr);
+        const Eigen::MatrixXd gram_prior =
+            prior.empty() ? Eigen::MatrixXd() : SampleGram(dirs, o, sub.values.data(), want, prior.data());
         for (double m : mus)
             for (double lam : lambdas) {
-                const double e = HshLoocvRmse(dirs, o, lam, sub.values.data(), want, m, m > 0.0 ? prior.data() : nullptr);
+                const Eigen::MatrixXd& g = m > 0.0 ? gram_prior : gram;
+                const double e = HshLoocvRmse(dirs, o, lam, m, g, want);
                 Choice& c = per_mu[m];
                 if (e < c.loocv * (1.0 - 1e-3)) {  // prefer the simpler model on ties
                     c = {o, lam, e, 0.0};
                     if (auto_mu)  // what the prior is for: the edge of the sampled region
-                        c.edge = EdgeHoldoutRmse(dirs, o, lam, sub.values.data(), want, m, m > 0.0 ? prior.data() : nullptr);
+                        c.edge = EdgeHoldoutRmse(dirs, o, lam, m, g, want);
                 }
             }
     }

@@ -38,6 +38,18 @@ std::vector<double> HshProjection(const std::vector<Vec3>& dirs, int order, doub
 double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, const float* samples, size_t cols,
                     double mu = 0.0, const float* prior = nullptr);
 
+/// The samples' Gram matrix Σ_cols y·yᵀ (N×N), y a column of `samples` (N rows × cols, row-major)
+/// less A·prior when `prior` is given: all that the leave-one-out and edge errors need of the
+/// columns. One O(N²·cols) pass, then each (λ, μ) costs O(N³) (the model choice tries 210 on
+/// 6000 columns: 1.85 s → 0.1 s at 41 lights).
+Eigen::MatrixXd SampleGram(const std::vector<Vec3>& dirs, int order, const float* samples, size_t cols,
+                           const float* prior);
+/// HshLoocvRmse and EdgeHoldoutRmse (below) of columns given by their SampleGram.
+double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, double mu, const Eigen::MatrixXd& gram,
+                    size_t cols);
+double EdgeHoldoutRmse(const std::vector<Vec3>& dirs, int order, double lambda, double mu, const Eigen::MatrixXd& gram,
+                       size_t cols);
+
 /// The highest order whose (n+1)² terms fit in n lights.
 int BestFeasibleOrder(size_t n);
 

@@ -88,26 +88,41 @@ std::vector<double> HshProjection(const std::vector<Vec3>& dirs, int order, doub
     return out;
 }
 
-double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, const float* samples, size_t cols,
-                    double mu, const float* prior) {
-    // Ridge towards a prior c₀ is plain ridge on y − A·c₀: the closed form applies.
-    const Eigen::MatrixXd A = BasisMatrix(dirs, order);
-    const Eigen::MatrixXd H = A * Projection(A, order, lambda, mu);  // hat matrix, N×N
-    const Eigen::Index N = H.rows();
+Eigen::MatrixXd SampleGram(const std::vector<Vec3>& dirs, int order, const float* samples, size_t cols,
+                           const float* prior) {
+    // Ridge towards a prior c₀ is plain ridge on y − A·c₀: the closed forms apply to those.
+    const Eigen::Index N = Eigen::Index(dirs.size());
     Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> Y(samples, N, Eigen::Index(cols));
     Eigen::MatrixXd Yd = Y.cast<double>();
     if (prior) {
         Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> C0(
             prior, Eigen::Index(HshTerms(order)), Eigen::Index(cols));
-        Yd -= A * C0.cast<double>();
+        Yd -= BasisMatrix(dirs, order) * C0.cast<double>();
     }
-    const Eigen::MatrixXd E = (Eigen::MatrixXd::Identity(N, N) - H) * Yd;
+    Eigen::MatrixXd S = Eigen::MatrixXd::Zero(N, N);
+    S.selfadjointView<Eigen::Lower>().rankUpdate(Yd);
+    return S.selfadjointView<Eigen::Lower>();
+}
+
+double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, double mu, const Eigen::MatrixXd& gram,
+                    size_t cols) {
+    // The residuals E = (I − H)·Y of the hat matrix H: Σ_cols E_i² = ((I − H)·S·(I − H)ᵀ)_ii.
+    const Eigen::MatrixXd A = BasisMatrix(dirs, order);
+    const Eigen::MatrixXd H = A * Projection(A, order, lambda, mu);  // hat matrix, N×N
+    const Eigen::Index N = H.rows();
+    const Eigen::MatrixXd R = Eigen::MatrixXd::Identity(N, N) - H;
+    const Eigen::MatrixXd RS = R * gram;
     double sum = 0.0;
     for (Eigen::Index i = 0; i < N; ++i) {
         const double d = std::max(1e-6, 1.0 - H(i, i));
-        sum += E.row(i).squaredNorm() / (d * d);
+        sum += std::max(0.0, RS.row(i).dot(R.row(i))) / (d * d);
     }
     return std::sqrt(sum / (double(N) * double(cols)));
+}
+
+double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, const float* samples, size_t cols,
+                    double mu, const float* prior) {
+    return HshLoocvRmse(dirs, order, lambda, mu, SampleGram(dirs, order, samples, cols, prior), cols);
 }
 
 // Extrapolation error of an (order, λ, μ) fit: fitted to the inner ¾ of the lights (by
@@ -117,8 +132,8 @@ double HshLoocvRmse(const std::vector<Vec3>& dirs, int order, double lambda, con
 // inner lights for 16 terms), the fit needs the penalty to be determined: λ is raised to at
 // least 10⁻³ (the smallest non-zero λ the choice tries) — the model as regularised as those
 // lights require; < 0 only with fewer than 5 inner lights.
-double EdgeHoldoutRmse(const std::vector<Vec3>& dirs, int order, double lambda, const float* samples, size_t cols,
-                       double mu, const float* prior) {
+double EdgeHoldoutRmse(const std::vector<Vec3>& dirs, int order, double lambda, double mu, const Eigen::MatrixXd& gram,
+                       size_t cols) {
     const size_t N = dirs.size(), T = size_t(HshTerms(order));
     Vec3 mean;
     for (const Vec3& d : dirs)
@@ -136,20 +151,23 @@ double EdgeHoldoutRmse(const std::vector<Vec3>& dirs, int order, double lambda, 
     std::vector<Vec3> din, dout;
     for (size_t k = 0; k < N; ++k)
         (k < inner ? din : dout).push_back(dirs[idx[k]]);
-    Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> Y(samples, Eigen::Index(N),
-                                                                                             Eigen::Index(cols));
-    Eigen::MatrixXd Yd = Y.cast<double>();
-    if (prior) {
-        Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> C0(
-            prior, Eigen::Index(T), Eigen::Index(cols));
-        Yd -= BasisMatrix(dirs, order) * C0.cast<double>();
-    }
-    Eigen::MatrixXd Yin(Eigen::Index(inner), Yd.cols()), Yout(Eigen::Index(N - inner), Yd.cols());
-    for (size_t k = 0; k < N; ++k)
-        (k < inner ? Yin.row(Eigen::Index(k)) : Yout.row(Eigen::Index(k - inner))) = Yd.row(Eigen::Index(idx[k]));
+    // E = Y_out − B·P·Y_in = M·Y, M's columns the lights in their own order: Σ E² = tr(M·S·Mᵀ).
     const Eigen::MatrixXd Ain = BasisMatrix(din, order);
-    const Eigen::MatrixXd E = Yout - BasisMatrix(dout, order) * (Projection(Ain, order, lambda, mu) * Yin);
-    return std::sqrt(E.squaredNorm() / (double(E.rows()) * double(cols)));
+    const Eigen::MatrixXd BP = BasisMatrix(dout, order) * Projection(Ain, order, lambda, mu);
+    Eigen::MatrixXd M = Eigen::MatrixXd::Zero(Eigen::Index(N - inner), Eigen::Index(N));
+    for (size_t k = 0; k < N; ++k) {
+        if (k < inner)
+            M.col(Eigen::Index(idx[k])) = -BP.col(Eigen::Index(k));
+        else
+            M(Eigen::Index(k - inner), Eigen::Index(idx[k])) = 1.0;
+    }
+    const double sq = std::max(0.0, (M * gram).cwiseProduct(M).sum());
+    return std::sqrt(sq / (double(N - inner) * double(cols)));
+}
+
+double EdgeHoldoutRmse(const std::vector<Vec3>& dirs, int order, double lambda, const float* samples, size_t cols,
+                       double mu, const float* prior) {
+    return EdgeHoldoutRmse(dirs, order, lambda, mu, SampleGram(dirs, order, samples, cols, prior), cols);
 }
 
 }  // namespace screenlit
