@@ -174,7 +174,7 @@ TEST_CASE("fit, info, relight and eval on a simulated matte sphere", "[cli][fit]
     REQUIRE(at != std::string::npos);
     const double rmse = std::stod(e.out.substr(at + 5));
     // On its own photos, relit under the light each pixel received (the near-field light
-    // field), eval reproduces the fit's own RMSE (that one on every 4th row): within 10 %.
+    // field), eval reproduces the fit's own RMSE (that one on every 8th row): within 10 %.
     const std::string said = "fits its photos with RMSE ";
     const size_t fr = f.out.find(said);
     REQUIRE(fr != std::string::npos);

@@ -79,10 +79,10 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
         static thread_local PsWorkspace ws;
         static thread_local std::vector<float> blk;  // the span's samples, pixel-major: [x][light][channel]
         static thread_local BlendedProjection bp;
-        static thread_local Eigen::MatrixXf C, R, G[3], Pl, Zh, Ch;
+        static thread_local Eigen::MatrixXf C, R, AC, G[3], Pl, Zh, Ch;
         static thread_local std::vector<float> chis, pv;
         double l_fit = 0.0, l_full = 0.0, l_added = 0.0;
-        const bool measure = (y0 + r) % 4 == 0;  // the fit RMSE is measured on every 4th row
+        const bool measure = (y0 + r) % kMeasureRows == 0;  // the fit's own errors
         for (int xs = 0; xs < W; xs += span) {
             const int sw = std::min(span, W - xs);
             const double cx = xs + 0.5 * sw, cy = y0 + r + 0.5;
@@ -199,9 +199,8 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
                 }
             if (!measure)
                 continue;
-            R.noalias() = bp.A * C;
-            R -= M.middleCols(c0, nc);
-            l_full += R.squaredNorm();
+            AC.noalias() = bp.A * C;  // the full model relit at the photos' lights
+            l_full += (AC - M.middleCols(c0, nc)).squaredNorm();
             if (compact) {
                 // The stored model's coefficients: χ_c·(mean + basis·p), laid out as C.
                 const CompactModel& cm = enc->model;
@@ -214,11 +213,9 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
                     for (int t = 0; t < T; ++t)
                         for (int c = 0; c < 3; ++c)
                             Ch(t, xx * 3 + c) = chis[size_t(xx) * 3 + c] * (Zh(t * 3 + c, xx) + mean(t * 3 + c));
-                R.noalias() = bp.A * (Ch - C);
-                l_added += R.squaredNorm();
-                R.noalias() = bp.A * Ch;
-                R -= M.middleCols(c0, nc);
-                l_fit += R.squaredNorm();
+                R.noalias() = bp.A * Ch;  // the stored model, relit at the photos' lights
+                l_added += (R - AC).squaredNorm();
+                l_fit += (R - M.middleCols(c0, nc)).squaredNorm();
             }
         }
         if (!compact)
@@ -286,7 +283,7 @@ void AddRowStats(const std::vector<RowSq>& sq, size_t photos, int W, int H, FitR
         full += r.full;
         added += r.added;
     }
-    const double measured = double(photos) * W * double((H + 3) / 4) * 3;
+    const double measured = double(photos) * W * double((H + kMeasureRows - 1) / kMeasureRows) * 3;
     rep.rmse = 255.0 * std::sqrt(fit / measured);
     rep.full_rmse = 255.0 * std::sqrt(full / measured);
     rep.compact_rmse_added = 255.0 * std::sqrt(added / measured);

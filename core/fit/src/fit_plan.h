@@ -22,7 +22,11 @@
 
 namespace screenlit {
 
-/// Squared residuals of one row (every 4th row is measured; the others hold zeros).
+/// The fit's own errors are measured on every kMeasureRows-th row of the image (1.5 M pixels of
+/// a 12 MP capture: their sampling error is negligible; measuring cost the band fit 14 % at 4).
+constexpr int kMeasureRows = 8;
+
+/// Squared residuals of one row (every kMeasureRows-th row is measured; the others hold zeros).
 struct RowSq {
     double fit = 0.0, full = 0.0, added = 0.0;
 };

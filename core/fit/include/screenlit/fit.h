@@ -54,7 +54,7 @@ struct FitReport {
     std::string layout;
     /// The file's model against its photos is `rmse`; the full model's (for a compact file,
     /// its coefficients before encoding) `full_rmse`; the relit RMS difference between the
-    /// two at the sampled lights `compact_rmse_added` (all 0–255, on every 4th row).
+    /// two at the sampled lights `compact_rmse_added` (all 0–255, on every 8th row).
     double full_rmse = 0.0, compact_rmse_added = 0.0;
     /// Compact layout: K, the planes' step; the photo noise estimated from the fit's residuals,
     /// the signal (above that noise) the K components leave out, and the quantisation error
