@@ -270,8 +270,8 @@ int RunBenchOne(const BenchArgs& a) {
         }
         RexrReader rd(def);
         const RexrHeader& hd = rd.Header();
-        std::printf("fit default     %.2f s = %.3f x float decode (target <= 1.0); peak %.0f MiB; order %d, compact "
-                    "%d components; %.2f bytes/pixel (target <= 12)\n",
+        std::printf("fit default     %.2f s = %.3f x float decode (target <= 0.7); peak %.0f MiB; order %d, compact "
+                    "%d components; %.2f bytes/pixel (target <= 6)\n",
                     fd.seconds, fd.seconds / dfloat, fd.peak_mib, hd.order, hd.compact.components, BytesPerPixel(def));
         std::printf("fit --order 2   %.2f s = %.3f x float decode (target <= 0.6); peak %.0f MiB; %.2f bytes/pixel\n",
                     f2.seconds, f2.seconds / dfloat, f2.peak_mib, BytesPerPixel(o2));
