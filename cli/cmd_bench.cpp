@@ -115,29 +115,42 @@ struct ChildRun {
     std::string output;
 };
 
-// `screenlit fit …` in a child process: its wall time and its own peak memory.
-ChildRun RunFit(const std::vector<std::string>& args) {
+// `screenlit ARGS…` in a child process, its output into `log` (none: this process's own); waits
+// for it. Returns its exit status and resource use.
+int RunSelf(const std::vector<std::string>& args, const std::string& log, rusage& ru) {
     const std::string self = fs::read_symlink("/proc/self/exe").string();
-    std::vector<std::string> argv{self, "fit"};
+    std::vector<std::string> argv{self};
     argv.insert(argv.end(), args.begin(), args.end());
     std::vector<char*> cargv;
     for (std::string& a : argv)
         cargv.push_back(a.data());
     cargv.push_back(nullptr);
-    const std::string log = (fs::temp_directory_path() / ("screenlit-bench-" + std::to_string(getpid()) + ".log")).string();
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
-    posix_spawn_file_actions_adddup2(&fa, 1, 2);
+    if (!log.empty()) {
+        posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+        posix_spawn_file_actions_adddup2(&fa, 1, 2);
+    }
     pid_t pid;
-    const auto t0 = Clock::now();
+    std::fflush(stdout);
     const int rc = posix_spawn(&pid, self.c_str(), &fa, nullptr, cargv.data(), environ);
     posix_spawn_file_actions_destroy(&fa);
     if (rc != 0)
-        throw Error(self + ": cannot start a fit: " + std::strerror(rc));
+        throw Error(self + ": cannot start `" + args.at(0) + "`: " + std::strerror(rc));
     int status = 0;
-    rusage ru{};
+    ru = rusage{};
     wait4(pid, &status, 0, &ru);
+    return status;
+}
+
+// `screenlit fit …` in a child process: its wall time and its own peak memory.
+ChildRun RunFit(const std::vector<std::string>& args) {
+    std::vector<std::string> argv{"fit"};
+    argv.insert(argv.end(), args.begin(), args.end());
+    const std::string log = (fs::temp_directory_path() / ("screenlit-bench-" + std::to_string(getpid()) + ".log")).string();
+    const auto t0 = Clock::now();
+    rusage ru;
+    const int status = RunSelf(argv, log, ru);
     ChildRun r;
     r.seconds = Seconds(t0);
     r.peak_mib = double(ru.ru_maxrss) / 1024.0;
@@ -364,28 +377,18 @@ int RunBench(const BenchArgs& a) {
         one.input = a.inputs[0];
         return RunBenchOne(one);
     }
-    const std::string self = fs::read_symlink("/proc/self/exe").string();
     for (size_t i = 0; i < a.inputs.size(); ++i) {
         if (i > 0)
             std::printf("\n");
-        std::fflush(stdout);
-        std::vector<std::string> argv{self, "bench", a.inputs[i], "--repeat", std::to_string(a.repeat)};
+        std::vector<std::string> argv{"bench", a.inputs[i], "--repeat", std::to_string(a.repeat)};
         if (!a.keep.empty())
             argv.insert(argv.end(), {"--keep", (fs::path(a.keep) / std::to_string(i + 1)).string()});
         if (!a.plugin_dir.empty())
             argv.insert(argv.end(), {"--plugin-dir", a.plugin_dir});
         if (a.no_full)
             argv.push_back("--no-full");
-        std::vector<char*> cargv;
-        for (std::string& s : argv)
-            cargv.push_back(s.data());
-        cargv.push_back(nullptr);
-        pid_t pid;
-        const int rc = posix_spawn(&pid, self.c_str(), nullptr, nullptr, cargv.data(), environ);
-        if (rc != 0)
-            throw Error(self + ": cannot start a bench: " + std::strerror(rc));
-        int status = 0;
-        waitpid(pid, &status, 0);
+        rusage ru;
+        const int status = RunSelf(argv, "", ru);
         if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
             throw Error(a.inputs[i] + ": the bench failed (above)");
     }
