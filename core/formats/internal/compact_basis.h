@@ -51,8 +51,10 @@ struct CompactEncoder {
     float tail_sq = 0.0f;          ///< TruncatePlanes: the sum of squares a pixel's tail may leave out
 };
 /// A pixel's own component count: its trailing planes set to their `zero` (the mean's value)
-/// while together they hold at most enc.tail_sq (3·(error/255)²: a relit RMS of `error` per
-/// channel, the quantisation's own, so that the two add at most √2 of it). Where the photos
+/// while together they hold at most enc.tail_sq (1.5·(error/255)²: a relit RMS of error/√2 per
+/// channel, half the quantisation's variance, so that the two add at most √1.5 = 1.22 of the
+/// quantisation's own; at `error` itself the matte sphere's held-out error rose 0.06 more, at
+/// error/√2 0.006, simulated). Where the photos
 /// carry no signal (dark cloth, background) the planes beyond the first few are then constant,
 /// which PIZ stores in almost nothing; readers see ordinary planes. v: the K unquantised planes.
 void TruncatePlanes(const CompactEncoder& enc, float* v);

@@ -218,7 +218,7 @@ CompactEncoder MakeCompactEncoder(const CompactPca& pca, int components, double 
     m.chroma_epsilon = chroma_epsilon;
     // The shifts: each plane's minimum over the sample, down to a multiple of its step.
     enc.zero = Eigen::VectorXf::Zero(K);
-    enc.tail_sq = float(3.0 * (error / 255.0) * (error / 255.0));
+    enc.tail_sq = float(1.5 * (error / 255.0) * (error / 255.0));  // TruncatePlanes: error/√2 per channel
     if (n && z.size() >= n * size_t(Dm)) {
         Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> Z(z.data(), Eigen::Index(n), Dm);
         const Eigen::MatrixXf P = (Z * enc.analysis.transpose()).rowwise() - enc.offset.transpose();  // n × K
