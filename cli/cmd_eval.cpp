@@ -21,7 +21,7 @@ namespace {
 
 struct EvalArgs {
     std::string input, test, csv, plot, mode = "relit", colorspace, ocio_config;
-    bool force = false;
+    bool force = false, uncensored = false;
 };
 
 int RunEval(const EvalArgs& a) {
@@ -38,12 +38,19 @@ int RunEval(const EvalArgs& a) {
         }
     std::vector<ZenithBin> bins = DecadeBins();
     double rmse;
+    EvalOptions eo;
+    eo.censor = !a.uncensored;
     {
         ProgressBar bar("eval");
         const auto decode = MakeInputDecode(a.ocio_config, a.colorspace, set);
         rmse = EvaluateRelit(reader, set, mode, decode ? InputEncoding::Auto : ParseInputEncoding(a.colorspace), bins,
-                             bar.Fn(), decode.get());
+                             bar.Fn(), decode.get(), &eo);
     }
+    if (eo.clipped > 0)
+        std::printf("clipped: %.2f %% of the photos' values are at their clip level; %s\n",
+                    100.0 * double(eo.clipped) / double(std::max<size_t>(1, eo.values)),
+                    eo.censor ? "a relit value above one is no error (--uncensored: compared as any other)"
+                              : "compared as any other value (--uncensored)");
     std::printf("%-12s %6s %8s\n", "zenith", "lights", "rmse");
     std::string csv = "model,zenith_min,zenith_max,count,rmse\n";
     PlotSeries series{RelightModeName(mode), {}, {}};
@@ -77,6 +84,9 @@ RunFn SetupEval(CLI::App& cmd) {
     cmd.add_option("input", a->input, "a relightable: .rexr, .rti, .ptm or a relight web folder")->required();
     cmd.add_option("test", a->test, "held-out photos: an .lp or capture.json")->required();
     cmd.add_option("--mode", a->mode, "relight mode to evaluate")->capture_default_str();
+    cmd.add_flag("--uncensored", a->uncensored,
+                 "compare the photos' clipped values as any other (default: a relit value above a clipped one, which "
+                 "the camera could not record, is no error)");
     AddColourOptions(cmd, a->colorspace, a->ocio_config, "a capture.json's calibration, else 8/16-bit sRGB, float linear");
     cmd.add_option("--csv", a->csv, "also write the per-bin table as CSV");
     cmd.add_option("--plot", a->plot, "also draw RMSE against zenith angle (PNG)");

@@ -64,6 +64,13 @@ void PrintReport(const FitReport& rep, double secs, const std::string& out) {
                     rep.depth_min_mm, rep.depth_max_mm);
     if (!rep.cast_shadows.empty())
         std::printf("cast shadows %s\n", rep.cast_shadows.c_str());
+    if (rep.reflectance)
+        std::printf("reflectance: a specular lobe on %.1f %% of the pixels (the sample found one on %.1f %% of those "
+                    "with a signal); the coefficients model what the lobes leave\n",
+                    100.0 * rep.lobe_share, 100.0 * rep.lobe_share_sample);
+    else if (rep.lobe_share_sample > 0.0)
+        std::printf("reflectance: none (a lobe on %.2f %% of the sample's pixels with a signal, under 1 %%)\n",
+                    100.0 * rep.lobe_share_sample);
     std::printf("wrote %s\n", out.c_str());
 }
 

@@ -67,10 +67,14 @@ RunFn SetupInfo(CLI::App& cmd) {
             std::printf("  layout          full (version %d): hsh.c00..c%02d.{R,G,B} in %s\n", h.version, h.Terms() - 1,
                         h.float_coefficients ? "float" : "half");
         }
-        std::printf("  layers          %s R,G,B preview; N.{X,Y,Z}; albedo.{R,G,B}; coefficients%s%s; %.2f bytes per pixel\n",
+        std::printf("  layers          %s R,G,B preview; N.{X,Y,Z}; albedo.{R,G,B}; coefficients%s%s%s; %.2f bytes per pixel\n",
                     h.version >= 2 ? "one part each:" : "one part:",
                     h.has_height ? (h.height_units == "mm" ? "; height Z (mm)" : "; height Z (px)") : "",
-                    h.has_confidence ? "; the normals' confidence C" : "", ec ? 0.0 : bytes / (double(h.width) * h.height));
+                    h.has_confidence ? "; the normals' confidence C" : "",
+                    h.has_reflectance ? "; reflectance specular.{R,G,B}, exponent (a Blinn-Phong lobe per shiny pixel: "
+                                        "relit = the coefficients' model + the lobe)"
+                                      : "",
+                    ec ? 0.0 : bytes / (double(h.width) * h.height));
         if (h.overview_level > 0) {
             const int L = h.overview_level;
             std::printf("  overview        level %d: %d x %d, the model's 2^%d-block means (what screenlit view shows "

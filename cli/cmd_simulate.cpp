@@ -269,7 +269,8 @@ RunFn SetupSimulate(CLI::App& cmd) {
                    "instead: a highlight-RTI rig (JSON: camera, glossy black or chrome spheres, lights; docs/simulator.md)");
     cmd.add_option("--scene", a->scene, "scene: sphere | relief | stone (a rough carved slab with cast shadows) | step (a "
                                         "slab split by a crack, one side lifted by up to 2.5 mm) | ball (a ball on dark "
-                                        "cloth) | fossil (a rough rock on dark cloth)")->capture_default_str();
+                                        "cloth) | fossil (a rough rock on dark cloth) | coin (a worn bimetallic coin with scratches on dark cloth; "
+                                        "glossy: its two metals' own coloured lobes, not --specular/--shininess)")->capture_default_str();
     cmd.add_option("--material", a->material, "material: matte | glossy")->capture_default_str();
     cmd.add_option("--out", a->out, "write a whole capture into this folder");
     cmd.add_option("--light", a->light, "with -o: render the truth under a distant light x,y,z (z >= 0)")

@@ -42,6 +42,9 @@ void AddFitOptions(CLI::App& cmd, FitArgs& a) {
                  "near field: evaluate the light on the plane z = 0, not on the surface estimated from the normals");
     cmd.add_flag("--no-shadows", a.no_shadows,
                  "no horizon part: the Lambertian term beyond the sampled region without cast shadows (the paper's)");
+    cmd.add_flag("--no-reflectance", a.no_reflectance,
+                 "no reflectance layer: HSH alone models the highlights of shiny objects, and their normals are the "
+                 "Lambertian fit's (the file stays version 2)");
 }
 
 FitOptions MakeFitOptions(const FitArgs& a, const LightSet& set) {
@@ -67,6 +70,7 @@ FitOptions MakeFitOptions(const FitArgs& a, const LightSet& set) {
     opt.layout = !a.layout.empty() ? a.layout : a.float_coeffs ? "full" : "compact";
     opt.depth = !a.no_depth;
     opt.shadows = !a.no_shadows;
+    opt.reflectance = !a.no_reflectance;
     opt.blend_width_deg = a.blend_width;
     return opt;
 }
@@ -96,6 +100,8 @@ std::vector<std::string> FitArgv(const FitArgs& a) {
         v.push_back("--no-depth");
     if (a.no_shadows)
         v.push_back("--no-shadows");
+    if (a.no_reflectance)
+        v.push_back("--no-reflectance");
     return v;
 }
 

@@ -18,7 +18,7 @@ struct FitArgs {
     std::string order = "auto", colorspace, ocio_config, layout;  // layout "": compact, or full with --float
     int threads = 0, components = 0;
     double blend_width = 15.0, lambda = -1.0, lambert_prior = -1.0;
-    bool float_coeffs = false, no_depth = false, no_shadows = false;
+    bool float_coeffs = false, no_depth = false, no_shadows = false, no_reflectance = false;
 };
 
 /// Adds the model and decoding options of a fit to `cmd`.

@@ -18,6 +18,7 @@ add_executable(test_core
   test_lights.cpp
   test_enhance.cpp
   test_view.cpp
+  test_reflectance.cpp
 )
 target_link_libraries(test_core PRIVATE screenlit::core Catch2::Catch2WithMain screenlit_warnings)
 target_compile_definitions(test_core PRIVATE

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstring>
 #include <cmath>
+#include <limits>
 #include <mutex>
 
 #include "jpeg_codec.h"
@@ -103,6 +104,25 @@ int PhotoStack::Width() const { return m->width; }
 int PhotoStack::Height() const { return m->height; }
 size_t PhotoStack::Count() const { return m->files.size(); }
 int PhotoStack::RowAlignment() const { return m->align; }
+
+float PhotoStack::ClipLevel(size_t i) const {
+    // The value from which a sample counts as clipped.
+    const OIIO::TypeDesc::BASETYPE t = OIIO::TypeDesc::BASETYPE(m->specs[i].format.basetype);
+    if (t != OIIO::TypeDesc::UINT8 && t != OIIO::TypeDesc::UINT16)
+        return std::numeric_limits<float>::infinity();
+    // JPEG's ringing leaves clipped highlights a few codes below the top (sRGB 255 -> 247 is 0.93
+    // linear); lossless files keep them within a code.
+    const float below = m->jpegs[i] || OIIO::Strutil::iequals(m->specs[i].get_string_attribute("oiio:Compression"), "jpeg") ||
+                                OIIO::Strutil::iends_with(m->files[i], ".jpg") || OIIO::Strutil::iends_with(m->files[i], ".jpeg")
+                            ? 0.93f
+                            : 0.99f;
+    if (!m->decode)
+        return below;  // sRGB and linear both decode the top code to 1
+    float rgb[3] = {below, below, below};
+    m->decode->Apply(rgb, 1);
+    const float v = std::min({rgb[0], rgb[1], rgb[2]});
+    return std::isfinite(v) && v > 0.0f ? v : std::numeric_limits<float>::infinity();
+}
 std::string PhotoStack::EncodingName(size_t i) const {
     return m->decode ? m->decode->Name() : m->srgb[i] ? "sRGB" : "linear";
 }

@@ -18,7 +18,8 @@ SceneKind ParseSceneKind(const std::string& name) {
     if (name == "step") return SceneKind::Step;
     if (name == "ball") return SceneKind::Ball;
     if (name == "fossil") return SceneKind::Fossil;
-    throw Error("unknown scene '" + name + "' (known: sphere, relief, stone, step, ball, fossil)");
+    if (name == "coin") return SceneKind::Coin;
+    throw Error("unknown scene '" + name + "' (known: sphere, relief, stone, step, ball, fossil, coin)");
 }
 
 MaterialKind ParseMaterialKind(const std::string& name) {
@@ -46,6 +47,7 @@ struct HeightSample {
     double h, hx, hy;  // height and ∂h/∂x, ∂h/∂y
     float albedo[3];
     bool object;       // false on the table
+    float spec[4] = {-1, -1, -1, -1};  // the object's own lobe (ks R, G, B, exponent); -1: the material's
 };
 
 // A hemisphere of radius R standing on a table; its apex is the object point (the
@@ -313,6 +315,58 @@ HeightSample FossilAt(double x, double y, double S) {
     return s;
 }
 
+
+// A worn bimetallic coin on black felt (the relief's design, radius Rc): a darker nickel-silver
+// core (r < 0.6·Rc) in a bright brass ring, both metals — a dark diffuse part and a coloured lobe
+// (a metal's highlight has its colour, so no dichromatic trick removes it) — whose exponent varies
+// with wear (the high points polished, the fields duller, the rim polished: 400), and scratches:
+// shallow grooves (0.025 mm) across the face, rougher and a little lighter than the metal.
+HeightSample CoinAt(double x, double y, double Rc) {
+    HeightSample s = ReliefAt(x, y, Rc);
+    if (!s.object)
+        return s;
+    const double r = std::sqrt(x * x + y * y);
+    // Scratches: fixed segments (centre, direction, half length, all relative to Rc).
+    static const double scratches[][4] = {{-0.20, 0.10, 0.35, 0.55}, {0.15, -0.30, 2.10, 0.40},
+                                          {0.40, 0.25, 1.20, 0.30},  {-0.45, -0.35, 0.80, 0.25},
+                                          {0.05, 0.45, 2.70, 0.45},  {-0.05, -0.05, 1.75, 0.60},
+                                          {0.55, -0.15, 0.20, 0.20}};
+    double groove = 0.0;  // 0..1: how much of a scratch this point is in
+    for (const auto& sc : scratches) {
+        const double ux = std::cos(sc[2]), uy = std::sin(sc[2]);
+        const double dx = x - sc[0] * Rc, dy = y - sc[1] * Rc;
+        const double along = dx * ux + dy * uy, across = -dx * uy + dy * ux;
+        const double half = sc[3] * Rc, w = 0.006 * Rc;
+        if (std::abs(along) > half || std::abs(across) > 4.0 * w)
+            continue;
+        const double taper = 1.0 - std::pow(along / half, 2);  // fades out at the ends
+        const double g = std::exp(-std::pow(across / w, 2)), A = 0.025 * taper;
+        s.h -= A * g;
+        const double dg = A * g * 2.0 * across / (w * w);  // ∂(−A·g)/∂across
+        s.hx += dg * -uy;
+        s.hy += dg * ux;
+        groove = std::max(groove, g * taper);
+    }
+    const bool centre = r < 0.6 * Rc, rim = r > 0.86 * Rc;
+    // Wear: the high points (the portrait, the beads) polished, the low fields duller; the rim
+    // polished by handling. Small, very bright highlights, as a real coin's.
+    const double hi = std::min(1.0, std::max(0.0, (s.h - 1.4) / 2.0));
+    const double mottle = 0.5 + 0.5 * std::sin(7.3 * x / Rc + 2.1 * std::sin(5.1 * y / Rc)) * std::cos(4.7 * y / Rc);
+    double e = rim ? 400.0 : (centre ? 90.0 : 150.0) * (0.7 + 0.6 * hi) * (0.85 + 0.3 * mottle);
+    e = e * (1.0 - 0.8 * groove);
+    // A darker core (nickel-silver) in a bright ring (brass).
+    const float base_d[2][3] = {{0.040f, 0.040f, 0.038f}, {0.080f, 0.055f, 0.022f}};
+    const float base_s[2][3] = {{0.30f, 0.30f, 0.28f}, {0.70f, 0.52f, 0.25f}};
+    const int m = centre ? 0 : 1;
+    const double dull = 0.85 + 0.15 * mottle;
+    for (int c = 0; c < 3; ++c) {
+        s.albedo[c] = float(base_d[m][c] * (1.0 + 1.5 * groove));
+        s.spec[c] = float(base_s[m][c] * dull * (1.0 - 0.5 * groove));
+    }
+    s.spec[3] = float(e);
+    return s;
+}
+
 }  // namespace
 
 Scene::Scene(SceneKind kind, const CameraSpec& cam)
@@ -326,12 +380,12 @@ Scene::Scene(SceneKind kind, const CameraSpec& cam)
     const double size = std::min(cam.field_width_mm, cam.FieldHeightMm());
     // The object point (the origin the plan computes the lights at) is the object's surface
     // under the image centre (docs/capture.md): the relief is lowered by its height there.
-    const double lift = kind == SceneKind::Relief ? ReliefAt(0.0, 0.0, 0.42 * size).h
+    const double lift = kind == SceneKind::Relief || kind == SceneKind::Coin ? ReliefAt(0.0, 0.0, 0.42 * size).h
                         : kind == SceneKind::Stone ? StoneAt(0.0, 0.0, size).h
                         : kind == SceneKind::Step  ? StepAt(-1.0, 0.0, size).h
                         : kind == SceneKind::Fossil ? FossilAt(0.0, 0.0, size).h
                                                    : 0.0;
-    const bool cloth = kind == SceneKind::Ball || kind == SceneKind::Fossil;
+    const bool cloth = kind == SceneKind::Ball || kind == SceneKind::Fossil || kind == SceneKind::Coin;
     // The ball covers 5 % of the frame, as the real photometric-stereo benchmark's does.
     const double ball_r = std::sqrt(0.05 * cam.field_width_mm * cam.FieldHeightMm() / kPi);
     for (int y = 0; y < m_h; ++y)
@@ -342,6 +396,7 @@ Scene::Scene(SceneKind kind, const CameraSpec& cam)
                              : kind == SceneKind::Step   ? StepAt(p.x, p.y, size)
                              : kind == SceneKind::Ball   ? BallAt(p.x, p.y, ball_r)
                              : kind == SceneKind::Fossil ? FossilAt(p.x, p.y, size)
+                             : kind == SceneKind::Coin   ? CoinAt(p.x, p.y, 0.42 * size)
                                                          : StoneAt(p.x, p.y, size);
             if (cloth && !s.object)  // black velvet under the ball, as the benchmark's; felt under the rock
                 ClothAt(x, y, kind == SceneKind::Ball ? 0.002 : 0.011, s);
@@ -350,6 +405,11 @@ Scene::Scene(SceneKind kind, const CameraSpec& cam)
             m_normal[i] = Normalize(Vec3(-s.hx, -s.hy, 1.0));
             std::copy(s.albedo, s.albedo + 3, &m_albedo[i * 3]);
             m_object[i] = s.object ? 1 : cloth ? 2 : 0;
+            if (s.spec[3] > 0.0f) {
+                if (m_spec.empty())
+                    m_spec.assign(n * 4, -1.0f);
+                std::copy(s.spec, s.spec + 4, &m_spec[i * 4]);
+            }
         }
     BuildHorizon();
 }
@@ -495,18 +555,20 @@ void Simulator::Shade(const std::vector<Emitter>& emitters, Image& img) const {
     GaussLegendre01(kN, t, w);
     const Scene& sc = *m_scene;
     const bool glossy_material = m_material.kind == MaterialKind::Glossy;
-    const double ks = m_material.specular, e = m_material.shininess;
-    const double spec_norm = ks * (e + 8.0) / (8.0 * kPi);
     const double gain = 1.0 / m_plan.irradiance_unit;
     const Vec3 view(0, 0, 1);
-    // Below this n·h the lobe (n·h)^e is under 1e-7 of its peak: skip the pow().
-    const double nh_min = std::pow(1e-7, 1.0 / e);
     ParallelFor(int64_t(0), int64_t(sc.Height()), [&](int64_t y) {
         for (int x = 0; x < sc.Width(); ++x) {
             const Vec3 P = sc.Position(x, int(y));
             const Vec3 n = sc.Normal(x, int(y));
             const float* rho = sc.Albedo(x, int(y));
             const bool glossy = glossy_material && sc.OnObject(x, int(y));
+            double ks[3] = {0, 0, 0}, e = 1.0;
+            if (glossy)
+                sc.Lobe(x, int(y), m_material, ks, e);
+            const double spec_norm = (e + 8.0) / (8.0 * kPi);
+            // Below this n·h the lobe (n·h)^e is under 1e-7 of its peak: skip the pow().
+            const double nh_min = glossy ? std::pow(1e-7, 1.0 / e) : 1.0;
             // ∫ L cos dω / π  and  ∫ L cos f_s dω, per channel (the emitters' tint)
             double diffuse[3] = {0, 0, 0}, specular[3] = {0, 0, 0};
             for (const Emitter& em : emitters) {
@@ -562,7 +624,7 @@ void Simulator::Shade(const std::vector<Emitter>& emitters, Image& img) const {
                     dsum = Dot(n, QuadVectorIrradiance(q, P, em.radiance));  // exact
                 for (int c = 0; c < 3; ++c) {
                     diffuse[c] += dsum / kPi * em.rgb[c];
-                    specular[c] += ssum * em.rgb[c];
+                    specular[c] += glossy ? ssum * ks[c] * em.rgb[c] : 0.0;
                 }
             }
             if (sc.OnCloth(x, int(y)) && !emitters.empty()) {
@@ -686,24 +748,27 @@ Image Simulator::RenderDistant(Vec3 l) const {
     l = Normalize(l);
     const Scene& sc = *m_scene;
     Image img(sc.Width(), sc.Height(), 3);
-    const double ks = m_material.specular, e = m_material.shininess;
-    const double spec_norm = ks * (e + 8.0) / (8.0 * kPi);
     const Vec3 hv = Normalize(l + Vec3(0, 0, 1));
     ParallelFor(int64_t(0), int64_t(sc.Height()), [&](int64_t y) {
         for (int x = 0; x < sc.Width(); ++x) {
             const Vec3 n = sc.Normal(x, int(y));
             const double cos_r = Dot(n, l);
-            double spec = 0.0, shade = 0.0;
+            double spec[3] = {0, 0, 0}, shade = 0.0;
             if (cos_r > 0.0 && sc.Visible(x, int(y), l)) {
                 shade = cos_r;
-                if (m_material.kind == MaterialKind::Glossy && sc.OnObject(x, int(y)))
-                    spec = kPi * spec_norm * std::pow(std::max(0.0, Dot(n, hv)), e) * cos_r;
+                if (m_material.kind == MaterialKind::Glossy && sc.OnObject(x, int(y))) {
+                    double ks[3], e;
+                    sc.Lobe(x, int(y), m_material, ks, e);
+                    const double lobe = (e + 8.0) / 8.0 * std::pow(std::max(0.0, Dot(n, hv)), e) * cos_r;
+                    for (int c = 0; c < 3; ++c)
+                        spec[c] = ks[c] * lobe;
+                }
             }
             if (shade > 0.0 && sc.OnCloth(x, int(y)))
                 shade *= FibreFactor(x, int(y), l);
             const float* rho = sc.Albedo(x, int(y));
             for (int c = 0; c < 3; ++c)
-                img.at(x, int(y), c) = float(rho[c] * shade + spec);
+                img.at(x, int(y), c) = float(rho[c] * shade + spec[c]);
         }
     });
     return img;
@@ -732,6 +797,18 @@ Image Simulator::NormalMap() const {
             img.at(x, y, 2) = float(n.z);
         }
     return img;
+}
+
+void Scene::Lobe(int x, int y, const Material& m, double ks[3], double& e) const {
+    const float* v = m_spec.empty() ? nullptr : &m_spec[(size_t(y) * m_w + x) * 4];
+    if (v && v[3] > 0.0f) {
+        for (int c = 0; c < 3; ++c)
+            ks[c] = v[c];
+        e = v[3];
+        return;
+    }
+    ks[0] = ks[1] = ks[2] = m.specular;
+    e = m.shininess;
 }
 
 void Scene::ScaleObjectAlbedo(double k) {

@@ -64,15 +64,17 @@ Image RelightNearField(RelightableReader& reader, const LightField& field, const
         for (int k = 0; k < T; ++k)
             nb[size_t(q) * T + k] *= Length(v);
     }
-    const double alpha = mode == RelightMode::Lambert ? 1.0
-                         : mode == RelightMode::Hsh   ? 0.0
-                                                      : BlendAlpha(h, test.lights[i].direction);
+    const double alpha = mode == RelightMode::Lambert || mode == RelightMode::Brdf ? 1.0
+                         : mode == RelightMode::Hsh                                  ? 0.0
+                                                                                     : BlendAlpha(h, test.lights[i].direction);
+    const bool lobes = ModeAddsLobe(h, mode);
     Image img(h.width, h.height, 3);
     RexrBand band;
     std::vector<double> w(static_cast<size_t>(T));
     for (int y0 = 0; y0 < h.height; y0 += 64) {
         const int rows = std::min(64, h.height - y0);
-        reader.ReadBand(y0, rows, band, kPartAll | (alpha > 0.0 ? kPartHorizon : 0u));
+        reader.ReadBand(y0, rows, band,
+                        kPartAll | (alpha > 0.0 || lobes ? kPartHorizon : 0u) | (lobes ? kPartReflectance : 0u));
         const size_t px = band.Pixels();
         for (int r = 0; r < rows; ++r)
             for (int x = 0; x < h.width; ++x) {
@@ -90,10 +92,12 @@ Image RelightNearField(RelightableReader& reader, const LightField& field, const
                 }
                 const size_t p = size_t(r) * h.width + x;
                 const Vec3 n(band.normal[p], band.normal[px + p], band.normal[2 * px + p]);
-                double ndl = std::max(0.0, Dot(n, v));
+                double ndl = std::max(0.0, Dot(n, v)), vis = 1.0;
                 if (band.azimuths > 0)  // cast shadows, for the direction this pixel receives
-                    ndl *= ShadowVisibility(LookupShadow(v, band.azimuths, h.shadow_softness_deg), &band.horizon[p], px);
-                RelitPixel(band, p, w.data(), ndl, alpha, 1.0f, &img.at(x, y0 + r, 0));
+                    vis = ShadowVisibility(LookupShadow(v, band.azimuths, h.shadow_softness_deg), &band.horizon[p], px);
+                RelitPixel(band, p, w.data(), ndl * vis, alpha, 1.0f, &img.at(x, y0 + r, 0));
+                if (lobes)  // the lobe as the fit subtracted it: k·lobe(d) for the vector k·d
+                    AddLobe(band, p, Normalize(v), Length(v) * vis, &img.at(x, y0 + r, 0));
             }
     }
     return img;
@@ -102,7 +106,9 @@ Image RelightNearField(RelightableReader& reader, const LightField& field, const
 }  // namespace
 
 double EvaluateRelit(RelightableReader& rexr, const LightSet& test, RelightMode mode, InputEncoding enc,
-                     std::vector<ZenithBin>& bins, const ProgressFn& progress, const PixelDecode* decode) {
+                     std::vector<ZenithBin>& bins, const ProgressFn& progress, const PixelDecode* decode,
+                     EvalOptions* eval) {
+    const bool censor = !eval || eval->censor;
     const RexrHeader& h = rexr.Header();
     std::vector<std::string> files;
     for (const LightSample& l : test.lights)
@@ -135,11 +141,21 @@ double EvaluateRelit(RelightableReader& rexr, const LightSet& test, RelightMode 
         const Image rel = field && field->NearField() ? RelightNearField(rexr, *field, test, i, mode)
                                                       : RelightFile(rexr, l.direction, mode);
         photos.ReadRows(i, 0, h.height, photo.data());
-        const float inv = float(1.0 / l.intensity);
+        const float inv = float(1.0 / l.intensity), clip = photos.ClipLevel(i);
         double sq = 0;
+        size_t clipped = 0;
         for (size_t k = 0; k < photo.size(); ++k) {
-            const double d = 255.0 * (double(rel.pixels[k]) - (photo[k] - (black.empty() ? 0.0f : black[k])) * inv);
+            double d = 255.0 * (double(rel.pixels[k]) - (photo[k] - (black.empty() ? 0.0f : black[k])) * inv);
+            if (photo[k] >= clip) {  // the camera recorded "at least this"
+                ++clipped;
+                if (censor && d > 0.0)
+                    d = 0.0;
+            }
             sq += d * d;
+        }
+        if (eval) {
+            eval->clipped += clipped;
+            eval->values += photo.size();
         }
         const double z = ZenithDeg(l.direction);
         for (ZenithBin& b : bins)

@@ -255,12 +255,25 @@ FitPlan MakePlan(FitInputs& in, const FitOptions& opt, SampleBuf& first) {
 
     // 2. The pixels the choices look at; order, λ and μ by leave-one-out cross-validation.
     const bool depth = set.geometry != nullptr && opt.depth;
-    const ModelSample sample = ReadModelSample(in, depth, first);
+    ModelSample sample = ReadModelSample(in, depth, first);
     // The photos' noise floor, then the model chosen on the pixels that hold a signal above it (a
     // frame of dark cloth would otherwise choose the model that fits the cloth's noise best).
     p.noise_floor = NoiseFloor(in.dirs, sample.choice, 2);
-    const ModelChoice choice = ChooseModel(in.dirs, SignalPixels(in.dirs, sample.choice, p.noise_floor, 200),
-                                           opt.order, opt.lambda, opt.lambert_prior);
+    PixelSamples signal = SignalPixels(in.dirs, sample.choice, p.noise_floor, 200);
+    // 2b. The reflectance layer when the pixels with a signal show lobes (at least kLobeShare of
+    // them); the choices are then made on what the lobes leave.
+    bool lobes = false;
+    if (opt.reflectance) {
+        p.clip = ClipLevels(in);
+        p.lobe_share_sample =
+            SampleLobes(in.dirs, p.clip, p.noise_floor, signal, sample.choice, sample.basis, p.lobe_prior);
+        lobes = p.lobe_share_sample >= kLobeShare;
+        if (lobes)
+            signal = SignalPixels(in.dirs, sample.choice, p.noise_floor, 200);
+        else
+            p.clip.clear(), p.lobe_prior = LobePrior();
+    }
+    const ModelChoice choice = ChooseModel(in.dirs, signal, opt.order, opt.lambda, opt.lambert_prior);
     p.lambda = choice.lambda;
     p.mu = choice.mu;
     p.loocv = choice.loocv;
@@ -276,6 +289,7 @@ FitPlan MakePlan(FitInputs& in, const FitOptions& opt, SampleBuf& first) {
         p.depth_max_mm = *std::max_element(heights.begin(), heights.end());
     }
     p.hdr = MakeHeader(in, choice, opt);
+    p.hdr.has_reflectance = lobes;
     if (!heights.empty()) {
         p.hdr.height_grid_w = sample.gx;
         p.hdr.height_grid_h = sample.gy;
@@ -326,7 +340,7 @@ struct BandEngine {
         const int W = p.hdr.width;
         fitter.reset(new BandFitter{p.hdr, field, np, p.compact ? &p.encoder : nullptr, p.photos, W,
                                     HshTerms(choice.order), field.NearField() ? std::max(1, (W + 63) / 64) : std::min(W, 256),
-                                    choice.mu, {}, MakeShadowCheckPlan(p.hdr), p.noise_floor});
+                                    choice.mu, {}, MakeShadowCheckPlan(p.hdr), p.noise_floor, p.clip, p.lobe_prior});
         fitter->bdef.resize(size_t(fitter->T));
         HshBasis(choice.order, p.hdr.default_light, fitter->bdef.data());
     }
@@ -344,6 +358,8 @@ void FillReport(const FitPlan& p, FitReport& rep) {
     rep.loocv_rmse = p.loocv * 255.0;
     rep.depth_min_mm = p.depth_min_mm;
     rep.depth_max_mm = p.depth_max_mm;
+    rep.reflectance = p.hdr.has_reflectance;
+    rep.lobe_share_sample = p.lobe_share_sample;
     if (p.compact) {
         rep.components = p.hdr.compact.components;
         rep.compact_step = p.hdr.compact.step;
@@ -390,13 +406,16 @@ FitReport FitCapture(const LightSet& set, const FitOptions& opt, const std::stri
     if (plan.hdr.horizon_azimuths > 0)
         shadows = std::make_unique<CastShadowBuilder>(plan.hdr);
     std::vector<RowSq> sq;
+    size_t lobe_pixels = 0;
     FitBands(in, *engine.fitter, bufs, 0, in.H, sq,
-             [&writer, &shadows](const RexrBand& b, const RowSq*, const std::vector<ShadowSample>& s) {
+             [&writer, &shadows, &lobe_pixels](const RexrBand& b, const RowSq*, const std::vector<ShadowSample>& s) {
                  writer.WriteBand(b);
                  if (shadows)
                      shadows->AddBand(b, s);
+                 lobe_pixels += CountLobes(b);
              },
              progress);
+    rep.lobe_share = double(lobe_pixels) / (double(in.W) * in.H);
     AddRowStats(sq, in.N, in.W, in.H, rep);
     FinishShadows(shadows.get(), writer, rep);
     writer.SetFitRmse(rep.rmse);
@@ -538,7 +557,7 @@ FitReport FitAssembleStage(const std::string& plan_path, const std::vector<std::
     size_t taken_samples = 0;
     RexrBand in_band, out_band;
     const bool compact = plan.compact;
-    const unsigned parts_mask = FitParts(compact);
+    const unsigned parts_mask = FitParts(compact, plan.hdr.has_reflectance);
     const int K = compact ? plan.hdr.compact.components : 0, T = plan.hdr.Terms(), W = plan.hdr.width;
     int filled = 0;
     auto start_band = [&](int y0) {

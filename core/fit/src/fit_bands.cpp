@@ -10,6 +10,7 @@
 #include "screenlit/compact.h"
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
+#include "screenlit/relight.h"
 
 namespace screenlit {
 namespace fit_stages {
@@ -56,11 +57,99 @@ void AddCompactEncoder(NodeProjections& np, const CompactEncoder& enc) {
         }
 }
 
+std::vector<float> ClipLevels(const FitInputs& in) {
+    std::vector<float> clip(in.N);
+    for (size_t i = 0; i < in.N; ++i) {
+        const double c = double(in.stack.ClipLevel(i));
+        clip[i] = std::isfinite(c) ? float(c / in.set.lights[i].intensity) : 3e38f;
+    }
+    return clip;
+}
+
+void SubtractLobe(const std::vector<Vec3>& lights, const float ks[3], float e, Vec3 n, const float diffuse[3],
+                  const float* clip, float* rgb, float* lobe) {
+    for (size_t i = 0; i < lights.size(); ++i) {
+        const double k = Length(lights[i]);
+        const double s = k > 0.0 ? k * BlinnPhongLobe(n, lights[i] / k, e) : 0.0;
+        const double d = std::max(0.0, Dot(n, lights[i]));
+        for (int c = 0; c < 3; ++c) {
+            float v = float(s * ks[c]);
+            const float x = rgb[i * 3 + size_t(c)];
+            if (clip && x >= clip[i])
+                v = std::max(0.0f, std::min(v, float(x - diffuse[c] * d)));
+            rgb[i * 3 + size_t(c)] -= v;
+            if (lobe)
+                lobe[i * 3 + size_t(c)] = v;
+        }
+    }
+}
+
+double SampleLobes(const std::vector<Vec3>& dirs, const std::vector<float>& clip, double noise,
+                   const PixelSamples& signal, PixelSamples& choice, PixelSamples& basis, LobePrior& prior) {
+    const size_t N = dirs.size();
+    prior = LobePrior();
+    // One pixel of a light-major PixelSamples as N×3, its lobe fitted (and subtracted when asked).
+    auto fit = [&](PixelSamples& ps, size_t j, bool subtract, std::vector<float>& rgb, PsWorkspace& pws,
+                   GlossyWorkspace& gws) {
+        rgb.resize(N * 3);
+        for (size_t i = 0; i < N; ++i)
+            std::copy_n(ps.Pixel(i, j), 3, &rgb[i * 3]);
+        const LambertPixel lp = PhotometricStereo(dirs, rgb.data(), pws);
+        GlossyPixel gp = FitGlossy(dirs, rgb.data(), clip.data(), lp, noise, gws, prior);
+        if (!gp.lobe || !subtract)
+            return gp;
+        QuantizeLobe(gp.specular, gp.exponent, 0.0f);
+        SubtractLobe(dirs, gp.specular, gp.exponent, gp.normal, gp.diffuse, clip.data(), rgb.data(), nullptr);
+        for (size_t i = 0; i < N; ++i)
+            std::copy_n(&rgb[i * 3], 3, &ps.values[(i * ps.n + j) * 3]);
+        return gp;
+    };
+    PixelSamples sig = signal;  // FitGlossy reads it only
+    std::vector<GlossyPixel> found(sig.n);
+    ParallelFor(0, int64_t(sig.n), [&](int64_t j) {
+        static thread_local std::vector<float> rgb;
+        static thread_local PsWorkspace pws;
+        static thread_local GlossyWorkspace gws;
+        found[size_t(j)] = fit(sig, size_t(j), false, rgb, pws, gws);
+    });
+    std::vector<const GlossyPixel*> all, unclipped;
+    for (const GlossyPixel& g : found)
+        if (g.lobe) {
+            all.push_back(&g);
+            if (!g.clipped_lobe)
+                unclipped.push_back(&g);
+        }
+    const std::vector<const GlossyPixel*>& from = unclipped.size() >= 20 ? unclipped : all;
+    auto median = [&](auto get) {
+        std::vector<double> v;
+        for (const GlossyPixel* g : from)
+            v.push_back(get(*g));
+        std::nth_element(v.begin(), v.begin() + ptrdiff_t(v.size() / 2), v.end());
+        return v[v.size() / 2];
+    };
+    if (!from.empty()) {
+        prior.exponent = median([](const GlossyPixel& g) { return double(g.exponent); });
+        prior.specular =
+            median([](const GlossyPixel& g) { return (double(g.specular[0]) + g.specular[1] + g.specular[2]) / 3.0; });
+    }
+    const double share = sig.n ? double(all.size()) / double(sig.n) : 0.0;
+    if (share >= kLobeShare)
+        for (PixelSamples* ps : {&choice, &basis})
+            ParallelFor(0, int64_t(ps->n), [&](int64_t j) {
+                static thread_local std::vector<float> rgb;
+                static thread_local PsWorkspace pws;
+                static thread_local GlossyWorkspace gws;
+                fit(*ps, size_t(j), true, rgb, pws, gws);
+            });
+    return share;
+}
+
 void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBand& band, RowSq* sq,
          std::vector<ShadowSample>& shadow) const {
     const bool compact = enc != nullptr;
+    const bool lobes = hdr.has_reflectance;
     const int K = compact ? enc->model.components : 0;
-    band.Resize(y0, rows, W, T, K, FitParts(compact));
+    band.Resize(y0, rows, W, T, K, FitParts(compact, lobes));
     // The check's rows of this band, and where each one's samples go.
     const size_t nlights = check.lights.size(), per_row = size_t(check.PerRow(W));
     std::vector<size_t> first(size_t(rows), 0);
@@ -80,7 +169,10 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
         static thread_local std::vector<float> blk;  // the span's samples, pixel-major: [x][light][channel]
         static thread_local BlendedProjection bp;
         static thread_local Eigen::MatrixXf C, R, AC, G[3], Pl, Zh, Ch;
-        static thread_local std::vector<float> chis, pv;
+        static thread_local RowMatrixF Ls;  // the span's lobes as M holds samples: N × (sw·3)
+        static thread_local std::vector<float> chis, pv, lobe;
+        static thread_local std::vector<LambertPixel> lps;
+        static thread_local GlossyWorkspace gws;
         double l_fit = 0.0, l_full = 0.0, l_added = 0.0;
         const bool measure = (y0 + r) % kMeasureRows == 0;  // the fit's own errors
         for (int xs = 0; xs < W; xs += span) {
@@ -112,22 +204,73 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
                 Pl.resize(K, sw);
                 chis.resize(size_t(sw) * 3);
             }
+            // First pass: each pixel's normal and albedo — photometric stereo, and where the
+            // photos show a highlight the lobe fitted with them — the normal as the file holds it
+            // and the lobe subtracted from the pixel's samples, so that the HSH models the rest.
+            lps.resize(size_t(sw));
+            bool span_lobes = false;
             for (int xx = 0; xx < sw; ++xx) {
                 const size_t p = size_t(r) * W + xs + xx;
-                const LambertPixel lp = PhotometricStereo(lights, &blk[size_t(xx) * N * 3], ws);
-                const Eigen::Vector3f n(float(lp.normal.x), float(lp.normal.y), float(lp.normal.z));
+                float* pix = &blk[size_t(xx) * N * 3];
+                LambertPixel lp = PhotometricStereo(lights, pix, ws);
+                GlossyPixel gp;
+                if (lobes) {
+                    gp = FitGlossy(lights, pix, clip.data(), lp, noise_floor, gws, lobe_prior);
+                    if (gp.lobe) {
+                        lp.normal = gp.normal;
+                        std::copy_n(gp.diffuse, 3, lp.albedo);
+                        lp.sigma_deg = gp.sigma_deg;
+                    }
+                }
                 // The confidence as the file holds it: steps of 1/32 (0.19 bytes a pixel at 12 MP
                 // against 0.47 for 1/256; a weight needs no finer).
                 const double rho_y = (double(lp.albedo[0]) + lp.albedo[1] + lp.albedo[2]) / 3.0;
                 const float conf = std::round(NormalConfidence(lp.sigma_deg, rho_y, noise_floor) * 32.0f) / 32.0f;
                 band.confidence[p] = conf;
-                float nq[3] = {n(0), n(1), n(2)};
+                float nq[3] = {float(lp.normal.x), float(lp.normal.y), float(lp.normal.z)};
                 if (compact) {  // as the file holds it (FinishCompactBand is told so)
                     const float base = enc->model.normal_step;
                     QuantizeNormal(nq, NormalStepForConfidence(conf, base), base);
                 }
                 for (int a = 0; a < 3; ++a)
                     band.normal[size_t(a) * px + p] = nq[a];
+                lp.normal = Vec3(nq[0], nq[1], nq[2]);
+                if (lobes) {
+                    float ks[3] = {gp.specular[0], gp.specular[1], gp.specular[2]}, e = gp.lobe ? gp.exponent : 0.0f;
+                    QuantizeLobe(ks, e, compact ? enc->model.albedo_step : 0.0f);
+                    for (int c = 0; c < 3; ++c)
+                        band.reflectance[size_t(c) * px + p] = ks[c];
+                    band.reflectance[3 * px + p] = e;
+                    if (e > 0.0f) {
+                        // The lobe of the stored values (what a reader adds back), out of the samples.
+                        if (!span_lobes) {
+                            Ls.setZero(Eigen::Index(N), Eigen::Index(sw) * 3);
+                            span_lobes = true;
+                        }
+                        lobe.resize(N * 3);
+                        SubtractLobe(lights, ks, e, lp.normal, lp.albedo, clip.data(), pix, lobe.data());
+                        for (size_t i = 0; i < N; ++i)
+                            for (int c = 0; c < 3; ++c)
+                                Ls(Eigen::Index(i), Eigen::Index(xx) * 3 + c) = lobe[i * 3 + size_t(c)];
+                    }
+                }
+                lps[size_t(xx)] = lp;
+            }
+            if (span_lobes) {  // the projections of the samples less the lobes
+                if (!compact || measure)
+                    C.noalias() -= bp.P * Ls;
+                if (compact)
+                    for (int c = 0; c < 3; ++c) {
+                        Eigen::Map<const RowMatrixF, 0, Eigen::Stride<Eigen::Dynamic, 3>> Lc(
+                            Ls.data() + c, Eigen::Index(N), sw, Eigen::Stride<Eigen::Dynamic, 3>(Ls.cols(), 3));
+                        G[c].noalias() -= bp.F[c] * Lc;
+                    }
+            }
+            // Second pass: the coefficients (or planes) and the preview.
+            for (int xx = 0; xx < sw; ++xx) {
+                const size_t p = size_t(r) * W + xs + xx;
+                const LambertPixel& lp = lps[size_t(xx)];
+                const Eigen::Vector3f n(float(lp.normal.x), float(lp.normal.y), float(lp.normal.z));
                 if (mu > 0.0 && (!compact || measure)) {  // the penalty pulls towards the pixel's lobe
                     const Eigen::VectorXf g = bp.QG * n;
                     for (int c = 0; c < 3; ++c)
@@ -143,6 +286,12 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
                             pv += bdef[size_t(k)] * v;
                         }
                         band.preview[size_t(c) * px + p] = float(pv);
+                    }
+                    if (lobes) {  // the preview is relit: the lobe under the default light too
+                        float add[3] = {0, 0, 0};
+                        AddLobe(band, p, hdr.default_light, 1.0, add);
+                        for (int c = 0; c < 3; ++c)
+                            band.preview[size_t(c) * px + p] += add[c];
                     }
                     continue;
                 }
@@ -200,6 +349,8 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
             if (!measure)
                 continue;
             AC.noalias() = bp.A * C;  // the full model relit at the photos' lights
+            if (span_lobes)
+                AC += Ls;  // and its lobes
             l_full += (AC - M.middleCols(c0, nc)).squaredNorm();
             if (compact) {
                 // The stored model's coefficients: χ_c·(mean + basis·p), laid out as C.
@@ -214,6 +365,8 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
                         for (int c = 0; c < 3; ++c)
                             Ch(t, xx * 3 + c) = chis[size_t(xx) * 3 + c] * (Zh(t * 3 + c, xx) + mean(t * 3 + c));
                 R.noalias() = bp.A * Ch;  // the stored model, relit at the photos' lights
+                if (span_lobes)
+                    R += Ls;
                 l_added += (R - AC).squaredNorm();
                 l_fit += (R - M.middleCols(c0, nc)).squaredNorm();
             }
@@ -265,7 +418,8 @@ void FitBands(FitInputs& in, const BandFitter& fitter, SampleBuf bufs[2], int ya
 void CopyRows(const RexrBand& src, int from, RexrBand& dst, int to, int n) {
     const size_t W = size_t(src.width);
     for (auto [s, d] : {std::pair{&src.coeff, &dst.coeff}, {&src.planes, &dst.planes}, {&src.normal, &dst.normal},
-                        {&src.albedo, &dst.albedo}, {&src.preview, &dst.preview}, {&src.confidence, &dst.confidence}}) {
+                        {&src.albedo, &dst.albedo}, {&src.preview, &dst.preview}, {&src.confidence, &dst.confidence},
+                        {&src.reflectance, &dst.reflectance}}) {
         if (s->empty())
             continue;
         const size_t planes = s->size() / (size_t(src.rows) * W);

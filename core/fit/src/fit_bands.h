@@ -22,6 +22,7 @@
 #include "screenlit/fit.h"
 #include "screenlit/light_field.h"
 #include "screenlit/photo_stack.h"
+#include "screenlit/reflectance.h"
 #include "screenlit/relightable.h"
 
 namespace screenlit {
@@ -78,6 +79,40 @@ struct FitInputs {
     }
 };
 
+// ---- 2b. the reflectance layer -------------------------------------------------------------------
+
+// Each photo's clip level in sample units (PhotoStack::ClipLevel ÷ its intensity); 3·10³⁸ for
+// float photos (they do not clip).
+std::vector<float> ClipLevels(const FitInputs& in);
+
+// Subtracts the lobe (k_s, e) at normal n from one pixel's samples rgb (N×3): k_s,c·|l_i|·
+// BlinnPhongLobe(n, l̂_i, e) for light vector l_i, what the HSH then does not model. A clipped
+// sample (at or above clip[i]) says only "at least": it keeps at least the diffuse part ρ_c·max(0,
+// n·l_i) (what the HSH should model there), not the negative its clipped value less the lobe would
+// leave. What was subtracted also into `lobe` (N×3) when not null.
+void SubtractLobe(const std::vector<Vec3>& lights, const float ks[3], float e, Vec3 n, const float diffuse[3],
+                  const float* clip, float* rgb, float* lobe);
+
+// The sample's lobes: the share of the pixels of `signal` (the choice pixels with a signal) on
+// which FitGlossy keeps one, and the capture's typical lobe (`prior`: the medians of the exponent and
+// specular albedo of those whose highlight is not clipped, of all when fewer than 20 are not; 0
+// without lobes). When the
+// share is at least kLobeShare, the lobes (fitted with that prior) are subtracted from every pixel
+// of `choice` and `basis` (under the declared directions), so that the model choice and the compact
+// basis see what the band fit's HSH will model.
+constexpr double kLobeShare = 0.01;
+double SampleLobes(const std::vector<Vec3>& dirs, const std::vector<float>& clip, double noise,
+                   const PixelSamples& signal, PixelSamples& choice, PixelSamples& basis, LobePrior& prior);
+
+// The pixels of a band with a lobe.
+inline size_t CountLobes(const RexrBand& b) {
+    size_t n = 0;
+    if (b.reflectance.size() == 4 * b.Pixels())
+        for (size_t p = 3 * b.Pixels(); p < b.reflectance.size(); ++p)
+            n += b.reflectance[p] > 0.0f;
+    return n;
+}
+
 // ---- 4. one projection per light-field node ---------------------------------------------------
 
 // With node lights v_i = k_i·d_i the model is I_i = k_i·HSH(d_i): the node's projection is
@@ -122,9 +157,10 @@ struct BlendedProjection {
 
 // ---- 6. the band pipeline -------------------------------------------------------------------------
 
-// The band parts a fit writes: the model, normal, albedo, preview and confidence.
-inline unsigned FitParts(bool compact) {
-    return (compact ? kPartPlanes | kPartNormal | kPartAlbedo | kPartPreview : kPartAll) | kPartConfidence;
+// The band parts a fit writes: the model, normal, albedo, preview and confidence (and the lobes).
+inline unsigned FitParts(bool compact, bool lobes) {
+    return (compact ? kPartPlanes | kPartNormal | kPartAlbedo | kPartPreview : kPartAll) | kPartConfidence |
+           (lobes ? kPartReflectance : 0u);
 }
 
 struct BandFitter {
@@ -138,6 +174,8 @@ struct BandFitter {
     std::vector<double> bdef;   // the HSH basis at the default light (the full layout's preview)
     ShadowCheckPlan check;      // where the cast shadows' check samples the photos
     double noise_floor = 0.0;   // the photos' noise floor: what the confidence compares albedos with
+    std::vector<float> clip;    // with a reflectance layer (hdr.has_reflectance): each photo's clip level
+    LobePrior lobe_prior;       // and the capture's typical lobe (SampleLobes)
 
     // Fits rows [y0, y0 + rows) of `samples` (a band of every photo) into `band`; each row's
     // squared residuals into sq[0..rows) (summed later in row order, so that the statistics do

@@ -14,6 +14,7 @@
 #include "screenlit/compact.h"
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
+#include "screenlit/reflectance.h"
 
 namespace screenlit {
 
@@ -21,9 +22,10 @@ namespace {
 
 using nlohmann::json;
 
-constexpr int kPlanVersion = 5;  // 2: the horizon; 3: the confidence part, the check; 4: snake_case keys;
-                                 // 5: the planes' zeros and tail (a pixel's own component count)
-constexpr char kPartMagic[8] = {'S', 'L', 'T', 'I', 'L', 'E', '0', '2'};  // 02: confidence, check samples
+constexpr int kPlanVersion = 6;  // 2: the horizon; 3: the confidence part, the check; 4: snake_case keys;
+                                 // 5: the planes' zeros and tail (a pixel's own component count);
+                                 // 6: the reflectance layer (clip levels, the sample's lobe share)
+constexpr char kPartMagic[8] = {'S', 'L', 'T', 'I', 'L', 'E', '0', '3'};  // 02: confidence, check samples; 03: lobes
 
 json Vecs(const std::vector<Vec3>& v) {
     json a = json::array();
@@ -71,7 +73,7 @@ std::string FitPlanKey(const LightSet& set, const FitOptions& opt, int width, in
     k << "size " << width << "x" << height << "; decoded " << encoding << "; order " << opt.order << "; lambda "
       << opt.lambda << "; prior " << opt.lambert_prior << "; float " << opt.float_coefficients << "; blend "
       << opt.blend_width_deg << "; depth " << opt.depth << "; layout " << opt.layout << "; components "
-      << opt.components << "; geometry " << (set.geometry != nullptr) << "; black " << set.black_frame << "; lights";
+      << opt.components << "; reflectance " << opt.reflectance << "; geometry " << (set.geometry != nullptr) << "; black " << set.black_frame << "; lights";
     uint64_t h = 0;
     for (const LightSample& l : set.lights) {
         std::ostringstream one;
@@ -123,6 +125,10 @@ void WriteFitPlan(const FitPlan& p, const std::string& path) {
     j["encoding"] = p.encoding;
     j["photos"] = p.photos;
     j["band_rows"] = p.band_rows;
+    j["reflectance"] = h.has_reflectance;
+    j["lobe_share_sample"] = p.lobe_share_sample;
+    j["lobe_prior"] = {p.lobe_prior.exponent, p.lobe_prior.specular};
+    j["clip"] = Numbers(p.clip.data(), p.clip.size());
     if (p.compact) {
         const CompactModel& cm = h.compact;
         const CompactEncoder& e = p.encoder;
@@ -186,6 +192,17 @@ FitPlan ReadFitPlan(const std::string& path) {
     p.band_rows = r.At("band_rows").Int(1, h.height);
     if (h.light_directions.size() != p.photos)
         r.At("light_directions").Fail("expected one direction per photo");
+    h.has_reflectance = r.At("reflectance").Bool();
+    p.lobe_share_sample = r.At("lobe_share_sample").Number(0.0, 1.0);
+    const auto lp = r.At("lobe_prior").Numbers<2>(0.0, kLobeMaxExponent);
+    p.lobe_prior.exponent = lp[0];
+    p.lobe_prior.specular = std::min(lp[1], kLobeMaxSpecular);
+    // Clip levels: one per photo with a reflectance layer (positive; +inf is written as null by
+    // JSON, so float photos' "never clips" is stored as 3e38), none without.
+    p.clip = ReadFloats(r.At("clip"), h.has_reflectance ? p.photos : 0);
+    for (float c : p.clip)
+        if (!(c > 0.0f))
+            r.At("clip").Fail("clip levels must be positive");
     p.compact = h.layout == "compact";
     if (p.compact) {
         const JsonReader c = r.At("compact");
@@ -227,9 +244,9 @@ uint64_t FitPlanId(const std::string& path) {
 
 namespace {
 
-// A band's floats: the model, normal, albedo, preview and confidence.
+// A band's floats: the model, normal, albedo, preview and confidence (and the lobes).
 size_t BandFloats(const RexrHeader& h, size_t px) {
-    return px * ((h.Compact() ? size_t(h.compact.components) : size_t(h.Terms()) * 3) + 10);
+    return px * ((h.Compact() ? size_t(h.compact.components) : size_t(h.Terms()) * 3) + 10 + (h.has_reflectance ? 4 : 0));
 }
 
 // The cast shadows' check samples of rows [y0, y0 + rows).
@@ -253,7 +270,7 @@ void PutFloats(std::ofstream& o, const std::vector<float>& v) {
 
 TilePartWriter::TilePartWriter(const std::string& path, uint64_t plan_id, const RexrHeader& hdr, int y0, int y1)
     : m_path(path), m_staged(path, true), m_out(m_staged.Path(), std::ios::binary), m_next(y0), m_end(y1),
-      m_compact(hdr.Compact()), m_check(MakeShadowCheckPlan(hdr)) {
+      m_compact(hdr.Compact()), m_lobes(hdr.has_reflectance), m_check(MakeShadowCheckPlan(hdr)) {
     if (!m_out)
         throw Error(path + ": cannot write");
     m_out.write(kPartMagic, 8);
@@ -264,6 +281,7 @@ TilePartWriter::TilePartWriter(const std::string& path, uint64_t plan_id, const 
 
 void TilePartWriter::Write(const RexrBand& b, const RowSq* rows, const std::vector<ShadowSample>& samples) {
     if (b.y0 != m_next || b.y0 + b.rows > m_end || b.confidence.size() != b.Pixels() ||
+        b.reflectance.size() != (m_lobes ? 4 * b.Pixels() : 0) ||
         samples.size() != BandSamples(m_check, b.width, b.y0, b.rows))
         throw Error(m_path + ": internal error: bands out of order");
     Put(m_out, int32_t(b.y0));
@@ -274,6 +292,7 @@ void TilePartWriter::Write(const RexrBand& b, const RowSq* rows, const std::vect
     PutFloats(m_out, b.albedo);
     PutFloats(m_out, b.preview);
     PutFloats(m_out, b.confidence);
+    PutFloats(m_out, b.reflectance);
     static_assert(sizeof(ShadowSample) == 5 * sizeof(float), "a check sample is five floats");
     m_out.write(reinterpret_cast<const char*>(samples.data()), std::streamsize(samples.size() * sizeof(ShadowSample)));
     m_next += b.rows;
@@ -330,12 +349,13 @@ bool TilePartReader::Next(RexrBand& band, std::vector<RowSq>& rows, std::vector<
         throw Error(m_path + ": truncated (band at row " + std::to_string(m_next) + ")");
     const bool compact = m_hdr.Compact();
     band.Resize(yr[0], yr[1], m_hdr.width, m_hdr.Terms(), compact ? m_hdr.compact.components : 0,
-                (compact ? kPartPlanes | kPartNormal | kPartAlbedo | kPartPreview : kPartAll) | kPartConfidence);
+                (compact ? kPartPlanes | kPartNormal | kPartAlbedo | kPartPreview : kPartAll) | kPartConfidence |
+                    (m_hdr.has_reflectance ? kPartReflectance : 0u));
     rows.resize(size_t(yr[1]));
     auto get = [&](void* p, size_t n) { m_in.read(static_cast<char*>(p), std::streamsize(n)); };
     get(rows.data(), sizeof(RowSq) * rows.size());
     std::vector<float>& first = compact ? band.planes : band.coeff;
-    for (std::vector<float>* v : {&first, &band.normal, &band.albedo, &band.preview, &band.confidence})
+    for (std::vector<float>* v : {&first, &band.normal, &band.albedo, &band.preview, &band.confidence, &band.reflectance})
         get(v->data(), v->size() * sizeof(float));
     samples.resize(ns);
     get(samples.data(), ns * sizeof(ShadowSample));
@@ -344,6 +364,13 @@ bool TilePartReader::Next(RexrBand& band, std::vector<RowSq>& rows, std::vector<
     for (float& c : band.confidence)
         if (!(c >= 0.0f && c <= 1.0f))
             throw Error(m_path + ": damaged (a confidence out of range)");
+    const size_t n = band.Pixels();
+    for (size_t q = 0; q < band.reflectance.size(); ++q) {
+        const float v = band.reflectance[q];
+        const bool exponent = q >= 3 * n;
+        if (!(exponent ? v == 0.0f || (v >= kLobeMinExponent && v <= kLobeMaxExponent) : v >= 0.0f && v <= kLobeMaxSpecular))
+            throw Error(m_path + ": damaged (a lobe out of range)");
+    }
     for (const ShadowSample& q : samples)
         if (!std::isfinite(q.photo) || !std::isfinite(q.lambert) || !std::isfinite(q.dir[0]) ||
             !std::isfinite(q.dir[1]) || !std::isfinite(q.dir[2]))

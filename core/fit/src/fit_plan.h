@@ -17,6 +17,7 @@
 #include "cast_shadows.h"
 #include "compact_basis.h"
 #include "screenlit/fit.h"
+#include "screenlit/reflectance.h"
 #include "screenlit/rexr.h"
 #include "screenlit/staged_output.h"
 
@@ -46,6 +47,12 @@ struct FitPlan {
     /// The rows of the bands a single fit hands to the .rexr writer: the assembly hands over the
     /// same bands, so that the file's chunks come in the same order (the files are byte-equal).
     int band_rows = 0;
+    /// The reflectance layer (hdr.has_reflectance): each photo's clip level in sample units (÷ its
+    /// intensity), what the lobe fit takes a clipped sample at; the share of the sample's pixels with
+    /// a signal that showed a lobe (what decided it).
+    std::vector<float> clip;
+    double lobe_share_sample = 0.0;
+    LobePrior lobe_prior;     ///< the capture's typical lobe (SampleLobes)
 };
 
 /// A text that changes with everything a tile's pixels depend on: the lights (directions,
@@ -73,7 +80,7 @@ private:
     StagedFile m_staged;
     std::ofstream m_out;
     int m_next = 0, m_end = 0;
-    bool m_compact = false;
+    bool m_compact = false, m_lobes = false;
     ShadowCheckPlan m_check;
 };
 

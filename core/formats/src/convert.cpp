@@ -43,7 +43,9 @@ double SrgbEncodeExtended(double v) { return v <= 0.0031308 ? 12.92 * v : 1.055 
 // least-squares refit of the target basis to the relit, re-encoded source.
 class ModelMap {
 public:
-    ModelMap(const RexrHeader& src, const RexrHeader& dst, bool exact) : m_src(src), m_dst(dst), m_exact(exact) {
+    // `bake`: the source's lobes (its reflectance layer) go into the refit, for a target without one.
+    ModelMap(const RexrHeader& src, const RexrHeader& dst, bool exact, bool bake)
+        : m_src(src), m_dst(dst), m_exact(exact), m_bake(bake) {
         if (exact)
             return;
         // Fibonacci directions over the hemisphere up to 85° from the zenith (≈ 1.4° apart).
@@ -103,9 +105,20 @@ public:
                     for (size_t i = 0; i < n; ++i)
                         C(k, Eigen::Index(c * n + i)) = b.coeff[(size_t(k) * 3 + c) * px + p0 + i];
             RowMat V = m_A * C;  // D × 3n: the source relit at every direction
+            const bool lobes = m_bake && b.reflectance.size() == 4 * px;
+            std::vector<float> lob(lobes ? 3 * n : 0);
             for (int d = 0; d < D; ++d) {
                 const double a = m_alpha[size_t(d)];
                 const Vec3 l = m_dirs[size_t(d)];
+                if (lobes) {  // the lobe, added to the blend (as relit adds it), before any clamp or encoding
+                    std::fill(lob.begin(), lob.end(), 0.0f);
+                    for (size_t i = 0; i < n; ++i) {
+                        float add[3] = {0, 0, 0};
+                        AddLobe(b, p0 + i, l, 1.0, add);
+                        for (int c = 0; c < 3; ++c)
+                            lob[size_t(c) * n + i] = add[c];
+                    }
+                }
                 for (int c = 0; c < 3; ++c)
                     for (size_t i = 0; i < n; ++i) {
                         double& v = V(d, Eigen::Index(c * n + i));
@@ -115,6 +128,8 @@ public:
                                 0.0, b.normal[p] * l.x + b.normal[px + p] * l.y + b.normal[2 * px + p] * l.z);
                             v = (1 - a) * v + a * b.albedo[size_t(c) * px + p] * ndl;
                         }
+                        if (lobes)
+                            v += lob[size_t(c) * n + i];
                         if (src_disp)
                             v = std::clamp(v, 0.0, 1.0);  // what the viewers show
                         if (src_disp != dst_disp)
@@ -141,7 +156,7 @@ public:
 
 private:
     const RexrHeader &m_src, &m_dst;
-    bool m_exact;
+    bool m_exact, m_bake;
     std::vector<Vec3> m_dirs;
     std::vector<double> m_alpha;
     RowMat m_A, m_B;
@@ -192,13 +207,19 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
                         " holds HSH orders up to " + std::to_string(cap));
         dst.order = std::min(order, cap);
     }
+    // A source's lobes (version 3) stay in a .rexr of the same encoding; any other target gets
+    // them baked into its refitted model (its coefficients alone are what the lobes leave).
+    const bool keep_lobes = src.has_reflectance && rep.to == RelightableFormat::Rexr && rep.in_encoding == rep.out_encoding;
+    const bool bake = src.has_reflectance && !keep_lobes;
+    dst.has_reflectance = keep_lobes;
     rep.exact = ((src_hsh && dst.basis == "hsh-rti" && dst.order >= src.order) || rep.kept_basis) &&
-                rep.in_encoding == rep.out_encoding;
+                rep.in_encoding == rep.out_encoding && !bake;
     rep.in_terms = src.Terms();
     rep.width = src.width;
     rep.height = src.height;
     rep.out_terms = dst.Terms();
-    const ModelMap map(src, dst, rep.exact);
+    const ModelMap map(src, dst, rep.exact, bake);
+    const unsigned lobe_part = src.has_reflectance ? kPartReflectance : 0u;
     rep.refit_directions = rep.exact ? 0 : map.Directions();
     double sq[2] = {0.0, 0.0};
     uint64_t samples = 0;  // pixel-channels
@@ -226,8 +247,11 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
         }
         const unsigned extra = (src.has_height ? kPartHeight : 0u) | (dst.has_confidence ? kPartConfidence : 0u);
         auto target_band = [&](int y0, int rows, RexrBand& tb, int components, double* err) {
-            reader->ReadBand(y0, rows, sb, kPartAll | extra);
-            tb.Resize(y0, rows, src.width, dst.Terms(), components, kPartAll | kPartPlanes | extra);
+            reader->ReadBand(y0, rows, sb, kPartAll | extra | lobe_part);
+            tb.Resize(y0, rows, src.width, dst.Terms(), components,
+                      kPartAll | kPartPlanes | extra | (keep_lobes ? kPartReflectance : 0u));
+            if (keep_lobes)
+                tb.reflectance = sb.reflectance;
             if (src.has_height)
                 tb.height = sb.height;
             if (dst.has_confidence)
@@ -312,7 +336,7 @@ ConvertReport Convert(const std::string& in, const std::string& out, const Conve
         const CoeffBandFn band = [&](int y0, int rows, std::vector<float>& coeff) {
             if (y0 == 0 && samples)
                 counting = false;
-            reader->ReadBand(y0, rows, sb);
+            reader->ReadBand(y0, rows, sb, kPartAll | lobe_part);
             map.Map(sb, coeff, counting ? sq : nullptr);
             if (counting)
                 samples += uint64_t(sb.Pixels()) * 3;

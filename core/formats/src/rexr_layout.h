@@ -30,17 +30,21 @@ const char* const kXYZ[3] = {"X", "Y", "Z"};
 // The horizon (cast shadows, computed by fits and handed to the writer) is optional and comes
 // after it. The overview (written for large images) is optional too and comes after them; its
 // channels are the model's (not the preview's, the horizon's or the confidence's), with the same
-// names and types. The confidence (written by fits) is optional and comes last.
+// names and types. The confidence (written by fits) is optional and comes next; the reflectance
+// (fits of shiny objects, version 3) last.
 enum PartIndex {
     kPreview = 0, kNormal = 1, kAlbedo = 2, kCoefficients = 3, kHeight = 4, kHorizon = 5, kOverview = 6,
-    kConfidence = 7, kParts = 8
+    kConfidence = 7, kReflectance = 8, kParts = 9
 };
 constexpr int kRequiredParts = 4;
-const char* const kPartNames[kParts] = {"preview", "normal", "albedo",   "coefficients",
-                                        "height",  "horizon", "overview", "confidence"};
+const char* const kPartNames[kParts] = {"preview", "normal",   "albedo",     "coefficients", "height",
+                                        "horizon", "overview", "confidence", "reflectance"};
+// The reflectance part's channels: the lobe's specular albedo per channel and its exponent.
+const char* const kReflectanceChannels[4] = {"specular.R", "specular.G", "specular.B", "exponent"};
 inline bool HasPart(const RexrHeader& h, int p) {
     return p < kRequiredParts || (p == kHeight && h.has_height) || (p == kHorizon && h.horizon_azimuths > 0) ||
-           (p == kOverview && h.overview_level > 0) || (p == kConfidence && h.has_confidence);
+           (p == kOverview && h.overview_level > 0) || (p == kConfidence && h.has_confidence) ||
+           (p == kReflectance && h.has_reflectance);
 }
 
 // A side of n pixels at level L of a 2×2 pyramid: ceil(n / 2^L) (the overview's and the horizon's grids).
@@ -69,7 +73,7 @@ struct ChannelRef {
     std::string name;
     PartIndex part;
     int kind;   // 0 coeff (index = k*3+c), 1 normal, 2 albedo, 3 preview, 4 plane (index = k), 5 height,
-                // 6 horizon (index = azimuth), 7 confidence
+                // 6 horizon (index = azimuth), 7 confidence, 8 reflectance (index = channel)
     int index;
 };
 
@@ -95,6 +99,9 @@ inline std::vector<ChannelRef> LayoutChannels(const RexrHeader& h) {
         v.push_back({HorizonChannel(a), kHorizon, 6, a});
     if (h.has_confidence)
         v.push_back({"C", kConfidence, 7, 0});
+    if (h.has_reflectance)
+        for (int k = 0; k < 4; ++k)
+            v.push_back({kReflectanceChannels[k], kReflectance, 8, k});
     return v;
 }
 
@@ -102,7 +109,7 @@ inline std::vector<ChannelRef> LayoutChannels(const RexrHeader& h) {
 inline std::vector<ChannelRef> OverviewChannels(const std::vector<ChannelRef>& layout) {
     std::vector<ChannelRef> v;
     for (ChannelRef ch : layout)
-        if (ch.kind != 3 && ch.kind != 6 && ch.kind != 7) {
+        if (ch.kind != 3 && ch.kind != 6 && ch.kind != 7 && ch.kind != 8) {
             ch.part = kOverview;
             v.push_back(ch);
         }
@@ -126,6 +133,7 @@ inline float* PlaneOf(RexrBand& b, const ChannelRef& ch) {
     case 5: return b.height.data();
     case 6: return &b.horizon[size_t(ch.index) * n];
     case 7: return b.confidence.data();
+    case 8: return &b.reflectance[size_t(ch.index) * n];
     default: return &b.planes[size_t(ch.index) * n];
     }
 }

@@ -32,6 +32,7 @@
 #include "screenlit/compact.h"
 #include "screenlit/error.h"
 #include "screenlit/horizon.h"
+#include "screenlit/reflectance.h"
 
 namespace screenlit {
 
@@ -231,7 +232,7 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
     RexrHeader& H = m->header;
     ReadScreenlitHeader(h0, path, H);
     m->one_part = H.version == 1;
-    int index[kParts] = {0, 0, 0, 0, -1, -1, -1, -1};
+    int index[kParts] = {0, 0, 0, 0, -1, -1, -1, -1, -1};
     if (m->one_part) {
         if (file.parts() != 1)
             throw Error(path + ": a version-1 .rexr has one part, this file has " + std::to_string(file.parts()));
@@ -243,10 +244,17 @@ RexrReader::RexrReader(const std::string& path) : m(std::make_unique<Impl>()) {
             for (int q = 0; q < file.parts(); ++q)
                 if (file.header(q).hasName() && file.header(q).name() == kPartNames[p])
                     index[p] = q;
-            if (index[p] < 0 && (p == kHeight || p == kHorizon || p == kOverview || p == kConfidence))
+            if (index[p] < 0 && (p == kHeight || p == kHorizon || p == kOverview || p == kConfidence ||
+                                 p == kReflectance))
                 continue;
             if (p == kConfidence)
                 H.has_confidence = true;
+            if (p == kReflectance) {
+                if (H.version < 3)
+                    throw Error(path + ": a reflectance part in a version-" + std::to_string(H.version) +
+                                " .rexr (it needs version 3: its coefficients model what the lobe leaves)");
+                H.has_reflectance = true;
+            }
             if (p == kOverview) {
                 // Its size follows from the image's and its level (checked below).
                 const auto* a = Find<Imf::IntAttribute>(h0, "screenlit:overviewLevel", path);
@@ -360,6 +368,8 @@ void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned par
         parts &= ~unsigned(kPartHorizon);  // nothing casts a shadow
     if ((parts & kPartConfidence) && (!H.has_confidence || overview))
         parts &= ~unsigned(kPartConfidence);  // no confidence stored: the band's stays empty
+    if ((parts & kPartReflectance) && (!H.has_reflectance || overview))
+        parts &= ~unsigned(kPartReflectance);  // no lobes (the overview has none)
     unsigned read = parts;
     if (compact && (parts & kPartCoefficients))
         read = (read & ~kPartCoefficients) | kPartPlanes;
@@ -367,7 +377,7 @@ void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned par
         read = (read & ~kPartPlanes) | kPartCoefficients;
     b.Resize(y0, rows, width, H.Terms(), compact ? H.compact.components : 0, read, H.horizon_azimuths);
     Imf::FrameBuffer fb[kParts];
-    bool want[kParts] = {false, false, false, false, false, false, false, false};
+    bool want[kParts] = {false, false, false, false, false, false, false, false, false};
     for (const ChannelRef& ch : m->channels) {
         if ((ch.part == kOverview) != overview)
             continue;
@@ -378,6 +388,7 @@ void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned par
                         : ch.kind == 5 ? (read & kPartHeight) != 0
                         : ch.kind == 6 ? false  // below: ReadHorizon
                         : ch.kind == 7 ? (read & kPartConfidence) != 0
+                        : ch.kind == 8 ? (read & kPartReflectance) != 0
                                        : (read & kPartPlanes) != 0;
         if (!on)
             continue;
@@ -401,6 +412,8 @@ void RexrReader::Read(bool overview, int y0, int rows, RexrBand& b, unsigned par
     // value) is taken as none or full, never passed on.
     for (float& c : b.confidence)
         c = c >= 0.0f ? std::min(c, 1.0f) : 0.0f;
+    if (!b.reflectance.empty())
+        SanitiseLobes(b.reflectance.data(), b.Pixels());
     if (compact && (parts & kPartCoefficients))
         ExpandCompactBand(H, b);
 }
@@ -426,7 +439,8 @@ void CopyRexr(const std::string& in, const std::string& out, const std::function
     const bool had_height = h.has_height;
     edit(h);
     const unsigned parts = (h.Compact() ? kPartPlanes : kPartCoefficients) | kPartNormal | kPartAlbedo | kPartPreview |
-                           (h.has_confidence ? kPartConfidence : 0u) | (had_height ? kPartHeight : 0u);
+                           (h.has_confidence ? kPartConfidence : 0u) | (had_height ? kPartHeight : 0u) |
+                           (h.has_reflectance ? kPartReflectance : 0u);
     std::vector<uint8_t> codes;
     const bool shadows = CopyCastShadows(reader, h, codes);
     RexrWriter writer(out, h, force);

@@ -298,7 +298,9 @@ RexrWriter::RexrWriter(const std::string& path, const RexrHeader& h, bool force)
     Imf::Header& hdr = hdrs[kPreview];
     if (OL > 0)
         hdr.insert("screenlit:overviewLevel", Imf::IntAttribute(OL));
-    hdr.insert("screenlit:version", Imf::IntAttribute(kRexrVersion));
+    // Version 3 only for files with lobes, whose coefficients older readers would misread;
+    // every other file stays version 2.
+    hdr.insert("screenlit:version", Imf::IntAttribute(h.has_reflectance ? kRexrVersion : 2));
     hdr.insert("screenlit:layout", Imf::StringAttribute(h.Compact() ? "compact" : "full"));
     hdr.insert("screenlit:basis", Imf::StringAttribute(h.basis));
     hdr.insert("screenlit:order", Imf::IntAttribute(h.order));
@@ -374,7 +376,8 @@ void RexrWriter::WriteBand(const RexrBand& b) {
     const size_t n = b.Pixels();
     if (b.normal.size() != 3 * n || b.albedo.size() != 3 * n || b.preview.size() != 3 * n ||
         (H.Compact() ? b.planes.size() != size_t(b.components) * n : b.coeff.size() != size_t(b.terms) * 3 * n) ||
-        (H.has_height && b.height.size() != n) || (H.has_confidence && b.confidence.size() != n))
+        (H.has_height && b.height.size() != n) || (H.has_confidence && b.confidence.size() != n) ||
+        (H.has_reflectance && b.reflectance.size() != 4 * n))
         throw Error(m->path + ": internal error: an incomplete band");
     m->Open();
     // OpenEXR converts float to half one value at a time inside its line buffers; the half

@@ -11,6 +11,8 @@
 #include "screenlit/error.h"
 #include "screenlit/hsh.h"
 #include "screenlit/photometric_stereo.h"
+#include "screenlit/reflectance.h"
+#include "screenlit/relight.h"
 
 namespace screenlit {
 
@@ -153,6 +155,7 @@ void FinishCompactBand(const RexrHeader& h, RexrBand& b, bool quantized) {
     ModelBasis(h, h.default_light, w.data());
     CompactLightWeights(cm, T, w.data(), bw.data(), m);
     const bool conf = b.confidence.size() == px;  // normals rounded by their confidence
+    const bool lobes = h.has_reflectance && b.reflectance.size() == 4 * px;
     ParallelFor(0, b.rows, [&](int64_t r) {
         for (int x = 0; x < b.width; ++x) {
             const size_t p = size_t(r) * b.width + x;
@@ -176,8 +179,20 @@ void FinishCompactBand(const RexrHeader& h, RexrBand& b, bool quantized) {
             }
             float chi[3];
             ChromaFactors(b.albedo[p], b.albedo[px + p], b.albedo[2 * px + p], cm.chroma_epsilon, chi);
+            float add[3] = {0, 0, 0};
+            if (lobes) {  // the preview is relit: the lobe too, as stored
+                if (!quantized) {
+                    float ks[3] = {b.reflectance[p], b.reflectance[px + p], b.reflectance[2 * px + p]};
+                    float e = b.reflectance[3 * px + p];
+                    QuantizeLobe(ks, e, cm.albedo_step);
+                    for (int c = 0; c < 3; ++c)
+                        b.reflectance[size_t(c) * px + p] = ks[c];
+                    b.reflectance[3 * px + p] = e;
+                }
+                AddLobe(b, p, h.default_light, 1.0, add);
+            }
             for (int c = 0; c < 3; ++c)
-                b.preview[size_t(c) * px + p] = float(chi[c] * v[c]);
+                b.preview[size_t(c) * px + p] = float(chi[c] * v[c]) + add[c];
         }
     });
 }

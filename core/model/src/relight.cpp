@@ -29,7 +29,8 @@ RelightMode ParseRelightMode(const std::string& name) {
 
 const std::vector<RelightMode>& AllRelightModes() {
     static const std::vector<RelightMode> all{
-        RelightMode::Relit,        RelightMode::Hsh,           RelightMode::Lambert,          RelightMode::Normal,
+        RelightMode::Relit,        RelightMode::Hsh,           RelightMode::Lambert,          RelightMode::Brdf,
+        RelightMode::Normal,
         RelightMode::Albedo,       RelightMode::Height,        RelightMode::Specular,         RelightMode::DiffuseGain,
         RelightMode::NormalUnsharp, RelightMode::ImageUnsharp, RelightMode::LuminanceUnsharp, RelightMode::CoefficientUnsharp,
         RelightMode::MultiLight};
@@ -46,6 +47,7 @@ const char* RelightModeName(RelightMode m) {
     case RelightMode::Relit: return "relit";
     case RelightMode::Hsh: return "hsh";
     case RelightMode::Lambert: return "lambert";
+    case RelightMode::Brdf: return "brdf";
     case RelightMode::Normal: return "normal";
     case RelightMode::Albedo: return "albedo";
     case RelightMode::Height: return "height";
@@ -73,11 +75,19 @@ double BlendAlpha(const RexrHeader& h, Vec3 l) {
 
 unsigned RelightParts(const RexrHeader& h, Vec3 l, RelightMode mode) {
     const unsigned kPartShadows = h.horizon_azimuths > 0 ? kPartHorizon : 0u;  // cast shadows on Lambert
+    // The lobe (files with a reflectance layer) needs the normal and, for its shadows, the horizon.
+    const unsigned lobe = ModeAddsLobe(h, mode) ? kPartReflectance | kPartNormal | kPartShadows : 0u;
+    return RelightPartsWithoutLobe(h, l, mode) | lobe;
+}
+
+unsigned RelightPartsWithoutLobe(const RexrHeader& h, Vec3 l, RelightMode mode) {
+    const unsigned kPartShadows = h.horizon_azimuths > 0 ? kPartHorizon : 0u;
     switch (mode) {
     case RelightMode::Normal: return kPartNormal;
     case RelightMode::Albedo: return kPartAlbedo;
     case RelightMode::Height: return kPartHeight;
-    case RelightMode::Lambert: return kPartNormal | kPartAlbedo | kPartShadows;
+    case RelightMode::Lambert:
+    case RelightMode::Brdf: return kPartNormal | kPartAlbedo | kPartShadows;
     case RelightMode::Hsh: return kPartPlanes;
     case RelightMode::Relit: break;
     default: return kPartPlanes | kPartNormal | kPartAlbedo | kPartShadows;  // the enhancements (relit inside)
@@ -181,7 +191,9 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
     std::vector<double> w(static_cast<size_t>(T));
     ModelBasis(h, l, w.data());
     const bool clamp = h.DisplayEncoded() && mode != RelightMode::Normal;
-    const double alpha = mode == RelightMode::Lambert ? 1.0 : mode == RelightMode::Hsh ? 0.0 : BlendAlpha(h, l);
+    const double alpha = mode == RelightMode::Lambert || mode == RelightMode::Brdf ? 1.0
+                         : mode == RelightMode::Hsh                                  ? 0.0
+                                                                                     : BlendAlpha(h, l);
     const bool maps = mode == RelightMode::Normal || mode == RelightMode::Albedo;
     // A compact band is relit from its planes: HSH_c = χ_c·(m_c + Σ_k p_k·b_kc), 3K
     // multiply-adds per pixel instead of expanding 3T coefficients.
@@ -207,10 +219,22 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
     const float fi = float(intensity), fa = float(alpha);
     // Cast shadows on the Lambertian term, from the band's horizon part (files that have one).
     const ShadowLookup sl = LookupShadow(l, b.azimuths, h.shadow_softness_deg);
-    const ShadowLookup* shadow = need_lambert && b.azimuths > 0 && b.horizon.size() == px * size_t(b.azimuths) &&
-                                         !sl.overhead
-                                     ? &sl
-                                     : nullptr;
+    const bool lobes = ModeAddsLobe(h, mode) && b.reflectance.size() == 4 * px;
+    if (lobes && b.normal.size() != 3 * px)
+        throw Error("internal error: relighting a band's lobes without its normal");
+    const bool shadows = b.azimuths > 0 && b.horizon.size() == px * size_t(b.azimuths) && !sl.overhead;
+    const ShadowLookup* shadow = need_lambert && shadows ? &sl : nullptr;
+    // The lobe: k_s·lobe(l), shadowed as the Lambertian term is (after the clamp of a display file:
+    // lobes come only from fits, which are linear).
+    auto add_lobes = [&](size_t row, float* out) {
+        for (int x = 0; x < b.width; ++x) {
+            const size_t p = row + size_t(x);
+            if (!(b.reflectance[3 * px + p] > 0.0f))
+                continue;
+            const double vis = shadows ? ShadowVisibility(sl, &b.horizon[p], px) : 1.0;
+            AddLobe(b, p, l, intensity * vis, out + x * 3);
+        }
+    };
     ParallelFor(0, b.rows, [&](int64_t r) {
         const size_t row = size_t(r) * b.width;
         float* out = rgb + row * 3;
@@ -225,6 +249,8 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
         }
         if (planes) {
             RelightPlanesRow(h, b, row, K, bw.data(), m, need_hsh, need_lambert, l, shadow, fa, fi, clamp, out);
+            if (lobes)
+                add_lobes(row, out);
             return;
         }
         for (int x = 0; x < b.width; ++x) {
@@ -239,6 +265,8 @@ void RelightBand(const RexrHeader& h, const RexrBand& b, Vec3 l, RelightMode mod
                 for (int c = 0; c < 3; ++c)
                     out[x * 3 + c] = std::clamp(out[x * 3 + c], 0.0f, 1.0f);
         }
+        if (lobes)
+            add_lobes(row, out);
     });
 }
 

@@ -38,6 +38,7 @@ void RexrBand::Resize(int y0_, int rows_, int width_, int terms_, int components
     size(preview, parts & kPartPreview, n * 3);
     size(height, parts & kPartHeight, n);
     size(confidence, parts & kPartConfidence, n);
+    size(reflectance, parts & kPartReflectance, n * 4);
     azimuths = (parts & kPartHorizon) ? azimuths_ : 0;
     size(horizon, azimuths > 0, n * size_t(azimuths));
 }

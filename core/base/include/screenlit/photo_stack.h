@@ -40,6 +40,11 @@ public:
     /// Reads rows [y0, y0+rows) of photo i as interleaved linear RGB into `dest`
     /// (rows·width·3 floats). Grey photos are replicated to RGB.
     void ReadRows(size_t i, int y0, int rows, float* dest);
+    /// The decoded value from which photo i's samples count as clipped: its top code (1 for sRGB and
+    /// linear 8/16-bit files, the decode's for an OCIO one, the least channel's) less what the
+    /// encoding moves clipped values by: 0.93 of it for JPEG (ringing: sRGB code 247), 0.99 for
+    /// lossless files; +inf for float files.
+    float ClipLevel(size_t i) const;
     /// The colour encoding chosen for photo i ("sRGB" or "linear").
     std::string EncodingName(size_t i) const;
 

@@ -7,7 +7,8 @@
 //  * the scene is a height field z = h(x, y) (mm) with analytic normals: `sphere`
 //    (a hemisphere on a plane), `relief` (a coin-like bas-relief), `stone` (a rough carved
 //    slab), `step` (a slab split by a crack, one side lifted by up to 2.5 mm), `ball` (a whole
-//    ball resting on dark cloth) or `fossil` (a rough rock on dark cloth); cast shadows come
+//    ball resting on dark cloth), `fossil` (a rough rock on dark cloth) or `coin` (a worn
+//    bimetallic coin with scratches on dark cloth: two metals' coloured lobes); cast shadows come
 //    from a horizon map of the height field;
 //  * the cloth of `ball` and `fossil` is what real RTI photographs are shot on: black felt of
 //    albedo ~0.014 whose fibres tilt each pixel's normal at random and scatter each light a
@@ -39,7 +40,7 @@
 
 namespace screenlit {
 
-enum class SceneKind { Sphere, Relief, Stone, Step, Ball, Fossil };
+enum class SceneKind { Sphere, Relief, Stone, Step, Ball, Fossil, Coin };
 enum class MaterialKind { Matte, Glossy };
 
 SceneKind ParseSceneKind(const std::string& name);        ///< Error on unknown names
@@ -94,6 +95,9 @@ public:
     /// Lays a neutral matte card of the given reflectance on the table (Error if the
     /// rectangle leaves the image or covers the object; `source` names the config).
     void PlaceGrayCard(const GrayCardSpec& card, const std::string& source);
+    /// The glossy lobe at an object pixel: the scene's own (the `coin`'s metals: coloured, varying
+    /// with wear) or else the material's white ks and exponent.
+    void Lobe(int x, int y, const Material& m, double ks[3], double& e) const;
     /// Multiplies the object's albedo (not the table's) by k.
     void ScaleObjectAlbedo(double k);
 
@@ -103,6 +107,7 @@ private:
     double m_pixel_mm;
     std::vector<float> m_height, m_albedo, m_horizon, m_horizon_max;  // horizon: tan of the elevation, per azimuth bin
     std::vector<Vec3> m_normal;
+    std::vector<float> m_spec;      // the scene's own lobe per pixel (ks R, G, B, exponent), empty if none
     std::vector<uint8_t> m_object;  // 0 table, 1 object, 2 cloth
     static constexpr int kAzimuths = 48;
     void BuildHorizon();

@@ -28,11 +28,20 @@ std::vector<ZenithBin> DecadeBins();
 /// 35–45, 45–55, 55–65, 65–75, 75–90).
 std::vector<ZenithBin> SplitBins(double split_deg);
 
+/// How a comparison treats the photos' clipped values: `censor` (the default) takes a value at the
+/// photo's clip level (PhotoStack::ClipLevel: a camera records nothing brighter) as "at least
+/// this", so a relit value above it is no error — a highlight brighter than the camera could
+/// record is not wrong for being bright; off, as any other value. `clipped` counts them.
+struct EvalOptions {
+    bool censor = true;
+    size_t clipped = 0, values = 0;  ///< out: the photos' values at their clip level, and all
+};
+
 /// Relights `rexr` under every light of `test`, compares with its photos (decoded as
 /// `enc`, or by `decode` when given; black frame subtracted, divided by intensity) and
 /// accumulates into `bins`. Returns the overall RMSE.
 double EvaluateRelit(RelightableReader& rexr, const LightSet& test, RelightMode mode, InputEncoding enc,
                      std::vector<ZenithBin>& bins, const ProgressFn& progress = nullptr,
-                     const PixelDecode* decode = nullptr);
+                     const PixelDecode* decode = nullptr, EvalOptions* eval = nullptr);
 
 }  // namespace screenlit

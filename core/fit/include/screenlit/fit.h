@@ -32,6 +32,10 @@ struct FitOptions {
     /// part from the normals integrated into a height (horizon.h, docs/format.md). Off: the
     /// paper's Lambertian term, without shadows.
     bool shadows = true;
+    /// The reflectance layer (reflectance.h): where the photos show highlights no Lambertian model
+    /// explains (on at least 1 % of the pixels with a signal), a Blinn–Phong lobe per pixel fitted
+    /// with the normal, and the HSH fitted to what the lobes leave. Off: HSH models the highlights.
+    bool reflectance = true;
     bool force = false;
     size_t band_bytes = size_t(64) << 20;   ///< photo samples held at once
     /// Near field: estimate the object's height from a first photometric stereo on a coarse
@@ -64,6 +68,10 @@ struct FitReport {
     /// What the fit decided about cast shadows and why (the file's screenlit:castShadows).
     std::string cast_shadows;
     bool shadows_stored = false;
+    /// The reflectance layer: whether the file has one, on what share of the choice pixels with a
+    /// signal the sample found a lobe (what decided it), and on what share of all pixels the fit kept one.
+    bool reflectance = false;
+    double lobe_share_sample = 0.0, lobe_share = 0.0;
 };
 
 /// The whole fit, streamed into `out` (.rexr). Throws Error on bad input.

@@ -15,7 +15,9 @@
 
 namespace screenlit {
 
-constexpr int kRexrVersion = 2;            ///< written; version 1 (one part, full) is still read
+/// The newest version written: 3 for files with a reflectance part, 2 for the others; version 1
+/// (one part, full) is still read.
+constexpr int kRexrVersion = 3;
 /// At most this many sampled light directions (screenlit:lightDirections) are read.
 constexpr size_t kRexrMaxLights = 100000;
 

@@ -8,14 +8,17 @@
 #include <string>
 #include <vector>
 
+#include "screenlit/reflectance.h"
 #include "screenlit/relightable.h"
 
 namespace screenlit {
 
 /// Height: the stored height layer (R = G = B = Z, in the file's height units), not a light.
+/// Brdf: the physical model alone, Lambert with the albedo plus the reflectance layer's lobe (files
+/// without one: Lambert). Relit and Hsh add the lobe too, in files that have one.
 /// From Specular on: the enhancement modes (enhance.h), which need whole regions (render.h).
 enum class RelightMode {
-    Relit, Hsh, Lambert, Normal, Albedo, Height,
+    Relit, Hsh, Lambert, Brdf, Normal, Albedo, Height,
     Specular, DiffuseGain, NormalUnsharp, ImageUnsharp, LuminanceUnsharp, CoefficientUnsharp, MultiLight
 };
 RelightMode ParseRelightMode(const std::string& name);  ///< Error on unknown names
@@ -49,11 +52,32 @@ inline void RelitPixel(const RexrBand& b, size_t p, const double* w, double ndl,
     }
 }
 
+/// Adds pixel p's lobe under unit light direction `d`, times `k` (the light's intensity and
+/// visibility), into out[0..2]: k_s,c·k·BlinnPhongLobe(n, d, e). Needs the band's reflectance and
+/// normal; a pixel without a lobe (exponent 0) adds nothing.
+inline void AddLobe(const RexrBand& b, size_t p, Vec3 d, double k, float* out) {
+    const size_t px = b.Pixels();
+    const float e = b.reflectance[3 * px + p];
+    if (!(e > 0.0f))
+        return;
+    const double s = k * BlinnPhongLobe(Vec3(b.normal[p], b.normal[px + p], b.normal[2 * px + p]), d, e);
+    for (int c = 0; c < 3; ++c)
+        out[c] += float(s * b.reflectance[size_t(c) * px + p]);
+}
+
+/// Whether relighting in `mode` adds the reflectance layer's lobe (files with one).
+inline bool ModeAddsLobe(const RexrHeader& h, RelightMode mode) {
+    return h.has_reflectance && (mode == RelightMode::Relit || mode == RelightMode::Hsh || mode == RelightMode::Brdf ||
+                                 mode >= RelightMode::Specular);
+}
+
 /// The parts of a band (rexr.h) that RelightBand needs for light `l` and `mode`: the
 /// coefficients (a compact file's planes) unless the mode is pure Lambert or a map, the normal
 /// and albedo (and the horizon, in files with one) where the Lambertian model contributes (α > 0), only the map of a map mode; an
 /// enhancement mode needs the planes, the normal and the albedo.
 unsigned RelightParts(const RexrHeader& h, Vec3 l, RelightMode mode);
+/// The same without the lobe's parts (what the HSH and Lambert terms need).
+unsigned RelightPartsWithoutLobe(const RexrHeader& h, Vec3 l, RelightMode mode);
 
 /// Relights one band into interleaved RGB (band.rows × width × 3), times `intensity`; the band
 /// holds at least RelightParts (a compact band's planes are used as they are, never expanded).

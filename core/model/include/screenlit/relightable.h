@@ -117,6 +117,11 @@ struct RexrHeader {
     /// the writer and read from the file); bands read it upsampled bilinearly to the image's pixels.
     int horizon_level = 0;
     double shadow_softness_deg = 4.0;  ///< the visibility's ramp (screenlit:shadowSoftnessDeg)
+    /// An optional reflectance part (reflectance.h; fits of shiny objects, version 3): per pixel a
+    /// Blinn–Phong lobe (specular albedo R, G, B and exponent; exponent 0 = none) beside the
+    /// albedo, and the coefficients then model what the lobe leaves: relit = the HSH (blended to
+    /// Lambert beyond the sampled region, as always) + the lobe.
+    bool has_reflectance = false;
 
     bool Tabulated() const { return basis == "rbf" || basis == "bilinear"; }
     int Terms() const {
@@ -136,6 +141,7 @@ enum RexrPart : unsigned {
     kPartHeight = 32u,       ///< band.height (only files with a height part; not in kPartAll)
     kPartHorizon = 64u,      ///< band.horizon (only files with a horizon part; not in kPartAll)
     kPartConfidence = 128u,  ///< band.confidence (only files with a confidence part; not in kPartAll)
+    kPartReflectance = 256u, ///< band.reflectance (only files with a reflectance part; not in kPartAll)
     kPartAll = kPartCoefficients | kPartNormal | kPartAlbedo | kPartPreview,
 };
 
@@ -151,6 +157,8 @@ struct RexrBand {
     std::vector<float> preview;  ///< [channel][pixel]
     std::vector<float> height;   ///< [pixel] (kPartHeight)
     std::vector<float> confidence; ///< [pixel] (kPartConfidence): the normal's confidence, [0, 1]
+    /// [4][pixel] (kPartReflectance): the lobe's specular albedo R, G, B and exponent (0: no lobe)
+    std::vector<float> reflectance;
     int azimuths = 0;            ///< of `horizon`
     std::vector<float> horizon;  ///< [azimuth][pixel]: horizon elevations in degrees (kPartHorizon)
     /// Sizes the vectors of `parts` (kPartPlanes needs components > 0, kPartHorizon azimuths_ > 0)

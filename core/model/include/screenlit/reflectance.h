@@ -1,0 +1,98 @@
+// SPDX-License-Identifier: MIT
+// screenlit — the reflectance layer: per pixel a diffuse albedo and a Blinn–Phong lobe (specular
+// albedo per channel and exponent), fitted jointly with the normal where the photos show a
+// highlight that the Lambertian model cannot explain (metals, varnish, glaze); docs/format.md,
+// "The reflectance".
+#pragma once
+
+#include <cmath>
+#include <cstddef>
+#include <vector>
+
+#include "screenlit/photometric_stereo.h"
+#include "screenlit/vec3.h"
+
+namespace screenlit {
+
+/// The lobe's exponents: a fit keeps e within these, a reader takes anything else as no lobe.
+constexpr double kLobeMinExponent = 2.0;
+constexpr double kLobeMaxExponent = 4096.0;
+/// A lobe's specular albedo per channel is at most this: the normalised lobe then reflects at most
+/// the light it receives (energy conservation), which is what keeps a lobe seen only in its tail from
+/// growing without bound.
+constexpr double kLobeMaxSpecular = 1.0;
+
+/// The normalised Blinn–Phong lobe in the file's units of "relit under unit light": for a unit
+/// normal n, a unit light direction d and the camera's view v = (0, 0, 1),
+///   lobe(d) = (e + 8)/8 · max(0, n·h)^e · max(0, n·d),   h = (d + v)/|d + v|,
+/// so that a pixel of specular albedo k_s relit under d adds k_s·lobe(d) (the simulator's glossy
+/// term, π·f_s·(n·d) with f_s = k_s·(e + 8)/(8π)·(n·h)^e). 0 for e outside the lobe's range.
+inline double BlinnPhongLobe(Vec3 n, Vec3 d, double e) {
+    if (!(e >= kLobeMinExponent && e <= kLobeMaxExponent))
+        return 0.0;
+    const double nd = Dot(n, d);
+    if (nd <= 0.0)
+        return 0.0;
+    const Vec3 hv(d.x, d.y, d.z + 1.0);
+    const double hl = Length(hv);
+    if (!(hl > 1e-12))
+        return 0.0;
+    const double nh = Dot(n, hv) / hl;
+    if (nh <= 0.0)
+        return 0.0;
+    return (e + 8.0) / 8.0 * std::exp(e * std::log(nh)) * nd;
+}
+
+/// One pixel's reflectance as fitted: a lobe (`lobe` true) or none (the Lambertian fit stands).
+struct GlossyPixel {
+    bool lobe = false;
+    Vec3 normal{0, 0, 1};
+    float diffuse[3] = {0, 0, 0};   ///< the Lambertian albedo beside the lobe
+    float specular[3] = {0, 0, 0};  ///< k_s per channel
+    float exponent = 0.0f;          ///< e (0 without a lobe)
+    float sigma_deg = 90.0f;        ///< the normal's standard error (degrees), as LambertPixel's
+    bool clipped_lobe = false;      ///< a clipped sample where the lobe outshines the diffuse part
+    double sse_lambert = 0.0, sse_lobe = 0.0;  ///< luminance square residuals of the two models
+};
+
+/// Scratch space of one thread (no allocation once grown).
+struct GlossyWorkspace {
+    std::vector<double> y, k, model, res, lg, d, s, jac;
+    std::vector<Vec3> dir, half;
+    std::vector<unsigned char> use, clipped;
+};
+
+/// Fits diffuse + lobe to one pixel whose Lambertian fit `lp` leaves a highlight (a sample at
+/// least 25 % plus 5 noise deviations above it); everything else returns quickly with no lobe.
+/// `lights` are light vectors (direction × relative intensity), `rgb` the N×3 samples, `clip` the
+/// N sample values at which a photo clips (a clipped channel only says "at least this"; +inf for
+/// float photos; null: none clips), `noise` the photos' noise floor (per sample). The model Y_i = a·max(0, n·l_i) +
+/// b·|l_i|·lobe(l̂_i) on the luminance (the channels' mean): for each (n, e) a and b by
+/// non-negative least squares; n and e from a grid of starts (the Lambertian normal, the half
+/// vectors of the brightest samples; e = 4 … 2048 by octaves), then Levenberg–Marquardt on
+/// (n, log e); cast shadows (3 robust deviations below the model) left out. Kept when it explains
+/// the samples at least twice as well as Lambert (square residuals) by more than 20 noise
+/// variances; then each channel's diffuse and specular albedo by non-negative least squares.
+/// `prior` (0: none) holds the capture's typical exponent and specular albedo (the median of the
+/// sample's lobes whose highlight is not clipped): pseudo-residuals of kPriorSigmas noise
+/// deviations per octave of e, and per k_s of deviation from the typical k_s, pull towards them —
+/// what decides the lobes the samples cannot resolve (a clipped highlight is matched by any lobe
+/// above the clip; a sharp one seen by one light by any exponent).
+constexpr double kPriorSigmas = 3.0;
+struct LobePrior {
+    double exponent = 0.0, specular = 0.0;
+};
+GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const float* clip, const LambertPixel& lp,
+                      double noise, GlossyWorkspace& ws, const LobePrior& prior = {});
+
+/// What a reader does with a band's lobes (planar: specular R, G, B, exponent, `pixels` each): a
+/// pixel whose exponent is outside the lobe's range or whose values are not finite has none (all
+/// four 0), specular albedos are clamped to [0, kLobeMaxSpecular].
+void SanitiseLobes(float* planes, size_t pixels);
+
+/// The reflectance layer as a file stores it: k_s per channel in [0, kLobeMaxSpecular] rounded to `step` (a
+/// power of two, 0: as is), the exponent to 1/8 octave within the lobe's range (0: no lobe, and
+/// then k_s = 0), both then to the nearest half (the file's type): idempotent.
+void QuantizeLobe(float specular[3], float& exponent, float step);
+
+}  // namespace screenlit

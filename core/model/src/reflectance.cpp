@@ -1,0 +1,413 @@
+// SPDX-License-Identifier: MIT
+// The reflectance layer's per-pixel fit (reflectance.h).
+#include "screenlit/reflectance.h"
+
+#include <Imath/half.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace screenlit {
+
+namespace {
+
+// The model's two columns at normal n and exponent e: D_i = k_i·max(0, n·d̂_i) and
+// S_i = k_i·lobe_i(e), from lg_i = log(n·ĥ_i) (−inf where the lobe is off) and nd_i = n·d̂_i.
+void Columns(const GlossyWorkspace& ws, size_t N, double e, std::vector<double>& D, std::vector<double>& S,
+             const std::vector<double>& nd, const std::vector<double>& lg) {
+    const double norm = (e + 8.0) / 8.0;
+    for (size_t i = 0; i < N; ++i) {
+        D[i] = ws.k[i] * std::max(0.0, nd[i]);
+        S[i] = nd[i] > 0.0 && lg[i] > -1e300 ? ws.k[i] * norm * std::exp(e * lg[i]) * nd[i] : 0.0;
+    }
+}
+
+// n·d̂_i and log(n·ĥ_i) of every light.
+void Geometry(const GlossyWorkspace& ws, size_t N, Vec3 n, std::vector<double>& nd, std::vector<double>& lg) {
+    nd.resize(N);
+    lg.resize(N);
+    for (size_t i = 0; i < N; ++i) {
+        nd[i] = Dot(n, ws.dir[i]);
+        const double nh = Dot(n, ws.half[i]);
+        lg[i] = nh > 1e-300 ? std::log(nh) : -std::numeric_limits<double>::infinity();
+    }
+}
+
+// Non-negative least squares of v ≈ a·D + b·S over the samples in use (b = 0 when !lobe; b at most
+// kLobeMaxSpecular). A
+// clipped sample says only "at least v": where the model reaches it, it costs nothing and is left
+// out of the solve. Returns the cost Σ r² over the samples in use (clipped ones:
+// max(0, v − model)²) and the residuals into res.
+double SolveAB(const std::vector<double>& v, const std::vector<double>& D, const std::vector<double>& S,
+               const std::vector<unsigned char>& use, const std::vector<unsigned char>& clipped, bool lobe,
+               double& a, double& b, std::vector<double>& res, double wb = 0.0, double b0 = 0.0) {
+    const size_t N = v.size();
+    a = b = 0.0;
+    // The censored loss Σ r² (clipped: max(0, r)²) is convex in (a, b): an active-set solve that
+    // starts with every clipped sample out and takes in those the model leaves below their value.
+    bool any_clipped = false;
+    for (size_t i = 0; i < N; ++i)
+        any_clipped |= use[i] && clipped[i];
+    const int rounds = any_clipped ? 5 : 1;
+    for (int round = 0; round < rounds; ++round) {
+        double dd = 0, ds = 0, ss = 0, dv = 0, sv = 0;
+        bool changed = round == 0;
+        for (size_t i = 0; i < N; ++i) {
+            if (!use[i])
+                continue;
+            if (clipped[i] && (round == 0 || a * D[i] + b * S[i] >= v[i]))
+                continue;
+            dd += D[i] * D[i];
+            dv += D[i] * v[i];
+            if (lobe) {
+                ds += D[i] * S[i];
+                ss += S[i] * S[i];
+                sv += S[i] * v[i];
+            }
+        }
+        if (lobe) {  // the prior's pseudo-residual √wb·(b − b0)
+            ss += wb;
+            sv += wb * b0;
+        }
+        double na = 0.0, nb = 0.0;
+        const double det = dd * ss - ds * ds;
+        if (lobe && det > 1e-12 * std::max(1e-300, dd * ss)) {
+            na = (ss * dv - ds * sv) / det;
+            nb = (dd * sv - ds * dv) / det;
+        }
+        if (!lobe || !(det > 1e-12 * std::max(1e-300, dd * ss)) || na < 0.0 || nb < 0.0) {
+            // The boundary: the better of diffuse alone and lobe alone.
+            const double a1 = dd > 0.0 ? std::max(0.0, dv / dd) : 0.0;
+            const double b1 = lobe && ss > 0.0 ? std::max(0.0, sv / ss) : 0.0;
+            const double c1 = -2.0 * a1 * dv + a1 * a1 * dd, c2 = -2.0 * b1 * sv + b1 * b1 * ss;
+            if (!lobe || c1 <= c2) {
+                na = a1;
+                nb = 0.0;
+            } else {
+                na = 0.0;
+                nb = b1;
+            }
+        }
+        if (nb > kLobeMaxSpecular) {  // energy: a normalised lobe reflects at most all the light
+            nb = kLobeMaxSpecular;
+            na = dd > 0.0 ? std::max(0.0, (dv - nb * ds) / dd) : 0.0;
+        }
+        changed = changed || na != a || nb != b;
+        a = na;
+        b = nb;
+        if (!changed)
+            break;
+    }
+    res.resize(N);
+    double cost = lobe ? wb * (b - b0) * (b - b0) : 0.0;
+    for (size_t i = 0; i < N; ++i) {
+        double r = v[i] - a * D[i] - b * S[i];
+        if (clipped[i] && r < 0.0)
+            r = 0.0;
+        res[i] = r;
+        if (use[i])
+            cost += r * r;
+    }
+    return cost;
+}
+
+Vec3 Tangent(Vec3 n) { return Normalize(std::fabs(n.x) < 0.9 ? Cross(n, Vec3(1, 0, 0)) : Cross(n, Vec3(0, 1, 0))); }
+
+}  // namespace
+
+GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const float* clip, const LambertPixel& lp,
+                      double noise, GlossyWorkspace& ws, const LobePrior& lobe_prior) {
+    const double prior_exponent = lobe_prior.exponent;
+    GlossyPixel out;
+    const size_t N = lights.size();
+    if (!lp.ok || N < 6)
+        return out;
+    const double rho = (double(lp.albedo[0]) + lp.albedo[1] + lp.albedo[2]) / 3.0;
+    const double sigma = std::max(noise, 1e-6);
+    ws.y.resize(N);
+    ws.k.resize(N);
+    ws.dir.resize(N);
+    ws.half.resize(N);
+    ws.use.assign(N, 1);
+    ws.clipped.assign(N, 0);
+    // The gate: a sample well above the Lambertian prediction (a highlight), or no lobe.
+    bool highlight = false;
+    for (size_t i = 0; i < N; ++i) {
+        const float* p = &rgb[i * 3];
+        ws.y[i] = (double(p[0]) + p[1] + p[2]) / 3.0;
+        ws.k[i] = Length(lights[i]);
+        ws.dir[i] = ws.k[i] > 0.0 ? lights[i] / ws.k[i] : Vec3(0, 0, 1);
+        ws.half[i] = Normalize(ws.dir[i] + Vec3(0, 0, 1));
+        ws.clipped[i] = clip && (p[0] >= clip[i] || p[1] >= clip[i] || p[2] >= clip[i]);
+        const double lam = rho * std::max(0.0, Dot(lp.normal, lights[i]));
+        highlight |= ws.y[i] - lam > 0.25 * rho * ws.k[i] + 5.0 * sigma;
+    }
+    if (!highlight)
+        return out;
+    std::vector<double>& nd = ws.res;  // reused below as the residuals once the geometry is done
+    std::vector<double> &D = ws.d, &S = ws.s, &lg = ws.lg;
+    D.resize(N);
+    S.resize(N);
+    std::vector<double> res;  // the residuals
+    res.reserve(N);
+    double a = 0.0, b = 0.0;
+    // Cost of (n, e), the columns left in D, S.
+    // The exponent's prior: a pseudo-residual of kPriorSigmas noise deviations per octave from the
+    // capture's typical exponent, so that lobes the samples cannot resolve (one clipped sample in a
+    // sharp highlight fits any lobe above it) take the capture's, and lobes they resolve their own.
+    const bool prior = prior_exponent >= kLobeMinExponent && prior_exponent <= kLobeMaxExponent;
+    const double pw = kPriorSigmas * sigma / std::log(2.0), le0 = prior ? std::log(prior_exponent) : 0.0;
+    auto prior_sq = [&](double e) { return prior ? std::pow(pw * (std::log(e) - le0), 2) : 0.0; };
+    // The specular albedo's prior, likewise: a deviation by the capture's typical k_s costs
+    // kPriorSigmas noise deviations. What decides k_s where the highlight is clipped (it only has to
+    // reach the clip) and only its faint tail is seen, instead of the tail's noise.
+    const double b0 = lobe_prior.specular, wb = b0 > 0.0 ? std::pow(kPriorSigmas * sigma / b0, 2) : 0.0;
+    auto cost_at = [&](Vec3 n, double e, bool lobe) {
+        Geometry(ws, N, n, nd, lg);
+        Columns(ws, N, e, D, S, nd, lg);
+        return SolveAB(ws.y, D, S, ws.use, ws.clipped, lobe, a, b, ws.model, wb, b0) + prior_sq(e);
+    };
+    // The samples' own square residuals (no prior) at the last cost_at.
+    auto sse = [&] {
+        double s = 0.0;
+        for (size_t i = 0; i < N; ++i)
+            s += ws.use[i] ? ws.model[i] * ws.model[i] : 0.0;
+        return s;
+    };
+    // Starts: the Lambertian normal and the half vectors of the three brightest samples (per unit
+    // of light) and their mean; exponents by octaves.
+    Vec3 starts[5];
+    int ns = 0;
+    starts[ns++] = lp.normal;
+    {
+        size_t best[3] = {N, N, N};
+        for (size_t i = 0; i < N; ++i) {
+            const double q = ws.y[i] / std::max(ws.k[i], 1e-12);
+            for (int j = 0; j < 3; ++j)
+                if (best[j] == N || q > ws.y[best[j]] / std::max(ws.k[best[j]], 1e-12)) {
+                    for (int m = 2; m > j; --m)
+                        best[m] = best[m - 1];
+                    best[j] = i;
+                    break;
+                }
+        }
+        Vec3 mean;
+        for (size_t j : best)
+            if (j < N) {
+                starts[ns++] = ws.half[j];
+                mean += ws.half[j] * ws.y[j];
+            }
+        if (Length(mean) > 0.0)
+            starts[ns++] = Normalize(mean);
+    }
+    Vec3 n = lp.normal;
+    double e = 32.0, best = std::numeric_limits<double>::infinity();
+    for (int s = 0; s < ns; ++s) {
+        if (!(starts[s].z > 0.02))
+            continue;
+        Geometry(ws, N, starts[s], nd, lg);
+        for (double ee = 4.0; ee <= 2048.0; ee *= 2.0) {
+            Columns(ws, N, ee, D, S, nd, lg);
+            const double c = SolveAB(ws.y, D, S, ws.use, ws.clipped, true, a, b, ws.model, wb, b0) + prior_sq(ee);
+            if (c < best) {
+                best = c;
+                n = starts[s];
+                e = ee;
+            }
+        }
+    }
+    // Levenberg–Marquardt on (u, v, log e) about the current normal: n(u, v) = normalise(n + u·t1 + v·t2).
+    auto refine = [&](int iterations) {
+        double lambda = 1e-2;
+        double cur = cost_at(n, e, true);
+        for (int it = 0; it < iterations; ++it) {
+            const Vec3 t1 = Tangent(n), t2 = Cross(n, t1);
+            const std::vector<double> r0 = ws.model;  // residuals at the current point
+            const double hstep[3] = {1e-4, 1e-4, 1e-3};
+            ws.jac.assign(N * 3, 0.0);
+            for (int p = 0; p < 3; ++p) {
+                const Vec3 np = p == 0 ? Normalize(n + t1 * hstep[0]) : p == 1 ? Normalize(n + t2 * hstep[1]) : n;
+                const double ep = p == 2 ? e * std::exp(hstep[2]) : e;
+                cost_at(np, ep, true);
+                for (size_t i = 0; i < N; ++i)
+                    ws.jac[i * 3 + size_t(p)] = ws.use[i] ? (ws.model[i] - r0[i]) / hstep[p] : 0.0;
+            }
+            double JJ[3][3] = {{0}}, Jr[3] = {0};
+            for (size_t i = 0; i < N; ++i) {
+                if (!ws.use[i])
+                    continue;
+                const double* j = &ws.jac[i * 3];
+                for (int p = 0; p < 3; ++p) {
+                    Jr[p] += j[p] * r0[i];
+                    for (int q = 0; q < 3; ++q)
+                        JJ[p][q] += j[p] * j[q];
+                }
+            }
+            if (prior) {  // the pseudo-residual pw·(ln e − ln e₀)/… in t = ln e
+                JJ[2][2] += pw * pw;
+                Jr[2] += pw * pw * (std::log(e) - le0);
+            }
+            bool improved = false;
+            for (int tries = 0; tries < 6 && !improved; ++tries) {
+                double A[3][3];
+                for (int p = 0; p < 3; ++p)
+                    for (int q = 0; q < 3; ++q)
+                        A[p][q] = JJ[p][q] + (p == q ? lambda * (JJ[p][p] + 1e-12) : 0.0);
+                // The step δ = −A⁻¹·Jᵀr (J = ∂r/∂θ, r = v − model), by cofactors (A is symmetric).
+                const double c00 = A[1][1] * A[2][2] - A[1][2] * A[2][1], c01 = A[0][2] * A[2][1] - A[0][1] * A[2][2],
+                             c02 = A[0][1] * A[1][2] - A[0][2] * A[1][1];
+                const double det = A[0][0] * c00 + A[1][0] * c01 + A[2][0] * c02;
+                if (!(std::fabs(det) > 1e-300))
+                    break;
+                const double c11 = A[0][0] * A[2][2] - A[0][2] * A[2][0], c12 = A[0][2] * A[1][0] - A[0][0] * A[1][2];
+                const double c22 = A[0][0] * A[1][1] - A[0][1] * A[1][0];
+                const double d0 = -(c00 * Jr[0] + c01 * Jr[1] + c02 * Jr[2]) / det;
+                const double d1 = -(c01 * Jr[0] + c11 * Jr[1] + c12 * Jr[2]) / det;
+                const double d2 = -(c02 * Jr[0] + c12 * Jr[1] + c22 * Jr[2]) / det;
+                Vec3 nn = Normalize(n + t1 * d0 + t2 * d1);
+                if (nn.z < 0.02)
+                    nn = Normalize(Vec3(nn.x, nn.y, 0.02));
+                const double en = std::clamp(e * std::exp(std::clamp(d2, -2.0, 2.0)), kLobeMinExponent, kLobeMaxExponent);
+                const double c = cost_at(nn, en, true);
+                if (c < cur) {
+                    improved = cur - c > 1e-9 * cur;
+                    n = nn;
+                    e = en;
+                    cur = c;
+                    lambda = std::max(1e-6, lambda / 3.0);
+                    if (!improved)
+                        tries = 6;
+                } else {
+                    lambda *= 8.0;
+                }
+            }
+            cost_at(n, e, true);  // leave the current point's residuals in ws.model
+            if (!improved)
+                break;
+        }
+        return cur;
+    };
+    refine(12);
+    // Cast shadows: samples far below the model (3 robust deviations, at least 3 noise
+    // deviations) are left out, and the fit refined again.
+    {
+        cost_at(n, e, true);
+        res.clear();
+        for (size_t i = 0; i < N; ++i)
+            if (ws.use[i])
+                res.push_back(std::fabs(ws.model[i]));
+        std::nth_element(res.begin(), res.begin() + ptrdiff_t(res.size() / 2), res.end());
+        const double scale = std::max(1.4826 * res[res.size() / 2], sigma);
+        bool any = false;
+        for (size_t i = 0; i < N; ++i)
+            if (ws.model[i] < -3.0 * scale) {
+                ws.use[i] = 0;
+                any = true;
+            }
+        if (any)
+            refine(8);
+    }
+    size_t used = 0;
+    for (size_t i = 0; i < N; ++i)
+        used += ws.use[i];
+    if (used < 6)
+        return out;
+    cost_at(n, e, true);
+    const double sse_lobe = sse();
+    const double a_y = a, b_y = b;
+    // The same samples under Lambert alone at the photometric-stereo normal.
+    double al = 0.0, bl = 0.0;
+    Geometry(ws, N, lp.normal, nd, lg);
+    Columns(ws, N, e, D, S, nd, lg);
+    const double sse_lambert = SolveAB(ws.y, D, S, ws.use, ws.clipped, false, al, bl, ws.model);
+    out.sse_lambert = sse_lambert;
+    out.sse_lobe = sse_lobe;
+    if (!(b_y > 0.0) || !(sse_lobe < 0.5 * sse_lambert) || !(sse_lambert - sse_lobe > 20.0 * sigma * sigma))
+        return out;
+    // The normal's standard error from the Jacobian at the solution.
+    {
+        cost_at(n, e, true);
+        const std::vector<double> r0 = ws.model;
+        const Vec3 t1 = Tangent(n), t2 = Cross(n, t1);
+        const double h = 1e-4;
+        double JJ[3][3] = {{0}};
+        ws.jac.assign(N * 3, 0.0);
+        for (int p = 0; p < 3; ++p) {
+            const Vec3 np = p == 0 ? Normalize(n + t1 * h) : p == 1 ? Normalize(n + t2 * h) : n;
+            cost_at(np, p == 2 ? e * std::exp(h) : e, true);
+            for (size_t i = 0; i < N; ++i)
+                ws.jac[i * 3 + size_t(p)] = ws.use[i] ? (ws.model[i] - r0[i]) / h : 0.0;
+        }
+        for (size_t i = 0; i < N; ++i)
+            for (int p = 0; p < 3; ++p)
+                for (int q = 0; q < 3; ++q)
+                    JJ[p][q] += ws.jac[i * 3 + size_t(p)] * ws.jac[i * 3 + size_t(q)];
+        const double c00 = JJ[1][1] * JJ[2][2] - JJ[1][2] * JJ[2][1], c01 = JJ[0][2] * JJ[2][1] - JJ[0][1] * JJ[2][2],
+                     c02 = JJ[0][1] * JJ[1][2] - JJ[0][2] * JJ[1][1];
+        const double det = JJ[0][0] * c00 + JJ[1][0] * c01 + JJ[2][0] * c02;
+        const double c11 = JJ[0][0] * JJ[2][2] - JJ[0][2] * JJ[2][0];
+        double deg = 90.0;
+        if (used > 5 && det > 1e-300) {
+            const double s2 = sse_lobe / double(used - 5);
+            deg = std::sqrt(std::max(0.0, s2 * (c00 + c11) / det)) * (180.0 / kPi);
+        }
+        out.sigma_deg = float(std::min(90.0, deg));
+    }
+    // Each channel's diffuse and specular albedo at the fitted normal and exponent.
+    cost_at(n, e, true);
+    std::vector<double>& v = lg;  // the geometry is no longer needed
+    std::vector<unsigned char> clip_c(N);
+    for (int c = 0; c < 3; ++c) {
+        v.resize(N);
+        for (size_t i = 0; i < N; ++i) {
+            v[i] = rgb[i * 3 + size_t(c)];
+            clip_c[i] = clip && rgb[i * 3 + size_t(c)] >= clip[i];
+        }
+        double ac = 0.0, bc = 0.0;
+        SolveAB(v, D, S, ws.use, clip_c, true, ac, bc, ws.model, wb, b_y);  // towards the pixel's own k_s
+        out.diffuse[c] = float(ac);
+        out.specular[c] = float(bc);
+    }
+    cost_at(n, e, true);  // the luminance columns again
+    for (size_t i = 0; i < N; ++i)
+        out.clipped_lobe |= ws.use[i] && ws.clipped[i] && b_y * S[i] > a_y * D[i];
+    out.lobe = true;
+    out.normal = n;
+    // The lobe as it predicts other lights: its width and the normal's uncertainty added (per axis,
+    // in the half vector's angle: (n·h)^e ≈ exp(−e·θ²/2), variance 1/e, and σ²/2 per axis of a normal
+    // of standard error σ), the energy kept by the normalisation. A lobe seen by one sharp
+    // highlight places the highlight between lights only as well as its normal is known.
+    const double sr = double(out.sigma_deg) * (kPi / 180.0);
+    out.exponent = float(std::max(kLobeMinExponent, 1.0 / (1.0 / e + 0.5 * sr * sr)));
+    return out;
+}
+
+void SanitiseLobes(float* planes, size_t pixels) {
+    for (size_t p = 0; p < pixels; ++p) {
+        float* v[4] = {&planes[p], &planes[pixels + p], &planes[2 * pixels + p], &planes[3 * pixels + p]};
+        const bool ok = *v[3] >= kLobeMinExponent && *v[3] <= kLobeMaxExponent && std::isfinite(*v[0]) &&
+                        std::isfinite(*v[1]) && std::isfinite(*v[2]);
+        for (int c = 0; c < 4; ++c)
+            *v[c] = !ok ? 0.0f : c < 3 ? std::clamp(*v[c], 0.0f, float(kLobeMaxSpecular)) : *v[c];
+    }
+}
+
+void QuantizeLobe(float specular[3], float& exponent, float step) {
+    if (!(exponent >= kLobeMinExponent && exponent <= kLobeMaxExponent)) {
+        exponent = 0.0f;
+        specular[0] = specular[1] = specular[2] = 0.0f;
+        return;
+    }
+    // As a half holds them (the file's type), so that what the fit subtracts is what readers add.
+    exponent = float(Imath::half(float(std::clamp(std::exp2(std::round(8.0 * std::log2(double(exponent))) / 8.0),
+                                                  kLobeMinExponent, kLobeMaxExponent))));
+    for (int c = 0; c < 3; ++c) {
+        float v = std::isfinite(specular[c]) ? std::clamp(specular[c], 0.0f, float(kLobeMaxSpecular)) : 0.0f;
+        if (step > 0.0f)
+            v = std::round(v / step) * step;
+        specular[c] = float(Imath::half(v));
+    }
+}
+
+}  // namespace screenlit

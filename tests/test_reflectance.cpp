@@ -1,0 +1,122 @@
+// SPDX-License-Identifier: MIT
+// The reflectance layer's per-pixel fit (reflectance.h): a metal's lobe and normal recovered from
+// a dome's samples with noise and clipping; matte pixels keep no lobe; the stored quantisation.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <random>
+
+#include "screenlit/reflectance.h"
+
+using namespace screenlit;
+
+namespace {
+
+// A museum dome's 41 directions (tests/scenes.py dome41_lights).
+std::vector<Vec3> Dome41() {
+    const double zen[8] = {6, 18, 30, 42, 54, 66, 76, 82};
+    const int cnt[8] = {1, 6, 6, 6, 7, 7, 4, 4};
+    std::vector<Vec3> d;
+    for (int r = 0; r < 8; ++r)
+        for (int i = 0; i < cnt[r]; ++i) {
+            const double az = (360.0 / cnt[r] * i + 17 * (r + 1)) * kPi / 180, z = zen[r] * kPi / 180;
+            d.emplace_back(std::sin(z) * std::cos(az), std::sin(z) * std::sin(az), std::cos(z));
+        }
+    return d;
+}
+
+// Samples of diffuse ρ plus lobe (k_s, e) at normal n under `lights`, Gaussian noise σ, clipped at 1.
+std::vector<float> Render(const std::vector<Vec3>& lights, Vec3 n, const float rho[3], const float ks[3], double e,
+                          double sigma, unsigned seed, double clip_at = 1.0) {
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> g(0.0, sigma);
+    std::vector<float> rgb(lights.size() * 3);
+    for (size_t i = 0; i < lights.size(); ++i) {
+        const double d = std::max(0.0, Dot(n, lights[i])), lobe = BlinnPhongLobe(n, Normalize(lights[i]), e);
+        for (int c = 0; c < 3; ++c)
+            rgb[i * 3 + size_t(c)] = float(std::min(clip_at, rho[c] * d + ks[c] * lobe + g(rng)));
+    }
+    return rgb;
+}
+
+}  // namespace
+
+TEST_CASE("A metal's lobe, normal and albedos are fitted from a dome's noisy, clipped samples", "[reflectance]") {
+    // Brass: a dark diffuse part and a coloured lobe, so the specular-free chroma does not cancel
+    // it. 27 of the dome's 41 lights (every third held out, as the coin), noise 0.002
+    // (a DSLR's at the coin's levels), the highlight's peak clipped at 1.
+    std::vector<Vec3> lights;
+    const std::vector<Vec3> all = Dome41();
+    for (size_t i = 0; i < all.size(); ++i)
+        if (i % 3 != 1)
+            lights.push_back(all[i]);
+    const std::vector<float> clip(lights.size(), 1.0f);
+    const float rho[3] = {0.08f, 0.055f, 0.022f}, ks[3] = {0.70f, 0.52f, 0.25f};
+    int clipped_cases = 0;
+    for (const auto& [n, e] : {std::pair{Normalize(Vec3(0.25, -0.15, 1.0)), 60.0},
+                               std::pair{Normalize(Vec3(-0.35, 0.30, 1.0)), 150.0},
+                               std::pair{Normalize(Vec3(0.05, 0.10, 1.0)), 25.0}}) {
+        const std::vector<float> rgb = Render(lights, n, rho, ks, e, 0.002, 7);
+        for (float v : rgb)
+            clipped_cases += v >= 1.0f;
+        PsWorkspace pws;
+        const LambertPixel lp = PhotometricStereo(lights, rgb.data(), pws);
+        GlossyWorkspace ws;
+        const GlossyPixel gp = FitGlossy(lights, rgb.data(), clip.data(), lp, 0.002, ws);
+        INFO("exponent " << e << ": Lambertian normal off by " << AngleDeg(lp.normal, n) << " deg");
+        REQUIRE(gp.lobe);
+        CHECK(AngleDeg(gp.normal, n) < 0.5);
+        CHECK(gp.exponent == Approx(e).epsilon(0.10));
+        for (int c = 0; c < 3; ++c) {
+            CHECK(gp.specular[c] == Approx(ks[c]).epsilon(0.10));
+            CHECK(gp.diffuse[c] == Approx(rho[c]).margin(0.01));
+        }
+        CHECK(gp.sigma_deg < 1.0f);
+        CHECK(gp.sse_lobe < 0.1 * gp.sse_lambert);
+    }
+    CHECK(clipped_cases > 0);  // the clipping was exercised
+}
+
+TEST_CASE("Matte pixels keep no lobe: noise, a cast shadow, a little interreflection", "[reflectance]") {
+    const std::vector<Vec3> lights = Dome41();
+    const float rho[3] = {0.30f, 0.22f, 0.15f}, none[3] = {0, 0, 0};
+    int kept = 0;
+    for (unsigned seed = 1; seed <= 200; ++seed) {
+        std::mt19937 rng(seed);
+        std::uniform_real_distribution<double> u(-0.5, 0.5);
+        const Vec3 n = Normalize(Vec3(u(rng), u(rng), 1.0));
+        std::vector<float> rgb = Render(lights, n, rho, none, 0.0, 0.004, seed);
+        for (int c = 0; c < 3; ++c) {
+            rgb[size_t(30 + seed % 10) * 3 + size_t(c)] *= 0.1f;   // a cast shadow
+            rgb[size_t(5 + seed % 20) * 3 + size_t(c)] *= 1.12f;   // light from a neighbour
+        }
+        PsWorkspace pws;
+        const LambertPixel lp = PhotometricStereo(lights, rgb.data(), pws);
+        GlossyWorkspace ws;
+        kept += FitGlossy(lights, rgb.data(), nullptr, lp, 0.004, ws).lobe;
+    }
+    CHECK(kept == 0);
+}
+
+TEST_CASE("The stored lobe: exponents on 1/8 octave, albedos on the step, idempotent", "[reflectance]") {
+    float ks[3] = {0.3001f, -0.1f, 0.5f}, e = 100.0f;
+    QuantizeLobe(ks, e, 1.0f / 1024);
+    CHECK(std::log2(e) * 8 == Approx(std::round(std::log2(e) * 8)).margin(0.01));  // then to a half
+    CHECK(std::abs(e - 100.0f) / 100.0f < 0.045f);  // within half a step (2^(1/16) − 1)
+    CHECK(ks[1] == 0.0f);
+    CHECK(ks[0] * 1024 == Approx(std::round(ks[0] * 1024)).margin(1e-6));
+    float ks2[3] = {ks[0], ks[1], ks[2]}, e2 = e;
+    QuantizeLobe(ks2, e2, 1.0f / 1024);
+    CHECK(e2 == e);
+    for (int c = 0; c < 3; ++c)
+        CHECK(ks2[c] == ks[c]);
+    float k3[3] = {0.5f, 0.5f, 0.5f}, e3 = 1.0f;  // below the range: no lobe
+    QuantizeLobe(k3, e3, 0.0f);
+    CHECK(e3 == 0.0f);
+    CHECK(k3[0] == 0.0f);
+    // The lobe's normalisation: on the mirror direction of a tilted normal it peaks at (e+8)/8·(n·d).
+    const Vec3 n = Normalize(Vec3(0.2, 0.1, 1.0));
+    const Vec3 d = Normalize(n * (2.0 * n.z) - Vec3(0, 0, 1));  // v reflected about n
+    CHECK(BlinnPhongLobe(n, d, 64.0) == Approx(72.0 / 8.0 * Dot(n, d)).epsilon(1e-9));
+    CHECK(BlinnPhongLobe(n, d, 1.0) == 0.0);  // out of range
+}
