@@ -17,6 +17,7 @@ add_executable(screenlit
   cmd_eval.cpp
   cmd_info.cpp
   cmd_convert.cpp
+  cmd_export.cpp
   cmd_capture.cpp
   cmd_view.cpp
   cmd_publish.cpp

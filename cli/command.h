@@ -63,6 +63,7 @@ RunFn SetupStudy(CLI::App& cmd);
 RunFn SetupGraycard(CLI::App& cmd);
 RunFn SetupAdapt(CLI::App& cmd);
 RunFn SetupConvert(CLI::App& cmd);
+RunFn SetupExport(CLI::App& cmd);
 RunFn SetupCapture(CLI::App& cmd);
 RunFn SetupView(CLI::App& cmd);
 RunFn SetupPublish(CLI::App& cmd);

@@ -39,6 +39,8 @@ const CommandEntry kCommands[] = {
     {"eval", "RMSE of a .rexr's relit images against held-out photos", screenlit::cli::SetupEval},
     {"info", "describe a .rexr, .rti, .ptm or relight web folder", screenlit::cli::SetupInfo},
     {"convert", "convert among .rexr, .rti, .ptm and relight's web format", screenlit::cli::SetupConvert},
+    {"export", "a PBR texture set (base colour, metallic, roughness, specular, normal maps) and a glTF material",
+     screenlit::cli::SetupExport},
     {"study", "the extrapolation study: fit within a cone, RMSE per zenith bin per model", screenlit::cli::SetupStudy},
     {"graycard", "white balance from a gray card: an OCIO config with a calibrated capture colour space",
      screenlit::cli::SetupGraycard},

@@ -57,7 +57,7 @@ target_link_libraries(screenlit_model PUBLIC Eigen3::Eigen)
 screenlit_layer(formats
   SOURCES formats/src/rexr_check.cpp formats/src/rexr_write.cpp formats/src/rexr_read.cpp
           formats/src/legacy_io.cpp formats/src/rti.cpp formats/src/ptm.cpp formats/src/relight_web.cpp formats/src/ptm_jpeg.cpp formats/src/compact_basis.cpp
-          formats/src/convert.cpp
+          formats/src/convert.cpp formats/src/pbr_export.cpp
   LAYERS model base
   PRIVATE_DEPS OpenEXR::OpenEXR Eigen3::Eigen JPEG::JPEG)
 

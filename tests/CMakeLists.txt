@@ -100,6 +100,12 @@ if(SCREENLIT_BUILD_TOOLS)
                      $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case}
                      $<TARGET_FILE_DIR:rexr_imageio>)
   endforeach()
+  # Glossy objects: the reflectance layer against the simulator's truth, PBR export (issue 34).
+  foreach(case metal dielectric matte export)
+    add_test(NAME glossy.${case}
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_glossy.py
+                     $<TARGET_FILE:screenlit> ${PROJECT_SOURCE_DIR}/sample_configs/single_monitor.json ${case})
+  endforeach()
   # Lights from spheres in the photos (highlight RTI), on the simulator's rigs.
   foreach(case cli errors calibrate)
     add_test(NAME lights.${case}

@@ -137,7 +137,7 @@ TEST_CASE("A damaged plan is refused before it sizes anything", "[batch][tiles][
                       Catch::Contains("width"));
     CHECK_THROWS_WITH(FitAssembleStage(tamper("\"components\": ", "\"components\": 9999"), {}, dir / "y.rexr", false),
                       Catch::Contains("components"));
-    CHECK_THROWS_WITH(FitAssembleStage(tamper("\"screenlit_fit_plan\": 5", "\"screenlit_fit_plan\": 7"), {}, dir / "y.rexr", false),
+    CHECK_THROWS_WITH(FitAssembleStage(tamper("\"screenlit_fit_plan\": 6", "\"screenlit_fit_plan\": 7"), {}, dir / "y.rexr", false),
                       Catch::Contains("not a screenlit fit plan"));
     CHECK_FALSE(std::filesystem::exists(dir / "y.rexr"));
 }

@@ -93,7 +93,7 @@ TEST_CASE("Matte pixels keep no lobe: noise, a cast shadow, a little interreflec
         PsWorkspace pws;
         const LambertPixel lp = PhotometricStereo(lights, rgb.data(), pws);
         GlossyWorkspace ws;
-        kept += FitGlossy(lights, rgb.data(), nullptr, lp, 0.004, ws).lobe;
+        kept += FitGlossy(lights, rgb.data(), nullptr, lp, 0.004, ws).fitted;
     }
     CHECK(kept == 0);
 }

@@ -277,6 +277,6 @@ TEST_CASE("A monitor's white_rgb tints each channel; the gray card is a flat neu
 }
 
 TEST_CASE("Unknown scene or material names are errors", "[sim][errors]") {
-    CHECK_THROWS_WITH(ParseSceneKind("teapot"), "unknown scene 'teapot' (known: sphere, relief, stone, step, ball, fossil)");
+    CHECK_THROWS_WITH(ParseSceneKind("teapot"), "unknown scene 'teapot' (known: sphere, relief, stone, step, ball, fossil, coin)");
     CHECK_THROWS_WITH(ParseMaterialKind("metal"), "unknown material 'metal' (known: matte, glossy)");
 }

@@ -216,7 +216,7 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
                 GlossyPixel gp;
                 if (lobes) {
                     gp = FitGlossy(lights, pix, clip.data(), lp, noise_floor, gws, lobe_prior);
-                    if (gp.lobe) {
+                    if (gp.fitted) {  // the joint fit's normal and diffuse albedo, with a lobe kept or not
                         lp.normal = gp.normal;
                         std::copy_n(gp.diffuse, 3, lp.albedo);
                         lp.sigma_deg = gp.sigma_deg;

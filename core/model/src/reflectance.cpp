@@ -370,9 +370,12 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         out.specular[c] = float(bc);
     }
     cost_at(n, e, true);  // the luminance columns again
-    for (size_t i = 0; i < N; ++i)
+    for (size_t i = 0; i < N; ++i) {
         out.clipped_lobe |= ws.use[i] && ws.clipped[i] && b_y * S[i] > a_y * D[i];
-    out.lobe = true;
+        out.lobe_samples += ws.use[i] && b_y * S[i] > 3.0 * sigma + 0.1 * a_y * D[i];
+    }
+    out.fitted = true;
+    out.lobe = out.lobe_samples >= kLobeMinSamples;
     out.normal = n;
     // The lobe as it predicts other lights: its width and the normal's uncertainty added (per axis,
     // in the half vector's angle: (n·h)^e ≈ exp(−e·θ²/2), variance 1/e, and σ²/2 per axis of a normal

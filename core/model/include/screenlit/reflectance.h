@@ -43,8 +43,16 @@ inline double BlinnPhongLobe(Vec3 n, Vec3 d, double e) {
     return (e + 8.0) / 8.0 * std::exp(e * std::log(nh)) * nd;
 }
 
-/// One pixel's reflectance as fitted: a lobe (`lobe` true) or none (the Lambertian fit stands).
+/// A lobe is kept where at least this many samples measure it (its part above 3 noise deviations
+/// and a tenth of the diffuse part): one sample fixes neither its direction nor its width, and a
+/// lobe placed between lights on one highlight predicts the other lights worse than HSH does.
+constexpr int kLobeMinSamples = 2;
+
+/// One pixel's reflectance as fitted: diffuse + lobe explained the samples (`fitted`: the normal and
+/// diffuse albedo are the joint fit's), and the lobe is kept (`lobe`: kLobeMinSamples measure it);
+/// neither: the Lambertian fit stands.
 struct GlossyPixel {
+    bool fitted = false;
     bool lobe = false;
     Vec3 normal{0, 0, 1};
     float diffuse[3] = {0, 0, 0};   ///< the Lambertian albedo beside the lobe
@@ -52,6 +60,7 @@ struct GlossyPixel {
     float exponent = 0.0f;          ///< e (0 without a lobe)
     float sigma_deg = 90.0f;        ///< the normal's standard error (degrees), as LambertPixel's
     bool clipped_lobe = false;      ///< a clipped sample where the lobe outshines the diffuse part
+    int lobe_samples = 0;           ///< samples that measure the lobe (above 3σ + a tenth of the diffuse part)
     double sse_lambert = 0.0, sse_lobe = 0.0;  ///< luminance square residuals of the two models
 };
 
