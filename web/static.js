@@ -29,7 +29,7 @@ window.ScreenlitStatic = (() => {
     g.drawImage(bmp, 0, 0);
     const t = { w: bmp.width, h: bmp.height / M.strips, data: g.getImageData(0, 0, bmp.width, bmp.height).data };
     // Where each byte of a pixel's channels is, from the pixel's first: strip (3 bytes each) and component.
-    const nb = (M.channels + 6 + (M.azimuths || 0)) * (M.bits / 8);
+    const nb = (M.channels + 6 + (M.azimuths || 0) + (M.lobes || 0)) * (M.bits / 8);
     t.pos = new Int32Array(nb);
     for (let b = 0; b < nb; ++b) t.pos[b] = ((b / 3) | 0) * t.w * t.h * 4 + (b % 3);
     return t;
@@ -120,7 +120,7 @@ window.ScreenlitStatic = (() => {
 
     // Per light: HSH_c = χ_c·(base_c + Σ_j code_j·Wq[j·3 + c]) (the ranges folded in).
     const { w, alpha } = weights(l);
-    const a = mode === "lambert" ? 1 : mode === "hsh" ? 0 : Math.min(1, Math.max(0, alpha));
+    const a = mode === "lambert" || mode === "brdf" ? 1 : mode === "hsh" ? 0 : Math.min(1, Math.max(0, alpha));
     const Wq = new Float64Array(J * 3), base = new Float64Array(3);
     for (let c = 0; c < 3; ++c) {
       let m = 0;
@@ -144,7 +144,12 @@ window.ScreenlitStatic = (() => {
     // Cast shadows (core's LookupShadow / ShadowVisibility): the light's two neighbouring azimuths
     // of the horizon channels (after the albedo's), its elevation, the ramp.
     const A = M.azimuths || 0, lh = Math.hypot(l[0], l[1]);
-    const shadows = A > 0 && a > 0 && !isNaN(lh) && lh > 1e-9 * Math.abs(l[2]);
+    // The reflectance layer's lobes (core's AddLobe): relit, hsh, brdf and the enhancements add them.
+    const S = M.lobes || 0, lobes = S > 0 && mode !== "lambert" && mode !== "normal" && mode !== "albedo";
+    const kC = J + 6 + A;
+    const kLo = lobes ? [0, 1, 2, 3].map((k) => R[kC + k][0]) : null;
+    const kS = lobes ? [0, 1, 2, 3].map((k) => (R[kC + k][1] - R[kC + k][0]) / top) : null;
+    const shadows = A > 0 && (a > 0 || lobes) && !isNaN(lh) && lh > 1e-9 * Math.abs(l[2]);
     let sA0 = 0, sA1 = 0, sT = 0, sEl = 90, sLo0 = 0, sS0 = 0, sLo1 = 0, sS1 = 0;
     const sSoft = M.shadow_softness_deg || 4;
     if (shadows) {
@@ -191,7 +196,7 @@ window.ScreenlitStatic = (() => {
           at = ((cy % ts) * t.w + (cx % ts)) * 4;
         }
         const d = t.data, pos = t.pos;
-        let n0, n1, n2, r0, r1, r2, h0 = 0, h1 = 0, h2 = 0, z0 = 0, z1 = 0;
+        let n0, n1, n2, r0, r1, r2, h0 = 0, h1 = 0, h2 = 0, z0 = 0, z1 = 0, k0 = 0, k1 = 0, k2 = 0, ke = 0;
         if (wide) {
           const c16 = (ch) => d[at + pos[2 * ch]] * 256 + d[at + pos[2 * ch + 1]];
           n0 = nLo[0] + c16(J) * nS[0]; n1 = nLo[1] + c16(J + 1) * nS[1]; n2 = nLo[2] + c16(J + 2) * nS[2];
@@ -201,6 +206,10 @@ window.ScreenlitStatic = (() => {
             for (let k = 0; k < J; ++k) { const v = c16(k); h0 += v * W0[k]; h1 += v * W1[k]; h2 += v * W2[k]; }
           }
           if (shadows) { z0 = sLo0 + c16(J + 6 + sA0) * sS0; z1 = sLo1 + c16(J + 6 + sA1) * sS1; }
+          if (lobes) {
+            ke = kLo[3] + c16(kC + 3) * kS[3];
+            if (ke >= 2) { k0 = kLo[0] + c16(kC) * kS[0]; k1 = kLo[1] + c16(kC + 1) * kS[1]; k2 = kLo[2] + c16(kC + 2) * kS[2]; }
+          }
         } else {
           n0 = nLo[0] + d[at + pos[J]] * nS[0]; n1 = nLo[1] + d[at + pos[J + 1]] * nS[1]; n2 = nLo[2] + d[at + pos[J + 2]] * nS[2];
           r0 = rLo[0] + d[at + pos[J + 3]] * rS[0]; r1 = rLo[1] + d[at + pos[J + 4]] * rS[1]; r2 = rLo[2] + d[at + pos[J + 5]] * rS[2];
@@ -209,6 +218,10 @@ window.ScreenlitStatic = (() => {
             for (let k = 0; k < J; ++k) { const v = d[at + pos[k]]; h0 += v * W0[k]; h1 += v * W1[k]; h2 += v * W2[k]; }
           }
           if (shadows) { z0 = sLo0 + d[at + pos[J + 6 + sA0]] * sS0; z1 = sLo1 + d[at + pos[J + 6 + sA1]] * sS1; }
+          if (lobes) {
+            ke = kLo[3] + d[at + pos[kC + 3]] * kS[3];
+            if (ke >= 2) { k0 = kLo[0] + d[at + pos[kC]] * kS[0]; k1 = kLo[1] + d[at + pos[kC + 1]] * kS[1]; k2 = kLo[2] + d[at + pos[kC + 2]] * kS[2]; }
+          }
         }
         let o0, o1, o2;
         if (isNormal) {
@@ -222,14 +235,22 @@ window.ScreenlitStatic = (() => {
             h0 *= (p0 + eps) * inv; h1 *= (p1 + eps) * inv; h2 *= (p2 + eps) * inv;
           }
           const ndlRaw = n0 * l[0] + n1 * l[1] + n2 * l[2];
-          let ndl = ndlRaw > 0 ? ndlRaw : 0;
+          let ndl = ndlRaw > 0 ? ndlRaw : 0, vis = 1;
           if (shadows) {
             const v = (sEl - ((1 - sT) * z0 + sT * z1)) / sSoft + 0.5;
-            ndl *= v <= 0 ? 0 : v >= 1 ? 1 : v;
+            vis = v <= 0 ? 0 : v >= 1 ? 1 : v;
           }
+          ndl *= a > 0 ? vis : 1;
           o0 = kRel * ((1 - a) * h0 + a * r0 * ndl);
           o1 = kRel * ((1 - a) * h1 + a * r1 * ndl);
           o2 = kRel * ((1 - a) * h2 + a * r2 * ndl);
+          if (lobes && ke >= 2 && ke <= 4096 && ndlRaw > 0) {  // (e + 8)/8 · max(0, n·h)^e · n·l · V, n as stored
+            const nn = Math.hypot(n0, n1, n2) || 1, ndh = (n0 * hv[0] + n1 * hv[1] + n2 * hv[2]) / nn;
+            if (ndh > 0) {
+              const s = kRel * vis * ((ke + 8) / 8) * Math.pow(ndh, ke) * (ndlRaw / nn);
+              o0 += k0 * s; o1 += k1 * s; o2 += k2 * s;
+            }
+          }
           if (clampD) { o0 = clamp01(o0); o1 = clamp01(o1); o2 = clamp01(o2); }
           if (isSpecular) {
             const ndh = Math.max(0, n0 * hv[0] + n1 * hv[1] + n2 * hv[2]);

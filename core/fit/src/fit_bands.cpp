@@ -234,8 +234,8 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
                 }
                 for (int a = 0; a < 3; ++a)
                     band.normal[size_t(a) * px + p] = nq[a];
-                lp.normal = Vec3(nq[0], nq[1], nq[2]);
                 if (lobes) {
+                    const Vec3 stored(nq[0], nq[1], nq[2]);  // the lobe as readers will evaluate it
                     float ks[3] = {gp.specular[0], gp.specular[1], gp.specular[2]}, e = gp.lobe ? gp.exponent : 0.0f;
                     QuantizeLobe(ks, e, compact ? enc->model.albedo_step : 0.0f);
                     for (int c = 0; c < 3; ++c)
@@ -248,7 +248,7 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
                             span_lobes = true;
                         }
                         lobe.resize(N * 3);
-                        SubtractLobe(lights, ks, e, lp.normal, lp.albedo, clip.data(), pix, lobe.data());
+                        SubtractLobe(lights, ks, e, stored, lp.albedo, clip.data(), pix, lobe.data());
                         for (size_t i = 0; i < N; ++i)
                             for (int c = 0; c < 3; ++c)
                                 Ls(Eigen::Index(i), Eigen::Index(xx) * 3 + c) = lobe[i * 3 + size_t(c)];

@@ -33,12 +33,13 @@ constexpr size_t kSamplePerChannel = 1 << 20;  // values kept per channel for it
 double Tail(int bits) { return bits == 16 ? 0.0 : 1e-4; }
 
 // The tiles' channels: the model's J (a compact file's planes, else its coefficients [t·3 + c]),
-// then the normal's x, y, z and the albedo's r, g, b.
+// then the normal's x, y, z and the albedo's r, g, b, the horizon's azimuths, the lobes.
 struct Layout {
     bool compact = false;
     int J = 0;
     int A = 0;  // the horizon's azimuths (cast shadows), after the albedo
-    int Count() const { return J + 6 + A; }
+    int S = 0;  // the reflectance layer's k_s R, G, B and exponent (4, files with one), after the horizon
+    int Count() const { return J + 6 + A + S; }
 };
 
 const float* ChannelOf(const Layout& lay, const RexrBand& b, int ch) {
@@ -47,6 +48,8 @@ const float* ChannelOf(const Layout& lay, const RexrBand& b, int ch) {
         return lay.compact ? &b.planes[size_t(ch) * px] : &b.coeff[size_t(ch) * px];
     if (ch < lay.J + 3)
         return &b.normal[size_t(ch - lay.J) * px];
+    if (ch >= lay.J + 6 + lay.A)
+        return &b.reflectance[size_t(ch - lay.J - 6 - lay.A) * px];
     if (ch >= lay.J + 6)
         return &b.horizon[size_t(ch - lay.J - 6) * px];
     return &b.albedo[size_t(ch - lay.J - 3) * px];
@@ -76,7 +79,8 @@ RexrBand Concat(const std::vector<RexrBand>& parts) {
         rows += p.rows;
     out.rows = rows;
     const size_t px = size_t(out.width) * rows;
-    for (auto mem : {&RexrBand::coeff, &RexrBand::planes, &RexrBand::normal, &RexrBand::albedo, &RexrBand::horizon}) {
+    for (auto mem : {&RexrBand::coeff, &RexrBand::planes, &RexrBand::normal, &RexrBand::albedo, &RexrBand::horizon,
+                     &RexrBand::reflectance}) {
         const std::vector<float>& first = parts.front().*mem;
         if (first.empty())
             continue;
@@ -98,7 +102,8 @@ RexrBand Concat(const std::vector<RexrBand>& parts) {
 }  // namespace
 
 const std::vector<std::string>& PublishedModes() {
-    static const std::vector<std::string> m = {"relit", "hsh", "lambert", "normal", "albedo", "specular", "diffuse-gain"};
+    static const std::vector<std::string> m = {"relit",  "hsh",    "lambert",  "brdf",
+                                               "normal", "albedo", "specular", "diffuse-gain"};
     return m;
 }
 
@@ -164,8 +169,9 @@ void PublishJob::Setup() {
     lay.compact = h.Compact();
     lay.J = lay.compact ? h.compact.components : 3 * h.Terms();
     lay.A = h.horizon_azimuths;
-    parts =
-        (lay.compact ? kPartPlanes : kPartCoefficients) | kPartNormal | kPartAlbedo | (lay.A > 0 ? kPartHorizon : 0u);
+    lay.S = h.has_reflectance ? 4 : 0;
+    parts = (lay.compact ? kPartPlanes : kPartCoefficients) | kPartNormal | kPartAlbedo | (lay.A > 0 ? kPartHorizon : 0u) |
+            (lay.S > 0 ? kPartReflectance : 0u);
     // Each channel is one byte in a tile (8 bits) or two, high then low (16 bits).
     C = lay.Count();
     T = opt.tile;
@@ -211,7 +217,12 @@ void PublishJob::Ranges() {
             r = {-1.0f, 1.0f};  // unit normals
             continue;
         }
-        if (ch >= lay.J + 6) {
+        if (ch >= lay.J + 6 + lay.A) {  // the lobes: k_s in [0, 1], the exponent over its stored range
+            if (ch < lay.J + 6 + lay.A + 3) {
+                r = {0.0f, 1.0f};
+                continue;
+            }
+        } else if (ch >= lay.J + 6) {
             r = {0.0f, 90.0f};  // horizon elevations (degrees)
             continue;
         }
@@ -386,6 +397,7 @@ void PublishJob::WriteModelJson() {
     j["compact"] = lay.compact;
     j["chroma_epsilon"] = lay.compact ? h.compact.chroma_epsilon : 0.0f;
     j["azimuths"] = lay.A;  // horizon channels after the albedo's (cast shadows, docs/format.md)
+    j["lobes"] = lay.S;     // the reflectance layer's channels after the horizon's: k_s R, G, B, exponent
     j["shadow_softness_deg"] = h.shadow_softness_deg;
     nlohmann::json rg = nlohmann::json::array();
     for (const Range& r : range)

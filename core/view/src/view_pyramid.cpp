@@ -31,8 +31,9 @@ int ReadRows(int multiple = 1) { return std::max(multiple, 64); }
 // The planar quantities of a band, paired between two bands by member (a reader of a file
 // without parts fills every member; only those both bands hold are used).
 constexpr std::vector<float> RexrBand::*kMembers[] = {&RexrBand::coeff,  &RexrBand::planes, &RexrBand::normal, &RexrBand::horizon,
-                                                       &RexrBand::albedo, &RexrBand::height, &RexrBand::preview};
-constexpr int kMemberCount = 7;
+                                                       &RexrBand::albedo, &RexrBand::height, &RexrBand::preview,
+                                                       &RexrBand::reflectance};
+constexpr int kMemberCount = 8;
 struct Pair {
     const std::vector<float>* a;
     std::vector<float>* b;
@@ -288,7 +289,8 @@ ViewPyramid::ViewPyramid(std::unique_ptr<RelightableReader> reader, const std::s
     m->components = h.Compact() ? h.compact.components : 0;
     m->azimuths = h.horizon_azimuths;
     m->parts = (h.Compact() ? kPartPlanes : kPartCoefficients) | kPartNormal | kPartAlbedo |
-               (h.has_height ? kPartHeight : 0u) | (h.horizon_azimuths > 0 ? kPartHorizon : 0u);
+               (h.has_height ? kPartHeight : 0u) | (h.horizon_azimuths > 0 ? kPartHorizon : 0u) |
+               (h.has_reflectance ? kPartReflectance : 0u);
     m->floats_per_px = size_t(h.Compact() ? m->components : 3 * m->terms) + 6 + (h.has_height ? 1 : 0) +
                        size_t(h.horizon_azimuths);
     for (int L = 0;; ++L) {
