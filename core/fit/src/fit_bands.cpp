@@ -209,13 +209,15 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
             // and the lobe subtracted from the pixel's samples, so that the HSH models the rest.
             lps.resize(size_t(sw));
             bool span_lobes = false;
+            GlossyPixel prev;  // the span's previous pixel: the next one's first start
             for (int xx = 0; xx < sw; ++xx) {
                 const size_t p = size_t(r) * W + xs + xx;
                 float* pix = &blk[size_t(xx) * N * 3];
                 LambertPixel lp = PhotometricStereo(lights, pix, ws);
                 GlossyPixel gp;
                 if (lobes) {
-                    gp = FitGlossy(lights, pix, clip.data(), lp, noise_floor, gws, lobe_prior);
+                    gp = FitGlossy(lights, pix, clip.data(), lp, noise_floor, gws, lobe_prior, &prev);
+                    prev = gp;
                     if (gp.fitted) {  // the joint fit's normal and diffuse albedo, with a lobe kept or not
                         lp.normal = gp.normal;
                         std::copy_n(gp.diffuse, 3, lp.albedo);

@@ -2,6 +2,7 @@
 // The reflectance layer's per-pixel fit (reflectance.h).
 #include "screenlit/reflectance.h"
 
+#include <Eigen/Dense>
 #include <Imath/half.h>
 
 #include <algorithm>
@@ -13,70 +14,101 @@ namespace screenlit {
 namespace {
 
 // The model's two columns at normal n and exponent e: D_i = k_i·max(0, n·d̂_i) and
-// S_i = k_i·lobe_i(e), from lg_i = log(n·ĥ_i) (−inf where the lobe is off) and nd_i = n·d̂_i.
+// S_i = k_i·lobe_i(e), from lg_i = log(n·ĥ_i) (a large negative value where the lobe is off) and
+// nd_i = n·d̂_i. Eigen's array exp vectorises (two doubles a step with SSE2): the fit evaluates
+// these a few dozen times per shiny pixel.
 void Columns(const GlossyWorkspace& ws, size_t N, double e, std::vector<double>& D, std::vector<double>& S,
              const std::vector<double>& nd, const std::vector<double>& lg) {
-    const double norm = (e + 8.0) / 8.0;
-    for (size_t i = 0; i < N; ++i) {
-        D[i] = ws.k[i] * std::max(0.0, nd[i]);
-        S[i] = nd[i] > 0.0 && lg[i] > -1e300 ? ws.k[i] * norm * std::exp(e * lg[i]) * nd[i] : 0.0;
-    }
+    using A = Eigen::Array<double, Eigen::Dynamic, 1>;
+    const Eigen::Map<const A> k(ws.k.data(), Eigen::Index(N)), ndm(nd.data(), Eigen::Index(N)),
+        lgm(lg.data(), Eigen::Index(N));
+    Eigen::Map<A> Dm(D.data(), Eigen::Index(N)), Sm(S.data(), Eigen::Index(N));
+    Dm = k * ndm.max(0.0);
+    // exp(−40) is below any sample's precision; the clamp keeps exp away from denormals.
+    const A t = (e * lgm).max(-700.0);
+    Sm = (ndm > 0.0 && t > -40.0).select(k * ((e + 8.0) / 8.0) * t.exp() * ndm, 0.0);
 }
 
-// n·d̂_i and log(n·ĥ_i) of every light.
+// n·d̂_i and log(n·ĥ_i) of every light (−1000 where n·ĥ ≤ 0: the lobe is off there).
 void Geometry(const GlossyWorkspace& ws, size_t N, Vec3 n, std::vector<double>& nd, std::vector<double>& lg) {
     nd.resize(N);
     lg.resize(N);
-    for (size_t i = 0; i < N; ++i) {
-        nd[i] = Dot(n, ws.dir[i]);
-        const double nh = Dot(n, ws.half[i]);
-        lg[i] = nh > 1e-300 ? std::log(nh) : -std::numeric_limits<double>::infinity();
-    }
+    using M = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+    static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 is three doubles");
+    const Eigen::Map<const M> dir(&ws.dir[0].x, Eigen::Index(N), 3), half(&ws.half[0].x, Eigen::Index(N), 3);
+    const Eigen::Vector3d nv(n.x, n.y, n.z);
+    Eigen::Map<Eigen::VectorXd>(nd.data(), Eigen::Index(N)) = dir * nv;
+    const Eigen::ArrayXd nh = (half * nv).array();
+    Eigen::Map<Eigen::ArrayXd>(lg.data(), Eigen::Index(N)) = (nh > 1e-300).select(nh.max(1e-300).log(), -1000.0);
 }
 
 // Non-negative least squares of v ≈ a·D + b·S over the samples in use (b = 0 when !lobe; b at most
-// kLobeMaxSpecular). A
-// clipped sample says only "at least v": where the model reaches it, it costs nothing and is left
-// out of the solve. Returns the cost Σ r² over the samples in use (clipped ones:
-// max(0, v − model)²) and the residuals into res.
+// kLobeMaxSpecular, and pulled towards b0 by the pseudo-residual √wb·(b − b0)). A clipped sample
+// says only "at least v": where the model reaches it, it costs nothing and is left out of the
+// solve. Returns the cost Σ r² over the samples in use (clipped ones: max(0, v − model)²) and the
+// residuals into res.
 double SolveAB(const std::vector<double>& v, const std::vector<double>& D, const std::vector<double>& S,
                const std::vector<unsigned char>& use, const std::vector<unsigned char>& clipped, bool lobe,
                double& a, double& b, std::vector<double>& res, double wb = 0.0, double b0 = 0.0) {
     const size_t N = v.size();
     a = b = 0.0;
-    // The censored loss Σ r² (clipped: max(0, r)²) is convex in (a, b): an active-set solve that
-    // starts with every clipped sample out and takes in those the model leaves below their value.
-    bool any_clipped = false;
-    for (size_t i = 0; i < N; ++i)
-        any_clipped |= use[i] && clipped[i];
-    const int rounds = any_clipped ? 5 : 1;
+    // The sums of the unclipped samples once; the censored loss Σ r² (clipped: max(0, r)²) is
+    // convex in (a, b): an active-set solve that starts with every clipped sample out and takes in
+    // those the model leaves below their value (at most 5 rounds, over the clipped samples only).
+    double bdd = 0, bds = 0, bss = 0, bdv = 0, bsv = 0;
+    size_t clipped_n = 0;
+    size_t cl[64];
+    for (size_t i = 0; i < N; ++i) {
+        if (!use[i])
+            continue;
+        if (clipped[i]) {
+            if (clipped_n < 64)
+                cl[clipped_n] = i;
+            ++clipped_n;
+            continue;
+        }
+        bdd += D[i] * D[i];
+        bdv += D[i] * v[i];
+        bds += D[i] * S[i];
+        bss += S[i] * S[i];
+        bsv += S[i] * v[i];
+    }
+    const bool list = clipped_n <= 64;
+    const int rounds = clipped_n ? 5 : 1;
     for (int round = 0; round < rounds; ++round) {
-        double dd = 0, ds = 0, ss = 0, dv = 0, sv = 0;
-        bool changed = round == 0;
-        for (size_t i = 0; i < N; ++i) {
-            if (!use[i])
-                continue;
-            if (clipped[i] && (round == 0 || a * D[i] + b * S[i] >= v[i]))
-                continue;
-            dd += D[i] * D[i];
-            dv += D[i] * v[i];
-            if (lobe) {
+        double dd = bdd, ds = bds, ss = bss, dv = bdv, sv = bsv;
+        if (round > 0) {
+            auto take = [&](size_t i) {
+                if (a * D[i] + b * S[i] >= v[i])
+                    return;
+                dd += D[i] * D[i];
+                dv += D[i] * v[i];
                 ds += D[i] * S[i];
                 ss += S[i] * S[i];
                 sv += S[i] * v[i];
-            }
+            };
+            if (list)
+                for (size_t k = 0; k < clipped_n; ++k)
+                    take(cl[k]);
+            else
+                for (size_t i = 0; i < N; ++i)
+                    if (use[i] && clipped[i])
+                        take(i);
         }
-        if (lobe) {  // the prior's pseudo-residual √wb·(b − b0)
+        if (!lobe)
+            ds = ss = sv = 0.0;
+        else {  // the prior's pseudo-residual √wb·(b − b0)
             ss += wb;
             sv += wb * b0;
         }
         double na = 0.0, nb = 0.0;
         const double det = dd * ss - ds * ds;
-        if (lobe && det > 1e-12 * std::max(1e-300, dd * ss)) {
+        const bool inner = lobe && det > 1e-12 * std::max(1e-300, dd * ss);
+        if (inner) {
             na = (ss * dv - ds * sv) / det;
             nb = (dd * sv - ds * dv) / det;
         }
-        if (!lobe || !(det > 1e-12 * std::max(1e-300, dd * ss)) || na < 0.0 || nb < 0.0) {
+        if (!inner || na < 0.0 || nb < 0.0) {
             // The boundary: the better of diffuse alone and lobe alone.
             const double a1 = dd > 0.0 ? std::max(0.0, dv / dd) : 0.0;
             const double b1 = lobe && ss > 0.0 ? std::max(0.0, sv / ss) : 0.0;
@@ -93,7 +125,7 @@ double SolveAB(const std::vector<double>& v, const std::vector<double>& D, const
             nb = kLobeMaxSpecular;
             na = dd > 0.0 ? std::max(0.0, (dv - nb * ds) / dd) : 0.0;
         }
-        changed = changed || na != a || nb != b;
+        const bool changed = round == 0 || na != a || nb != b;
         a = na;
         b = nb;
         if (!changed)
@@ -117,7 +149,7 @@ Vec3 Tangent(Vec3 n) { return Normalize(std::fabs(n.x) < 0.9 ? Cross(n, Vec3(1, 
 }  // namespace
 
 GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const float* clip, const LambertPixel& lp,
-                      double noise, GlossyWorkspace& ws, const LobePrior& lobe_prior) {
+                      double noise, GlossyWorkspace& ws, const LobePrior& lobe_prior, const GlossyPixel* hint) {
     const double prior_exponent = lobe_prior.exponent;
     GlossyPixel out;
     const size_t N = lights.size();
@@ -149,8 +181,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     std::vector<double> &D = ws.d, &S = ws.s, &lg = ws.lg;
     D.resize(N);
     S.resize(N);
-    std::vector<double> res;  // the residuals
-    res.reserve(N);
+    std::vector<double>& res = ws.scratch;  // the residuals' magnitudes (the shadows' scale)
     double a = 0.0, b = 0.0;
     // Cost of (n, e), the columns left in D, S.
     // The exponent's prior: a pseudo-residual of kPriorSigmas noise deviations per octave from the
@@ -194,20 +225,46 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         }
         Vec3 mean;
         for (size_t j : best)
-            if (j < N) {
-                starts[ns++] = ws.half[j];
+            if (j < N)
                 mean += ws.half[j] * ws.y[j];
-            }
+        if (best[0] < N)
+            starts[ns++] = ws.half[best[0]];
         if (Length(mean) > 0.0)
             starts[ns++] = Normalize(mean);
     }
     Vec3 n = lp.normal;
     double e = 32.0, best = std::numeric_limits<double>::infinity();
-    for (int s = 0; s < ns; ++s) {
+    // The Lambertian model's cost on the same samples (b = 0): what a lobe must beat.
+    double lam = 0.0;
+    {
+        double al0 = 0.0, bl0 = 0.0;
+        Geometry(ws, N, lp.normal, nd, lg);
+        Columns(ws, N, 32.0, D, S, nd, lg);
+        lam = SolveAB(ws.y, D, S, ws.use, ws.clipped, false, al0, bl0, ws.model);
+    }
+    auto try_start = [&](Vec3 sn, double se) {
+        if (!(sn.z > 0.02))
+            return;
+        const double c = cost_at(sn, se, true);
+        if (c < best) {
+            best = c;
+            n = sn;
+            e = se;
+        }
+    };
+    // A neighbour's lobe (the previous pixel of the span): where it already explains this pixel
+    // well (half of Lambert's square residuals), the grid is skipped.
+    bool warm = false;
+    if (hint && hint->fitted) {
+        try_start(hint->normal, hint->fit_exponent);
+        try_start(lp.normal, hint->fit_exponent);
+        warm = best < 0.5 * lam;
+    }
+    for (int s = 0; s < ns && !warm; ++s) {
         if (!(starts[s].z > 0.02))
             continue;
         Geometry(ws, N, starts[s], nd, lg);
-        for (double ee = 4.0; ee <= 2048.0; ee *= 2.0) {
+        for (double ee = 4.0; ee <= 2048.0; ee *= 4.0) {  // by two octaves: the refinement does the rest
             Columns(ws, N, ee, D, S, nd, lg);
             const double c = SolveAB(ws.y, D, S, ws.use, ws.clipped, true, a, b, ws.model, wb, b0) + prior_sq(ee);
             if (c < best) {
@@ -223,7 +280,8 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         double cur = cost_at(n, e, true);
         for (int it = 0; it < iterations; ++it) {
             const Vec3 t1 = Tangent(n), t2 = Cross(n, t1);
-            const std::vector<double> r0 = ws.model;  // residuals at the current point
+            ws.r0.assign(ws.model.begin(), ws.model.end());  // residuals at the current point
+            const std::vector<double>& r0 = ws.r0;
             const double hstep[3] = {1e-4, 1e-4, 1e-3};
             ws.jac.assign(N * 3, 0.0);
             for (int p = 0; p < 3; ++p) {
@@ -271,7 +329,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
                 const double en = std::clamp(e * std::exp(std::clamp(d2, -2.0, 2.0)), kLobeMinExponent, kLobeMaxExponent);
                 const double c = cost_at(nn, en, true);
                 if (c < cur) {
-                    improved = cur - c > 1e-9 * cur;
+                    improved = cur - c > 1e-5 * cur;  // converged below that
                     n = nn;
                     e = en;
                     cur = c;
@@ -288,7 +346,11 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         }
         return cur;
     };
-    refine(12);
+    // A pixel the best start leaves far from the acceptance (half Lambert's square residuals) is a
+    // Lambertian one with a bright outlier: no refinement (the luminance's Lambert fit, b = 0).
+    if (!(best < 0.8 * lam))
+        return out;
+    refine(warm ? 4 : 6);
     // Cast shadows: samples far below the model (3 robust deviations, at least 3 noise
     // deviations) are left out, and the fit refined again.
     {
@@ -306,7 +368,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
                 any = true;
             }
         if (any)
-            refine(8);
+            refine(4);
     }
     size_t used = 0;
     for (size_t i = 0; i < N; ++i)
@@ -328,7 +390,8 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     // The normal's standard error from the Jacobian at the solution.
     {
         cost_at(n, e, true);
-        const std::vector<double> r0 = ws.model;
+        ws.r0.assign(ws.model.begin(), ws.model.end());
+        const std::vector<double>& r0 = ws.r0;
         const Vec3 t1 = Tangent(n), t2 = Cross(n, t1);
         const double h = 1e-4;
         double JJ[3][3] = {{0}};
@@ -357,7 +420,8 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     // Each channel's diffuse and specular albedo at the fitted normal and exponent.
     cost_at(n, e, true);
     std::vector<double>& v = lg;  // the geometry is no longer needed
-    std::vector<unsigned char> clip_c(N);
+    std::vector<unsigned char>& clip_c = ws.clip_c;
+    clip_c.resize(N);
     for (int c = 0; c < 3; ++c) {
         v.resize(N);
         for (size_t i = 0; i < N; ++i) {
@@ -375,6 +439,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         out.lobe_samples += ws.use[i] && b_y * S[i] > 3.0 * sigma + 0.1 * a_y * D[i];
     }
     out.fitted = true;
+    out.fit_exponent = float(e);
     out.lobe = out.lobe_samples >= kLobeMinSamples;
     out.normal = n;
     // The lobe as it predicts other lights: its width and the normal's uncertainty added (per axis,

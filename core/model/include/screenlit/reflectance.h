@@ -57,7 +57,8 @@ struct GlossyPixel {
     Vec3 normal{0, 0, 1};
     float diffuse[3] = {0, 0, 0};   ///< the Lambertian albedo beside the lobe
     float specular[3] = {0, 0, 0};  ///< k_s per channel
-    float exponent = 0.0f;          ///< e (0 without a lobe)
+    float exponent = 0.0f;          ///< e as stored: the lobe's predictive width (0 without a lobe)
+    float fit_exponent = 0.0f;      ///< e as fitted, before the normal's error widened it
     float sigma_deg = 90.0f;        ///< the normal's standard error (degrees), as LambertPixel's
     bool clipped_lobe = false;      ///< a clipped sample where the lobe outshines the diffuse part
     int lobe_samples = 0;           ///< samples that measure the lobe (above 3σ + a tenth of the diffuse part)
@@ -66,9 +67,9 @@ struct GlossyPixel {
 
 /// Scratch space of one thread (no allocation once grown).
 struct GlossyWorkspace {
-    std::vector<double> y, k, model, res, lg, d, s, jac;
+    std::vector<double> y, k, model, res, lg, d, s, jac, r0, scratch;
     std::vector<Vec3> dir, half;
-    std::vector<unsigned char> use, clipped;
+    std::vector<unsigned char> use, clipped, clip_c;
 };
 
 /// Fits diffuse + lobe to one pixel whose Lambertian fit `lp` leaves a highlight (a sample at
@@ -78,7 +79,7 @@ struct GlossyWorkspace {
 /// float photos; null: none clips), `noise` the photos' noise floor (per sample). The model Y_i = a·max(0, n·l_i) +
 /// b·|l_i|·lobe(l̂_i) on the luminance (the channels' mean): for each (n, e) a and b by
 /// non-negative least squares; n and e from a grid of starts (the Lambertian normal, the half
-/// vectors of the brightest samples; e = 4 … 2048 by octaves), then Levenberg–Marquardt on
+/// vectors of the brightest samples; e = 4 … 1024 by two octaves), then Levenberg–Marquardt on
 /// (n, log e); cast shadows (3 robust deviations below the model) left out. Kept when it explains
 /// the samples at least twice as well as Lambert (square residuals) by more than 20 noise
 /// variances; then each channel's diffuse and specular albedo by non-negative least squares.
@@ -91,8 +92,10 @@ constexpr double kPriorSigmas = 3.0;
 struct LobePrior {
     double exponent = 0.0, specular = 0.0;
 };
+/// `hint`: a neighbour's fit (the previous pixel of a row's span), whose lobe is tried first; where
+/// it explains this pixel's samples well the grid of starts is skipped.
 GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const float* clip, const LambertPixel& lp,
-                      double noise, GlossyWorkspace& ws, const LobePrior& prior = {});
+                      double noise, GlossyWorkspace& ws, const LobePrior& prior = {}, const GlossyPixel* hint = nullptr);
 
 /// What a reader does with a band's lobes (planar: specular R, G, B, exponent, `pixels` each): a
 /// pixel whose exponent is outside the lobe's range or whose values are not finite has none (all
