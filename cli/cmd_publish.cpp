@@ -90,7 +90,10 @@ int RunPublish(const PublishArgs& a) {
         modes += (modes.empty() ? "" : ", ") + m;
     std::printf("screenlit: %s: %d levels, %zu tiles, %.1f MB; the %d-bit tiles add a relit RMSE of %.3f (0-255) at the "
                 "sampled lights; modes %s\n",
-                a.out.c_str(), s.levels, s.tiles, double(s.bytes) / 1e6, a.bits, s.rmse_added, modes.c_str());
+                a.out.c_str(), s.levels, s.tiles, double(s.bytes) / 1e6, s.bits, s.rmse_added, modes.c_str());
+    if (s.bits != a.bits)
+        std::printf("screenlit: %d-bit tiles for a file with a reflectance layer (8-bit normals move its highlights)\n",
+                    s.bits);
     if (!a.iiif.empty())
         std::printf("screenlit: IIIF: %s (Presentation 3) and %d level-0 image services, %zu files, %.1f MB\n",
                     (a.iiif + (a.iiif.back() == '/' ? "" : "/") + "manifest.json").c_str(), iiif.images, iiif.files,

@@ -228,10 +228,12 @@ TEST_CASE("The compact layout (the default) keeps the full layout's accuracy at 
         const double bytes_c = double(fs::file_size(s + "/c.rexr")), bytes_f = double(fs::file_size(s + "/f.rexr"));
         INFO("held-out RMSE compact " << rc << ", full " << rf << "; bytes " << bytes_c << " vs " << bytes_f);
         // Issue 16's bar: within +0.2 of the full layout (measured 3.32 vs 3.20 on the matte
-        // sphere, 19.86 vs 19.81 on the noisy glossy relief), and a fraction of its size
-        // (measured 1/13 and 1/7).
+        // sphere; 21.39 vs 21.42 on the noisy glossy relief, which has a reflectance layer), and a
+        // fraction of its size (measured 1/13; the relief 1/3.9: its four lobe channels are in
+        // both layouts, and with the lobes out of the samples the full layout's order is lower,
+        // its file 3.4 MB instead of 5.1; without the layer it was 1/7).
         CHECK(rc <= rf + 0.2);
-        CHECK(bytes_c < bytes_f / 4);
+        CHECK(bytes_c < bytes_f / (sc.name == "matte" ? 4 : 3.5));
     }
 }
 

@@ -124,13 +124,15 @@ def case_cli():
           "the camera from EXIF: positions within 3 %% (worst %.2f %%; %s)" % (100 * max(errs), r.stdout.split("\n")[0]))
 
     # One step: photos plus spheres; the lights written beside the output, the near field fitted.
+    # Both fits without the reflectance layer: the glossy spheres' lobes would absorb part of what
+    # the two light models differ by, and this check is about the light model.
     out = os.path.join(TMP, "auto.rexr")
     r = run([SL, "fit", d + "/images", "--spheres", "auto", "--camera", "focal_mm=50,sensor_mm=36", "--sphere-mm", "40",
-             "-o", out])
+             "-o", out, "--no-reflectance"])
     check(os.path.exists(out) and os.path.exists(os.path.join(TMP, "auto.lights.lp"))
           and os.path.exists(os.path.join(TMP, "auto.lights.json")), "fit --spheres: the .rexr and its lights beside it")
     near = fit_rmse(r.stdout)
-    far = fit_rmse(run([SL, "fit", lp, "-o", os.path.join(TMP, "far.rexr")]).stdout)
+    far = fit_rmse(run([SL, "fit", lp, "-o", os.path.join(TMP, "far.rexr"), "--no-reflectance"]).stdout)
     check("near field" in r.stdout and near < 0.9 * far,
           "the positions' near field explains the photos better than distant lights (RMSE %.2f vs %.2f)" % (near, far))
 

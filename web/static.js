@@ -208,6 +208,7 @@ window.ScreenlitStatic = (() => {
           if (shadows) { z0 = sLo0 + c16(J + 6 + sA0) * sS0; z1 = sLo1 + c16(J + 6 + sA1) * sS1; }
           if (lobes) {
             ke = kLo[3] + c16(kC + 3) * kS[3];
+            ke = ke >= 0.5 ? 2 ** ke : 0;  // the tiles hold log2 of the exponent
             if (ke >= 2) { k0 = kLo[0] + c16(kC) * kS[0]; k1 = kLo[1] + c16(kC + 1) * kS[1]; k2 = kLo[2] + c16(kC + 2) * kS[2]; }
           }
         } else {
@@ -220,6 +221,7 @@ window.ScreenlitStatic = (() => {
           if (shadows) { z0 = sLo0 + d[at + pos[J + 6 + sA0]] * sS0; z1 = sLo1 + d[at + pos[J + 6 + sA1]] * sS1; }
           if (lobes) {
             ke = kLo[3] + d[at + pos[kC + 3]] * kS[3];
+            ke = ke >= 0.5 ? 2 ** ke : 0;
             if (ke >= 2) { k0 = kLo[0] + d[at + pos[kC]] * kS[0]; k1 = kLo[1] + d[at + pos[kC + 1]] * kS[1]; k2 = kLo[2] + d[at + pos[kC + 2]] * kS[2]; }
           }
         }

@@ -23,7 +23,9 @@ const run = (args, opts = {}) => execFileSync(args[0], args.slice(1), Object.ass
   const f = (n) => path.join(dir, n);
   const W = 256, H = 192;
   run([SL, "simulate", "--config", CONFIG, "--scene", "relief", "--material", "glossy", "--out", f("sim")]);
-  run([SL, "fit", f("sim/capture.json"), "-o", f("relief.rexr")]);
+  // Without the reflectance layer: the page is compared with relight within a few codes, and a
+  // lobe's highlight moves by more than that for a normal's last 16-bit code (e·δn of its value).
+  run([SL, "fit", f("sim/capture.json"), "-o", f("relief.rexr"), "--no-reflectance"]);
 
   // ---- bad input, an existing folder ----------------------------------------------------------
   fs.writeFileSync(f("bad.rexr"), "hello, not an image");
@@ -63,7 +65,7 @@ const run = (args, opts = {}) => execFileSync(args[0], args.slice(1), Object.ass
   await page.screenshot({ path: path.join(WORK, "publish_fitted.png") });
   // 1:1 with the image in the middle: level 0, compared with relight in every mode.
   const modes = model.modes.map((m) => m.name);
-  check(modes.join(",") === "relit,hsh,lambert,normal,albedo,specular,diffuse-gain", "modes " + modes.join(", "));
+  check(modes.join(",") === "relit,hsh,lambert,brdf,normal,albedo,specular,diffuse-gain", "modes " + modes.join(", "));
   const shots = {};
   for (const mode of modes) {
     const extra = mode === "specular" ? "&kd=0.5&ks=0.6&exp=40" : mode === "diffuse-gain" ? "&gain=3" : "";

@@ -28,7 +28,8 @@ const launch = (userDir, w, h) => launchChromium(CHROMIUM, userDir, w, h);
 
   // ---- data: a glossy relief (256 x 192), and a larger one (1536 x 1152) ---------------------
   run([SL, "simulate", "--config", CONFIG, "--scene", "relief", "--material", "glossy", "--out", f("sim")]);
-  run([SL, "fit", f("sim/capture.json"), "-o", f("relief.rexr")]);
+  // Without the reflectance layer, as in publish_test.cjs (brdf is then Lambert: it still differs from relit).
+  run([SL, "fit", f("sim/capture.json"), "-o", f("relief.rexr"), "--no-reflectance"]);
   // The larger one from the same photos upscaled 6x (simulating at 1.8 MP takes minutes).
   fs.mkdirSync(f("bigsim/images"), { recursive: true });
   const lp = fs.readFileSync(f("sim/lights.lp"), "utf8").trim().split("\n");
@@ -102,7 +103,7 @@ const launch = (userDir, w, h) => launchChromium(CHROMIUM, userDir, w, h);
 
   // ---- every mode: renders, differs from relit, gives relight's and the plugin's pixels ---------
   const info = JSON.parse((await get(B + "/api/info?token=" + T)).body);
-  const pointwise = new Set(["relit", "hsh", "lambert", "normal", "albedo", "specular", "diffuse-gain"]);
+  const pointwise = new Set(["relit", "hsh", "lambert", "brdf", "normal", "albedo", "specular", "diffuse-gain"]);
   for (const m of info.modes) {
     if (m.name === "relit") continue;
     await page.select("#mode", m.name);

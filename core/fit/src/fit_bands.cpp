@@ -232,7 +232,8 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
                 float nq[3] = {float(lp.normal.x), float(lp.normal.y), float(lp.normal.z)};
                 if (compact) {  // as the file holds it (FinishCompactBand is told so)
                     const float base = enc->model.normal_step;
-                    QuantizeNormal(nq, NormalStepForConfidence(conf, base), base);
+                    // A lobe's highlight moves twice as far as its normal: those keep the finest step.
+                    QuantizeNormal(nq, gp.lobe ? base : NormalStepForConfidence(conf, base), base);
                 }
                 for (int a = 0; a < 3; ++a)
                     band.normal[size_t(a) * px + p] = nq[a];

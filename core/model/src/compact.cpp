@@ -161,8 +161,10 @@ void FinishCompactBand(const RexrHeader& h, RexrBand& b, bool quantized) {
             const size_t p = size_t(r) * b.width + x;
             if (!quantized) {
                 float n[3] = {b.normal[p], b.normal[px + p], b.normal[2 * px + p]};
+                // A pixel with a lobe keeps the finest step: its highlight moves twice as far as its normal.
+                const bool lobe = lobes && b.reflectance[3 * px + p] > 0.0f;
                 const float step =
-                    conf ? NormalStepForConfidence(b.confidence[p], cm.normal_step) : cm.normal_step;
+                    conf && !lobe ? NormalStepForConfidence(b.confidence[p], cm.normal_step) : cm.normal_step;
                 QuantizeNormal(n, step, cm.normal_step);
                 for (int a = 0; a < 3; ++a) {
                     b.normal[size_t(a) * px + p] = n[a];

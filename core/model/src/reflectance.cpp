@@ -156,7 +156,13 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     if (!lp.ok || N < 6)
         return out;
     const double rho = (double(lp.albedo[0]) + lp.albedo[1] + lp.albedo[2]) / 3.0;
-    const double sigma = std::max(noise, 1e-6);
+    // The deviation a model is held to: the photos' noise, and at least 1 % of the pixel's mean
+    // sample (JPEG, the light's calibration, the model itself: no photo is better), so that a
+    // noise-free capture does not read every small model error as a highlight.
+    double mean_y = 0.0;
+    for (size_t i = 0; i < N; ++i)
+        mean_y += (double(rgb[i * 3]) + rgb[i * 3 + 1] + rgb[i * 3 + 2]) / (3.0 * double(N));
+    const double sigma = std::max({noise, 0.01 * mean_y, 1e-6});
     ws.y.resize(N);
     ws.k.resize(N);
     ws.dir.resize(N);
@@ -264,7 +270,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         if (!(starts[s].z > 0.02))
             continue;
         Geometry(ws, N, starts[s], nd, lg);
-        for (double ee = 4.0; ee <= 2048.0; ee *= 4.0) {  // by two octaves: the refinement does the rest
+        for (double ee = kLobeMinFitExponent; ee <= 2048.0; ee *= 4.0) {  // by two octaves: the refinement does the rest
             Columns(ws, N, ee, D, S, nd, lg);
             const double c = SolveAB(ws.y, D, S, ws.use, ws.clipped, true, a, b, ws.model, wb, b0) + prior_sq(ee);
             if (c < best) {
@@ -326,7 +332,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
                 Vec3 nn = Normalize(n + t1 * d0 + t2 * d1);
                 if (nn.z < 0.02)
                     nn = Normalize(Vec3(nn.x, nn.y, 0.02));
-                const double en = std::clamp(e * std::exp(std::clamp(d2, -2.0, 2.0)), kLobeMinExponent, kLobeMaxExponent);
+                const double en = std::clamp(e * std::exp(std::clamp(d2, -2.0, 2.0)), kLobeMinFitExponent, kLobeMaxExponent);
                 const double c = cost_at(nn, en, true);
                 if (c < cur) {
                     improved = cur - c > 1e-5 * cur;  // converged below that

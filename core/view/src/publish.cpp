@@ -42,6 +42,21 @@ struct Layout {
     int Count() const { return J + 6 + A + S; }
 };
 
+// The tiles hold a lobe's exponent as log2(e) (0: none): 8-bit codes of e itself would be steps of
+// 16 over 0–4096, a third of a typical exponent; of log2(e), 1/21 octave (3 %).
+void ExponentToLog2(RexrBand& b) {
+    if (b.reflectance.size() != 4 * b.Pixels())
+        return;
+    for (size_t p = 3 * b.Pixels(); p < b.reflectance.size(); ++p)
+        b.reflectance[p] = b.reflectance[p] > 0.0f ? std::log2(b.reflectance[p]) : 0.0f;
+}
+void ExponentFromLog2(RexrBand& b) {
+    if (b.reflectance.size() != 4 * b.Pixels())
+        return;
+    for (size_t p = 3 * b.Pixels(); p < b.reflectance.size(); ++p)
+        b.reflectance[p] = b.reflectance[p] >= 0.5f ? std::exp2(b.reflectance[p]) : 0.0f;
+}
+
 const float* ChannelOf(const Layout& lay, const RexrBand& b, int ch) {
     const size_t px = b.Pixels();
     if (ch < lay.J)
@@ -145,7 +160,7 @@ private:
     const ProgressFn& progress;
     Layout lay;
     unsigned parts = 0;
-    int C = 0, T = 0, bytes = 1, strips = 0, levels = 0;
+    int C = 0, T = 0, bits = 8, bytes = 1, strips = 0, levels = 0;
     uint32_t top = 255;
     std::vector<int> lw, lh;    // the levels' sizes
     size_t total = 0;           // progress: one read for the ranges, one for the tiles
@@ -175,9 +190,13 @@ void PublishJob::Setup() {
     // Each channel is one byte in a tile (8 bits) or two, high then low (16 bits).
     C = lay.Count();
     T = opt.tile;
-    bytes = opt.bits / 8;
+    // A file with lobes gets 16-bit tiles: an 8-bit normal is 0.45° coarse, and a lobe's highlight
+    // moves twice as far (the simulated coin: relit RMSE 49.6 added with 8 bits, 0.097 with 16).
+    bits = h.has_reflectance ? 16 : opt.bits;
+    sum.bits = bits;
+    bytes = bits / 8;
     strips = (C * bytes + 2) / 3;
-    top = opt.bits == 16 ? 65535u : 255u;
+    top = bits == 16 ? 65535u : 255u;
     for (int L = 0;; ++L) {
         lw.push_back(int((int64_t(h.width) + (int64_t(1) << L) - 1) >> L));
         lh.push_back(int((int64_t(h.height) + (int64_t(1) << L) - 1) >> L));
@@ -199,6 +218,7 @@ void PublishJob::Ranges() {
     for (int y = 0; y < h.height; y += read_rows) {
         const int rows = std::min(read_rows, h.height - y);
         reader.ReadBand(y, rows, band, parts);
+        ExponentToLog2(band);
         const uint64_t first = uint64_t(y) * h.width;
         const uint64_t start = (stride - first % stride) % stride;
         for (int ch = 0; ch < C; ++ch) {
@@ -231,7 +251,7 @@ void PublishJob::Ranges() {
             r = {0.0f, 1.0f};
             continue;
         }
-        const double tail = Tail(opt.bits);
+        const double tail = Tail(bits);
         const size_t lo_i = size_t(tail * double(s.size() - 1)), hi_i = size_t((1.0 - tail) * double(s.size() - 1));
         std::nth_element(s.begin(), s.begin() + std::ptrdiff_t(lo_i), s.end());
         r.lo = s[lo_i];
@@ -265,6 +285,7 @@ void PublishJob::Tiles() {
     for (int y = 0; y < h.height; y += T) {
         const int rows = std::min(T, h.height - y);
         reader.ReadBand(y, rows, band, parts);
+        ExponentToLog2(band);
         Feed(0, band);
         if (progress)
             progress(size_t(h.height + y + rows), total);
@@ -291,6 +312,8 @@ void PublishJob::Measure(const RexrBand& b) {
                 d[size_t(r) * b.width + x] = range[size_t(ch)].Value(range[size_t(ch)].Code(v, top), top);
             }
     }
+    ExponentFromLog2(s);  // relit as the page relights: the exponent from its code
+    ExponentFromLog2(q);
     std::vector<float> ra(spx * 3), rq(spx * 3);
     for (const Vec3& l : lights) {
         RelightBand(h, s, l, RelightMode::Relit, 1.0, ra.data());
@@ -392,12 +415,12 @@ void PublishJob::WriteModelJson() {
         lv.push_back({lw[size_t(L)], lh[size_t(L)]});
     j["levels"] = lv;
     j["strips"] = strips;
-    j["bits"] = opt.bits;
+    j["bits"] = bits;
     j["channels"] = lay.J;
     j["compact"] = lay.compact;
     j["chroma_epsilon"] = lay.compact ? h.compact.chroma_epsilon : 0.0f;
     j["azimuths"] = lay.A;  // horizon channels after the albedo's (cast shadows, docs/format.md)
-    j["lobes"] = lay.S;     // the reflectance layer's channels after the horizon's: k_s R, G, B, exponent
+    j["lobes"] = lay.S;     // the reflectance layer's channels after the horizon's: k_s R, G, B, log2 of the exponent
     j["shadow_softness_deg"] = h.shadow_softness_deg;
     nlohmann::json rg = nlohmann::json::array();
     for (const Range& r : range)

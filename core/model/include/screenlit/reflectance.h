@@ -16,6 +16,11 @@ namespace screenlit {
 
 /// The lobe's exponents: a fit keeps e within these, a reader takes anything else as no lobe.
 constexpr double kLobeMinExponent = 2.0;
+/// A fitted lobe's exponent is at least this: broader Blinn–Phong lobes fall off over a dome's
+/// lights as Lambert's cosine does, so a fit could trade the diffuse part for one (a matte sphere's
+/// small model errors fitted as a "lobe" that replaced its albedo). Broadening by the normal's
+/// error may store less.
+constexpr double kLobeMinFitExponent = 8.0;
 constexpr double kLobeMaxExponent = 4096.0;
 /// A lobe's specular albedo per channel is at most this: the normalised lobe then reflects at most
 /// the light it receives (energy conservation), which is what keeps a lobe seen only in its tail from
@@ -79,7 +84,7 @@ struct GlossyWorkspace {
 /// float photos; null: none clips), `noise` the photos' noise floor (per sample). The model Y_i = a·max(0, n·l_i) +
 /// b·|l_i|·lobe(l̂_i) on the luminance (the channels' mean): for each (n, e) a and b by
 /// non-negative least squares; n and e from a grid of starts (the Lambertian normal, the half
-/// vectors of the brightest samples; e = 4 … 1024 by two octaves), then Levenberg–Marquardt on
+/// vectors of the brightest samples; e = 8 … 2048 by two octaves), then Levenberg–Marquardt on
 /// (n, log e); cast shadows (3 robust deviations below the model) left out. Kept when it explains
 /// the samples at least twice as well as Lambert (square residuals) by more than 20 noise
 /// variances; then each channel's diffuse and specular albedo by non-negative least squares.

@@ -26,6 +26,7 @@ struct PublishSummary {
     uint64_t bytes = 0;        ///< of everything written
     double rmse_added = 0.0;   ///< relit RMSE (0–255, scene-linear) the tiles' codes add at the file's sampled lights (full resolution, every 8th row)
     std::vector<std::string> modes;
+    int bits = 8;              ///< of the tiles: 16 for a file with a reflectance layer, whatever was asked
 };
 
 /// The modes the published page relights (point modes: no neighbourhood filters in the browser).
