@@ -183,13 +183,12 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     }
     if (!highlight)
         return out;
-    std::vector<double>& nd = ws.res;  // reused below as the residuals once the geometry is done
+    std::vector<double>& nd = ws.res;  // n·d̂_i at the last geometry evaluated
     std::vector<double> &D = ws.d, &S = ws.s, &lg = ws.lg;
     D.resize(N);
     S.resize(N);
     std::vector<double>& res = ws.scratch;  // the residuals' magnitudes (the shadows' scale)
-    double a = 0.0, b = 0.0;
-    // Cost of (n, e), the columns left in D, S.
+    double a = 0.0, b = 0.0;  // the luminance's diffuse and specular albedo at the last cost_at
     // The exponent's prior: a pseudo-residual of kPriorSigmas noise deviations per octave from the
     // capture's typical exponent, so that lobes the samples cannot resolve (one clipped sample in a
     // sharp highlight fits any lobe above it) take the capture's, and lobes they resolve their own.
@@ -200,6 +199,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     // kPriorSigmas noise deviations. What decides k_s where the highlight is clipped (it only has to
     // reach the clip) and only its faint tail is seen, instead of the tail's noise.
     const double b0 = lobe_prior.specular, wb = b0 > 0.0 ? std::pow(kPriorSigmas * sigma / b0, 2) : 0.0;
+    // Cost of (n, e) with its priors; the geometry, the columns D, S and a, b left as they were there.
     auto cost_at = [&](Vec3 n, double e, bool lobe) {
         Geometry(ws, N, n, nd, lg);
         Columns(ws, N, e, D, S, nd, lg);
