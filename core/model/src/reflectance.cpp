@@ -55,7 +55,17 @@ double SolveAB(const std::vector<double>& v, const std::vector<double>& D, const
     // The sums of the unclipped samples once; the censored loss Σ r² (clipped: max(0, r)²) is
     // convex in (a, b): an active-set solve that starts with every clipped sample out and takes in
     // those the model leaves below their value (at most 5 rounds, over the clipped samples only).
-    double bdd = 0, bds = 0, bss = 0, bdv = 0, bsv = 0;
+    // The normal equations' sums of the samples taken in.
+    struct Sums {
+        double dd = 0, ds = 0, ss = 0, dv = 0, sv = 0;
+        void Add(double d, double s, double x) {
+            dd += d * d;
+            ds += d * s;
+            ss += s * s;
+            dv += d * x;
+            sv += s * x;
+        }
+    } base;
     size_t clipped_n = 0;
     size_t cl[64];
     for (size_t i = 0; i < N; ++i) {
@@ -67,25 +77,16 @@ double SolveAB(const std::vector<double>& v, const std::vector<double>& D, const
             ++clipped_n;
             continue;
         }
-        bdd += D[i] * D[i];
-        bdv += D[i] * v[i];
-        bds += D[i] * S[i];
-        bss += S[i] * S[i];
-        bsv += S[i] * v[i];
+        base.Add(D[i], S[i], v[i]);
     }
     const bool list = clipped_n <= 64;
     const int rounds = clipped_n ? 5 : 1;
     for (int round = 0; round < rounds; ++round) {
-        double dd = bdd, ds = bds, ss = bss, dv = bdv, sv = bsv;
+        Sums t = base;
         if (round > 0) {
             auto take = [&](size_t i) {
-                if (a * D[i] + b * S[i] >= v[i])
-                    return;
-                dd += D[i] * D[i];
-                dv += D[i] * v[i];
-                ds += D[i] * S[i];
-                ss += S[i] * S[i];
-                sv += S[i] * v[i];
+                if (a * D[i] + b * S[i] < v[i])
+                    t.Add(D[i], S[i], v[i]);
             };
             if (list)
                 for (size_t k = 0; k < clipped_n; ++k)
@@ -95,6 +96,7 @@ double SolveAB(const std::vector<double>& v, const std::vector<double>& D, const
                     if (use[i] && clipped[i])
                         take(i);
         }
+        double dd = t.dd, ds = t.ds, ss = t.ss, dv = t.dv, sv = t.sv;
         if (!lobe)
             ds = ss = sv = 0.0;
         else {  // the prior's pseudo-residual √wb·(b − b0)
