@@ -88,29 +88,29 @@ double SampleLobes(const std::vector<Vec3>& dirs, const std::vector<float>& clip
                    const PixelSamples& signal, PixelSamples& choice, PixelSamples& basis, LobePrior& prior) {
     const size_t N = dirs.size();
     prior = LobePrior();
-    // One pixel of a light-major PixelSamples as N×3, its lobe fitted (and subtracted when asked).
-    auto fit = [&](PixelSamples& ps, size_t j, bool subtract, std::vector<float>& rgb, PsWorkspace& pws,
+    // One pixel of a light-major PixelSamples as N×3, its lobe fitted (and subtracted, into `out`, when given).
+    auto fit = [&](const PixelSamples& ps, size_t j, PixelSamples* out, std::vector<float>& rgb, PsWorkspace& pws,
                    GlossyWorkspace& gws) {
         rgb.resize(N * 3);
         for (size_t i = 0; i < N; ++i)
             std::copy_n(ps.Pixel(i, j), 3, &rgb[i * 3]);
         const LambertPixel lp = PhotometricStereo(dirs, rgb.data(), pws);
         GlossyPixel gp = FitGlossy(dirs, rgb.data(), clip.data(), lp, noise, gws, prior);
-        if (!gp.lobe || !subtract)
+        if (!gp.lobe || !out)
             return gp;
         QuantizeLobe(gp.specular, gp.exponent, 0.0f);
         SubtractLobe(dirs, gp.specular, gp.exponent, gp.normal, gp.diffuse, clip.data(), rgb.data(), nullptr);
         for (size_t i = 0; i < N; ++i)
-            std::copy_n(&rgb[i * 3], 3, &ps.values[(i * ps.n + j) * 3]);
+            std::copy_n(&rgb[i * 3], 3, &out->values[(i * out->n + j) * 3]);
         return gp;
     };
-    PixelSamples sig = signal;  // FitGlossy reads it only
+    const PixelSamples& sig = signal;
     std::vector<GlossyPixel> found(sig.n);
     ParallelFor(0, int64_t(sig.n), [&](int64_t j) {
         static thread_local std::vector<float> rgb;
         static thread_local PsWorkspace pws;
         static thread_local GlossyWorkspace gws;
-        found[size_t(j)] = fit(sig, size_t(j), false, rgb, pws, gws);
+        found[size_t(j)] = fit(sig, size_t(j), nullptr, rgb, pws, gws);
     });
     std::vector<const GlossyPixel*> all, unclipped;
     for (const GlossyPixel& g : found)
@@ -139,7 +139,7 @@ double SampleLobes(const std::vector<Vec3>& dirs, const std::vector<float>& clip
                 static thread_local std::vector<float> rgb;
                 static thread_local PsWorkspace pws;
                 static thread_local GlossyWorkspace gws;
-                fit(*ps, size_t(j), true, rgb, pws, gws);
+                fit(*ps, size_t(j), ps, rgb, pws, gws);
             });
     return share;
 }
