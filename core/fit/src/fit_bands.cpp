@@ -161,7 +161,14 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
     shadow.assign(checked * per_row * nlights, ShadowSample());
     const size_t px = size_t(W) * rows, cols = px * 3;
     Eigen::Map<const RowMatrixF> M(samples.data(), Eigen::Index(N), Eigen::Index(cols));
-    ParallelFor(0, rows, [&](int64_t r) {
+    // One task per span of a row, not per row: a band's last rows would otherwise keep one core
+    // while the other waits (a row of a 12 MP photo is ~10 ms of work, a span under 1 ms). Each
+    // span's squared residuals are summed into its row afterwards, in span order: the same sums
+    // as a row's own loop would make.
+    const int spans = (W + span - 1) / span;
+    std::vector<RowSq> part(size_t(rows) * size_t(spans));
+    ParallelFor(0, int64_t(rows) * spans, [&](int64_t task) {
+        const int r = int(task / spans), xs = int(task % spans) * span;
         // Per-thread workspaces, kept across rows and bands: fresh multi-megabyte buffers per
         // row cost an mmap, page faults and zeroing each time.
         static thread_local std::vector<Vec3> lights;
@@ -175,7 +182,7 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
         static thread_local GlossyWorkspace gws;
         double l_fit = 0.0, l_full = 0.0, l_added = 0.0;
         const bool measure = (y0 + r) % kMeasureRows == 0;  // the fit's own errors
-        for (int xs = 0; xs < W; xs += span) {
+        {
             const int sw = std::min(span, W - xs);
             const double cx = xs + 0.5 * sw, cy = y0 + r + 0.5;
             bp.Blend(np, field, cx, cy, !compact || measure, compact);
@@ -350,7 +357,7 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
                     }
                 }
             if (!measure)
-                continue;
+                return;
             AC.noalias() = bp.A * C;  // the full model relit at the photos' lights
             if (span_lobes)
                 AC += Ls;  // and its lobes
@@ -374,10 +381,20 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
                 l_fit += (R - M.middleCols(c0, nc)).squaredNorm();
             }
         }
+        part[size_t(task)] = RowSq{l_fit, l_full, l_added};
+    });
+    for (int r = 0; r < rows; ++r) {
+        double l_fit = 0.0, l_full = 0.0, l_added = 0.0;
+        for (int k = 0; k < spans; ++k) {
+            const RowSq& q = part[size_t(r) * size_t(spans) + size_t(k)];
+            l_fit += q.fit;
+            l_full += q.full;
+            l_added += q.added;
+        }
         if (!compact)
             l_fit = l_full;
         sq[r] = RowSq{l_fit, l_full, l_added};
-    });
+    }
     if (compact)
         FinishCompactBand(hdr, band, true);  // every value quantised above: the preview from them
 }

@@ -24,7 +24,7 @@ void RankValues(const std::vector<double>& y, size_t r1, size_t r2, std::vector<
         for (size_t i = 0; i < N; ++i)
             f[i] = float(y[i]);
         bool found1 = false, found2 = false, tie = false;
-        for (size_t i = 0; i < N; ++i) {
+        for (size_t i = 0; i < N && !(found1 && found2); ++i) {  // both found: the rest cannot change them
             const float fi = f[i];
             int less = 0, leq = 0;
             for (size_t j = 0; j < N; ++j) {
@@ -75,24 +75,22 @@ void PrepareLights(const std::vector<Vec3>& L, PsWorkspace& ws) {
         o[0] = l.x * l.x; o[1] = l.x * l.y; o[2] = l.x * l.z;
         o[3] = l.y * l.y; o[4] = l.y * l.z; o[5] = l.z * l.z;
     }
+    // The Gram matrix of all the lights, summed in SolveG's order (the same bits): every
+    // pixel's first fit uses it.
+    std::fill(std::begin(ws.gram_all), std::end(ws.gram_all), 0.0);
+    for (size_t i = 0; i < N; ++i)
+        for (int k = 0; k < 6; ++k)
+            ws.gram_all[k] += ws.outer[i * 6 + size_t(k)];
 }
 
-// Least squares g = argmin Σ (Y_i − g·l_i)² over `keep`; false if degenerate.
-bool SolveG(const std::vector<Vec3>& L, const std::vector<double>& Y, const std::vector<size_t>& keep,
-            const PsWorkspace& ws, Vec3& n, double& rho) {
-    double g00 = 0, g01 = 0, g02 = 0, g11 = 0, g12 = 0, g22 = 0, b0 = 0, b1 = 0, b2 = 0;
-    for (size_t i : keep) {
-        const Vec3& l = L[i];
-        const double* o = &ws.outer[i * 6];
-        g00 += o[0]; g01 += o[1]; g02 += o[2];
-        g11 += o[3]; g12 += o[4]; g22 += o[5];
-        b0 += l.x * Y[i]; b1 += l.y * Y[i]; b2 += l.z * Y[i];
-    }
+// The solve of SolveG from the Gram sums g and the right-hand side b over `count` samples.
+bool SolveGram(const double gs[6], double b0, double b1, double b2, size_t count, Vec3& n, double& rho) {
+    const double g00 = gs[0], g01 = gs[1], g02 = gs[2], g11 = gs[3], g12 = gs[4], g22 = gs[5];
     // Symmetric 3×3 solve by cofactors (Cramer), in double precision.
     const double c00 = g11 * g22 - g12 * g12, c01 = g02 * g12 - g01 * g22, c02 = g01 * g12 - g02 * g11;
     const double det = g00 * c00 + g01 * c01 + g02 * c02;
     const double scale = g00 * g11 * g22;
-    if (keep.size() < 3 || !(std::fabs(det) > 1e-10 * std::max(scale, 1e-300)))
+    if (count < 3 || !(std::fabs(det) > 1e-10 * std::max(scale, 1e-300)))
         return false;
     const double c11 = g00 * g22 - g02 * g02, c12 = g01 * g02 - g00 * g12, c22 = g00 * g11 - g01 * g01;
     const Vec3 g((c00 * b0 + c01 * b1 + c02 * b2) / det, (c01 * b0 + c11 * b1 + c12 * b2) / det,
@@ -102,6 +100,30 @@ bool SolveG(const std::vector<Vec3>& L, const std::vector<double>& Y, const std:
         return false;
     n = g / rho;
     return true;
+}
+
+// Least squares g = argmin Σ (Y_i − g·l_i)² over `keep`; false if degenerate.
+bool SolveG(const std::vector<Vec3>& L, const std::vector<double>& Y, const std::vector<size_t>& keep,
+            const PsWorkspace& ws, Vec3& n, double& rho) {
+    double g[6] = {0, 0, 0, 0, 0, 0}, b0 = 0, b1 = 0, b2 = 0;
+    for (size_t i : keep) {
+        const Vec3& l = L[i];
+        const double* o = &ws.outer[i * 6];
+        for (int k = 0; k < 6; ++k)
+            g[k] += o[k];
+        b0 += l.x * Y[i]; b1 += l.y * Y[i]; b2 += l.z * Y[i];
+    }
+    return SolveGram(g, b0, b1, b2, keep.size(), n, rho);
+}
+
+// SolveG over every sample, from the lights' Gram matrix.
+bool SolveAll(const std::vector<Vec3>& L, const std::vector<double>& Y, const PsWorkspace& ws, Vec3& n, double& rho) {
+    double b0 = 0, b1 = 0, b2 = 0;
+    for (size_t i = 0; i < L.size(); ++i) {
+        const Vec3& l = L[i];
+        b0 += l.x * Y[i]; b1 += l.y * Y[i]; b2 += l.z * Y[i];
+    }
+    return SolveGram(ws.gram_all, b0, b1, b2, L.size(), n, rho);
 }
 
 // The robust path: rank trimming, then iterated re-selection (see fit.h). Leaves the
@@ -215,7 +237,7 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
     double rho = 0.0;
     bool accepted = false;
     double sq = 0.0;  // the accepted plain fit's square residuals over all (facing) samples
-    if (SolveG(lights, Y, keep, ws, n, rho)) {
+    if (SolveAll(lights, Y, ws, n, rho)) {
         double worst = 0.0;
         bool facing = true;
         for (size_t i = 0; i < N && facing; ++i) {

@@ -15,31 +15,43 @@ namespace {
 
 // The model's two columns at normal n and exponent e: D_i = k_i·max(0, n·d̂_i) and
 // S_i = k_i·lobe_i(e), from lg_i = log(n·ĥ_i) (a large negative value where the lobe is off) and
-// nd_i = n·d̂_i. Eigen's array exp vectorises (two doubles a step with SSE2): the fit evaluates
-// these a few dozen times per shiny pixel.
-void Columns(const GlossyWorkspace& ws, size_t N, double e, std::vector<double>& D, std::vector<double>& S,
+// nd_i = n·d̂_i. The exponential (and the logarithm in Geometry) in single precision, four a step
+// with SSE2 (Eigen's pexp, plog1p; a relative error of ~1e-7, far below any photo's noise): a glossy
+// pixel's fit evaluates these a few dozen times, and in double they took a third of its time.
+// On its own, not inside a select(): Eigen evaluates a select's terms one element at a time.
+void Columns(GlossyWorkspace& ws, size_t N, double e, std::vector<double>& D, std::vector<double>& S,
              const std::vector<double>& nd, const std::vector<double>& lg) {
-    using A = Eigen::Array<double, Eigen::Dynamic, 1>;
-    const Eigen::Map<const A> k(ws.k.data(), Eigen::Index(N)), ndm(nd.data(), Eigen::Index(N)),
-        lgm(lg.data(), Eigen::Index(N));
-    Eigen::Map<A> Dm(D.data(), Eigen::Index(N)), Sm(S.data(), Eigen::Index(N));
-    Dm = k * ndm.max(0.0);
+    using AF = Eigen::Array<float, Eigen::Dynamic, 1>;
+    ws.f0.resize(N);
+    ws.f1.resize(N);
     // exp(−40) is below any sample's precision; the clamp keeps exp away from denormals.
-    const A t = (e * lgm).max(-700.0);
-    Sm = (ndm > 0.0 && t > -40.0).select(k * ((e + 8.0) / 8.0) * t.exp() * ndm, 0.0);
+    for (size_t i = 0; i < N; ++i) {
+        D[i] = ws.k[i] * std::max(0.0, nd[i]);
+        ws.f0[i] = float(std::max(e * lg[i], -80.0));
+    }
+    Eigen::Map<AF>(ws.f1.data(), Eigen::Index(N)) = Eigen::Map<const AF>(ws.f0.data(), Eigen::Index(N)).exp();
+    const double c = (e + 8.0) / 8.0;
+    for (size_t i = 0; i < N; ++i)
+        S[i] = nd[i] > 0.0 && ws.f0[i] > -40.0f ? ws.k[i] * c * double(ws.f1[i]) * nd[i] : 0.0;
 }
 
-// n·d̂_i and log(n·ĥ_i) of every light (−1000 where n·ĥ ≤ 0: the lobe is off there).
-void Geometry(const GlossyWorkspace& ws, size_t N, Vec3 n, std::vector<double>& nd, std::vector<double>& lg) {
+// n·d̂_i and log(n·ĥ_i) of every light (−1000 where n·ĥ ≤ 0: the lobe is off there); the logarithm as
+// log1p(n·ĥ − 1), which keeps its relative precision in single precision where the lobe is sharp
+// (n·ĥ near 1).
+void Geometry(GlossyWorkspace& ws, size_t N, Vec3 n, std::vector<double>& nd, std::vector<double>& lg) {
+    using AF = Eigen::Array<float, Eigen::Dynamic, 1>;
     nd.resize(N);
     lg.resize(N);
-    using M = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
-    static_assert(sizeof(Vec3) == 3 * sizeof(double), "Vec3 is three doubles");
-    const Eigen::Map<const M> dir(&ws.dir[0].x, Eigen::Index(N), 3), half(&ws.half[0].x, Eigen::Index(N), 3);
-    const Eigen::Vector3d nv(n.x, n.y, n.z);
-    Eigen::Map<Eigen::VectorXd>(nd.data(), Eigen::Index(N)) = dir * nv;
-    const Eigen::ArrayXd nh = (half * nv).array();
-    Eigen::Map<Eigen::ArrayXd>(lg.data(), Eigen::Index(N)) = (nh > 1e-300).select(nh.max(1e-300).log(), -1000.0);
+    ws.f0.resize(N);
+    ws.f1.resize(N);
+    for (size_t i = 0; i < N; ++i) {
+        nd[i] = Dot(n, ws.dir[i]);
+        lg[i] = Dot(n, ws.half[i]);  // n·ĥ for now
+        ws.f0[i] = float(std::max(lg[i], 1e-30) - 1.0);
+    }
+    Eigen::Map<AF>(ws.f1.data(), Eigen::Index(N)) = Eigen::Map<const AF>(ws.f0.data(), Eigen::Index(N)).log1p();
+    for (size_t i = 0; i < N; ++i)
+        lg[i] = lg[i] > 1e-30 ? double(ws.f1[i]) : -1000.0;
 }
 
 // Non-negative least squares of v ≈ a·D + b·S over the samples in use (b = 0 when !lobe; b at most
@@ -196,7 +208,10 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     // sharp highlight fits any lobe above it) take the capture's, and lobes they resolve their own.
     const bool prior = prior_exponent >= kLobeMinExponent && prior_exponent <= kLobeMaxExponent;
     const double pw = kPriorSigmas * sigma / std::log(2.0), le0 = prior ? std::log(prior_exponent) : 0.0;
-    auto prior_sq = [&](double e) { return prior ? std::pow(pw * (std::log(e) - le0), 2) : 0.0; };
+    auto prior_sq = [&](double e) {
+        const double d = prior ? pw * (std::log(e) - le0) : 0.0;
+        return d * d;
+    };
     // The specular albedo's prior, likewise: a deviation by the capture's typical k_s costs
     // kPriorSigmas noise deviations. What decides k_s where the highlight is clipped (it only has to
     // reach the clip) and only its faint tail is seen, instead of the tail's noise.
@@ -292,10 +307,16 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
             const std::vector<double>& r0 = ws.r0;
             const double hstep[3] = {1e-4, 1e-4, 1e-3};
             ws.jac.assign(N * 3, 0.0);
-            for (int p = 0; p < 3; ++p) {
-                const Vec3 np = p == 0 ? Normalize(n + t1 * hstep[0]) : p == 1 ? Normalize(n + t2 * hstep[1]) : n;
+            // The exponent's column first: the geometry is still the current normal's (only the
+            // columns change).
+            for (int p : {2, 0, 1}) {
                 const double ep = p == 2 ? e * std::exp(hstep[2]) : e;
-                cost_at(np, ep, true);
+                if (p == 2) {
+                    Columns(ws, N, ep, D, S, nd, lg);
+                    SolveAB(ws.y, D, S, ws.use, ws.clipped, true, a, b, ws.model, wb, b0);
+                } else {
+                    cost_at(Normalize(n + (p == 0 ? t1 : t2) * hstep[p]), ep, true);
+                }
                 for (size_t i = 0; i < N; ++i)
                     ws.jac[i * 3 + size_t(p)] = ws.use[i] ? (ws.model[i] - r0[i]) / hstep[p] : 0.0;
             }
@@ -314,7 +335,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
                 JJ[2][2] += pw * pw;
                 Jr[2] += pw * pw * (std::log(e) - le0);
             }
-            bool improved = false;
+            bool improved = false, at_current = false;  // the last cost_at was at (n, e)
             for (int tries = 0; tries < 6 && !improved; ++tries) {
                 double A[3][3];
                 for (int p = 0; p < 3; ++p)
@@ -336,6 +357,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
                     nn = Normalize(Vec3(nn.x, nn.y, 0.02));
                 const double en = std::clamp(e * std::exp(std::clamp(d2, -2.0, 2.0)), kLobeMinFitExponent, kLobeMaxExponent);
                 const double c = cost_at(nn, en, true);
+                at_current = c < cur;
                 if (c < cur) {
                     improved = cur - c > 1e-5 * cur;  // converged below that
                     n = nn;
@@ -348,7 +370,8 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
                     lambda *= 8.0;
                 }
             }
-            cost_at(n, e, true);  // leave the current point's residuals in ws.model
+            if (!at_current)
+                cost_at(n, e, true);  // leave the current point's residuals in ws.model
             if (!improved)
                 break;
         }

@@ -43,6 +43,7 @@ inline float NormalConfidence(float sigma_deg, double rho, double noise_floor) {
 struct PsWorkspace {
     std::vector<Vec3> lights;
     std::vector<double> facing, outer;
+    double gram_all[6] = {0, 0, 0, 0, 0, 0};
     std::vector<double> y, res, s;
     std::vector<std::pair<double, size_t>> q;
     std::vector<size_t> keep, next, keep_l;
