@@ -385,8 +385,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     // Cast shadows: samples far below the model (3 robust deviations, at least 3 noise
     // deviations) are left out, and the fit refined again.
     {
-        cost_at(n, e, true);
-        res.clear();
+        res.clear();  // refine left the solution's residuals in ws.model
         for (size_t i = 0; i < N; ++i)
             if (ws.use[i])
                 res.push_back(std::fabs(ws.model[i]));
@@ -406,9 +405,15 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         used += ws.use[i];
     if (used < 6)
         return out;
-    cost_at(n, e, true);
+    // The state here is the solution's (refine leaves it so, as does the shadows' cost_at): kept
+    // (geometry, columns, residuals) while Lambert is evaluated on the same samples, and restored.
     const double sse_lobe = sse();
     const double a_y = a, b_y = b;
+    ws.keep_nd.assign(nd.begin(), nd.end());
+    ws.keep_lg.assign(lg.begin(), lg.end());
+    ws.keep_d.assign(D.begin(), D.end());
+    ws.keep_s.assign(S.begin(), S.end());
+    ws.r0.assign(ws.model.begin(), ws.model.end());  // the solution's residuals
     // The same samples under Lambert alone at the photometric-stereo normal.
     double al = 0.0, bl = 0.0;
     Geometry(ws, N, lp.normal, nd, lg);
@@ -418,18 +423,27 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     out.sse_lobe = sse_lobe;
     if (!(b_y > 0.0) || !(sse_lobe < 0.5 * sse_lambert) || !(sse_lambert - sse_lobe > 20.0 * sigma * sigma))
         return out;
+    auto restore = [&] {
+        nd.assign(ws.keep_nd.begin(), ws.keep_nd.end());
+        lg.assign(ws.keep_lg.begin(), ws.keep_lg.end());
+        D.assign(ws.keep_d.begin(), ws.keep_d.end());
+        S.assign(ws.keep_s.begin(), ws.keep_s.end());
+    };
     // The normal's standard error from the Jacobian at the solution.
     {
-        cost_at(n, e, true);
-        ws.r0.assign(ws.model.begin(), ws.model.end());
+        restore();
         const std::vector<double>& r0 = ws.r0;
         const Vec3 t1 = Tangent(n), t2 = Cross(n, t1);
         const double h = 1e-4;
         double JJ[3][3] = {{0}};
         ws.jac.assign(N * 3, 0.0);
-        for (int p = 0; p < 3; ++p) {
-            const Vec3 np = p == 0 ? Normalize(n + t1 * h) : p == 1 ? Normalize(n + t2 * h) : n;
-            cost_at(np, p == 2 ? e * std::exp(h) : e, true);
+        for (int p : {2, 0, 1}) {  // the exponent's column first, on the solution's geometry
+            if (p == 2) {
+                Columns(ws, N, e * std::exp(h), D, S, nd, lg);
+                SolveAB(ws.y, D, S, ws.use, ws.clipped, true, a, b, ws.model, wb, b0);
+            } else {
+                cost_at(Normalize(n + (p == 0 ? t1 : t2) * h), e, true);
+            }
             for (size_t i = 0; i < N; ++i)
                 ws.jac[i * 3 + size_t(p)] = ws.use[i] ? (ws.model[i] - r0[i]) / h : 0.0;
         }
@@ -449,7 +463,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         out.sigma_deg = float(std::min(90.0, deg));
     }
     // Each channel's diffuse and specular albedo at the fitted normal and exponent.
-    cost_at(n, e, true);
+    restore();
     std::vector<double>& v = lg;  // the geometry is no longer needed
     std::vector<unsigned char>& clip_c = ws.clip_c;
     clip_c.resize(N);
@@ -464,8 +478,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         out.diffuse[c] = float(ac);
         out.specular[c] = float(bc);
     }
-    cost_at(n, e, true);  // the luminance columns again
-    for (size_t i = 0; i < N; ++i) {
+    for (size_t i = 0; i < N; ++i) {  // the columns are the solution's still (SolveAB leaves them)
         out.clipped_lobe |= ws.use[i] && ws.clipped[i] && b_y * S[i] > a_y * D[i];
         out.lobe_samples += ws.use[i] && b_y * S[i] > 3.0 * sigma + 0.1 * a_y * D[i];
     }

@@ -75,6 +75,7 @@ struct GlossyWorkspace {
     std::vector<double> y, k, model, res, lg, d, s, jac, r0, scratch;
     std::vector<Vec3> dir, half;
     std::vector<unsigned char> use, clipped, clip_c;
+    std::vector<double> keep_nd, keep_lg, keep_d, keep_s;  // the solution's state, kept while Lambert is compared
     std::vector<float> f0, f1;  // the exponentials' and logarithms' arguments and values (single precision)
 };
 
