@@ -47,7 +47,7 @@ target_link_libraries(screenlit_base PUBLIC Threads::Threads nlohmann_json::nloh
 
 screenlit_layer(model
   SOURCES model/src/relightable.cpp model/src/hsh.cpp model/src/hsh_fit.cpp model/src/sampled_region.cpp
-          model/src/horizon.cpp model/src/photometric_stereo.cpp model/src/compact.cpp model/src/relight.cpp
+          model/src/horizon.cpp model/src/photometric_stereo.cpp model/src/photometric_stereo_batch.cpp model/src/compact.cpp model/src/relight.cpp
           model/src/enhance.cpp model/src/render.cpp model/src/reflectance.cpp
   LAYERS base
   PRIVATE_DEPS Eigen3::Eigen)

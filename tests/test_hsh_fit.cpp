@@ -172,6 +172,64 @@ TEST_CASE("Photometric stereo on a shiny coloured pixel: a white lobe over many 
     }
 }
 
+TEST_CASE("Photometric stereo eight pixels at a time agrees with the per-pixel fit", "[fit]") {
+    // A dome's 41 lights to 80 deg; 1003 pixels (not a multiple of eight: the tail is per pixel)
+    // tilted up to 60 deg, some dark and noisy (cloth), with cast shadows and highlights, and a
+    // block of shiny coloured pixels that take the specular-free refit.
+    std::mt19937 rng(29);
+    std::uniform_real_distribution<double> u(0, 1);
+    std::normal_distribution<double> g(0, 1);
+    std::vector<Vec3> dirs;
+    for (int i = 0; i < 41; ++i) {
+        const double z = std::cos(80.0 * kPi / 180.0 * std::sqrt(u(rng))), a = 2 * kPi * u(rng);
+        dirs.push_back(Vec3(std::sqrt(1 - z * z) * std::cos(a), std::sqrt(1 - z * z) * std::sin(a), z));
+    }
+    const size_t P = 1003, N = dirs.size();
+    std::vector<float> rgb(P * N * 3);
+    const Vec3 view(0, 0, 1);
+    for (size_t p = 0; p < P; ++p) {
+        const double t = 60.0 * kPi / 180.0 * std::sqrt(u(rng)), a = 2 * kPi * u(rng);
+        const Vec3 n(std::sin(t) * std::cos(a), std::sin(t) * std::sin(a), std::cos(t));
+        const bool dark = p % 3 == 0, shiny = p >= 900 && p < 940;
+        const double rho[3] = {dark ? 0.011 : 0.2 + 0.6 * u(rng), dark ? 0.010 : 0.2 + 0.4 * u(rng),
+                               dark ? 0.009 : 0.1 + 0.3 * u(rng)};
+        for (size_t i = 0; i < N; ++i) {
+            const double d = std::max(0.0, Dot(n, dirs[i]));
+            double spec = shiny ? 1.2 * std::pow(std::max(0.0, Dot(n, Normalize(dirs[i] + view))), 60.0) * d : 0.0;
+            if (!shiny && u(rng) < 0.03)
+                spec = 2.0 * u(rng);  // a highlight
+            const double shadow = u(rng) < 0.05 ? 0.1 : 1.0;  // a cast shadow
+            for (int c = 0; c < 3; ++c)
+                rgb[(p * N + i) * 3 + size_t(c)] = float((rho[c] * d + spec) * shadow + 0.002 * g(rng));
+        }
+    }
+    std::vector<LambertPixel> one(P), batch(P);
+    PsWorkspace ws;
+    for (size_t p = 0; p < P; ++p)
+        one[p] = PhotometricStereo(dirs, &rgb[p * N * 3], ws);
+    PhotometricStereoBatch(dirs, rgb.data(), P, ws, batch.data());
+    // Single against double precision: ~1e-5 deg; a sample on the edge of a robust selection may
+    // fall the other way, which moves that pixel's normal more, so a few pixels may differ.
+    size_t close = 0, same_ok = 0, shiny_exact = 0;
+    for (size_t p = 0; p < P; ++p) {
+        same_ok += one[p].ok == batch[p].ok;
+        if (!one[p].ok || !batch[p].ok)
+            continue;
+        const bool near = AngleDeg(one[p].normal, batch[p].normal) < 0.01 &&
+                          std::fabs(one[p].albedo[0] - batch[p].albedo[0]) <= 1e-4f * one[p].albedo[0] + 1e-7f &&
+                          std::fabs(one[p].sigma_deg - batch[p].sigma_deg) <= 1e-3f * one[p].sigma_deg + 1e-5f;
+        close += near;
+        if (p >= 900 && p < 940)
+            shiny_exact += one[p].normal.x == batch[p].normal.x && one[p].albedo[1] == batch[p].albedo[1];
+    }
+    CHECK(same_ok == P);
+    CHECK(double(close) >= 0.995 * double(P));
+    // The refit's pixels (18 of the 40 shiny ones pass its gate here) are PhotometricStereo's own, the
+    // same bits; a batch that did not hand them over would match none.
+    CHECK(shiny_exact >= 10);
+    CHECK(std::fabs(Length(batch[1].normal) - 1.0) < 1e-12);
+}
+
 TEST_CASE("The sampled region is the spherical hull of the lights; distances are angles", "[blend]") {
     // Lights on a ring at 40° zenith (8 azimuths) plus the zenith: the hull is the ring's
     // octagon, whose edge midpoints lie at atan(tan 40° · cos 22.5°) = 37.76° zenith.

@@ -220,12 +220,13 @@ void BandFitter::Fit(const std::vector<float>& samples, int y0, int rows, RexrBa
             // photos show a highlight the lobe fitted with them — the normal as the file holds it
             // and the lobe subtracted from the pixel's samples, so that the HSH models the rest.
             lps.resize(size_t(sw));
+            PhotometricStereoBatch(lights, blk.data(), size_t(sw), ws, lps.data());  // eight pixels a step
             bool span_lobes = false;
             GlossyPixel prev;  // the span's previous pixel: the next one's first start
             for (int xx = 0; xx < sw; ++xx) {
                 const size_t p = size_t(r) * W + xs + xx;
                 float* pix = &blk[size_t(xx) * N * 3];
-                LambertPixel lp = PhotometricStereo(lights, pix, ws);
+                LambertPixel lp = lps[size_t(xx)];
                 GlossyPixel gp;
                 if (lobes) {
                     gp = FitGlossy(lights, pix, clip.data(), lp, noise_floor, gws, lobe_prior, &prev);
