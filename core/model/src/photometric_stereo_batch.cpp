@@ -13,10 +13,6 @@
 #include <utility>
 #include <vector>
 
-// The vector helpers are always inlined into Batch8's clones (AVX2 and default), so no call passes
-// a 32-byte vector between code built for different targets (what -Wpsabi warns of).
-#pragma GCC diagnostic ignored "-Wpsabi"
-
 namespace screenlit {
 
 namespace {
@@ -45,19 +41,24 @@ std::vector<std::pair<uint8_t, uint8_t>> SortingNetwork(size_t n) {
     return pairs;
 }
 
-#define SL_INLINE inline __attribute__((always_inline))
-SL_INLINE v8f Splat(float x) { return v8f{x, x, x, x, x, x, x, x}; }
-SL_INLINE v8f Select(v8i m, v8f a, v8f b) { return m ? a : b; }
-SL_INLINE v8f Min(v8f a, v8f b) { return a < b ? a : b; }
-SL_INLINE v8f Max(v8f a, v8f b) { return a < b ? b : a; }
-SL_INLINE v8f Abs(v8f a) { return a < 0.0f ? -a : a; }
-SL_INLINE v8f Sqrt(v8f a) {
-    v8f r;
-    for (int k = 0; k < kLanes; ++k)
-        r[k] = std::sqrt(std::max(0.0f, a[k]));
-    return r;
-}
-SL_INLINE bool Any(v8i m) {
+// Vectors are never passed by value to a function (clang refuses it across targets, GCC warns):
+// the elementwise helpers are macros, the rest take references.
+#define SPLAT(x) (v8f{} + (x))
+#define SELECT(m, a, b) ((m) ? (a) : (b))
+#define VMIN(a, b) ((a) < (b) ? (a) : (b))
+#define VMAX(a, b) ((a) < (b) ? (b) : (a))
+#define VABS(a) ((a) < 0.0f ? -(a) : (a))
+
+// √max(0, a), lane by lane (a few per pixel).
+#define VSQRT(a)                                                 \
+    ({                                                           \
+        const v8f sq_a_ = (a);                                   \
+        v8f sq_r_;                                               \
+        for (int sq_k_ = 0; sq_k_ < kLanes; ++sq_k_)             \
+            sq_r_[sq_k_] = std::sqrt(std::max(0.0f, sq_a_[sq_k_])); \
+        sq_r_;                                                   \
+    })
+inline __attribute__((always_inline)) bool Any(const v8i& m) {
     for (int k = 0; k < kLanes; ++k)
         if (m[k])
             return true;
@@ -74,30 +75,30 @@ struct Lights {
 
 // g = argmin Σ_keep (V_i − g·l_i)² per lane: the 3×3 normal equations by cofactors; ok where the
 // system is not degenerate (at least 3 samples) and |g| > 0.
-SL_INLINE void Solve(const Lights& L, const v8f* V, const v8i* keep, v8f& nx, v8f& ny, v8f& nz, v8f& rho, v8i& ok) {
+inline __attribute__((always_inline)) void Solve(const Lights& L, const v8f* V, const v8i* keep, v8f& nx, v8f& ny, v8f& nz, v8f& rho, v8i& ok) {
     v8f g[6] = {}, b0 = {}, b1 = {}, b2 = {}, cnt = {};
-    const v8f zero = {}, one = Splat(1.0f);
+    const v8f zero = {}, one = SPLAT(1.0f);
     for (size_t i = 0; i < L.N; ++i) {
         const v8i m = keep[i];
         for (int k = 0; k < 6; ++k)
-            g[k] += Select(m, Splat(L.o[i][k]), zero);
-        const v8f v = Select(m, V[i], zero);
+            g[k] += SELECT(m, SPLAT(L.o[i][k]), zero);
+        const v8f v = SELECT(m, V[i], zero);
         b0 += L.x[i] * v;
         b1 += L.y[i] * v;
         b2 += L.z[i] * v;
-        cnt += Select(m, one, zero);
+        cnt += SELECT(m, one, zero);
     }
     const v8f c00 = g[3] * g[5] - g[4] * g[4], c01 = g[2] * g[4] - g[1] * g[5], c02 = g[1] * g[4] - g[2] * g[3];
     const v8f c11 = g[0] * g[5] - g[2] * g[2], c12 = g[1] * g[2] - g[0] * g[4], c22 = g[0] * g[3] - g[1] * g[1];
     const v8f det = g[0] * c00 + g[1] * c01 + g[2] * c02;
     const v8f scale = g[0] * g[3] * g[5];
-    ok = (cnt >= 3.0f) & (Abs(det) > 1e-7f * Max(scale, Splat(1e-30f)));
-    const v8f sd = Select(ok, det, one);
+    ok = (cnt >= 3.0f) & (VABS(det) > 1e-7f * VMAX(scale, SPLAT(1e-30f)));
+    const v8f sd = SELECT(ok, det, one);
     const v8f gx = (c00 * b0 + c01 * b1 + c02 * b2) / sd, gy = (c01 * b0 + c11 * b1 + c12 * b2) / sd,
               gz = (c02 * b0 + c12 * b1 + c22 * b2) / sd;
-    rho = Sqrt(gx * gx + gy * gy + gz * gz);
+    rho = VSQRT(gx * gx + gy * gy + gz * gz);
     ok &= rho > 1e-12f;
-    const v8f sr = Select(ok, rho, one);
+    const v8f sr = SELECT(ok, rho, one);
     nx = gx / sr;
     ny = gy / sr;
     nz = gz / sr;
@@ -105,18 +106,19 @@ SL_INLINE void Solve(const Lights& L, const v8f* V, const v8i* keep, v8f& nx, v8
 
 // The relative RMS residual of V against rr·(n·l) over the samples facing n (PhotometricStereo's
 // rel_rms); 1e30 where none faces.
-SL_INLINE v8f RelRms(const Lights& L, const v8f* V, v8f nx, v8f ny, v8f nz, v8f rr, v8f mean) {
+inline __attribute__((always_inline)) void RelRms(const Lights& L, const v8f* V, const v8f& nx, const v8f& ny,
+                                                   const v8f& nz, const v8f& rr, const v8f& mean, v8f& out) {
     v8f sq = {}, k = {};
-    const v8f zero = {}, one = Splat(1.0f);
+    const v8f zero = {}, one = SPLAT(1.0f);
     for (size_t i = 0; i < L.N; ++i) {
         const v8f d = nx * L.x[i] + ny * L.y[i] + nz * L.z[i];
         const v8i f = d > L.facing[i];
         const v8f r = V[i] - rr * d;
-        sq += Select(f, r * r, zero);
-        k += Select(f, one, zero);
+        sq += SELECT(f, r * r, zero);
+        k += SELECT(f, one, zero);
     }
     const v8i any = k > 0.0f;
-    return Select(any, Sqrt(sq / Select(any, k, one)) / Select(mean != 0.0f, mean, one), Splat(1e30f));
+    out = SELECT(any, VSQRT(sq / SELECT(any, k, one)) / SELECT(mean != 0.0f, mean, one), SPLAT(1e30f));
 }
 
 // Eight pixels (lanes); `scalar` marks the lanes PhotometricStereo must redo.
@@ -125,7 +127,7 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
     const size_t N = L.N;
     v8f Y[kMaxBatchLights], S[kMaxBatchLights], nl[kMaxBatchLights];
     v8i keep[kMaxBatchLights], next[kMaxBatchLights];
-    const v8f zero = {}, one = Splat(1.0f);
+    const v8f zero = {}, one = SPLAT(1.0f);
     const v8i all = zero == zero;
     v8f mean_y = {};
     for (size_t i = 0; i < N; ++i) {
@@ -148,11 +150,11 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
     for (size_t i = 0; i < N; ++i) {
         const v8f d = nx * L.x[i] + ny * L.y[i] + nz * L.z[i];
         facing &= d > L.facing[i];
-        const v8f r = Abs(Y[i] - rho * d);
+        const v8f r = VABS(Y[i] - rho * d);
         sq += r * r;
-        worst = Max(worst, r);
+        worst = VMAX(worst, r);
     }
-    const v8i accepted = ok & facing & (worst <= 3.5f * Sqrt(sq / float(N)) + 1e-4f * mean_y);
+    const v8i accepted = ok & facing & (worst <= 3.5f * VSQRT(sq / float(N)) + 1e-4f * mean_y);
     v8i valid = accepted;
     if (Any(~accepted)) {
         // The robust path: rank trimming (the darkest 20 % and the brightest 10 % out), then up to
@@ -162,8 +164,8 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
         std::copy_n(Y, N, sorted);
         for (const auto& [a, b] : L.network) {
             const v8f x = sorted[a], y = sorted[b];
-            sorted[a] = Min(x, y);
-            sorted[b] = Max(x, y);
+            sorted[a] = VMIN(x, y);
+            sorted[b] = VMAX(x, y);
         }
         const v8f ylo = sorted[lo], yhi = sorted[hi - 1];
         for (size_t i = 0; i < N; ++i)
@@ -173,24 +175,24 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
         Solve(L, Y, keep, rx, ry, rz, rr, rok);
         v8i active = ~accepted & rok;
         valid |= active;
-        nx = Select(active, rx, nx);
-        ny = Select(active, ry, ny);
-        nz = Select(active, rz, nz);
-        rho = Select(active, rr, rho);
+        nx = SELECT(active, rx, nx);
+        ny = SELECT(active, ry, ny);
+        nz = SELECT(active, rz, nz);
+        rho = SELECT(active, rr, rho);
         const float min_keep = float(std::min<size_t>(N, 5));
         for (int pass = 0; pass < 4 && Any(active); ++pass) {
             v8f abs_sum = {}, cnt = {};
             for (size_t i = 0; i < N; ++i) {
                 nl[i] = nx * L.x[i] + ny * L.y[i] + nz * L.z[i];
-                abs_sum += Select(keep[i], Abs(Y[i] - rho * nl[i]), zero);
-                cnt += Select(keep[i], one, zero);
+                abs_sum += SELECT(keep[i], VABS(Y[i] - rho * nl[i]), zero);
+                cnt += SELECT(keep[i], one, zero);
             }
-            const v8f tol = 3.0f * 1.2533f * abs_sum / Select(cnt > 0.0f, cnt, one) + 1e-3f * mean_y + 1e-9f;
+            const v8f tol = 3.0f * 1.2533f * abs_sum / SELECT(cnt > 0.0f, cnt, one) + 1e-3f * mean_y + 1e-9f;
             v8f next_cnt = {};
             v8i differ = {};
             for (size_t i = 0; i < N; ++i) {
-                next[i] = (nl[i] > L.facing[i]) & (Abs(Y[i] - rho * nl[i]) <= tol);
-                next_cnt += Select(next[i], one, zero);
+                next[i] = (nl[i] > L.facing[i]) & (VABS(Y[i] - rho * nl[i]) <= tol);
+                next_cnt += SELECT(next[i], one, zero);
                 differ |= next[i] ^ keep[i];
             }
             active &= (next_cnt >= min_keep) & (differ != 0);
@@ -200,17 +202,18 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
             active &= rok;
             for (size_t i = 0; i < N; ++i)
                 keep[i] = active ? next[i] : keep[i];
-            nx = Select(active, rx, nx);
-            ny = Select(active, ry, ny);
-            nz = Select(active, rz, nz);
-            rho = Select(active, rr, rho);
+            nx = SELECT(active, rx, nx);
+            ny = SELECT(active, ry, ny);
+            nz = SELECT(active, rz, nz);
+            rho = SELECT(active, rr, rho);
         }
     }
     // The specular-free refit's gate (PhotometricStereo): a coloured pixel the luminance fit leaves
     // more than 3 % unexplained, whose plain S fit on the luminance inliers explains S at least
     // twice as well — those lanes are redone by PhotometricStereo itself.
-    const v8f rel_y = Select(mean_y > 0.0f, Select(accepted, Sqrt(sq / float(N)) / Select(mean_y > 0.0f, mean_y, one),
-                                                   RelRms(L, Y, nx, ny, nz, rho, mean_y)),
+    v8f rel_rms;
+    RelRms(L, Y, nx, ny, nz, rho, mean_y, rel_rms);
+    const v8f rel_y = SELECT(mean_y > 0.0f, SELECT(accepted, VSQRT(sq / float(N)) / SELECT(mean_y > 0.0f, mean_y, one), rel_rms),
                              zero);
     v8f mean_s = {};
     for (size_t i = 0; i < N; ++i)
@@ -221,13 +224,15 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
         v8f sx, sy, sz, sr;
         v8i sok;
         Solve(L, S, keep, sx, sy, sz, sr, sok);
-        try_s &= sok & (RelRms(L, S, sx, sy, sz, sr, mean_s) < 0.5f * rel_y);
+        v8f rel_s;
+        RelRms(L, S, sx, sy, sz, sr, mean_s, rel_s);
+        try_s &= sok & (rel_s < 0.5f * rel_y);
     }
     // The albedo over the inliers, and the normal's standard error.
     v8f den = {}, num[3] = {}, m[6] = {}, rss = {}, cnt = {};
     for (size_t i = 0; i < N; ++i) {
         const v8f d = nx * L.x[i] + ny * L.y[i] + nz * L.z[i];
-        const v8f c = Select(keep[i], Max(d, zero), zero);
+        const v8f c = SELECT(keep[i], VMAX(d, zero), zero);
         den += c * c;
         for (int ch = 0; ch < 3; ++ch) {
             v8f v;
@@ -236,32 +241,31 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
             num[ch] += v * c;
         }
         for (int k = 0; k < 6; ++k)
-            m[k] += Select(keep[i], Splat(L.o[i][k]), zero);
+            m[k] += SELECT(keep[i], SPLAT(L.o[i][k]), zero);
         const v8f r = Y[i] - rho * d;
-        rss += Select(keep[i], r * r, zero);
-        cnt += Select(keep[i], one, zero);
+        rss += SELECT(keep[i], r * r, zero);
+        cnt += SELECT(keep[i], one, zero);
     }
     valid &= den > 0.0f;
     const v8f c00 = m[3] * m[5] - m[4] * m[4], c01 = m[2] * m[4] - m[1] * m[5], c02 = m[1] * m[4] - m[2] * m[3];
     const v8f c11 = m[0] * m[5] - m[2] * m[2], c12 = m[1] * m[2] - m[0] * m[4], c22 = m[0] * m[3] - m[1] * m[1];
     const v8f det = m[0] * c00 + m[1] * c01 + m[2] * c02;
-    const v8i sig_ok = (cnt >= 5.0f) & (rho > 0.0f) & (det > 1e-9f * Max(Splat(1e-30f), m[0] * m[3] * m[5]));
+    const v8i sig_ok = (cnt >= 5.0f) & (rho > 0.0f) & (det > 1e-9f * VMAX(SPLAT(1e-30f), m[0] * m[3] * m[5]));
     // An orthonormal basis t1, t2 of the plane ⊥ n: n × x̂ (or n × ŷ where |n.x| ≥ 0.9), normalised.
-    const v8i use_x = Abs(nx) < 0.9f;
-    v8f t1x = Select(use_x, zero, -nz), t1y = Select(use_x, nz, zero), t1z = Select(use_x, -ny, nx);
-    const v8f tl = Sqrt(t1x * t1x + t1y * t1y + t1z * t1z), stl = Select(tl > 0.0f, tl, one);
+    const v8i use_x = VABS(nx) < 0.9f;
+    v8f t1x = SELECT(use_x, zero, -nz), t1y = SELECT(use_x, nz, zero), t1z = SELECT(use_x, -ny, nx);
+    const v8f tl = VSQRT(t1x * t1x + t1y * t1y + t1z * t1z), stl = SELECT(tl > 0.0f, tl, one);
     t1x /= stl;
     t1y /= stl;
     t1z /= stl;
     const v8f t2x = ny * t1z - nz * t1y, t2y = nz * t1x - nx * t1z, t2z = nx * t1y - ny * t1x;
-    auto quad = [&](v8f ax, v8f ay, v8f az) {
-        return ax * (c00 * ax + c01 * ay + c02 * az) + ay * (c01 * ax + c11 * ay + c12 * az) +
-               az * (c02 * ax + c12 * ay + c22 * az);
-    };
-    const v8f sd = Select(sig_ok, det, one);
-    const v8f tr = (quad(t1x, t1y, t1z) + quad(t2x, t2y, t2z)) / sd;
-    const v8f s2 = rss / Select(cnt > 3.0f, cnt - 3.0f, one);
-    const v8f deg = Sqrt(s2 * Max(tr, zero)) / Select(rho > 0.0f, rho, one) * float(180.0 / kPi);
+#define QUAD(ax, ay, az) \
+    ((ax) * (c00 * (ax) + c01 * (ay) + c02 * (az)) + (ay) * (c01 * (ax) + c11 * (ay) + c12 * (az)) + \
+     (az) * (c02 * (ax) + c12 * (ay) + c22 * (az)))
+    const v8f sd = SELECT(sig_ok, det, one);
+    const v8f tr = (QUAD(t1x, t1y, t1z) + QUAD(t2x, t2y, t2z)) / sd;
+    const v8f s2 = rss / SELECT(cnt > 3.0f, cnt - 3.0f, one);
+    const v8f deg = VSQRT(s2 * VMAX(tr, zero)) / SELECT(rho > 0.0f, rho, one) * float(180.0 / kPi);
     for (int k = 0; k < kLanes; ++k) {
         LambertPixel& o = out[k];
         o = LambertPixel();
