@@ -108,6 +108,32 @@ const run = (args, opts = {}) => execFileSync(args[0], args.slice(1), Object.ass
       "8-bit tiles, relit at 1:1 vs relight: max " + (d8.max * 255).toFixed(2) + "/255, mean " + (d8.mean * 255).toFixed(3) + "/255");
     await stop(s8);
   }
+  // A site with a reflectance layer (the default fit of the glossy relief): the page adds the
+  // stored lobes as relight does, in relit and brdf. A sharp lobe's highlight moves by e·δn of its
+  // value for a normal's last 16-bit code, so a few pixels may differ by more than the codes above:
+  // the mean is held to the same bound, the maximum to 12 codes (7 and 6 measured, relit and brdf).
+  {
+    run([SL, "fit", f("sim/capture.json"), "-o", f("lobes.rexr")]);
+    const info = run([SL, "info", f("lobes.rexr")]);
+    check(/reflectance/.test(info), "the default fit of the glossy relief has a reflectance layer");
+    const outL = run([SL, "publish", f("lobes.rexr"), "-o", f("siteL"), "--tile", "64"]);
+    const lobeModel = JSON.parse(fs.readFileSync(f("siteL/model.json"), "utf8"));
+    check(lobeModel.bits === 16, "a site with lobes has 16-bit tiles (" + lobeModel.bits + "): " + outL.trim().split("\n").pop());
+    const sL = await staticServer(f("siteL"));
+    for (const mode of ["relit", "brdf"]) {
+      await page.goto("about:blank");
+      await page.goto("http://127.0.0.1:" + sL.port + "/#light=" + light + "&mode=" + mode + "&cx=128&cy=96&zoom=1");
+      const stL = await settled(page);
+      await canvasPng(page, f("canvasL_" + mode + ".png"), queryOf(stL.lastQuery), W, H);
+      run([SL, "relight", f("lobes.rexr"), "--light", light, "--mode", mode, "-o", f("cliL_" + mode + ".png")]);
+      const dL = maxDiff(f("canvasL_" + mode + ".png"), f("cliL_" + mode + ".png"));
+      const dN = maxDiff(f("cliL_" + mode + ".png"), f("cli_" + (mode === "brdf" ? "lambert" : "relit") + ".png"));
+      check(stL.lastLevel === 0 && dL.mean <= codes(0.2) && dL.max <= codes(12) && dN.max > codes(10),
+        "with lobes, " + mode + " at 1:1 vs relight: max " + (dL.max * 255).toFixed(2) + "/255, mean " + (dL.mean * 255).toFixed(3) +
+        "/255 (and it differs from the fit without lobes by up to " + (dN.max * 255).toFixed(0) + "/255)");
+    }
+    await stop(sL);
+  }
   // Only the site's own files were asked for, and every one was there.
   const asked = [...srv.log.matchAll(/"GET ([^ ]+) HTTP[^"]*" (\d+)/g)].map((m) => [m[1], Number(m[2])]);
   const bad = asked.filter(([p, code]) => code !== 200 && code !== 304);
