@@ -359,7 +359,9 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
                 const double c = cost_at(nn, en, true);
                 at_current = c < cur;
                 if (c < cur) {
-                    improved = cur - c > 1e-5 * cur;  // converged below that
+                    // Converged below that: a relative 1e-5, or a hundredth of one noise variance
+                    // (a change in the sum of squares no test could tell from noise).
+                    improved = cur - c > std::max(1e-5 * cur, 0.01 * sigma * sigma);
                     n = nn;
                     e = en;
                     cur = c;
