@@ -70,7 +70,7 @@ struct Lights {
     size_t N = 0;
     float x[kMaxBatchLights], y[kMaxBatchLights], z[kMaxBatchLights], facing[kMaxBatchLights];
     float o[kMaxBatchLights][6];  // l·lᵀ
-    std::vector<std::pair<uint8_t, uint8_t>> network;
+    std::vector<std::pair<uint8_t, uint8_t>> network;  // sorts N values (checked against std::sort for N = 1…64)
 };
 
 // g = argmin Σ_keep (V_i − g·l_i)² per lane: the 3×3 normal equations by cofactors; ok where the

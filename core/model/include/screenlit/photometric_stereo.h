@@ -51,7 +51,7 @@ struct PsWorkspace {
 
 /// PhotometricStereo for `count` pixels at once, their samples pixel-major (pixel p's N×3 at
 /// rgb + p·N·3), into out[0..count): the same fit in single precision, eight pixels a step (one
-/// per vector lane; AVX2 where the processor has it; 3.2× on a dome capture of a rock on cloth,
+/// per vector lane; AVX2 where the processor has it; 3.9× on a dome capture of a rock on cloth,
 /// 1.5× where many pixels shine), the fit's own per span; pixels whose coloured
 /// highlights pass the specular-free refit's gate, and captures of fewer than 10 or more than 64
 /// photos, take PhotometricStereo.
