@@ -407,7 +407,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         used += ws.use[i];
     if (used < 6)
         return out;
-    // The state here is the solution's (refine leaves it so, as does the shadows' cost_at): kept
+    // The state here is the solution's (refine leaves it so; the shadows' check only reads it): kept
     // (geometry, columns, residuals) while Lambert is evaluated on the same samples, and restored.
     const double sse_lobe = sse();
     const double a_y = a, b_y = b;
