@@ -3,6 +3,7 @@
 // a dome's samples with noise and clipping; matte pixels keep no lobe; the stored quantisation.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -119,4 +120,70 @@ TEST_CASE("The stored lobe: exponents on 1/8 octave, albedos on the step, idempo
     const Vec3 d = Normalize(n * (2.0 * n.z) - Vec3(0, 0, 1));  // v reflected about n
     CHECK(BlinnPhongLobe(n, d, 64.0) == Approx(72.0 / 8.0 * Dot(n, d)).epsilon(1e-9));
     CHECK(BlinnPhongLobe(n, d, 1.0) == 0.0);  // out of range
+}
+
+TEST_CASE("The lobe fit's Jacobian (variable projection) is the residuals' derivative", "[reflectance]") {
+    // The residuals of y ≈ a·D + b·S with a, b re-solved at every (n, e) differentiated by central
+    // differences, against LobeResiduals' closed form, off the optimum (the normal 6° and the
+    // exponent 0.4 octaves away) where the re-solved a, b move with the parameters: the part a
+    // derivative with a, b held (Kaufman's) leaves out. Steps of 1e-3: truncation ~(h·√e)² and the
+    // single-precision exponential's 1e-7 over h each ~1e-4 of the largest entry (measured: 2–5e-5).
+    const std::vector<Vec3> lights = Dome41();
+    const size_t N = lights.size();
+    const Vec3 truth = Normalize(Vec3(0.25, -0.15, 1.0));
+    struct Case {
+        const char* name;
+        double rho, ks, e_truth, clip, wb, b0;
+        int free_a, free_b;  // a, b expected inside their bounds (1) or on one (0)
+    };
+    for (const Case& c : {Case{"a and b free", 0.30, 0.35, 60.0, 10.0, 0.0, 0.0, 1, 1},
+                          Case{"a clipped highlight and the k_s prior", 0.30, 0.60, 60.0, 0.55, 40.0, 0.4, 1, 1},
+                          Case{"k_s on its bound", 0.05, 3.0, 40.0, 100.0, 0.0, 0.0, 1, 0}}) {
+        INFO(c.name);
+        std::vector<double> y(N);
+        std::vector<unsigned char> clipped(N, 0);
+        std::mt19937 rng(3);
+        std::normal_distribution<double> g(0.0, 0.003);
+        for (size_t i = 0; i < N; ++i) {
+            const double v = c.rho * std::max(0.0, Dot(truth, lights[i])) +
+                             c.ks * BlinnPhongLobe(truth, Normalize(lights[i]), c.e_truth) + g(rng);
+            y[i] = std::min(v, c.clip);
+            clipped[i] = v >= c.clip;
+        }
+        if (c.clip < 1.0)
+            CHECK(std::count(clipped.begin(), clipped.end(), 1) >= 2);
+        const Vec3 n = Normalize(truth + Vec3(0.08, 0.07, 0.0));
+        const Vec3 t1 = Normalize(Cross(n, Vec3(1, 0, 0))), t2 = Cross(n, t1);
+        const double e = c.e_truth * std::pow(2.0, 0.4);
+        GlossyWorkspace ws;
+        double a = 0, b = 0, prow[3];
+        std::vector<double> r, jac;
+        LobeResiduals(lights, y, clipped, n, t1, t2, e, c.wb, c.b0, ws, a, b, r, &jac, prow);
+        CHECK((a > 0.0) == bool(c.free_a));
+        CHECK((b > 0.0 && b < kLobeMaxSpecular) == bool(c.free_b));
+        const double h = 1e-3;
+        double worst = 0.0, largest = 0.0, prior_worst = 0.0;
+        for (int p = 0; p < 3; ++p) {
+            std::vector<double> rp, rm;
+            double ap, bp, am, bm;
+            const auto at = [&](double s, std::vector<double>& out, double& ao, double& bo) {
+                const Vec3 nn = p == 2 ? n : Normalize(n + (p == 0 ? t1 : t2) * s);
+                GlossyWorkspace w2;
+                LobeResiduals(lights, y, clipped, nn, t1, t2, p == 2 ? e * std::exp(s) : e, c.wb, c.b0, w2, ao, bo, out);
+            };
+            at(h, rp, ap, bp);
+            at(-h, rm, am, bm);
+            for (size_t i = 0; i < N; ++i) {
+                const double num = (rp[i] - rm[i]) / (2 * h);
+                worst = std::max(worst, std::fabs(num - jac[i * 3 + size_t(p)]));
+                largest = std::max(largest, std::fabs(num));
+            }
+            const double prior_num = -std::sqrt(c.wb) * (bp - bm) / (2 * h);
+            prior_worst = std::max(prior_worst, std::fabs(prior_num - prow[p]));
+            largest = std::max(largest, std::fabs(prior_num));
+        }
+        CHECK(largest > 0.1);
+        CHECK(worst <= 5e-4 * largest);
+        CHECK(prior_worst <= 5e-4 * largest);
+    }
 }

@@ -158,6 +158,101 @@ double SolveAB(const std::vector<double>& v, const std::vector<double>& D, const
     return cost;
 }
 
+// The Jacobian ∂r/∂θ of the residuals r = v − a·D − b·S with a, b re-solved at every θ
+// (variable projection, Golub and Pereyra's full derivative), θ = (u, v, ln e) about the current
+// normal n(u, v) = normalise(n + u·t1 + v·t2), with the current point's geometry (nd, lg), columns
+// (D, S), solution (a, b) and residuals r as SolveAB left them. Piecewise exact: on the current
+// active set (the samples in use, a clipped one while the model is below it; a, b free where they
+// are inside their bounds, b fixed at 0 or at kLobeMaxSpecular). What three re-evaluations of the
+// columns by finite differences gave (to their truncation error), at the cost of one pass without
+// a transcendental: the lobe fit's Levenberg–Marquardt steps spent most of their time there.
+// jac: N×3 (0 for samples out of the fit); prow: the b prior's pseudo-residual row √wb·(b0 − b)
+// (0 unless b is free).
+void Jacobian(GlossyWorkspace& ws, size_t N, Vec3 n, Vec3 t1, Vec3 t2, double e, double a, double b, double wb,
+              const std::vector<double>& nd, const std::vector<double>& lg, const std::vector<double>& D,
+              const std::vector<double>& S, const std::vector<double>& r, double prow[3]) {
+    ws.jac.assign(N * 3, 0.0);
+    ws.dcol.resize(N * 6);
+    const bool fa = a > 0.0, fb = b > 0.0 && b < kLobeMaxSpecular;
+    // ∂D, ∂S per sample, the held-solution derivative g = −(a·∂D + b·∂S) (into jac), and the
+    // normal equations of the free coefficients' change: M·δx = A_Fᵀ·g + ∂A_Fᵀ·r.
+    double mdd = 0.0, mds = 0.0, mss = fb ? wb : 0.0, ra[3] = {0, 0, 0}, rb[3] = {0, 0, 0};
+    for (size_t i = 0; i < N; ++i) {
+        if (!ws.use[i] || (ws.clipped[i] && !(r[i] > 0.0)))
+            continue;
+        double* dd = &ws.dcol[i * 6];
+        double* ds = dd + 3;
+        const double td[2] = {Dot(t1, ws.dir[i]), Dot(t2, ws.dir[i])};
+        for (int p = 0; p < 3; ++p)
+            dd[p] = ds[p] = 0.0;
+        if (nd[i] > 0.0) {
+            dd[0] = ws.k[i] * td[0];
+            dd[1] = ws.k[i] * td[1];
+        }
+        if (S[i] > 0.0) {  // S = k·c·(n·ĥ)^e·(n·d̂), n·d̂ > 0 and n·ĥ > 0 there
+            const double nh = Dot(n, ws.half[i]), sf = S[i] / nd[i];
+            const double th[2] = {Dot(t1, ws.half[i]), Dot(t2, ws.half[i])};
+            ds[0] = sf * (e * th[0] / nh * nd[i] + td[0]);
+            ds[1] = sf * (e * th[1] / nh * nd[i] + td[1]);
+            ds[2] = S[i] * (e / (e + 8.0) + e * lg[i]);
+        }
+        double* g = &ws.jac[i * 3];
+        for (int p = 0; p < 3; ++p) {
+            g[p] = -(a * dd[p] + b * ds[p]);
+            ra[p] += D[i] * g[p] + dd[p] * r[i];
+            rb[p] += S[i] * g[p] + ds[p] * r[i];
+        }
+        mdd += D[i] * D[i];
+        mds += D[i] * S[i];
+        mss += S[i] * S[i];
+    }
+    double da[3] = {0, 0, 0}, db[3] = {0, 0, 0};
+    if (fa && fb) {
+        const double det = mdd * mss - mds * mds;
+        if (det > 1e-12 * std::max(1e-300, mdd * mss))
+            for (int p = 0; p < 3; ++p) {
+                da[p] = (mss * ra[p] - mds * rb[p]) / det;
+                db[p] = (mdd * rb[p] - mds * ra[p]) / det;
+            }
+    } else if (fa && mdd > 0.0) {
+        for (int p = 0; p < 3; ++p)
+            da[p] = ra[p] / mdd;
+    } else if (fb && mss > 0.0) {
+        for (int p = 0; p < 3; ++p)
+            db[p] = rb[p] / mss;
+    }
+    for (size_t i = 0; i < N; ++i) {
+        if (!ws.use[i] || (ws.clipped[i] && !(r[i] > 0.0)))
+            continue;
+        double* g = &ws.jac[i * 3];
+        for (int p = 0; p < 3; ++p)
+            g[p] -= D[i] * da[p] + S[i] * db[p];
+    }
+    const double sw = fb ? std::sqrt(wb) : 0.0;
+    for (int p = 0; p < 3; ++p)
+        prow[p] = -sw * db[p];
+}
+
+// The lights' intensities, directions and half vectors, once per set of lights (every pixel of a
+// band shares them; their square roots and divisions were a tenth of a glossy capture's fit).
+void SetLights(GlossyWorkspace& ws, const std::vector<Vec3>& lights) {
+    const size_t N = lights.size();
+    const bool same = ws.lights.size() == N && std::equal(lights.begin(), lights.end(), ws.lights.begin(), [](Vec3 p, Vec3 q) {
+                          return p.x == q.x && p.y == q.y && p.z == q.z;
+                      });
+    if (same)
+        return;
+    ws.lights = lights;
+    ws.k.resize(N);
+    ws.dir.resize(N);
+    ws.half.resize(N);
+    for (size_t i = 0; i < N; ++i) {
+        ws.k[i] = Length(lights[i]);
+        ws.dir[i] = ws.k[i] > 0.0 ? lights[i] / ws.k[i] : Vec3(0, 0, 1);
+        ws.half[i] = Normalize(ws.dir[i] + Vec3(0, 0, 1));
+    }
+}
+
 Vec3 Tangent(Vec3 n) { return Normalize(std::fabs(n.x) < 0.9 ? Cross(n, Vec3(1, 0, 0)) : Cross(n, Vec3(0, 1, 0))); }
 
 }  // namespace
@@ -178,19 +273,14 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         mean_y += (double(rgb[i * 3]) + rgb[i * 3 + 1] + rgb[i * 3 + 2]) / (3.0 * double(N));
     const double sigma = std::max({noise, 0.01 * mean_y, 1e-6});
     ws.y.resize(N);
-    ws.k.resize(N);
-    ws.dir.resize(N);
-    ws.half.resize(N);
     ws.use.assign(N, 1);
     ws.clipped.assign(N, 0);
+    SetLights(ws, lights);
     // The gate: a sample well above the Lambertian prediction (a highlight), or no lobe.
     bool highlight = false;
     for (size_t i = 0; i < N; ++i) {
         const float* p = &rgb[i * 3];
         ws.y[i] = (double(p[0]) + p[1] + p[2]) / 3.0;
-        ws.k[i] = Length(lights[i]);
-        ws.dir[i] = ws.k[i] > 0.0 ? lights[i] / ws.k[i] : Vec3(0, 0, 1);
-        ws.half[i] = Normalize(ws.dir[i] + Vec3(0, 0, 1));
         ws.clipped[i] = clip && (p[0] >= clip[i] || p[1] >= clip[i] || p[2] >= clip[i]);
         const double lam = rho * std::max(0.0, Dot(lp.normal, lights[i]));
         highlight |= ws.y[i] - lam > 0.25 * rho * ws.k[i] + 5.0 * sigma;
@@ -221,6 +311,16 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         Geometry(ws, N, n, nd, lg);
         Columns(ws, N, e, D, S, nd, lg);
         return SolveAB(ws.y, D, S, ws.use, ws.clipped, lobe, a, b, ws.model, wb, b0) + prior_sq(e);
+    };
+    // The Lambertian model's cost at n (b = 0): only n·d̂ and D (S is left as it was, finite, and
+    // weighs 0), into nd, D and the residuals; no exponential or logarithm.
+    auto lambert_at = [&](Vec3 nn) {
+        for (size_t i = 0; i < N; ++i) {
+            nd[i] = Dot(nn, ws.dir[i]);
+            D[i] = ws.k[i] * std::max(0.0, nd[i]);
+        }
+        double al = 0.0, bl = 0.0;
+        return SolveAB(ws.y, D, S, ws.use, ws.clipped, false, al, bl, ws.model);
     };
     // The samples' own square residuals (no prior) at the last cost_at.
     auto sse = [&] {
@@ -258,17 +358,16 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     Vec3 n = lp.normal;
     double e = 32.0, best = std::numeric_limits<double>::infinity();
     // The Lambertian model's cost on the same samples (b = 0): what a lobe must beat.
-    double lam = 0.0;
-    {
-        double al0 = 0.0, bl0 = 0.0;
-        Geometry(ws, N, lp.normal, nd, lg);
-        Columns(ws, N, 32.0, D, S, nd, lg);
-        lam = SolveAB(ws.y, D, S, ws.use, ws.clipped, false, al0, bl0, ws.model);
-    }
+    nd.resize(N);
+    std::fill(S.begin(), S.end(), 0.0);
+    const double lam = lambert_at(lp.normal);
+    // current: the last evaluation was at the best start (n, e), whose state refine starts from.
+    bool current = false;
     auto try_start = [&](Vec3 sn, double se) {
         if (!(sn.z > 0.02))
             return;
         const double c = cost_at(sn, se, true);
+        current = c < best;
         if (c < best) {
             best = c;
             n = sn;
@@ -279,8 +378,10 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     // well (half of Lambert's square residuals), the grid is skipped.
     bool warm = false;
     if (hint && hint->fitted) {
-        try_start(hint->normal, hint->fit_exponent);
+        // The Lambertian normal first: the neighbour's is usually the better, and its state then
+        // the current one.
         try_start(lp.normal, hint->fit_exponent);
+        try_start(hint->normal, hint->fit_exponent);
         warm = best < 0.5 * lam;
     }
     for (int s = 0; s < ns && !warm; ++s) {
@@ -290,6 +391,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         for (double ee = kLobeMinFitExponent; ee <= 2048.0; ee *= 4.0) {  // by two octaves: the refinement does the rest
             Columns(ws, N, ee, D, S, nd, lg);
             const double c = SolveAB(ws.y, D, S, ws.use, ws.clipped, true, a, b, ws.model, wb, b0) + prior_sq(ee);
+            current = c < best;
             if (c < best) {
                 best = c;
                 n = starts[s];
@@ -298,28 +400,16 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         }
     }
     // Levenberg–Marquardt on (u, v, log e) about the current normal: n(u, v) = normalise(n + u·t1 + v·t2).
-    auto refine = [&](int iterations) {
+    // at_best: the last evaluation was at (n, e) and cost `best` (no need to evaluate it again).
+    auto refine = [&](int iterations, bool at_best) {
         double lambda = 1e-2;
-        double cur = cost_at(n, e, true);
+        double cur = at_best ? best : cost_at(n, e, true);
         for (int it = 0; it < iterations; ++it) {
             const Vec3 t1 = Tangent(n), t2 = Cross(n, t1);
             ws.r0.assign(ws.model.begin(), ws.model.end());  // residuals at the current point
             const std::vector<double>& r0 = ws.r0;
-            const double hstep[3] = {1e-4, 1e-4, 1e-3};
-            ws.jac.assign(N * 3, 0.0);
-            // The exponent's column first: the geometry is still the current normal's (only the
-            // columns change).
-            for (int p : {2, 0, 1}) {
-                const double ep = p == 2 ? e * std::exp(hstep[2]) : e;
-                if (p == 2) {
-                    Columns(ws, N, ep, D, S, nd, lg);
-                    SolveAB(ws.y, D, S, ws.use, ws.clipped, true, a, b, ws.model, wb, b0);
-                } else {
-                    cost_at(Normalize(n + (p == 0 ? t1 : t2) * hstep[p]), ep, true);
-                }
-                for (size_t i = 0; i < N; ++i)
-                    ws.jac[i * 3 + size_t(p)] = ws.use[i] ? (ws.model[i] - r0[i]) / hstep[p] : 0.0;
-            }
+            double prow[3];
+            Jacobian(ws, N, n, t1, t2, e, a, b, wb, nd, lg, D, S, r0, prow);
             double JJ[3][3] = {{0}}, Jr[3] = {0};
             for (size_t i = 0; i < N; ++i) {
                 if (!ws.use[i])
@@ -329,6 +419,14 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
                     Jr[p] += j[p] * r0[i];
                     for (int q = 0; q < 3; ++q)
                         JJ[p][q] += j[p] * j[q];
+                }
+            }
+            {  // the specular albedo's prior row: its pseudo-residual √wb·(b0 − b)
+                const double rp = std::sqrt(wb) * (b0 - b);
+                for (int p = 0; p < 3; ++p) {
+                    Jr[p] += prow[p] * rp;
+                    for (int q = 0; q < 3; ++q)
+                        JJ[p][q] += prow[p] * prow[q];
                 }
             }
             if (prior) {  // the pseudo-residual pw·(ln e − ln e₀)/… in t = ln e
@@ -383,7 +481,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     // Lambertian one with a bright outlier: no refinement (the luminance's Lambert fit, b = 0).
     if (!(best < 0.8 * lam))
         return out;
-    refine(warm ? 4 : 6);
+    refine(warm ? 4 : 6, current);
     // Cast shadows: samples far below the model (3 robust deviations, at least 3 noise
     // deviations) are left out, and the fit refined again.
     {
@@ -400,7 +498,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
                 any = true;
             }
         if (any)
-            refine(4);
+            refine(4, false);
     }
     size_t used = 0;
     for (size_t i = 0; i < N; ++i)
@@ -417,10 +515,7 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     ws.keep_s.assign(S.begin(), S.end());
     ws.r0.assign(ws.model.begin(), ws.model.end());  // the solution's residuals
     // The same samples under Lambert alone at the photometric-stereo normal.
-    double al = 0.0, bl = 0.0;
-    Geometry(ws, N, lp.normal, nd, lg);
-    Columns(ws, N, e, D, S, nd, lg);
-    const double sse_lambert = SolveAB(ws.y, D, S, ws.use, ws.clipped, false, al, bl, ws.model);
+    const double sse_lambert = lambert_at(lp.normal);
     out.sse_lambert = sse_lambert;
     out.sse_lobe = sse_lobe;
     if (!(b_y > 0.0) || !(sse_lobe < 0.5 * sse_lambert) || !(sse_lambert - sse_lobe > 20.0 * sigma * sigma))
@@ -436,19 +531,8 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         restore();
         const std::vector<double>& r0 = ws.r0;
         const Vec3 t1 = Tangent(n), t2 = Cross(n, t1);
-        const double h = 1e-4;
-        double JJ[3][3] = {{0}};
-        ws.jac.assign(N * 3, 0.0);
-        for (int p : {2, 0, 1}) {  // the exponent's column first, on the solution's geometry
-            if (p == 2) {
-                Columns(ws, N, e * std::exp(h), D, S, nd, lg);
-                SolveAB(ws.y, D, S, ws.use, ws.clipped, true, a, b, ws.model, wb, b0);
-            } else {
-                cost_at(Normalize(n + (p == 0 ? t1 : t2) * h), e, true);
-            }
-            for (size_t i = 0; i < N; ++i)
-                ws.jac[i * 3 + size_t(p)] = ws.use[i] ? (ws.model[i] - r0[i]) / h : 0.0;
-        }
+        double JJ[3][3] = {{0}}, prow[3];
+        Jacobian(ws, N, n, t1, t2, e, a_y, b_y, wb, nd, lg, D, S, r0, prow);
         for (size_t i = 0; i < N; ++i)
             for (int p = 0; p < 3; ++p)
                 for (int q = 0; q < 3; ++q)
@@ -464,8 +548,8 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         }
         out.sigma_deg = float(std::min(90.0, deg));
     }
-    // Each channel's diffuse and specular albedo at the fitted normal and exponent.
-    restore();
+    // Each channel's diffuse and specular albedo at the fitted normal and exponent (the columns are
+    // still the solution's: the Jacobian only reads them).
     std::vector<double>& v = lg;  // the geometry is no longer needed
     std::vector<unsigned char>& clip_c = ws.clip_c;
     clip_c.resize(N);
@@ -495,6 +579,31 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     const double sr = double(out.sigma_deg) * (kPi / 180.0);
     out.exponent = float(std::max(kLobeMinExponent, 1.0 / (1.0 / e + 0.5 * sr * sr)));
     return out;
+}
+
+void LobeResiduals(const std::vector<Vec3>& lights, const std::vector<double>& y,
+                   const std::vector<unsigned char>& clipped, Vec3 n, Vec3 t1, Vec3 t2, double e, double wb, double b0,
+                   GlossyWorkspace& ws, double& a, double& b, std::vector<double>& r, std::vector<double>* jac,
+                   double prior_row[3]) {
+    const size_t N = lights.size();
+    SetLights(ws, lights);
+    ws.y = y;
+    ws.use.assign(N, 1);
+    ws.clipped = clipped;
+    ws.clipped.resize(N, 0);
+    ws.d.resize(N);
+    ws.s.resize(N);
+    Geometry(ws, N, n, ws.res, ws.lg);
+    Columns(ws, N, e, ws.d, ws.s, ws.res, ws.lg);
+    SolveAB(ws.y, ws.d, ws.s, ws.use, ws.clipped, true, a, b, ws.model, wb, b0);
+    r = ws.model;
+    if (jac) {
+        double prow[3];
+        Jacobian(ws, N, n, t1, t2, e, a, b, wb, ws.res, ws.lg, ws.d, ws.s, ws.model, prow);
+        *jac = ws.jac;
+        if (prior_row)
+            std::copy(prow, prow + 3, prior_row);
+    }
 }
 
 void SanitiseLobes(float* planes, size_t pixels) {

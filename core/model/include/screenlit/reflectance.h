@@ -73,9 +73,10 @@ struct GlossyPixel {
 /// Scratch space of one thread (no allocation once grown).
 struct GlossyWorkspace {
     std::vector<double> y, k, model, res, lg, d, s, jac, r0, scratch;
-    std::vector<Vec3> dir, half;
+    std::vector<Vec3> lights, dir, half;  // the lights of k, dir, half (computed once per set)
     std::vector<unsigned char> use, clipped, clip_c;
     std::vector<double> keep_nd, keep_lg, keep_d, keep_s;  // the solution's state, kept while Lambert is compared
+    std::vector<double> dcol;  // per sample ∂D and ∂S (the Jacobian's)
     std::vector<float> f0, f1;  // the exponentials' and logarithms' arguments and values (single precision)
 };
 
@@ -103,6 +104,18 @@ struct LobePrior {
 /// it explains this pixel's samples well the grid of starts is skipped.
 GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const float* clip, const LambertPixel& lp,
                       double noise, GlossyWorkspace& ws, const LobePrior& prior = {}, const GlossyPixel* hint = nullptr);
+
+/// The lobe fit's residuals r_i = y_i − a·D_i − b·S_i at normal n and exponent e (D_i = |l_i|·max(0,
+/// n·l̂_i), S_i = |l_i|·lobe_i(e); a, b solved as FitGlossy does: non-negative, b ≤ kLobeMaxSpecular,
+/// b pulled towards b0 by the pseudo-residual √wb·(b − b0), a clipped sample costing nothing where
+/// the model reaches it), and where `jac` is given their Jacobian ∂r/∂(u, v, ln e) (N×3, row-major)
+/// with a, b re-solved at every point (variable projection), about n(u, v) = normalise(n + u·t1 +
+/// v·t2) for unit t1, t2 orthogonal to n, and the b prior's row ∂(√wb·(b0 − b))/∂(u, v, ln e) into
+/// `prior_row`. What FitGlossy's Levenberg–Marquardt steps use, exposed to be checked.
+void LobeResiduals(const std::vector<Vec3>& lights, const std::vector<double>& y,
+                   const std::vector<unsigned char>& clipped, Vec3 n, Vec3 t1, Vec3 t2, double e, double wb, double b0,
+                   GlossyWorkspace& ws, double& a, double& b, std::vector<double>& r, std::vector<double>* jac = nullptr,
+                   double prior_row[3] = nullptr);
 
 /// What a reader does with a band's lobes (planar: specular R, G, B, exponent, `pixels` each): a
 /// pixel whose exponent is outside the lobe's range or whose values are not finite has none (all
