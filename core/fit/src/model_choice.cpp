@@ -8,6 +8,7 @@
 #include "hsh_fit.h"
 #include "screenlit/fit.h"
 #include "screenlit/hsh.h"
+#include "screenlit/photometric_stereo.h"
 #include "screenlit/shape.h"
 
 namespace screenlit {
@@ -95,6 +96,37 @@ ModelChoice ChooseModel(const std::vector<Vec3>& dirs, const PixelSamples& sub, 
 
 double NoiseFloor(const std::vector<Vec3>& dirs, const PixelSamples& sub, int order) {
     const size_t N = dirs.size(), n = sub.n;
+    // Each pixel's robust scale of what its photometric-stereo fit leaves (1.4826 × the median
+    // |I_c − ρ_c·max(0, n·l)| over its samples and channels): highlights and cast shadows, which
+    // no low-order model fits, are outliers to a median, where a least-squares model's residual
+    // counted them (the glossy stone's floor was 0.085 so, a glossy sphere's 0.023, against the
+    // simulated camera's ~0.002; docs/format.md, "The confidence").
+    {
+        PsWorkspace ws;
+        std::vector<float> rgb(N * 3);
+        std::vector<double> scale, r(N * 3);
+        scale.reserve(n);
+        for (size_t j = 0; j < n; ++j) {
+            for (size_t i = 0; i < N; ++i)
+                for (int c = 0; c < 3; ++c)
+                    rgb[i * 3 + c] = sub.Pixel(i, j)[c];
+            const LambertPixel lp = PhotometricStereo(dirs, rgb.data(), ws);
+            if (!lp.ok)
+                continue;
+            for (size_t i = 0; i < N; ++i) {
+                const double shade = std::max(0.0, Dot(lp.normal, dirs[i]));
+                for (int c = 0; c < 3; ++c)
+                    r[i * 3 + c] = std::fabs(double(rgb[i * 3 + c]) - lp.albedo[c] * shade);
+            }
+            std::nth_element(r.begin(), r.begin() + long(r.size() / 2), r.end());
+            scale.push_back(1.4826 * r[r.size() / 2]);
+        }
+        if (scale.size() >= 16) {
+            std::nth_element(scale.begin(), scale.begin() + long(scale.size() / 4), scale.end());
+            return scale[scale.size() / 4];
+        }
+    }
+    // Too few pixels photometric stereo fits: the least-squares HSH fit's residual.
     while (order > 1 && size_t(HshTerms(order)) + 2 > N)
         --order;
     const size_t T = size_t(HshTerms(order));
