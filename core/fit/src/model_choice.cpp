@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 
 #include "hsh_fit.h"
@@ -96,11 +97,39 @@ ModelChoice ChooseModel(const std::vector<Vec3>& dirs, const PixelSamples& sub, 
 
 double NoiseFloor(const std::vector<Vec3>& dirs, const PixelSamples& sub, int order) {
     const size_t N = dirs.size(), n = sub.n;
-    // Each pixel's robust scale of what its photometric-stereo fit leaves (1.4826 × the median
-    // |I_c − ρ_c·max(0, n·l)| over its samples and channels): highlights and cast shadows, which
-    // no low-order model fits, are outliers to a median, where a least-squares model's residual
-    // counted them (the glossy stone's floor was 0.085 so, a glossy sphere's 0.023, against the
-    // simulated camera's ~0.002; docs/format.md, "The confidence").
+    // Two scales of what a model leaves, each the noise plus an error of its own model, so each an
+    // upper bound of the noise; the floor is the lower of their lower quartiles over the pixels.
+    // 1. A plain least-squares HSH fit of `order`: √(RSS/(3(N − T))). Highlights and cast shadows
+    //    under a dome's wide lights are beyond a low order, and it counts them as noise (the
+    //    glossy stone's 0.085, a glossy sphere's 0.023, against the simulated camera's ~0.002).
+    double hsh = std::numeric_limits<double>::infinity();
+    {
+        int o = order;
+        while (o > 1 && size_t(HshTerms(o)) + 2 > N)
+            --o;
+        const size_t T = size_t(HshTerms(o));
+        if (n > 0 && N > T) {
+            const Eigen::MatrixXd A = BasisMatrix(dirs, o);
+            const Eigen::MatrixXd R =
+                Eigen::MatrixXd::Identity(Eigen::Index(N), Eigen::Index(N)) - A * Projection(A, o, 0.0);
+            std::vector<double> sd(n);
+            Eigen::MatrixXd Y(Eigen::Index(N), 3);
+            for (size_t j = 0; j < n; ++j) {
+                for (size_t i = 0; i < N; ++i)
+                    for (int c = 0; c < 3; ++c)
+                        Y(Eigen::Index(i), c) = sub.Pixel(i, j)[c];
+                sd[j] = std::sqrt((R * Y).squaredNorm() / double(3 * (N - T)));
+            }
+            std::nth_element(sd.begin(), sd.begin() + long(n / 4), sd.end());
+            hsh = sd[n / 4];
+        }
+    }
+    // 2. Each pixel's photometric-stereo fit, by a robust scale: 1.4826 × the median of
+    //    |I_c − ρ_c·max(0, n·l)| over its samples and channels, to which a dome's highlights and
+    //    cast shadows are outliers. A monitor's lights near the view put a glossy object's lobe
+    //    into most samples, and then the median is no longer robust (the monitor-lit relief's
+    //    0.027 against 0.0029), where the smooth HSH fits the lobe.
+    double lambert = std::numeric_limits<double>::infinity();
     {
         PsWorkspace ws;
         std::vector<float> rgb(N * 3);
@@ -123,27 +152,11 @@ double NoiseFloor(const std::vector<Vec3>& dirs, const PixelSamples& sub, int or
         }
         if (scale.size() >= 16) {
             std::nth_element(scale.begin(), scale.begin() + long(scale.size() / 4), scale.end());
-            return scale[scale.size() / 4];
+            lambert = scale[scale.size() / 4];
         }
     }
-    // Too few pixels photometric stereo fits: the least-squares HSH fit's residual.
-    while (order > 1 && size_t(HshTerms(order)) + 2 > N)
-        --order;
-    const size_t T = size_t(HshTerms(order));
-    if (n == 0 || N <= T)
-        return 0.0;
-    const Eigen::MatrixXd A = BasisMatrix(dirs, order);
-    const Eigen::MatrixXd R = Eigen::MatrixXd::Identity(Eigen::Index(N), Eigen::Index(N)) - A * Projection(A, order, 0.0);
-    std::vector<double> sd(n);
-    Eigen::MatrixXd Y(Eigen::Index(N), 3);
-    for (size_t j = 0; j < n; ++j) {
-        for (size_t i = 0; i < N; ++i)
-            for (int c = 0; c < 3; ++c)
-                Y(Eigen::Index(i), c) = sub.Pixel(i, j)[c];
-        sd[j] = std::sqrt((R * Y).squaredNorm() / double(3 * (N - T)));
-    }
-    std::nth_element(sd.begin(), sd.begin() + long(n / 4), sd.end());
-    return sd[n / 4];
+    const double floor = std::min(hsh, lambert);
+    return std::isfinite(floor) ? floor : 0.0;
 }
 
 PixelSamples SignalPixels(const std::vector<Vec3>& dirs, const PixelSamples& all, double noise_floor,

@@ -48,13 +48,14 @@ ModelChoice ChooseModel(const std::vector<Vec3>& dirs, const PixelSamples& sampl
 PixelSamples SignalPixels(const std::vector<Vec3>& dirs, const PixelSamples& samples, double noise_floor,
                           size_t min_count);
 
-/// The photos' noise floor (the units of `samples`): the lower quartile over the pixels of a
-/// robust scale of what their Lambertian fit leaves, 1.4826·median |I_c − ρ_c·max(0, n·l)| over
-/// the samples and channels (photometric stereo under `dirs`; highlights and cast shadows are
-/// outliers to the median) — the noise where the model fits, i.e. at the darkest and flattest
-/// pixels a capture has. With fewer than 16 pixels photometric stereo fits, the residual standard
-/// deviation of a plain least-squares HSH fit of `order` (order 1 when the lights leave too few
-/// degrees of freedom), √(RSS/(3(N − T))). What a pixel's albedo is compared with.
+/// The photos' noise floor (the units of `samples`): the lower of two lower quartiles over the
+/// pixels, of the residual standard deviation of a plain least-squares HSH fit of `order` (order 1
+/// when the lights leave too few degrees of freedom), √(RSS/(3(N − T))), and of a robust scale of
+/// what their Lambertian fit leaves, 1.4826·median |I_c − ρ_c·max(0, n·l)| over the samples and
+/// channels (photometric stereo under `dirs`). Each is the noise plus its model's error (a dome's
+/// highlights and cast shadows for the HSH, a monitor's lobes in most samples for the median), so
+/// each an upper bound — the noise where a model fits, at the darkest and flattest pixels a
+/// capture has. What a pixel's albedo is compared with.
 double NoiseFloor(const std::vector<Vec3>& dirs, const PixelSamples& samples, int order);
 
 }  // namespace screenlit
