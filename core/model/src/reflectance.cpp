@@ -9,6 +9,8 @@
 #include <cmath>
 #include <limits>
 
+#include "screenlit/error.h"
+
 namespace screenlit {
 
 namespace {
@@ -586,11 +588,12 @@ void LobeResiduals(const std::vector<Vec3>& lights, const std::vector<double>& y
                    GlossyWorkspace& ws, double& a, double& b, std::vector<double>& r, std::vector<double>* jac,
                    double prior_row[3]) {
     const size_t N = lights.size();
+    if (y.size() != N || clipped.size() != N)
+        throw Error("internal error: LobeResiduals needs one sample and one clip flag per light");
     SetLights(ws, lights);
     ws.y = y;
     ws.use.assign(N, 1);
     ws.clipped = clipped;
-    ws.clipped.resize(N, 0);
     ws.d.resize(N);
     ws.s.resize(N);
     Geometry(ws, N, n, ws.res, ws.lg);
