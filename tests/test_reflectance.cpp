@@ -187,3 +187,15 @@ TEST_CASE("The lobe fit's Jacobian (variable projection) is the residuals' deriv
         CHECK(prior_worst <= 5e-4 * largest);
     }
 }
+
+TEST_CASE("A lobe is evaluated at the stored normal's direction, whatever its length", "[reflectance]") {
+    // A stored normal is unit only to its lattice (the compact layout's 2⁻⁹: |n| − 1 up to 1.4e-3):
+    // (n·h)^e must not raise that to the e-th power (e = 2000: a factor 16 at the peak).
+    const Vec3 n = Normalize(Vec3(0.1, -0.2, 1.0)), d = Normalize(Vec3(0.3, -0.5, 1.0));
+    for (double e : {8.0, 76.0, 2000.0})
+        for (double scale : {1.0 - 1.4e-3, 1.0 + 1.4e-3, 1.0 + 4e-4}) {
+            const double unit = BlinnPhongLobe(n, d, e), scaled = BlinnPhongLobe(n * scale, d, e);
+            REQUIRE(unit > 0.0);
+            CHECK(std::fabs(scaled / unit - 1.0) < 1e-12);
+        }
+}

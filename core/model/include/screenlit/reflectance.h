@@ -32,17 +32,23 @@ constexpr double kLobeMaxSpecular = 1.0;
 ///   lobe(d) = (e + 8)/8 · max(0, n·h)^e · max(0, n·d),   h = (d + v)/|d + v|,
 /// so that a pixel of specular albedo k_s relit under d adds k_s·lobe(d) (the simulator's glossy
 /// term, π·f_s·(n·d) with f_s = k_s·(e + 8)/(8π)·(n·h)^e). 0 for e outside the lobe's range.
+/// n is normalised here: a stored normal is a unit vector only to its lattice's precision (|n| − 1
+/// up to 1.4·10⁻³ on the compact layout's 2⁻⁹, 4·10⁻⁴ in half), and (n·h)^e raises that to the e-th
+/// power (+11 % at a highlight's peak for e = 76, 16× for e = 2000).
 inline double BlinnPhongLobe(Vec3 n, Vec3 d, double e) {
     if (!(e >= kLobeMinExponent && e <= kLobeMaxExponent))
         return 0.0;
-    const double nd = Dot(n, d);
+    const double nl = Length(n);
+    if (!(nl > 1e-12))
+        return 0.0;
+    const double nd = Dot(n, d) / nl;
     if (nd <= 0.0)
         return 0.0;
     const Vec3 hv(d.x, d.y, d.z + 1.0);
     const double hl = Length(hv);
     if (!(hl > 1e-12))
         return 0.0;
-    const double nh = Dot(n, hv) / hl;
+    const double nh = Dot(n, hv) / (hl * nl);
     if (nh <= 0.0)
         return 0.0;
     return (e + 8.0) / 8.0 * std::exp(e * std::log(nh)) * nd;
