@@ -174,7 +174,6 @@ void Jacobian(GlossyWorkspace& ws, size_t N, Vec3 n, Vec3 t1, Vec3 t2, double e,
               const std::vector<double>& nd, const std::vector<double>& lg, const std::vector<double>& D,
               const std::vector<double>& S, const std::vector<double>& r, double prow[3]) {
     ws.jac.assign(N * 3, 0.0);
-    ws.dcol.resize(N * 6);
     const bool fa = a > 0.0, fb = b > 0.0 && b < kLobeMaxSpecular;
     // ∂D, ∂S per sample, the held-solution derivative g = −(a·∂D + b·∂S) (into jac), and the
     // normal equations of the free coefficients' change: M·δx = A_Fᵀ·g + ∂A_Fᵀ·r.
@@ -182,11 +181,8 @@ void Jacobian(GlossyWorkspace& ws, size_t N, Vec3 n, Vec3 t1, Vec3 t2, double e,
     for (size_t i = 0; i < N; ++i) {
         if (!ws.use[i] || (ws.clipped[i] && !(r[i] > 0.0)))
             continue;
-        double* dd = &ws.dcol[i * 6];
-        double* ds = dd + 3;
+        double dd[3] = {0, 0, 0}, ds[3] = {0, 0, 0};  // ∂D, ∂S (this pass alone needs them)
         const double td[2] = {Dot(t1, ws.dir[i]), Dot(t2, ws.dir[i])};
-        for (int p = 0; p < 3; ++p)
-            dd[p] = ds[p] = 0.0;
         if (nd[i] > 0.0) {
             dd[0] = ws.k[i] * td[0];
             dd[1] = ws.k[i] * td[1];

@@ -82,7 +82,6 @@ struct GlossyWorkspace {
     std::vector<Vec3> lights, dir, half;  // the lights of k, dir, half (computed once per set)
     std::vector<unsigned char> use, clipped, clip_c;
     std::vector<double> keep_nd, keep_lg, keep_d, keep_s;  // the solution's state, kept while Lambert is compared
-    std::vector<double> dcol;  // per sample ∂D and ∂S (the Jacobian's)
     std::vector<float> f0, f1;  // the exponentials' and logarithms' arguments and values (single precision)
 };
 
