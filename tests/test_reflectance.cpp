@@ -40,7 +40,101 @@ std::vector<float> Render(const std::vector<Vec3>& lights, Vec3 n, const float r
     return rgb;
 }
 
+// A groove along y: a light across it (|azimuth's cosine| > 0.5) below `wall_deg` of elevation is
+// cast-shadowed, leaving 2 % of its light (flare, ambient).
+bool InGrooveShadow(Vec3 l, double wall_deg) {
+    const double h = std::hypot(l.x, l.y);
+    return h > 0.0 && std::fabs(l.x) > 0.5 * h && std::atan2(l.z, h) < wall_deg * kPi / 180.0;
+}
+
 }  // namespace
+
+TEST_CASE("Photometric stereo in a groove: cast shadows under up to half of a dome's lights are left out", "[reflectance]") {
+    // A matte pixel at the bottom of a groove whose walls rise to 60 deg: 18 of the dome's 41
+    // lights shadowed (more than the robust path's rank trimming drops: its darkest 20 %).
+    const std::vector<Vec3> lights = Dome41();
+    const Vec3 n = Normalize(Vec3(0.2, 0.1, 1.0));
+    const float rho[3] = {0.45f, 0.40f, 0.35f}, none[3] = {0, 0, 0};
+    size_t shadowed = 0;
+    for (const Vec3& l : lights)
+        shadowed += InGrooveShadow(l, 60.0);
+    REQUIRE(shadowed > lights.size() / 3);
+    REQUIRE(2 * shadowed < lights.size());
+    const size_t P = 16, N = lights.size();
+    std::vector<float> rgb(P * N * 3);
+    for (size_t p = 0; p < P; ++p) {
+        std::vector<float> px = Render(lights, n, rho, none, 0.0, 0.003, unsigned(p + 1));
+        for (size_t i = 0; i < N; ++i)
+            for (int c = 0; c < 3; ++c)
+                if (InGrooveShadow(lights[i], 60.0))
+                    px[i * 3 + size_t(c)] = 0.02f * rho[c] + px[i * 3 + size_t(c)] - rho[c] * float(std::max(0.0, Dot(n, lights[i])));
+        std::copy(px.begin(), px.end(), rgb.begin() + ptrdiff_t(p * N * 3));
+    }
+    PsWorkspace ws;
+    std::vector<LambertPixel> batch(P);
+    PhotometricStereoBatch(lights, rgb.data(), P, ws, batch.data());
+    double worst = 0.0, worst_batch = 0.0;
+    for (size_t p = 0; p < P; ++p) {
+        const LambertPixel one = PhotometricStereo(lights, &rgb[p * N * 3], ws);
+        REQUIRE(one.ok);
+        REQUIRE(batch[p].ok);
+        worst = std::max(worst, AngleDeg(one.normal, n));
+        worst_batch = std::max(worst_batch, AngleDeg(batch[p].normal, n));
+        CHECK(one.albedo[0] == Approx(rho[0]).epsilon(0.03));
+    }
+    // Noise 0.003 over ~23 lit samples: a few tenths of a degree. With the shadows in the first
+    // fit the normal is tilted away from the walls by 10-20 deg.
+    CHECK(worst < 1.0);
+    CHECK(worst_batch < 1.0);
+}
+
+TEST_CASE("A glossy pixel shadowed under most of the dome's lights: its lobe is fitted to the lit ones", "[reflectance]") {
+    // The glossy stone's grooves: walls to 70 deg leave 17 of 41 lights (27 of them fitted, the rest
+    // held out), too few for photometric stereo to call the rest shadows; a varnish lobe (k_s 0.35,
+    // e 60). The lobe's fit must find them below what it predicts: with them, the model is a
+    // compromise whose normal is tens of degrees off and whose highlight lands between lights.
+    const std::vector<Vec3> all = Dome41();
+    std::vector<Vec3> lights, held;
+    for (size_t i = 0; i < all.size(); ++i)
+        (i % 3 != 1 ? lights : held).push_back(all[i]);
+    size_t shadowed = 0;
+    for (const Vec3& l : all)
+        shadowed += InGrooveShadow(l, 70.0);
+    REQUIRE(2 * shadowed > all.size());
+    const std::vector<float> clip(lights.size(), 1.0f);
+    const float rho[3] = {0.45f, 0.40f, 0.35f}, ks[3] = {0.35f, 0.35f, 0.35f};
+    const double e = 60.0;
+    double worst = 0.0, worst_held = 0.0;
+    for (const Vec3 n : {Normalize(Vec3(0.3, 0.1, 1.0)), Normalize(Vec3(-0.2, 0.25, 1.0)), Normalize(Vec3(0.05, -0.3, 1.0))}) {
+        std::vector<float> rgb = Render(lights, n, rho, ks, e, 0.003, 3);
+        for (size_t i = 0; i < lights.size(); ++i)
+            if (InGrooveShadow(lights[i], 70.0))
+                for (int c = 0; c < 3; ++c)
+                    rgb[i * 3 + size_t(c)] *= 0.02f;
+        PsWorkspace pws;
+        const LambertPixel lp = PhotometricStereo(lights, rgb.data(), pws);
+        GlossyWorkspace ws;
+        // The capture's typical lobe (SampleLobes' median; not this pixel's): what decides the clipped
+        // highlight's height.
+        const GlossyPixel gp = FitGlossy(lights, rgb.data(), clip.data(), lp, 0.003, ws, LobePrior{40.0, 0.25});
+        REQUIRE(gp.fitted);
+        worst = std::max(worst, AngleDeg(gp.normal, n));
+        // Relit at the held-out lights the shadows leave lit: diffuse + lobe against the truth.
+        for (const Vec3& l : held) {
+            if (InGrooveShadow(l, 70.0))
+                continue;
+            const double truth = rho[1] * std::max(0.0, Dot(n, l)) + ks[1] * BlinnPhongLobe(n, l, e);
+            const double model = gp.diffuse[1] * std::max(0.0, Dot(gp.normal, l)) +
+                                 (gp.lobe ? gp.specular[1] * BlinnPhongLobe(gp.normal, l, gp.exponent) : 0.0);
+            worst_held = std::max(worst_held, std::fabs(model - truth));
+        }
+    }
+    // Measured: normals 0.3-2.8 deg off, relit within 0.28 where the truth's highlight peaks at
+    // 1.76 (its fitted samples clip at 1, so k_s and e trade against each other). With the
+    // shadows in the fit: 7.5-14.6 deg and 0.8-1.6.
+    CHECK(worst < 4.0);
+    CHECK(worst_held < 0.4);
+}
 
 TEST_CASE("A metal's lobe, normal and albedos are fitted from a dome's noisy, clipped samples", "[reflectance]") {
     // Brass: a dark diffuse part and a coloured lobe, so the specular-free chroma does not cancel

@@ -129,18 +129,29 @@ bool SolveAll(const std::vector<Vec3>& L, const std::vector<double>& Y, const Ps
 // The robust path: rank trimming, then iterated re-selection (see fit.h). Leaves the
 // inliers in ws.keep; false if the system is degenerate.
 bool RobustLambert(const std::vector<Vec3>& lights, const std::vector<double>& Y, double mean_y, PsWorkspace& ws,
-                   Vec3& n, double& rho) {
+                   Vec3& n, double& rho, bool cast_shadows) {
     const size_t N = lights.size();
     std::vector<size_t>& keep = ws.keep;
     // Rank trimming: drop the darkest 20 % (shadows) and brightest 10 % (highlights),
-    // keeping the samples between those two order statistics.
+    // keeping the samples between those two order statistics; and every cast shadow
+    // (photometric_stereo.h, kCastShadowLevel) when enough samples are left without them.
     keep.clear();
     if (N >= 10) {
         const size_t lo = size_t(std::floor(0.2 * N)), hi = N - size_t(std::floor(0.1 * N));
         double ylo = 0.0, yhi = 0.0;
         RankValues(Y, lo, hi - 1, ws.res, ylo, yhi);
+        double fmax = 0.0;
         for (size_t i = 0; i < N; ++i)
-            if (Y[i] >= ylo && Y[i] <= yhi)
+            fmax = std::max(fmax, ws.facing[i]);
+        const double dark = kCastShadowLevel * yhi / std::max(fmax, 1e-300);
+        size_t lit = 0, above = 0;
+        for (size_t i = 0; i < N; ++i) {
+            lit += Y[i] >= ylo && Y[i] <= yhi && Y[i] >= dark * ws.facing[i];
+            above += Y[i] >= dark * ws.facing[i];
+        }
+        const bool drop_dark = cast_shadows && lit >= std::min<size_t>(N, 5) && 2 * above >= N;
+        for (size_t i = 0; i < N; ++i)
+            if (Y[i] >= ylo && Y[i] <= yhi && (!drop_dark || Y[i] >= dark * ws.facing[i]))
                 keep.push_back(i);
     } else {
         for (size_t i = 0; i < N; ++i)
@@ -227,9 +238,20 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
     // A sample faces the normal when n·l > 0.05·|l|: the bounds (and the outer products of the
     // 3×3 solves) once for the lights, not per pass.
     PrepareLights(lights, ws);
-    // Fast path: a plain fit on every sample is accepted when all samples face the light
-    // and none stands out (max |residual| ≤ 3.5 × RMS residual, as for pure noise) —
-    // the common matte, unshadowed pixel needs no trimming or iteration.
+    // Fast path: a plain fit on every sample is accepted when all samples face the light,
+    // none stands out (max |residual| ≤ 3.5 × RMS residual, as for pure noise) and none is a
+    // cast shadow (below kCastShadowLevel of the fit's prediction where n·l > 0.25·|l|: many
+    // shadows raise the RMS until none stands out) — the common matte, unshadowed pixel needs
+    // no trimming or iteration.
+    // The robust path, cast shadows left out of its first fit; where that faces away from the
+    // camera (n·v ≤ 0: no visible surface does), the samples left were a lobe's, not a lit
+    // Lambertian surface's (a metal's highlight above a near-black diffuse part), and the fit
+    // starts again from rank trimming alone.
+    auto RobustFit = [&](const std::vector<double>& v, double mean, Vec3& nn, double& rr) {
+        if (RobustLambert(lights, v, mean, ws, nn, rr, true) && nn.z > 0.0)
+            return true;
+        return RobustLambert(lights, v, mean, ws, nn, rr, false);
+    };
     std::vector<size_t>& keep = ws.keep;
     keep.resize(N);
     std::iota(keep.begin(), keep.end(), size_t(0));
@@ -239,17 +261,18 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
     double sq = 0.0;  // the accepted plain fit's square residuals over all (facing) samples
     if (SolveAll(lights, Y, ws, n, rho)) {
         double worst = 0.0;
-        bool facing = true;
+        bool facing = true, shadow = false;
         for (size_t i = 0; i < N && facing; ++i) {
             const double nl = Dot(n, lights[i]);
             facing = nl > ws.facing[i];
             const double r = std::fabs(Y[i] - rho * nl);
             sq += r * r;
             worst = std::max(worst, r);
+            shadow |= nl > 5.0 * ws.facing[i] && Y[i] < kCastShadowLevel * rho * nl;
         }
-        accepted = facing && worst <= 3.5 * std::sqrt(sq / double(N)) + 1e-4 * mean_y;
+        accepted = facing && !shadow && worst <= 3.5 * std::sqrt(sq / double(N)) + 1e-4 * mean_y;
     }
-    if (!accepted && !RobustLambert(lights, Y, mean_y, ws, n, rho))
+    if (!accepted && !RobustFit(Y, mean_y, n, rho))
         return out;
     // Highlights of dielectrics (varnish, glaze, plastic) have the light's colour — white
     // once white-balanced — so the specular-free signal S_i = Σ_c I_ic − 3·min_c I_ic keeps
@@ -303,7 +326,7 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
         }
         if (try_s)
             ws.keep_l.assign(keep.begin(), keep.end());  // RobustLambert reuses ws.keep
-        if (try_s && RobustLambert(lights, S, mean_s, ws, ns, rhos)) {
+        if (try_s && RobustFit(S, mean_s, ns, rhos)) {
             if (rel_rms(S, ns, rhos, mean_s) < 0.2 * rel_y) {
                 // Albedo: per channel the mean of I_c/(n·l) over the S fit's inliers (cast shadows
                 // left out) ranked 5–25 % by Y/(n·l), below the highlights (positive). A

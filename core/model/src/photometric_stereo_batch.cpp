@@ -69,6 +69,7 @@ struct Lights {
     std::vector<Vec3> source;  // what the rest was made from
     size_t N = 0;
     float x[kMaxBatchLights], y[kMaxBatchLights], z[kMaxBatchLights], facing[kMaxBatchLights];
+    float dark[kMaxBatchLights];  // kCastShadowLevel·|l|/max |l|: times the bright level, a cast shadow's bound
     float o[kMaxBatchLights][6];  // l·lᵀ
     std::vector<std::pair<uint8_t, uint8_t>> network;  // sorts N values (checked against std::sort for N = 1…64)
 };
@@ -139,28 +140,32 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
         mean_y += Y[i];
     }
     mean_y /= float(N);
-    // The plain fit on every sample, accepted where all face the light and none stands out.
+    // The plain fit on every sample, accepted where all face the light, none stands out and none is
+    // a cast shadow.
     for (size_t i = 0; i < N; ++i)
         keep[i] = all;
     v8f nx, ny, nz, rho;
     v8i ok;
     Solve(L, Y, keep, nx, ny, nz, rho, ok);
-    v8i facing = all;
+    v8i facing = all, shadow = {};
     v8f sq = {}, worst = {};
+    const float cast = float(kCastShadowLevel);
     for (size_t i = 0; i < N; ++i) {
         const v8f d = nx * L.x[i] + ny * L.y[i] + nz * L.z[i];
         facing &= d > L.facing[i];
         const v8f r = VABS(Y[i] - rho * d);
         sq += r * r;
         worst = VMAX(worst, r);
+        shadow |= (d > 5.0f * L.facing[i]) & (Y[i] < cast * rho * d);
     }
-    const v8i accepted = ok & facing & (worst <= 3.5f * VSQRT(sq / float(N)) + 1e-4f * mean_y);
+    const v8i accepted = ok & facing & ~shadow & (worst <= 3.5f * VSQRT(sq / float(N)) + 1e-4f * mean_y);
     v8i valid = accepted;
+    v8i drop_dark = {};  // the robust path's lanes whose first fit left cast shadows out
     if (Any(~accepted)) {
         // The robust path: rank trimming (the darkest 20 % and the brightest 10 % out), then up to
         // four re-selections from all samples.
         const size_t lo = size_t(std::floor(0.2 * double(N))), hi = N - size_t(std::floor(0.1 * double(N)));
-        v8f sorted[kMaxBatchLights];
+        v8f sorted[kMaxBatchLights] = {};
         std::copy_n(Y, N, sorted);
         for (const auto& [a, b] : L.network) {
             const v8f x = sorted[a], y = sorted[b];
@@ -168,8 +173,16 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
             sorted[b] = VMAX(x, y);
         }
         const v8f ylo = sorted[lo], yhi = sorted[hi - 1];
+        // And the cast shadows (kCastShadowLevel), where half the samples are above them and 5 of
+        // the trimmed ones are left.
+        v8f lit = {}, above = {};
+        for (size_t i = 0; i < N; ++i) {
+            lit += SELECT((Y[i] >= ylo) & (Y[i] <= yhi) & (Y[i] >= L.dark[i] * yhi), one, zero);
+            above += SELECT(Y[i] >= L.dark[i] * yhi, one, zero);
+        }
+        drop_dark = (lit >= float(std::min<size_t>(N, 5))) & (2.0f * above >= float(N));
         for (size_t i = 0; i < N; ++i)
-            keep[i] = accepted ? all : (Y[i] >= ylo) & (Y[i] <= yhi);
+            keep[i] = accepted ? all : (Y[i] >= ylo) & (Y[i] <= yhi) & (~drop_dark | (Y[i] >= L.dark[i] * yhi));
         v8f rx, ry, rz, rr;
         v8i rok;
         Solve(L, Y, keep, rx, ry, rz, rr, rok);
@@ -269,7 +282,9 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
     for (int k = 0; k < kLanes; ++k) {
         LambertPixel& o = out[k];
         o = LambertPixel();
-        scalar[k] = try_s[k] != 0;
+        // A first fit without the cast shadows that ends facing away from the camera: that pixel
+        // starts again from rank trimming alone (PhotometricStereo).
+        scalar[k] = try_s[k] != 0 || (valid[k] && !accepted[k] && drop_dark[k] && !(nz[k] > 0.0f));
         if (!valid[k] || scalar[k])
             continue;
         o.normal = Normalize(Vec3(nx[k], ny[k], nz[k]));  // unit in double, as PhotometricStereo's
@@ -297,12 +312,16 @@ void PhotometricStereoBatch(const std::vector<Vec3>& lights, const float* rgb, s
             if (L.N != N)
                 L.network = SortingNetwork(N);
             L.N = N;
+            double lmax = 0.0;
+            for (const Vec3& l : lights)
+                lmax = std::max(lmax, Length(l));
             for (size_t i = 0; i < N; ++i) {
                 const Vec3& l = lights[i];
                 L.x[i] = float(l.x);
                 L.y[i] = float(l.y);
                 L.z[i] = float(l.z);
                 L.facing[i] = float(0.05 * Length(l));
+                L.dark[i] = float(kCastShadowLevel * Length(l) / std::max(lmax, 1e-300));
                 const double o[6] = {l.x * l.x, l.x * l.y, l.x * l.z, l.y * l.y, l.y * l.z, l.z * l.z};
                 for (int k = 0; k < 6; ++k)
                     L.o[i][k] = float(o[k]);

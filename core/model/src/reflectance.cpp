@@ -285,11 +285,11 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     }
     if (!highlight)
         return out;
+    std::vector<double>& res = ws.scratch;  // the residuals' magnitudes (the shadows' scale)
     std::vector<double>& nd = ws.res;  // n·d̂_i at the last geometry evaluated
     std::vector<double> &D = ws.d, &S = ws.s, &lg = ws.lg;
     D.resize(N);
     S.resize(N);
-    std::vector<double>& res = ws.scratch;  // the residuals' magnitudes (the shadows' scale)
     double a = 0.0, b = 0.0;  // the luminance's diffuse and specular albedo at the last cost_at
     // The exponent's prior: a pseudo-residual of kPriorSigmas noise deviations per octave from the
     // capture's typical exponent, so that lobes the samples cannot resolve (one clipped sample in a
@@ -481,7 +481,9 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         return out;
     refine(warm ? 4 : 6, current);
     // Cast shadows: samples far below the model (3 robust deviations, at least 3 noise
-    // deviations) are left out, and the fit refined again.
+    // deviations), or below kLobeShadowFraction of it (and 3 noise deviations), are left out,
+    // and the fit refined again. The second test holds where shadows are most of the samples (a
+    // groove under a dome's low lights): the robust deviation is then the shadows' own.
     {
         res.clear();  // refine left the solution's residuals in ws.model
         for (size_t i = 0; i < N; ++i)
@@ -490,11 +492,14 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
         std::nth_element(res.begin(), res.begin() + ptrdiff_t(res.size() / 2), res.end());
         const double scale = std::max(1.4826 * res[res.size() / 2], sigma);
         bool any = false;
-        for (size_t i = 0; i < N; ++i)
-            if (ws.model[i] < -3.0 * scale) {
+        for (size_t i = 0; i < N; ++i) {
+            const double pred = ws.y[i] - ws.model[i];
+            if (ws.model[i] < -3.0 * scale ||
+                (ws.use[i] && ws.y[i] < kLobeShadowFraction * pred && ws.model[i] < -3.0 * sigma)) {
                 ws.use[i] = 0;
                 any = true;
             }
+        }
         if (any)
             refine(4, false);
     }

@@ -54,6 +54,12 @@ inline double BlinnPhongLobe(Vec3 n, Vec3 d, double e) {
     return (e + 8.0) / 8.0 * std::exp(e * std::log(nh)) * nd;
 }
 
+/// A sample below this fraction of what the fitted diffuse + lobe model predicts for it (and 3
+/// noise deviations below) is a cast shadow, left out of the lobe's fit: a shadow keeps little but
+/// ambient light, flare and interreflection. Relative to the joint model, not to the pixel's bright
+/// level: a metal's samples away from its lobe are dark and the model says so.
+constexpr double kLobeShadowFraction = 0.5;
+
 /// A lobe is kept where at least this many samples measure it (its part above 3 noise deviations
 /// and a tenth of the diffuse part): one sample fixes neither its direction nor its width, and a
 /// lobe placed between lights on one highlight predicts the other lights worse than HSH does.
