@@ -45,6 +45,13 @@ def plugin_read(path, light, mode="relit"):
     return spec, px
 
 
+def read_float(path):
+    inp = oiio.ImageInput.open(path)
+    px = inp.read_image(oiio.FLOAT)
+    inp.close()
+    return px.astype(np.float64)
+
+
 # ---- RTIViewer's formulas (getHSH's Cartesian form, universalrti.cpp, ptm.cpp) --------------------
 
 def hsh(l, terms):
@@ -602,20 +609,48 @@ try:
         # Exact path: linear coefficients copied, quantised with each term's own range.
         r = run([SL, "convert", src, "-o", tmp + "/s.rti", "--encoding", "linear"])
         check("copied exactly" in r.stdout and " 0 of " in r.stdout, "rexr -> rti (linear): exact copy, 0 clipped")
-        r = run([SL, "convert", tmp + "/s.rti", "-o", tmp + "/back.rexr"])
+        r = run([SL, "convert", tmp + "/s.rti", "-o", tmp + "/back.rexr", "--layout", "full"])
         check("copied exactly" in r.stdout, "rti -> rexr: exact copy")
+        # And into the default compact layout, whose encoding adds its own (printed) error.
+        r = run([SL, "convert", tmp + "/s.rti", "-o", tmp + "/backc.rexr"])
+        m = re.search(r"added a relit RMSE of ([0-9.]+)", run([SL, "info", tmp + "/backc.rexr"]).stdout)
+        check(m is not None, "the compact round trip says what its encoding added")
+        enc = float(m.group(1)) if m else 0.0
         ls = [(0, 0, 1), (0.25, 0.15, 0.956), (-0.2, 0.3, 0.93), (0.3, -0.2, 0.93)]
-        worst, rms = 0.0, 0.0
+        # What the round trip may change: each term's byte is rounded (± half its step, scale/255)
+        # and the decoded value is stored again as a half (± 2^-11 of it), so a relit pixel moves
+        # by at most Σ_k |B_k(l)|·(scale_k/510 + (|scale_k| + |bias_k|)·2^-11), times 255.
+        with open(tmp + "/s.rti", "rb") as f:
+            raw = f.read()
+        pos, fields = 0, []
+        while len(fields) < 3:
+            end = raw.index(b"\n", pos)
+            line = raw[pos:end].decode().strip()
+            pos = end + 1
+            if line and not line.startswith("#"):
+                fields.append(line.split())
+        T = int(fields[2][0])
+        scale = np.frombuffer(raw[pos:pos + 4 * T], "<f4").astype(float)
+        bias = np.frombuffer(raw[pos + 4 * T:pos + 8 * T], "<f4").astype(float)
+        bound = max(255 * (np.abs(hsh(l, T)) * (scale / 510 + (np.abs(scale) + np.abs(bias)) * 2.0 ** -11)).sum() for l in ls)
+        worst, rms, rms_c = 0.0, 0.0, 0.0
         for i, l in enumerate(ls):
             ref = tmp + "/ref%d.exr" % i
             got = tmp + "/got%d.exr" % i
+            gotc = tmp + "/gotc%d.exr" % i
             run([SL, "relight", src, "--light", ",".join(map(str, l)), "--mode", "hsh", "-o", ref])
             run([SL, "relight", tmp + "/back.rexr", "--light", ",".join(map(str, l)), "--mode", "hsh", "-o", got])
-            d = np.abs(oiio.ImageBuf(ref).get_pixels(oiio.FLOAT) - oiio.ImageBuf(got).get_pixels(oiio.FLOAT)) * 255
+            run([SL, "relight", tmp + "/backc.rexr", "--light", ",".join(map(str, l)), "--mode", "hsh", "-o", gotc])
+            a = read_float(ref)
+            d = np.abs(a - read_float(got)) * 255
             worst = max(worst, d.max())
             rms = max(rms, np.sqrt((d ** 2).mean()))
-        print("round trip .rexr -> .rti -> .rexr: relit max %.3f, rms %.3f (0-255)" % (worst, rms))
-        check(worst <= 2.0, "round trip changes relit pixels by <= 2/255 (max %.3f)" % worst)
+            rms_c = max(rms_c, np.sqrt(((a - read_float(gotc)) ** 2).mean()) * 255)
+        print("round trip .rexr -> .rti -> .rexr: relit max %.3f, rms %.3f (0-255); into the compact layout rms %.3f "
+              "(its encoding: %.3f)" % (worst, rms, rms_c, enc))
+        check(worst <= bound, "round trip changes relit pixels by at most the bytes' and halves' rounding (max %.3f <= %.3f)" % (worst, bound))
+        # The compact layout's error adds to the round trip's (independent: in quadrature), a tenth spare.
+        check(rms_c <= 1.1 * np.hypot(rms, enc), "compact round trip: relit rms %.3f <= 1.1 x (%.3f (+) %.3f)" % (rms_c, rms, enc))
         # The sampled region travels in a '#screenlit' comment line.
         info = run([SL, "info", tmp + "/s.rti"]).stdout
         check("spherical hull" in info or "a cone" in info, ".rti keeps the sampled region")

@@ -126,10 +126,11 @@ bool SolveAll(const std::vector<Vec3>& L, const std::vector<double>& Y, const Ps
     return SolveGram(ws.gram_all, b0, b1, b2, L.size(), n, rho);
 }
 
-// The robust path: rank trimming, then iterated re-selection (see fit.h). Leaves the
-// inliers in ws.keep; false if the system is degenerate.
+// The robust path: rank trimming (and the cast shadows, when `cast_shadows` asks and the pixel
+// allows it: photometric_stereo.h; it says whether they were left out), then iterated
+// re-selection. Leaves the inliers in ws.keep; false if the system is degenerate.
 bool RobustLambert(const std::vector<Vec3>& lights, const std::vector<double>& Y, double mean_y, PsWorkspace& ws,
-                   Vec3& n, double& rho, bool cast_shadows) {
+                   Vec3& n, double& rho, bool& cast_shadows) {
     const size_t N = lights.size();
     std::vector<size_t>& keep = ws.keep;
     // Rank trimming: drop the darkest 20 % (shadows) and brightest 10 % (highlights),
@@ -150,10 +151,12 @@ bool RobustLambert(const std::vector<Vec3>& lights, const std::vector<double>& Y
             above += Y[i] >= dark * ws.facing[i];
         }
         const bool drop_dark = cast_shadows && lit >= std::min<size_t>(N, 5) && 2 * above >= N;
+        cast_shadows = drop_dark;
         for (size_t i = 0; i < N; ++i)
             if (Y[i] >= ylo && Y[i] <= yhi && (!drop_dark || Y[i] >= dark * ws.facing[i]))
                 keep.push_back(i);
     } else {
+        cast_shadows = false;
         for (size_t i = 0; i < N; ++i)
             keep.push_back(i);
     }
@@ -248,9 +251,11 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
     // Lambertian surface's (a metal's highlight above a near-black diffuse part), and the fit
     // starts again from rank trimming alone.
     auto RobustFit = [&](const std::vector<double>& v, double mean, Vec3& nn, double& rr) {
-        if (RobustLambert(lights, v, mean, ws, nn, rr, true) && nn.z > 0.0)
-            return true;
-        return RobustLambert(lights, v, mean, ws, nn, rr, false);
+        bool dropped = true;  // in: leave the cast shadows out; out: they were
+        const bool ok = RobustLambert(lights, v, mean, ws, nn, rr, dropped);
+        if (!dropped || (ok && nn.z > 0.0))
+            return ok;
+        return RobustLambert(lights, v, mean, ws, nn, rr, dropped = false);
     };
     std::vector<size_t>& keep = ws.keep;
     keep.resize(N);

@@ -282,9 +282,9 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
     for (int k = 0; k < kLanes; ++k) {
         LambertPixel& o = out[k];
         o = LambertPixel();
-        // A first fit without the cast shadows that ends facing away from the camera: that pixel
-        // starts again from rank trimming alone (PhotometricStereo).
-        scalar[k] = try_s[k] != 0 || (valid[k] && !accepted[k] && drop_dark[k] && !(nz[k] > 0.0f));
+        // A first fit without the cast shadows that failed or ends facing away from the camera: that
+        // pixel starts again from rank trimming alone (PhotometricStereo).
+        scalar[k] = try_s[k] != 0 || (!accepted[k] && drop_dark[k] && (!valid[k] || !(nz[k] > 0.0f)));
         if (!valid[k] || scalar[k])
             continue;
         o.normal = Normalize(Vec3(nx[k], ny[k], nz[k]));  // unit in double, as PhotometricStereo's
