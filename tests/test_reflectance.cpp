@@ -88,6 +88,70 @@ TEST_CASE("Photometric stereo in a groove: cast shadows under up to half of a do
     CHECK(worst_batch < 1.0);
 }
 
+TEST_CASE("A metal's dark samples away from its lobe are not taken for cast shadows", "[reflectance]") {
+    // One pixel of the simulated coin (`simulate --scene coin --material glossy --camera dslr-jpeg`
+    // under the dome's 41 lights, 27 fitted; pixel 205, 203 of the 512² capture, linear): brass, a
+    // near-black diffuse part (0.04) and a sharp lobe (its true normal below) that lifts a few lights
+    // near the zenith, clipped at 1. Most other samples are below a tenth of the bright ones, as a
+    // groove's shadows are. Left out, the few bright ones were fitted by a grazing-lit surface:
+    // normal 70 deg off, albedo 9.3, and no lobe found beside it: what the coin's pixels got before
+    // the fit without the shadows was asked to be lit under half the samples facing the first fit's
+    // normal, and under half of those facing its own (each check alone prevents it here).
+    const double s[27][6] = {
+        {0.099960991, 0.030560997, 0.994521908, 0.09084, 0.09306, 0.08228},
+        {-0.021555992, 0.308263881, 0.951056633, 0.10946, 0.11193, 0.09990},
+        {-0.277742849, 0.135463926, 0.951056483, 1.00000, 1.00000, 0.98225},
+        {0.021555992, -0.308263881, 0.951056633, 0.07227, 0.07227, 0.06848},
+        {0.277742849, -0.135463926, 0.951056483, 0.04231, 0.04231, 0.03955},
+        {-0.179184080, 0.466790208, 0.866025385, 0.09531, 0.09531, 0.09084},
+        {-0.493844223, 0.078217035, 0.866025391, 1.00000, 1.00000, 0.98225},
+        {0.179184080, -0.466790208, 0.866025385, 0.03560, 0.03560, 0.03310},
+        {0.493844223, -0.078217035, 0.866025391, 0.03310, 0.03310, 0.03071},
+        {-0.411957960, 0.527281949, 0.743144929, 0.08650, 0.08650, 0.08228},
+        {-0.662618769, -0.093124968, 0.743144741, 1.00000, 1.00000, 0.98225},
+        {0.411957960, -0.527281949, 0.743144929, 0.02624, 0.02624, 0.02624},
+        {0.662618769, 0.093124968, 0.743144741, 0.02519, 0.02519, 0.02315},
+        {-0.586145158, 0.557622150, 0.587785158, 0.03689, 0.03689, 0.03434},
+        {-0.801422039, -0.110596005, 0.587785028, 0.19807, 0.20156, 0.18448},
+        {0.286155985, -0.756718959, 0.587784968, 0.02315, 0.02315, 0.02122},
+        {0.770041973, -0.248080991, 0.587784979, 0.01764, 0.01764, 0.01600},
+        {-0.189937015, 0.893582071, 0.406737032, 0.01938, 0.01938, 0.01938},
+        {-0.817054125, 0.408641063, 0.406737062, 0.02732, 0.02732, 0.02732},
+        {-0.216584014, -0.887500059, 0.406737027, 0.01938, 0.01938, 0.01764},
+        {0.558838046, -0.722679060, 0.406737034, 0.01161, 0.01161, 0.01161},
+        {0.580206960, 0.705637952, 0.406736972, 0.01161, 0.01161, 0.01161},
+        {-0.470408828, 0.848639690, 0.241921912, 0.01521, 0.01521, 0.01521},
+        {0.470408828, -0.848639690, 0.241921912, 0.00182, 0.00182, 0.00182},
+        {0.848639690, 0.470408828, 0.241921912, 0.00273, 0.00273, 0.00212},
+        {-0.687898126, -0.712339131, 0.139173026, 0.01298, 0.01298, 0.01298},
+        {0.712339131, -0.687898126, 0.139173026, 0.00121, 0.00121, 0.00121}};
+    std::vector<Vec3> lights;
+    std::vector<float> rgb;
+    for (const auto& r : s) {
+        lights.emplace_back(r[0], r[1], r[2]);
+        for (int c = 0; c < 3; ++c)
+            rgb.push_back(float(r[3 + c]));
+    }
+    const Vec3 truth = Normalize(Vec3(-0.2414991, 0.00708438, 0.9703752));
+    const std::vector<float> clip(lights.size(), 0.93f);  // JPEG photos' clip level
+    PsWorkspace pws;
+    const LambertPixel lp = PhotometricStereo(lights, rgb.data(), pws);
+    REQUIRE(lp.ok);
+    CHECK(lp.albedo[1] < 1.0f);
+    GlossyWorkspace ws;
+    const GlossyPixel gp = FitGlossy(lights, rgb.data(), clip.data(), lp, 0.0022, ws, LobePrior{100.0, 0.3});
+    REQUIRE(gp.lobe);
+    CHECK(AngleDeg(gp.normal, truth) < 1.0);
+    // Eight pixels at once (the fit's batch) agree.
+    std::vector<float> eight;
+    for (int k = 0; k < 8; ++k)
+        eight.insert(eight.end(), rgb.begin(), rgb.end());
+    LambertPixel batch[8];
+    PhotometricStereoBatch(lights, eight.data(), 8, pws, batch);
+    CHECK(batch[0].ok);
+    CHECK(batch[0].albedo[1] < 1.0f);
+}
+
 TEST_CASE("A glossy pixel shadowed under most of the dome's lights: its lobe is fitted to the lit ones", "[reflectance]") {
     // The glossy stone's grooves: walls to 70 deg leave 17 of 41 lights (27 of them fitted, the rest
     // held out), too few for photometric stereo to call the rest shadows; a varnish lobe (k_s 0.35,

@@ -126,37 +126,57 @@ bool SolveAll(const std::vector<Vec3>& L, const std::vector<double>& Y, const Ps
     return SolveGram(ws.gram_all, b0, b1, b2, L.size(), n, rho);
 }
 
-// The robust path: rank trimming (and the cast shadows, when `cast_shadows` asks and the pixel
-// allows it: photometric_stereo.h; it says whether they were left out), then iterated
-// re-selection. Leaves the inliers in ws.keep; false if the system is degenerate.
+// Of the samples facing n (n·l > 0.05·|l|), how many, and how many above the cast shadows' level
+// (Y_i ≥ dark·0.05·|l_i|).
+void CountLit(const std::vector<Vec3>& lights, const std::vector<double>& Y, const PsWorkspace& ws, Vec3 n, double dark,
+              size_t& facing, size_t& lit) {
+    facing = lit = 0;
+    for (size_t i = 0; i < lights.size(); ++i)
+        if (Dot(n, lights[i]) > ws.facing[i]) {
+            ++facing;
+            lit += Y[i] >= dark * ws.facing[i];
+        }
+}
+
+// The robust path: rank trimming, then iterated re-selection. With `about` (the first robust
+// fit's normal), the cast shadows are left out of the first fit too (photometric_stereo.h,
+// kCastShadowLevel), when at least half the samples facing `about` are above their level and 5 of
+// the rank-trimmed ones are; else it returns false with `tried` false. Then false too where the
+// fit is not lit under half the samples facing it. Leaves the inliers in ws.keep; false if the
+// system is degenerate.
 bool RobustLambert(const std::vector<Vec3>& lights, const std::vector<double>& Y, double mean_y, PsWorkspace& ws,
-                   Vec3& n, double& rho, bool& cast_shadows) {
+                   Vec3& n, double& rho, const Vec3* about, bool* tried) {
     const size_t N = lights.size();
     std::vector<size_t>& keep = ws.keep;
     // Rank trimming: drop the darkest 20 % (shadows) and brightest 10 % (highlights),
-    // keeping the samples between those two order statistics; and every cast shadow
-    // (photometric_stereo.h, kCastShadowLevel) when enough samples are left without them.
+    // keeping the samples between those two order statistics.
     keep.clear();
+    if (tried)
+        *tried = false;
+    double dark = 0.0;  // the cast shadows' level per unit of 0.05·|l| (with `about`)
     if (N >= 10) {
         const size_t lo = size_t(std::floor(0.2 * N)), hi = N - size_t(std::floor(0.1 * N));
         double ylo = 0.0, yhi = 0.0;
         RankValues(Y, lo, hi - 1, ws.res, ylo, yhi);
-        double fmax = 0.0;
-        for (size_t i = 0; i < N; ++i)
-            fmax = std::max(fmax, ws.facing[i]);
-        const double dark = kCastShadowLevel * yhi / std::max(fmax, 1e-300);
-        size_t lit = 0, above = 0;
-        for (size_t i = 0; i < N; ++i) {
-            lit += Y[i] >= ylo && Y[i] <= yhi && Y[i] >= dark * ws.facing[i];
-            above += Y[i] >= dark * ws.facing[i];
+        if (about) {
+            double fmax = 0.0;
+            for (size_t i = 0; i < N; ++i)
+                fmax = std::max(fmax, ws.facing[i]);
+            dark = kCastShadowLevel * yhi / std::max(fmax, 1e-300);
+            size_t lit = 0, facing = 0, facing_lit = 0;
+            for (size_t i = 0; i < N; ++i)
+                lit += Y[i] >= dark * ws.facing[i] && Y[i] >= ylo && Y[i] <= yhi;
+            CountLit(lights, Y, ws, *about, dark, facing, facing_lit);
+            if (lit < std::min<size_t>(N, 5) || 2 * facing_lit < facing || facing_lit == facing)
+                return false;
+            *tried = true;
         }
-        const bool drop_dark = cast_shadows && lit >= std::min<size_t>(N, 5) && 2 * above >= N;
-        cast_shadows = drop_dark;
         for (size_t i = 0; i < N; ++i)
-            if (Y[i] >= ylo && Y[i] <= yhi && (!drop_dark || Y[i] >= dark * ws.facing[i]))
+            if (Y[i] >= ylo && Y[i] <= yhi && Y[i] >= dark * ws.facing[i])
                 keep.push_back(i);
     } else {
-        cast_shadows = false;
+        if (about)
+            return false;
         for (size_t i = 0; i < N; ++i)
             keep.push_back(i);
     }
@@ -189,6 +209,14 @@ bool RobustLambert(const std::vector<Vec3>& lights, const std::vector<double>& Y
         keep.swap(ws.next);
         n = n2;
         rho = rho2;
+    }
+    if (about) {
+        // The fit without them must also be lit under most of the lights that face it: else its
+        // few bright samples were a lobe's (a metal's highlight), fitted by a grazing-lit surface.
+        size_t facing = 0, facing_lit = 0;
+        CountLit(lights, Y, ws, n, dark, facing, facing_lit);
+        if (2 * facing_lit < facing)
+            return false;
     }
     return true;
 }
@@ -246,16 +274,25 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
     // cast shadow (below kCastShadowLevel of the fit's prediction where n·l > 0.25·|l|: many
     // shadows raise the RMS until none stands out) — the common matte, unshadowed pixel needs
     // no trimming or iteration.
-    // The robust path, cast shadows left out of its first fit; where that faces away from the
-    // camera (n·v ≤ 0: no visible surface does), the samples left were a lobe's, not a lit
-    // Lambertian surface's (a metal's highlight above a near-black diffuse part), and the fit
-    // starts again from rank trimming alone.
+    // The robust path; then, where it leaves samples facing its normal below the cast shadows'
+    // level (photometric_stereo.h, kCastShadowLevel), again with them left out of the first fit.
+    // That second fit is kept unless it faces away from the camera (n·v ≤ 0: no visible surface
+    // does; the samples left were a lobe's, not a lit Lambertian surface's).
     auto RobustFit = [&](const std::vector<double>& v, double mean, Vec3& nn, double& rr) {
-        bool dropped = true;  // in: leave the cast shadows out; out: they were
-        const bool ok = RobustLambert(lights, v, mean, ws, nn, rr, dropped);
-        if (!dropped || (ok && nn.z > 0.0))
-            return ok;
-        return RobustLambert(lights, v, mean, ws, nn, rr, dropped = false);
+        if (!RobustLambert(lights, v, mean, ws, nn, rr, nullptr, nullptr))
+            return false;
+        ws.keep_first.assign(ws.keep.begin(), ws.keep.end());
+        const Vec3 n0 = nn;
+        Vec3 n1;
+        double r1 = 0.0;
+        bool tried = false;
+        if (RobustLambert(lights, v, mean, ws, n1, r1, &n0, &tried) && tried && n1.z > 0.0) {
+            nn = n1;
+            rr = r1;
+        } else {
+            ws.keep.swap(ws.keep_first);  // the first fit's inliers, as its normal
+        }
+        return true;
     };
     std::vector<size_t>& keep = ws.keep;
     keep.resize(N);

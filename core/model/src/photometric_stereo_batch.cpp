@@ -160,7 +160,6 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
     }
     const v8i accepted = ok & facing & ~shadow & (worst <= 3.5f * VSQRT(sq / float(N)) + 1e-4f * mean_y);
     v8i valid = accepted;
-    v8i drop_dark = {};  // the robust path's lanes whose first fit left cast shadows out
     if (Any(~accepted)) {
         // The robust path: rank trimming (the darkest 20 % and the brightest 10 % out), then up to
         // four re-selections from all samples.
@@ -173,52 +172,85 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
             sorted[b] = VMAX(x, y);
         }
         const v8f ylo = sorted[lo], yhi = sorted[hi - 1];
-        // And the cast shadows (kCastShadowLevel), where half the samples are above them and 5 of
-        // the trimmed ones are left.
-        v8f lit = {}, above = {};
-        for (size_t i = 0; i < N; ++i) {
-            lit += SELECT((Y[i] >= ylo) & (Y[i] <= yhi) & (Y[i] >= L.dark[i] * yhi), one, zero);
-            above += SELECT(Y[i] >= L.dark[i] * yhi, one, zero);
-        }
-        drop_dark = (lit >= float(std::min<size_t>(N, 5))) & (2.0f * above >= float(N));
-        for (size_t i = 0; i < N; ++i)
-            keep[i] = accepted ? all : (Y[i] >= ylo) & (Y[i] <= yhi) & (~drop_dark | (Y[i] >= L.dark[i] * yhi));
-        v8f rx, ry, rz, rr;
-        v8i rok;
-        Solve(L, Y, keep, rx, ry, rz, rr, rok);
-        v8i active = ~accepted & rok;
-        valid |= active;
-        nx = SELECT(active, rx, nx);
-        ny = SELECT(active, ry, ny);
-        nz = SELECT(active, rz, nz);
-        rho = SELECT(active, rr, rho);
+        // A robust fit of `lanes` from the first selection in kp (kept there, re-selected), into
+        // (ox, oy, oz, orho) and oval where it succeeds.
         const float min_keep = float(std::min<size_t>(N, 5));
-        for (int pass = 0; pass < 4 && Any(active); ++pass) {
-            v8f abs_sum = {}, cnt = {};
-            for (size_t i = 0; i < N; ++i) {
-                nl[i] = nx * L.x[i] + ny * L.y[i] + nz * L.z[i];
-                abs_sum += SELECT(keep[i], VABS(Y[i] - rho * nl[i]), zero);
-                cnt += SELECT(keep[i], one, zero);
+        auto robust = [&](const v8i& lanes, v8i* kp, v8f& ox, v8f& oy, v8f& oz, v8f& orho,
+                          v8i& oval) __attribute__((always_inline)) {
+            v8f rx, ry, rz, rr;
+            v8i rok;
+            Solve(L, Y, kp, rx, ry, rz, rr, rok);
+            v8i active = lanes & rok;
+            oval |= active;
+            ox = SELECT(active, rx, ox);
+            oy = SELECT(active, ry, oy);
+            oz = SELECT(active, rz, oz);
+            orho = SELECT(active, rr, orho);
+            for (int pass = 0; pass < 4 && Any(active); ++pass) {
+                v8f abs_sum = {}, cnt = {};
+                for (size_t i = 0; i < N; ++i) {
+                    nl[i] = ox * L.x[i] + oy * L.y[i] + oz * L.z[i];
+                    abs_sum += SELECT(kp[i], VABS(Y[i] - orho * nl[i]), zero);
+                    cnt += SELECT(kp[i], one, zero);
+                }
+                const v8f tol = 3.0f * 1.2533f * abs_sum / SELECT(cnt > 0.0f, cnt, one) + 1e-3f * mean_y + 1e-9f;
+                v8f next_cnt = {};
+                v8i differ = {};
+                for (size_t i = 0; i < N; ++i) {
+                    next[i] = (nl[i] > L.facing[i]) & (VABS(Y[i] - orho * nl[i]) <= tol);
+                    next_cnt += SELECT(next[i], one, zero);
+                    differ |= next[i] ^ kp[i];
+                }
+                active &= (next_cnt >= min_keep) & (differ != 0);
+                if (!Any(active))
+                    break;
+                Solve(L, Y, next, rx, ry, rz, rr, rok);
+                active &= rok;
+                for (size_t i = 0; i < N; ++i)
+                    kp[i] = active ? next[i] : kp[i];
+                ox = SELECT(active, rx, ox);
+                oy = SELECT(active, ry, oy);
+                oz = SELECT(active, rz, oz);
+                orho = SELECT(active, rr, orho);
             }
-            const v8f tol = 3.0f * 1.2533f * abs_sum / SELECT(cnt > 0.0f, cnt, one) + 1e-3f * mean_y + 1e-9f;
-            v8f next_cnt = {};
-            v8i differ = {};
-            for (size_t i = 0; i < N; ++i) {
-                next[i] = (nl[i] > L.facing[i]) & (VABS(Y[i] - rho * nl[i]) <= tol);
-                next_cnt += SELECT(next[i], one, zero);
-                differ |= next[i] ^ keep[i];
-            }
-            active &= (next_cnt >= min_keep) & (differ != 0);
-            if (!Any(active))
-                break;
-            Solve(L, Y, next, rx, ry, rz, rr, rok);
-            active &= rok;
+        };
+        for (size_t i = 0; i < N; ++i)
+            keep[i] = accepted ? all : (Y[i] >= ylo) & (Y[i] <= yhi);
+        robust(~accepted, keep, nx, ny, nz, rho, valid);
+        // Again without the cast shadows, where samples facing the normal lie below their level, at
+        // least half of those facing it are above it and 5 of the rank-trimmed ones are; kept where
+        // it succeeds facing the camera (PhotometricStereo).
+        v8f lit = {}, facing_n = {}, facing_lit = {};
+        for (size_t i = 0; i < N; ++i) {
+            const v8i bright = Y[i] >= L.dark[i] * yhi;
+            const v8i faces = nx * L.x[i] + ny * L.y[i] + nz * L.z[i] > L.facing[i];
+            lit += SELECT(bright & (Y[i] >= ylo) & (Y[i] <= yhi), one, zero);
+            facing_n += SELECT(faces, one, zero);
+            facing_lit += SELECT(faces & bright, one, zero);
+        }
+        const v8i again = ~accepted & valid & (lit >= min_keep) & (2.0f * facing_lit >= facing_n) & (facing_lit < facing_n);
+        if (Any(again)) {
+            v8i keep2[kMaxBatchLights];
             for (size_t i = 0; i < N; ++i)
-                keep[i] = active ? next[i] : keep[i];
-            nx = SELECT(active, rx, nx);
-            ny = SELECT(active, ry, ny);
-            nz = SELECT(active, rz, nz);
-            rho = SELECT(active, rr, rho);
+                keep2[i] = (Y[i] >= ylo) & (Y[i] <= yhi) & (Y[i] >= L.dark[i] * yhi);
+            v8f x2 = nx, y2 = ny, z2 = nz, r2 = rho;
+            v8i ok2 = {};
+            robust(again, keep2, x2, y2, z2, r2, ok2);
+            // Kept where it faces the camera and is lit under half the samples that face it (else
+            // its few bright samples were a lobe's: a metal's highlight, fitted by a grazing-lit surface).
+            v8f f2 = {}, fl2 = {};
+            for (size_t i = 0; i < N; ++i) {
+                const v8i faces = x2 * L.x[i] + y2 * L.y[i] + z2 * L.z[i] > L.facing[i];
+                f2 += SELECT(faces, one, zero);
+                fl2 += SELECT(faces & (Y[i] >= L.dark[i] * yhi), one, zero);
+            }
+            const v8i take = again & ok2 & (z2 > 0.0f) & (2.0f * fl2 >= f2);
+            for (size_t i = 0; i < N; ++i)
+                keep[i] = take ? keep2[i] : keep[i];
+            nx = SELECT(take, x2, nx);
+            ny = SELECT(take, y2, ny);
+            nz = SELECT(take, z2, nz);
+            rho = SELECT(take, r2, rho);
         }
     }
     // The specular-free refit's gate (PhotometricStereo): a coloured pixel the luminance fit leaves
@@ -282,9 +314,7 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
     for (int k = 0; k < kLanes; ++k) {
         LambertPixel& o = out[k];
         o = LambertPixel();
-        // A first fit without the cast shadows that failed or ends facing away from the camera: that
-        // pixel starts again from rank trimming alone (PhotometricStereo).
-        scalar[k] = try_s[k] != 0 || (!accepted[k] && drop_dark[k] && (!valid[k] || !(nz[k] > 0.0f)));
+        scalar[k] = try_s[k] != 0;
         if (!valid[k] || scalar[k])
             continue;
         o.normal = Normalize(Vec3(nx[k], ny[k], nz[k]));  // unit in double, as PhotometricStereo's

@@ -40,12 +40,13 @@ inline float NormalConfidence(float sigma_deg, double rho, double noise_floor) {
 
 /// A cast shadow leaves a sample little but ambient light, flare and interreflection: a sample
 /// below this fraction of the pixel's bright level (its rank-90 % sample, scaled by the light's
-/// intensity over the brightest light's) is one. The robust path's first fit leaves them out where
-/// at least half the samples are above that level (and 5 of the rank-trimmed ones remain), so that
-/// a pixel in a groove, cast-shadowed under up to half of a dome's lights, is not fitted to its
-/// shadows. Not below half: a metal's samples away from its lobe are as dark, and a fit to its few
-/// bright ones is a lobe's, not a lit surface's. A first fit that then faces away from the camera
-/// (n·v ≤ 0) is one of those too: the fit starts again from rank trimming alone.
+/// intensity over the brightest light's) is one. Where the robust path's fit leaves such samples
+/// facing its normal, and at least half the samples facing it are above that level (and 5 of the
+/// rank-trimmed ones), the robust path runs again with them left out of its first fit, so that a
+/// pixel in a groove, cast-shadowed under many of a dome's lights, is not fitted to its shadows.
+/// Not where most are below: a metal's samples away from its lobe are as dark, and a fit to its few
+/// bright ones is a lobe's, not a lit surface's. A second fit that faces away from the camera
+/// (n·v ≤ 0) is one of those too: the first stands.
 constexpr double kCastShadowLevel = 0.1;
 
 /// Scratch space of one thread, so that the per-pixel solve allocates nothing; it also keeps
@@ -56,7 +57,7 @@ struct PsWorkspace {
     double gram_all[6] = {0, 0, 0, 0, 0, 0};
     std::vector<double> y, res, s;
     std::vector<std::pair<double, size_t>> q;
-    std::vector<size_t> keep, next, keep_l;
+    std::vector<size_t> keep, next, keep_l, keep_first;
 };
 
 /// PhotometricStereo for `count` pixels at once, their samples pixel-major (pixel p's N×3 at
@@ -69,9 +70,9 @@ void PhotometricStereoBatch(const std::vector<Vec3>& lights, const float* rgb, s
                             LambertPixel* out);
 
 /// Woodham photometric stereo for one pixel: least squares I = ρ n·l on the luminance.
-/// A plain fit on all samples is kept when every sample faces the light and no residual
-/// exceeds 3.5× the RMS residual (noise-like). Otherwise the fit restarts from rank trimming (the darkest 20 % and brightest 10 % dropped when N ≥ 10,
-/// and the cast shadows below kCastShadowLevel),
+/// A plain fit on all samples is kept when every sample faces the light, no residual
+/// exceeds 3.5× the RMS residual (noise-like) and none is below kCastShadowLevel of its prediction. Otherwise the fit restarts from rank trimming (the darkest 20 % and brightest 10 % dropped when N ≥ 10,
+/// and, in a second fit, the cast shadows below kCastShadowLevel),
 /// then re-selected up to 4 times from all samples: attached shadows (n·l̂ ≤ 0.05) and
 /// samples whose residual exceeds 3 sigmas (σ = 1.2533·mean |residual| of the inliers) — the
 /// highlights and cast shadows — are left out. Per-channel albedo
