@@ -122,6 +122,19 @@ inline __attribute__((always_inline)) void RelRms(const Lights& L, const v8f* V,
     out = SELECT(any, VSQRT(sq / SELECT(any, k, one)) / SELECT(mean != 0.0f, mean, one), SPLAT(1e30f));
 }
 
+// Of the samples facing n (n·l > 0.05·|l|), how many per lane, and how many above the cast
+// shadows' level (kCastShadowLevel of the bright level yhi, per unit of light).
+inline __attribute__((always_inline)) void CountLit(const Lights& L, const v8f* Y, const v8f& yhi, const v8f& nx,
+                                                     const v8f& ny, const v8f& nz, v8f& facing, v8f& lit) {
+    const v8f zero = {}, one = SPLAT(1.0f);
+    facing = lit = zero;
+    for (size_t i = 0; i < L.N; ++i) {
+        const v8i faces = nx * L.x[i] + ny * L.y[i] + nz * L.z[i] > L.facing[i];
+        facing += SELECT(faces, one, zero);
+        lit += SELECT(faces & (Y[i] >= L.dark[i] * yhi), one, zero);
+    }
+}
+
 // Eight pixels (lanes); `scalar` marks the lanes PhotometricStereo must redo.
 __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, const float* const* px,
                                                               LambertPixel* out, bool* scalar) {
@@ -220,14 +233,10 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
         // Again without the cast shadows, where samples facing the normal lie below their level, at
         // least half of those facing it are above it and 5 of the rank-trimmed ones are; kept where
         // it succeeds facing the camera (PhotometricStereo).
-        v8f lit = {}, facing_n = {}, facing_lit = {};
-        for (size_t i = 0; i < N; ++i) {
-            const v8i bright = Y[i] >= L.dark[i] * yhi;
-            const v8i faces = nx * L.x[i] + ny * L.y[i] + nz * L.z[i] > L.facing[i];
-            lit += SELECT(bright & (Y[i] >= ylo) & (Y[i] <= yhi), one, zero);
-            facing_n += SELECT(faces, one, zero);
-            facing_lit += SELECT(faces & bright, one, zero);
-        }
+        v8f lit = {}, facing_n, facing_lit;
+        for (size_t i = 0; i < N; ++i)
+            lit += SELECT((Y[i] >= L.dark[i] * yhi) & (Y[i] >= ylo) & (Y[i] <= yhi), one, zero);
+        CountLit(L, Y, yhi, nx, ny, nz, facing_n, facing_lit);
         const v8i again = ~accepted & valid & (lit >= min_keep) & (2.0f * facing_lit >= facing_n) & (facing_lit < facing_n);
         if (Any(again)) {
             v8i keep2[kMaxBatchLights];
@@ -238,12 +247,8 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
             robust(again, keep2, x2, y2, z2, r2, ok2);
             // Kept where it faces the camera and is lit under half the samples that face it (else
             // its few bright samples were a lobe's: a metal's highlight, fitted by a grazing-lit surface).
-            v8f f2 = {}, fl2 = {};
-            for (size_t i = 0; i < N; ++i) {
-                const v8i faces = x2 * L.x[i] + y2 * L.y[i] + z2 * L.z[i] > L.facing[i];
-                f2 += SELECT(faces, one, zero);
-                fl2 += SELECT(faces & (Y[i] >= L.dark[i] * yhi), one, zero);
-            }
+            v8f f2, fl2;
+            CountLit(L, Y, yhi, x2, y2, z2, f2, fl2);
             const v8i take = again & ok2 & (z2 > 0.0f) & (2.0f * fl2 >= f2);
             for (size_t i = 0; i < N; ++i)
                 keep[i] = take ? keep2[i] : keep[i];
