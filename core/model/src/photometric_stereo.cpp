@@ -276,8 +276,9 @@ LambertPixel PhotometricStereoWs(const std::vector<Vec3>& lights, const float* r
     // no trimming or iteration.
     // The robust path; then, where it leaves samples facing its normal below the cast shadows'
     // level (photometric_stereo.h, kCastShadowLevel), again with them left out of the first fit.
-    // That second fit is kept unless it faces away from the camera (n·v ≤ 0: no visible surface
-    // does; the samples left were a lobe's, not a lit Lambertian surface's).
+    // That second fit is kept where RobustLambert finds it lit under half the samples facing it
+    // and it faces the camera (n·v > 0: every visible surface does; else the samples left were a
+    // lobe's, not a lit Lambertian surface's).
     auto RobustFit = [&](const std::vector<double>& v, double mean, Vec3& nn, double& rr) {
         if (!RobustLambert(lights, v, mean, ws, nn, rr, nullptr, nullptr))
             return false;

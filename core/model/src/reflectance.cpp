@@ -285,11 +285,11 @@ GlossyPixel FitGlossy(const std::vector<Vec3>& lights, const float* rgb, const f
     }
     if (!highlight)
         return out;
-    std::vector<double>& res = ws.scratch;  // the residuals' magnitudes (the shadows' scale)
     std::vector<double>& nd = ws.res;  // n·d̂_i at the last geometry evaluated
     std::vector<double> &D = ws.d, &S = ws.s, &lg = ws.lg;
     D.resize(N);
     S.resize(N);
+    std::vector<double>& res = ws.scratch;  // the residuals' magnitudes (the shadows' scale)
     double a = 0.0, b = 0.0;  // the luminance's diffuse and specular albedo at the last cost_at
     // The exponent's prior: a pseudo-residual of kPriorSigmas noise deviations per octave from the
     // capture's typical exponent, so that lobes the samples cannot resolve (one clipped sample in a

@@ -45,8 +45,9 @@ inline float NormalConfidence(float sigma_deg, double rho, double noise_floor) {
 /// rank-trimmed ones), the robust path runs again with them left out of its first fit, so that a
 /// pixel in a groove, cast-shadowed under many of a dome's lights, is not fitted to its shadows.
 /// Not where most are below: a metal's samples away from its lobe are as dark, and a fit to its few
-/// bright ones is a lobe's, not a lit surface's. A second fit that faces away from the camera
-/// (n·v ≤ 0) is one of those too: the first stands.
+/// bright ones is a lobe's, not a lit surface's. A second fit that is not lit under half the samples
+/// facing its own normal, or faces away from the camera (n·v ≤ 0), is one of those too: the first
+/// stands.
 constexpr double kCastShadowLevel = 0.1;
 
 /// Scratch space of one thread, so that the per-pixel solve allocates nothing; it also keeps
