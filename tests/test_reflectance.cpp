@@ -50,7 +50,7 @@ bool InGrooveShadow(Vec3 l, double wall_deg) {
 }  // namespace
 
 TEST_CASE("Photometric stereo in a groove: cast shadows under up to half of a dome's lights are left out", "[reflectance]") {
-    // A matte pixel at the bottom of a groove whose walls rise to 60 deg: 18 of the dome's 41
+    // A matte pixel at the bottom of a groove whose walls rise to 60 deg: 20 of the dome's 41
     // lights shadowed (more than the robust path's rank trimming drops: its darkest 20 %).
     const std::vector<Vec3> lights = Dome41();
     const Vec3 n = Normalize(Vec3(0.2, 0.1, 1.0));
