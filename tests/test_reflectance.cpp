@@ -94,7 +94,7 @@ TEST_CASE("A metal's dark samples away from its lobe are not taken for cast shad
     // near-black diffuse part (0.04) and a sharp lobe (its true normal below) that lifts a few lights
     // near the zenith, clipped at 1. Most other samples are below a tenth of the bright ones, as a
     // groove's shadows are. Left out, the few bright ones were fitted by a grazing-lit surface:
-    // normal 70 deg off, albedo 9.3, and no lobe found beside it: what the coin's pixels got before
+    // normal 76 deg off, albedo 9.3, and no lobe found beside it: what the coin's pixels got before
     // the fit without the shadows was asked to be lit under half the samples facing the first fit's
     // normal, and under half of those facing its own (each check alone prevents it here).
     const double s[27][6] = {
