@@ -135,6 +135,18 @@ inline __attribute__((always_inline)) void CountLit(const Lights& L, const v8f* 
     }
 }
 
+// Lanes m take a fit (x, y, z, r) and its selection `from` into (ox, oy, oz, orho) and `to`.
+inline __attribute__((always_inline)) void TakeLanes(const v8i& m, size_t N, const v8i* from, const v8f& x,
+                                                      const v8f& y, const v8f& z, const v8f& r, v8i* to, v8f& ox,
+                                                      v8f& oy, v8f& oz, v8f& orho) {
+    for (size_t i = 0; i < N; ++i)
+        to[i] = m ? from[i] : to[i];
+    ox = SELECT(m, x, ox);
+    oy = SELECT(m, y, oy);
+    oz = SELECT(m, z, oz);
+    orho = SELECT(m, r, orho);
+}
+
 // Eight pixels (lanes); `scalar` marks the lanes PhotometricStereo must redo.
 __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, const float* const* px,
                                                               LambertPixel* out, bool* scalar) {
@@ -219,20 +231,15 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
                     break;
                 Solve(L, Y, next, rx, ry, rz, rr, rok);
                 active &= rok;
-                for (size_t i = 0; i < N; ++i)
-                    kp[i] = active ? next[i] : kp[i];
-                ox = SELECT(active, rx, ox);
-                oy = SELECT(active, ry, oy);
-                oz = SELECT(active, rz, oz);
-                orho = SELECT(active, rr, orho);
+                TakeLanes(active, N, next, rx, ry, rz, rr, kp, ox, oy, oz, orho);
             }
         };
         for (size_t i = 0; i < N; ++i)
             keep[i] = accepted ? all : (Y[i] >= ylo) & (Y[i] <= yhi);
         robust(~accepted, keep, nx, ny, nz, rho, valid);
         // Again without the cast shadows, where samples facing the normal lie below their level, at
-        // least half of those facing it are above it and 5 of the rank-trimmed ones are; kept where
-        // it succeeds facing the camera (PhotometricStereo).
+        // least half of those facing it are above it and 5 of the rank-trimmed ones are
+        // (PhotometricStereo).
         v8f lit = {}, facing_n, facing_lit;
         for (size_t i = 0; i < N; ++i)
             lit += SELECT((Y[i] >= L.dark[i] * yhi) & (Y[i] >= ylo) & (Y[i] <= yhi), one, zero);
@@ -250,12 +257,7 @@ __attribute__((target_clones("avx2", "default"))) void Batch8(const Lights& L, c
             v8f f2, fl2;
             CountLit(L, Y, yhi, x2, y2, z2, f2, fl2);
             const v8i take = again & ok2 & (z2 > 0.0f) & (2.0f * fl2 >= f2);
-            for (size_t i = 0; i < N; ++i)
-                keep[i] = take ? keep2[i] : keep[i];
-            nx = SELECT(take, x2, nx);
-            ny = SELECT(take, y2, ny);
-            nz = SELECT(take, z2, nz);
-            rho = SELECT(take, r2, rho);
+            TakeLanes(take, N, keep2, x2, y2, z2, r2, keep, nx, ny, nz, rho);
         }
     }
     // The specular-free refit's gate (PhotometricStereo): a coloured pixel the luminance fit leaves
